@@ -1,0 +1,34 @@
+cmake_minimum_required(VERSION 3.22)
+project(qcar VERSION 0.1.0 LANGUAGES C CXX)
+
+option(QCAR_BUILD_TESTS "Build the GoogleTest suites" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# Every executable lands in build/bin.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(SUNDIALS 6 REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+add_library(qcar_warnings INTERFACE)
+target_compile_options(qcar_warnings INTERFACE
+  $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion>)
+
+configure_file(common/qcar_version.hpp.in ${PROJECT_BINARY_DIR}/generated/qcar_version.hpp @ONLY)
+
+add_subdirectory(common)
+add_subdirectory(plant)
+add_subdirectory(actuator)
+add_subdirectory(controller)
+add_subdirectory(orchestrator)
+
+if(QCAR_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,2 @@
+add_library(qcar_actuator STATIC transport_delay.cpp)
+target_link_libraries(qcar_actuator PUBLIC qcar_common PRIVATE qcar_warnings)

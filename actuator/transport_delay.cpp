@@ -1,0 +1,83 @@
+#include "actuator/transport_delay.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/errors.hpp"
+
+namespace qcar {
+
+TransportDelayActuator::TransportDelayActuator(const ActuatorConfig& config, TimeNs step_ns)
+    : delay_steps_(config.delay_ns / step_ns),
+      cells_(config.cells == 0 ? delay_steps_ : config.cells),
+      substeps_(1),
+      courant_(1.0),
+      exact_shift_(true),
+      has_lag_(config.lag_s > 0),
+      limit_N_(config.limit_N) {
+  QCAR_DEMAND(config.delay_ns % step_ns == 0);
+  if (delay_steps_ > 0) {
+    // Fewest sub-steps that keep c = N / (d m) at or below the requested Courant number.
+    substeps_ = std::max<std::int64_t>(
+        1, static_cast<std::int64_t>(std::ceil(static_cast<double>(cells_) /
+                                               (static_cast<double>(delay_steps_) * config.courant) -
+                                               1e-12)));
+    exact_shift_ = cells_ == delay_steps_ * substeps_;
+    courant_ = static_cast<double>(cells_) / static_cast<double>(delay_steps_ * substeps_);
+  }
+  if (has_lag_) {
+    const double ratio = to_seconds(step_ns) / config.lag_s;
+    lag_decay_ = std::exp(-ratio);
+    lag_mean_ = -std::expm1(-ratio) / ratio;
+  }
+  state_ = Eigen::VectorXd::Zero((delay_steps_ > 0 ? cells_ : 0) + (has_lag_ ? 1 : 0));
+}
+
+double TransportDelayActuator::step_state(Eigen::VectorXd& s, double command_N) const {
+  double delayed = command_N;
+  if (delay_steps_ > 0) {
+    const Eigen::Index n = cells_;
+    double sum = 0;
+    for (std::int64_t sub = 0; sub < substeps_; ++sub) {
+      sum += s(0);
+      if (exact_shift_) {
+        for (Eigen::Index i = 0; i + 1 < n; ++i) s(i) = s(i + 1);
+        s(n - 1) = command_N;
+      } else {
+        for (Eigen::Index i = 0; i + 1 < n; ++i) s(i) += courant_ * (s(i + 1) - s(i));
+        s(n - 1) += courant_ * (command_N - s(n - 1));
+      }
+    }
+    delayed = substeps_ == 1 ? sum : sum / static_cast<double>(substeps_);
+  }
+  if (!has_lag_) return delayed;
+  double& y = s(s.size() - 1);
+  const double applied = delayed + (y - delayed) * lag_mean_;
+  y = delayed + (y - delayed) * lag_decay_;
+  return applied;
+}
+
+ForceSample TransportDelayActuator::apply(const ForceSample& command) {
+  QCAR_DEMAND(command.step == next_step_);
+  ++next_step_;
+  double force = step_state(state_, command.force_N);
+  if (limit_N_ > 0) force = std::clamp(force, -limit_N_, limit_N_);
+  return {command.step, command.time_ns, force};
+}
+
+DiscreteLinearSystem TransportDelayActuator::linear_model() const {
+  const Eigen::Index n = state_.size();
+  DiscreteLinearSystem sys{Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd::Zero(n, 1), Eigen::MatrixXd::Zero(1, n),
+                           Eigen::MatrixXd::Zero(1, 1)};
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Eigen::VectorXd s = Eigen::VectorXd::Unit(n, i);
+    sys.h(0, i) = step_state(s, 0.0);
+    sys.f.col(i) = s;
+  }
+  Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
+  sys.j(0, 0) = step_state(s, 1.0);
+  sys.g.col(0) = s;
+  return sys;
+}
+
+}  // namespace qcar

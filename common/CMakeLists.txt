@@ -1,0 +1,14 @@
+add_library(qcar_common STATIC
+  csv.cpp
+  cvode_integrator.cpp
+  linear.cpp
+  scenario.cpp)
+target_include_directories(qcar_common PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>)
+target_compile_features(qcar_common PUBLIC cxx_std_17)
+target_link_libraries(qcar_common
+  PUBLIC Eigen3::Eigen
+  PRIVATE qcar_warnings tomlplusplus::tomlplusplus
+          SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
+          SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)

@@ -1,0 +1,123 @@
+#include "common/cvode_integrator.hpp"
+
+#include <cvode/cvode.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include <algorithm>
+#include <string>
+
+#include "common/errors.hpp"
+
+namespace qcar {
+namespace {
+
+void check_flag(int flag, const char* call) {
+  if (flag < 0) throw SolverError(call, flag, CVodeGetReturnFlagName(flag));
+}
+
+template <typename T>
+T* check_handle(T* handle, const char* call) {
+  if (handle == nullptr) throw SolverError(call, -1, "returned NULL");
+  return handle;
+}
+
+struct ContextDeleter {
+  void operator()(SUNContext ctx) const { SUNContext_Free(&ctx); }
+};
+struct VectorDeleter {
+  void operator()(_generic_N_Vector* v) const { N_VDestroy(v); }
+};
+struct MatrixDeleter {
+  void operator()(_generic_SUNMatrix* m) const { SUNMatDestroy(m); }
+};
+struct SolverDeleter {
+  void operator()(_generic_SUNLinearSolver* s) const { SUNLinSolFree(s); }
+};
+struct CvodeDeleter {
+  void operator()(void* mem) const { CVodeFree(&mem); }
+};
+
+struct CallbackData {
+  const OdeRightHandSide* rhs = nullptr;
+  Eigen::MatrixXd jacobian;
+};
+
+// The callbacks only unpack user_data; the model stays a pure function.
+int rhs_callback(realtype t, N_Vector x, N_Vector dxdt, void* user_data) {
+  const auto* data = static_cast<const CallbackData*>(user_data);
+  data->rhs->derivatives(t, N_VGetArrayPointer(x), N_VGetArrayPointer(dxdt));
+  return 0;
+}
+
+int jacobian_callback(realtype, N_Vector, N_Vector, SUNMatrix jac, void* user_data, N_Vector, N_Vector,
+                      N_Vector) {
+  const auto* data = static_cast<const CallbackData*>(user_data);
+  const auto n = data->jacobian.rows();
+  for (Eigen::Index c = 0; c < n; ++c)
+    for (Eigen::Index r = 0; r < n; ++r) SM_ELEMENT_D(jac, r, c) = data->jacobian(r, c);
+  return 0;
+}
+
+}  // namespace
+
+struct CvodeIntegrator::Impl {
+  std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter> context;
+  std::unique_ptr<_generic_N_Vector, VectorDeleter> state;
+  std::unique_ptr<_generic_SUNMatrix, MatrixDeleter> matrix;
+  std::unique_ptr<_generic_SUNLinearSolver, SolverDeleter> solver;
+  std::unique_ptr<void, CvodeDeleter> memory;
+  CallbackData data;
+  bool initialised = false;
+  Eigen::Index n = 0;
+};
+
+CvodeIntegrator::CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSettings& settings)
+    : impl_(std::make_unique<Impl>()) {
+  QCAR_DEMAND(jacobian.rows() == jacobian.cols() && jacobian.rows() > 0);
+  Impl& m = *impl_;
+  m.n = jacobian.rows();
+  m.data.jacobian = jacobian;
+  SUNContext ctx = nullptr;
+  check_flag(SUNContext_Create(nullptr, &ctx), "SUNContext_Create");
+  m.context.reset(ctx);
+  m.state.reset(check_handle(N_VNew_Serial(m.n, ctx), "N_VNew_Serial"));
+  N_VConst(0.0, m.state.get());
+  m.matrix.reset(check_handle(SUNDenseMatrix(m.n, m.n, ctx), "SUNDenseMatrix"));
+  m.solver.reset(check_handle(SUNLinSol_Dense(m.state.get(), m.matrix.get(), ctx), "SUNLinSol_Dense"));
+  // Adams-Moulton: the quarter car is not stiff at these tolerances.
+  m.memory.reset(check_handle(CVodeCreate(CV_ADAMS, ctx), "CVodeCreate"));
+  void* mem = m.memory.get();
+  check_flag(CVodeInit(mem, rhs_callback, 0.0, m.state.get()), "CVodeInit");
+  check_flag(CVodeSStolerances(mem, settings.rtol, settings.atol), "CVodeSStolerances");
+  check_flag(CVodeSetUserData(mem, &m.data), "CVodeSetUserData");
+  check_flag(CVodeSetLinearSolver(mem, m.solver.get(), m.matrix.get()), "CVodeSetLinearSolver");
+  check_flag(CVodeSetJacFn(mem, jacobian_callback), "CVodeSetJacFn");
+  check_flag(CVodeSetMaxNumSteps(mem, settings.max_internal_steps), "CVodeSetMaxNumSteps");
+  m.initialised = true;
+}
+
+CvodeIntegrator::~CvodeIntegrator() = default;
+
+void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t1, double* x) {
+  Impl& m = *impl_;
+  void* mem = m.memory.get();
+  m.data.rhs = &rhs;
+  realtype* y = N_VGetArrayPointer(m.state.get());
+  std::copy(x, x + m.n, y);
+  check_flag(CVodeReInit(mem, t0, m.state.get()), "CVodeReInit");
+  check_flag(CVodeSetStopTime(mem, t1), "CVodeSetStopTime");
+  realtype reached = t0;
+  check_flag(CVode(mem, t1, m.state.get(), &reached, CV_NORMAL), "CVode");
+  std::copy(y, y + m.n, x);
+  long steps = 0, rhs_evals = 0;
+  CVodeGetNumSteps(mem, &steps);
+  CVodeGetNumRhsEvals(mem, &rhs_evals);
+  stats_.steps += steps;
+  stats_.rhs_evaluations += rhs_evals;
+  ++stats_.intervals;
+}
+
+}  // namespace qcar

@@ -1,0 +1,50 @@
+// RAII wrapper around SUNDIALS CVODE for small linear ODEs
+//   dx/dt = f(t, x)  with a constant Jacobian df/dx.
+// Each integrate() call covers one lockstep interval [t0, t1]; inputs are
+// piecewise constant between steps, so the solver is reinitialised (not
+// recreated) at t0 rather than integrating across the discontinuity.
+// Throws SolverError carrying the CVODE call and flag.
+#pragma once
+
+#include <Eigen/Dense>
+#include <memory>
+
+namespace qcar {
+
+class OdeRightHandSide {
+ public:
+  virtual ~OdeRightHandSide() = default;
+  // Pure: writes dx/dt at (t, x) into dxdt.
+  virtual void derivatives(double t, const double* x, double* dxdt) const = 0;
+};
+
+struct CvodeSettings {
+  double rtol = 1e-10;
+  double atol = 1e-12;
+  long max_internal_steps = 100000;
+};
+
+struct CvodeStatistics {
+  long steps = 0;
+  long rhs_evaluations = 0;
+  long intervals = 0;
+};
+
+class CvodeIntegrator {
+ public:
+  CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSettings& settings);
+  ~CvodeIntegrator();
+  CvodeIntegrator(const CvodeIntegrator&) = delete;
+  CvodeIntegrator& operator=(const CvodeIntegrator&) = delete;
+
+  // Advances x (in/out, length n) from t0 to t1 under rhs.
+  void integrate(const OdeRightHandSide& rhs, double t0, double t1, double* x);
+  CvodeStatistics statistics() const { return stats_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  CvodeStatistics stats_;
+};
+
+}  // namespace qcar

@@ -1,0 +1,30 @@
+// Linear-algebra helpers shared by the plant, the controller and the
+// stability analysis: matrix exponential, zero-order-hold discretisation
+//   Phi = e^{A h},  Gamma = (int_0^h e^{A s} ds) B,
+// and a discrete linear system  s' = F s + G u,  y = H s + J u.
+#pragma once
+
+#include <Eigen/Dense>
+
+namespace qcar {
+
+using Vector4 = Eigen::Matrix<double, 4, 1>;
+using Matrix4 = Eigen::Matrix<double, 4, 4>;
+
+Eigen::MatrixXd matrix_exponential(const Eigen::MatrixXd& m);
+
+struct ZeroOrderHold {
+  Eigen::MatrixXd phi;    // e^{A h}
+  Eigen::MatrixXd gamma;  // int_0^h e^{A s} ds B
+};
+
+// Exact via the block exponential expm([[A, B], [0, 0]] h) = [[Phi, Gamma], [0, I]].
+ZeroOrderHold zero_order_hold(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double h);
+
+// s_{k+1} = F s_k + G u_k,  y_k = H s_k + J u_k.  A memoryless map has zero states.
+struct DiscreteLinearSystem {
+  Eigen::MatrixXd f, g, h, j;
+  Eigen::Index states() const { return f.rows(); }
+};
+
+}  // namespace qcar

@@ -1,0 +1,28 @@
+// The values exchanged inside one lockstep step, free of any transport.
+// The DDS wire types (idl/) carry the same fields plus routing metadata.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "common/time.hpp"
+
+namespace qcar {
+
+// Plant -> controller: X(t_k) and the road at t_k.
+struct SensorSample {
+  std::int64_t step = 0;
+  TimeNs time_ns = 0;
+  std::array<double, 4> state{};  // x1, x2, x1', x2'
+  double road_height_m = 0;
+  double road_vertical_speed = 0;
+};
+
+// Controller -> actuator (U_k) and actuator -> plant (u_k).
+struct ForceSample {
+  std::int64_t step = 0;
+  TimeNs time_ns = 0;
+  double force_N = 0;
+};
+
+}  // namespace qcar

@@ -1,0 +1,152 @@
+// Scenario: every key the project accepts, its type, unit, default and
+// allowed range, in one table (scenario_keys()). The TOML loader, the
+// --set parser, the validator and the documentation all read that table.
+//
+// Resolution order: table defaults, then the TOML file, then --set
+// overrides; resolve() then validates every value and the cross-key rules
+// (delays are whole steps, ...). Every failure throws InputError naming
+// where the value came from (file:line or --set), the key, the value and
+// what is allowed.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "common/time.hpp"
+
+namespace qcar {
+
+enum class ValueType { kFloat, kInteger, kString, kFloatArray };
+
+using Value = std::variant<double, std::int64_t, std::string, std::vector<double>>;
+
+struct KeySpec {
+  const char* key;
+  ValueType type;
+  Value default_value;
+  const char* unit;
+  const char* description;
+  double min = -1e300;  // numeric keys: allowed closed or open interval
+  double max = 1e300;
+  bool min_exclusive = false;
+  std::vector<std::string> choices = {};  // string keys with a fixed set
+  std::size_t array_length = 0;           // kFloatArray
+};
+
+const std::vector<KeySpec>& scenario_keys();
+const KeySpec* find_key(const std::string& key);
+
+struct ScenarioEntry {
+  Value value;
+  std::string origin;  // "default", "file.toml:12" or "--set"
+};
+
+// Key -> value, ordered as the key table.
+class ScenarioValues {
+ public:
+  ScenarioValues();  // all defaults
+  const ScenarioEntry& entry(const std::string& key) const;
+  void set(const std::string& key, Value value, std::string origin);
+  const std::vector<std::string>& keys() const { return keys_; }
+  // Directory that relative paths (road.file) are resolved against.
+  std::string base_directory = ".";
+
+ private:
+  std::vector<std::string> keys_;
+  std::map<std::string, ScenarioEntry> entries_;
+};
+
+// Overlays a TOML file. Throws InputError with file:line on a syntax error,
+// an unknown key or a value of the wrong type.
+void load_toml_file(ScenarioValues& values, const std::string& path);
+// Overlays TOML text (e.g. a run configuration received from elsewhere).
+void load_toml_text(ScenarioValues& values, const std::string& text, const std::string& source_name);
+// Applies one "key=value" override.
+void apply_override(ScenarioValues& values, const std::string& assignment);
+
+// Round-trip exact TOML rendering of every key (defaults included).
+std::string to_toml(const ScenarioValues& values);
+std::string format_value(const Value& value);
+
+struct RunConfig {
+  TimeNs duration_ns;
+  TimeNs step_ns;
+  std::int64_t seed;
+  double abort_above_m;
+  std::int64_t record_every;
+  std::int64_t steps() const { return duration_ns / step_ns; }  // rows are 0..steps()
+};
+
+struct VehicleParams {
+  double m1_kg, m2_kg;        // wheel, body
+  double k1_N_per_m;          // tire
+  double k2_N_per_m;          // suspension
+  double b1_Ns_per_m;         // tire
+  double b2_Ns_per_m;         // suspension
+  double speed_m_per_s;
+};
+
+struct PlantConfig {
+  std::array<double, 4> initial_state;  // x1, x2, x1', x2'
+  double rtol, atol;
+  std::int64_t max_internal_steps;
+};
+
+enum class RoadType { kNone, kBump, kStep, kSine, kIso8608, kCsv };
+
+struct RoadConfig {
+  RoadType type;
+  double height_m, length_m, start_m;
+  double amplitude_m, wavelength_m;
+  char iso_class;
+  std::int64_t components;
+  double fade_in_m;
+  double n_min_cycles_per_m, n_max_cycles_per_m;
+  std::uint64_t seed;
+  std::string file;  // resolved path, csv only
+  std::vector<double> csv_distance_m, csv_height_m;
+};
+
+struct ActuatorConfig {
+  TimeNs delay_ns;
+  std::int64_t cells;  // 0: one cell per step (Courant 1, exact shift)
+  double courant;
+  double lag_s;    // 0: no lag
+  double limit_N;  // 0: no saturation
+};
+
+enum class ControllerType { kPassive, kSfc, kDbc };
+enum class PredictorForm { kExact, kOde };
+
+struct ControllerConfig {
+  ControllerType type;
+  std::array<double, 4> gain;
+  TimeNs model_delay_ns;
+  PredictorForm predictor;
+  double rtol, atol;
+};
+
+struct Scenario {
+  ScenarioValues values;
+  RunConfig run;
+  VehicleParams vehicle;
+  PlantConfig plant;
+  RoadConfig road;
+  ActuatorConfig actuator;
+  ControllerConfig controller;
+};
+
+Scenario resolve(const ScenarioValues& values);
+
+// Defaults, then the file (if non-empty), then the overrides; resolved.
+Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides);
+
+const char* to_string(ControllerType type);
+const char* to_string(PredictorForm form);
+const char* to_string(RoadType type);
+
+}  // namespace qcar

@@ -1,0 +1,3 @@
+add_library(qcar_controller STATIC controller.cpp)
+# The plant model supplies A and B for the predictor.
+target_link_libraries(qcar_controller PUBLIC qcar_common PRIVATE qcar_plant qcar_warnings)

@@ -1,0 +1,133 @@
+#include "controller/controller.hpp"
+
+#include "common/cvode_integrator.hpp"
+#include "common/errors.hpp"
+#include "plant/quarter_car.hpp"
+
+namespace qcar {
+namespace {
+
+using RowVector4 = Eigen::Matrix<double, 1, 4>;
+
+DiscreteLinearSystem memoryless(const RowVector4& gain) {
+  return {Eigen::MatrixXd::Zero(0, 0), Eigen::MatrixXd::Zero(0, 4), Eigen::MatrixXd::Zero(1, 0), gain};
+}
+
+class PassiveController final : public Controller {
+ public:
+  ForceSample command(const SensorSample& x) override { return {x.step, x.time_ns, 0.0}; }
+  DiscreteLinearSystem linear_model() const override { return memoryless(RowVector4::Zero()); }
+};
+
+class StateFeedbackController final : public Controller {
+ public:
+  explicit StateFeedbackController(const RowVector4& gain) : gain_(gain) {}
+  ForceSample command(const SensorSample& x) override {
+    return {x.step, x.time_ns, gain_ * Eigen::Map<const Vector4>(x.state.data())};
+  }
+  DiscreteLinearSystem linear_model() const override { return memoryless(gain_); }
+
+ private:
+  RowVector4 gain_;
+};
+
+// The paper's ODE for z over one step with U_k and U_{k-d} held.
+class PredictorRightHandSide final : public OdeRightHandSide {
+ public:
+  PredictorRightHandSide(const Matrix4& a, const Vector4& forcing) : a_(a), forcing_(forcing) {}
+  void derivatives(double, const double* z, double* dzdt) const override {
+    Eigen::Map<Vector4> out(dzdt);
+    out = a_ * Eigen::Map<const Vector4>(z) + forcing_;
+  }
+
+ private:
+  const Matrix4& a_;
+  Vector4 forcing_;
+};
+
+class BacksteppingController final : public Controller {
+ public:
+  explicit BacksteppingController(const Scenario& s)
+      : gain_(Eigen::Map<const RowVector4>(s.controller.gain.data())),
+        a_(QuarterCarModel(s.vehicle).a()),
+        b_(QuarterCarModel(s.vehicle).b()),
+        step_s_(to_seconds(s.run.step_ns)),
+        delay_steps_(static_cast<std::size_t>(s.controller.model_delay_ns / s.run.step_ns)),
+        form_(s.controller.predictor),
+        history_(delay_steps_) {
+    const ZeroOrderHold zoh = zero_order_hold(a_, b_, step_s_);
+    const Matrix4 phi = zoh.phi;
+    Matrix4 phi_power = Matrix4::Identity();
+    for (std::size_t j = 1; j <= delay_steps_; ++j) {
+      kernel_.push_back(phi_power * zoh.gamma);  // e^{A(j-1)h} Gamma
+      phi_power = phi_power * phi;
+    }
+    transition_ = phi_power;  // e^{A D} as Phi^d, consistent with the kernel
+    if (form_ == PredictorForm::kOde)
+      integrator_ = std::make_unique<CvodeIntegrator>(
+          a_, CvodeSettings{s.controller.rtol, s.controller.atol, 100000});
+  }
+
+  ForceSample command(const SensorSample& x) override {
+    QCAR_DEMAND(x.step == next_step_);
+    if (form_ == PredictorForm::kExact) {
+      z_.setZero();
+      for (std::size_t j = 1; j <= delay_steps_; ++j) z_ += kernel_[j - 1] * history_.at(j);
+    }
+    const double u = gain_ * (transition_ * Eigen::Map<const Vector4>(x.state.data()) + z_);
+    if (form_ == PredictorForm::kOde) {
+      const double oldest = delay_steps_ > 0 ? history_.at(delay_steps_) : u;
+      const Vector4 forcing = b_ * u - transition_ * b_ * oldest;
+      const double t0 = static_cast<double>(x.step) * step_s_;
+      integrator_->integrate(PredictorRightHandSide(a_, forcing), t0, t0 + step_s_, z_.data());
+    }
+    history_.push(u);
+    ++next_step_;
+    return {x.step, x.time_ns, u};
+  }
+
+  // State: [U_{k-1}, ..., U_{k-d}]; the ODE form is the same map (to tolerance).
+  DiscreteLinearSystem linear_model() const override {
+    const Eigen::Index d = static_cast<Eigen::Index>(delay_steps_);
+    DiscreteLinearSystem sys{Eigen::MatrixXd::Zero(d, d), Eigen::MatrixXd::Zero(d, 4),
+                             Eigen::MatrixXd::Zero(1, d), gain_ * transition_};
+    for (Eigen::Index j = 0; j < d; ++j) sys.h(0, j) = gain_ * kernel_[static_cast<std::size_t>(j)];
+    if (d > 0) {
+      sys.f.row(0) = sys.h;
+      sys.g.row(0) = sys.j;
+      for (Eigen::Index i = 1; i < d; ++i) sys.f(i, i - 1) = 1.0;
+    }
+    return sys;
+  }
+
+  Vector4 predictor_state() const override { return z_; }
+
+ private:
+  RowVector4 gain_;
+  Matrix4 a_;
+  Vector4 b_;
+  double step_s_;
+  std::size_t delay_steps_;
+  PredictorForm form_;
+  CommandHistory history_;
+  std::vector<Vector4> kernel_;
+  Matrix4 transition_;
+  Vector4 z_ = Vector4::Zero();
+  std::unique_ptr<CvodeIntegrator> integrator_;
+  std::int64_t next_step_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Controller> make_controller(const Scenario& s) {
+  switch (s.controller.type) {
+    case ControllerType::kPassive: return std::make_unique<PassiveController>();
+    case ControllerType::kSfc:
+      return std::make_unique<StateFeedbackController>(Eigen::Map<const RowVector4>(s.controller.gain.data()));
+    case ControllerType::kDbc: return std::make_unique<BacksteppingController>(s);
+  }
+  QCAR_DEMAND(false);
+  return nullptr;
+}
+
+}  // namespace qcar

@@ -1,0 +1,50 @@
+// Control laws, U_k in N from the received state X_k:
+//   passive: U = 0
+//   sfc:     U = K X
+//   dbc:     U = K [ e^{A D} X(t) + z(t) ],  z(t) = int_{t-D}^{t} e^{A(t-tau)} B U(tau) dtau
+// D is the controller's model of the delay (controller.model_delay), not
+// the actuator's real one. z is evaluated in one of two forms:
+//   exact: z_k = sum_{j=1..d} e^{A(j-1)h} Gamma U_{k-j},  Gamma = int_0^h e^{As} ds B
+//   ode:   dz/dt = A z + B U(t) - e^{AD} B U(t-D), integrated by CVODE (the paper's form)
+// Both assume U piecewise constant over steps and U_j = 0 for j < 0.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "common/linear.hpp"
+#include "common/samples.hpp"
+#include "common/scenario.hpp"
+
+namespace qcar {
+
+class Controller {
+ public:
+  virtual ~Controller() = default;
+  virtual ForceSample command(const SensorSample& sensor) = 0;
+  // The control law as a discrete linear system from X_k to U_k.
+  virtual DiscreteLinearSystem linear_model() const = 0;
+  // z_k of the last command (zero for laws without a predictor).
+  virtual Vector4 predictor_state() const { return Vector4::Zero(); }
+};
+
+std::unique_ptr<Controller> make_controller(const Scenario& scenario);
+
+// Fixed-capacity history of past commands: at(j) is U_{k-j}, j = 1..capacity.
+class CommandHistory {
+ public:
+  explicit CommandHistory(std::size_t capacity) : values_(capacity, 0.0) {}
+  double at(std::size_t j) const { return values_[(newest_ + values_.size() - (j - 1)) % values_.size()]; }
+  void push(double u) {
+    if (values_.empty()) return;
+    newest_ = (newest_ + 1) % values_.size();
+    values_[newest_] = u;
+  }
+  std::size_t capacity() const { return values_.size(); }
+
+ private:
+  std::vector<double> values_;
+  std::size_t newest_ = 0;
+};
+
+}  // namespace qcar

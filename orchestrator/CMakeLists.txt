@@ -1,0 +1,12 @@
+add_library(qcar_orchestrator STATIC
+  in_process_transport.cpp
+  lockstep.cpp
+  recorder.cpp
+  simulate.cpp
+  stability.cpp)
+target_link_libraries(qcar_orchestrator
+  PUBLIC qcar_plant qcar_actuator qcar_controller
+  PRIVATE qcar_warnings nlohmann_json::nlohmann_json)
+
+add_executable(qcar qcar_main.cpp)
+target_link_libraries(qcar PRIVATE qcar_orchestrator qcar_warnings CLI11::CLI11)

@@ -1,0 +1,32 @@
+// Lockstep transport that calls the three component libraries directly,
+// in this process. Same components and the same loop as the DDS run.
+#pragma once
+
+#include <memory>
+
+#include "actuator/transport_delay.hpp"
+#include "controller/controller.hpp"
+#include "orchestrator/lockstep.hpp"
+#include "plant/plant.hpp"
+
+namespace qcar {
+
+class InProcessTransport final : public LockstepTransport {
+ public:
+  explicit InProcessTransport(const Scenario& scenario);
+
+  SensorSample plant_sample(std::int64_t step) override { return plant_.sample(step); }
+  ForceSample controller_command(const SensorSample& sensor) override { return controller_->command(sensor); }
+  ForceSample actuator_apply(const ForceSample& command) override { return actuator_.apply(command); }
+  void plant_advance(const ForceSample& applied) override { plant_.advance(applied); }
+
+  const QuarterCarPlant& plant() const { return plant_; }
+  const Controller& controller() const { return *controller_; }
+
+ private:
+  QuarterCarPlant plant_;
+  TransportDelayActuator actuator_;
+  std::unique_ptr<Controller> controller_;
+};
+
+}  // namespace qcar

@@ -1,0 +1,141 @@
+// qcar: the user-facing program. Exit codes: 0 success (a diverged run is
+// a result, not a failure), 1 the run failed, 2 bad input.
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "common/errors.hpp"
+#include "common/scenario.hpp"
+#include "orchestrator/simulate.hpp"
+#include "orchestrator/stability.hpp"
+#include "qcar_version.hpp"
+
+namespace {
+
+constexpr int kExitRunFailed = 1;
+constexpr int kExitBadInput = 2;
+
+struct ScenarioArgs {
+  std::string path;
+  std::vector<std::string> overrides;
+};
+
+void add_scenario_args(CLI::App* cmd, ScenarioArgs& args, bool required) {
+  auto* opt = cmd->add_option("scenario", args.path, "Scenario TOML file (keys not given take their defaults)");
+  if (required) opt->required();
+  cmd->add_option("--set", args.overrides, "Override one key, KEY=VALUE; repeatable")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+}
+
+int simulate(const ScenarioArgs& args, const std::string& out_dir) {
+  const qcar::Scenario scenario = qcar::load_scenario(args.path, args.overrides);
+  const auto start = std::chrono::steady_clock::now();
+  const qcar::RunSummary summary = qcar::simulate_in_process(scenario, out_dir);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::cout << qcar::human_summary(scenario, summary);
+  std::printf("  wrote %s/summary.json%s in %.3f s\n", out_dir.c_str(),
+              scenario.run.record_every > 0 ? " and timeseries.csv" : "", wall);
+  return summary.complete ? 0 : kExitRunFailed;
+}
+
+int margin(const ScenarioArgs& args, std::int64_t max_steps) {
+  const qcar::Scenario s = qcar::load_scenario(args.path, args.overrides);
+  const double h = qcar::to_seconds(s.run.step_ns);
+  const auto report = qcar::discrete_delay_margin(s, max_steps);
+  std::printf("controller %s, controller.model_delay %.6g s, run.step %.6g s, actuator.delay %.6g s (%lld steps)\n",
+              qcar::to_string(s.controller.type), qcar::to_seconds(s.controller.model_delay_ns), h,
+              qcar::to_seconds(s.actuator.delay_ns), static_cast<long long>(report.scenario_delay_steps));
+  std::printf("stable actuator delays (scanned 0..%lld steps):", static_cast<long long>(max_steps));
+  if (report.stable_intervals.empty()) std::printf(" none");
+  for (const auto& i : report.stable_intervals)
+    std::printf(" [%lld, %lld]", static_cast<long long>(i.first_steps), static_cast<long long>(i.last_steps));
+  std::printf(" steps\n");
+  if (report.around_scenario) {
+    const auto& i = *report.around_scenario;
+    std::printf("largest stable actuator delay: %lld steps = %.6g s", static_cast<long long>(i.last_steps),
+                static_cast<double>(i.last_steps) * h);
+    if (i.last_steps == max_steps) std::printf(" (or more: raise --max-delay-steps)");
+    std::printf("\nsmallest stable actuator delay: %lld steps = %.6g s\n", static_cast<long long>(i.first_steps),
+                static_cast<double>(i.first_steps) * h);
+  } else {
+    std::printf("the scenario's actuator delay is not stable\n");
+  }
+  if (s.controller.type == qcar::ControllerType::kSfc) {
+    const auto c = qcar::continuous_sfc_delay_margin(s);
+    if (!c.stable_without_delay)
+      std::printf("continuous SFC: unstable even without delay\n");
+    else if (!c.has_crossover)
+      std::printf("continuous SFC: |L(jw)| < 1 at all frequencies, stable for any delay\n");
+    else
+      std::printf("continuous SFC: crossover %.6g rad/s, phase margin %.6g deg, delay margin %.6g s\n",
+                  c.crossover_rad_per_s, c.phase_margin_deg, c.delay_margin_s);
+  }
+  return 0;
+}
+
+int show_scenario(const ScenarioArgs& args) {
+  const qcar::Scenario s = qcar::load_scenario(args.path, args.overrides);
+  std::cout << qcar::to_toml(s.values);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"qcar: co-simulation of a quarter-car active suspension with actuator delay"};
+  app.set_version_flag("--version", QCAR_VERSION);
+  app.require_subcommand(1);
+  app.footer(
+      "Examples:\n"
+      "  qcar simulate scenarios/paper.toml --out out/dbc\n"
+      "  qcar simulate scenarios/paper.toml --set controller.type=sfc --set actuator.delay=0 --out out/sfc0\n"
+      "  qcar margin scenarios/paper.toml --set controller.type=sfc\n"
+      "  qcar scenario show scenarios/paper.toml\n"
+      "Exit codes: 0 success (a diverged run is a result), 1 the run failed, 2 bad input.");
+
+  ScenarioArgs sim_args;
+  std::string out_dir;
+  auto* sim = app.add_subcommand("simulate", "Run plant, actuator and controller in this process");
+  add_scenario_args(sim, sim_args, true);
+  sim->add_option("--out", out_dir, "Output directory for timeseries.csv and summary.json")->required();
+  sim->footer("Example:\n  qcar simulate scenarios/paper.toml --set controller.predictor=ode --out out/dbc-ode");
+
+  ScenarioArgs margin_args;
+  std::int64_t max_steps = 200;
+  auto* mar = app.add_subcommand("margin", "Delay margins of the scenario's controller (linear analysis)");
+  add_scenario_args(mar, margin_args, true);
+  mar->add_option("--max-delay-steps", max_steps, "Largest actuator delay to scan, in steps")
+      ->check(CLI::Range(0, 100000))
+      ->capture_default_str();
+  mar->footer("Example:\n  qcar margin scenarios/paper.toml --set controller.type=dbc");
+
+  ScenarioArgs show_args;
+  auto* scen = app.add_subcommand("scenario", "Inspect scenarios");
+  scen->require_subcommand(1);
+  auto* show = scen->add_subcommand("show", "Print the resolved scenario, defaults included, as TOML");
+  add_scenario_args(show, show_args, false);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kExitBadInput;
+  }
+
+  try {
+    if (sim->parsed()) return simulate(sim_args, out_dir);
+    if (mar->parsed()) return margin(margin_args, max_steps);
+    if (show->parsed()) return show_scenario(show_args);
+  } catch (const qcar::InputError& e) {
+    std::fprintf(stderr, "qcar: error: %s\n", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "qcar: run failed: %s\n", e.what());
+    return kExitRunFailed;
+  }
+  return kExitBadInput;
+}

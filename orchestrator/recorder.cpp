@@ -1,0 +1,111 @@
+#include "orchestrator/recorder.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "common/errors.hpp"
+#include "qcar_version.hpp"
+
+namespace qcar {
+namespace {
+
+nlohmann::ordered_json scenario_json(const ScenarioValues& values) {
+  nlohmann::ordered_json out = nlohmann::ordered_json::object();
+  for (const auto& key : values.keys()) {
+    const auto dot = key.find('.');
+    const auto& value = values.entry(key).value;
+    auto& slot = out[key.substr(0, dot)][key.substr(dot + 1)];
+    std::visit([&slot](const auto& v) { slot = v; }, value);
+  }
+  return out;
+}
+
+}  // namespace
+
+RunRecorder::RunRecorder(const Scenario& scenario, const std::string& out_dir)
+    : scenario_(scenario), model_(scenario.vehicle), out_dir_(out_dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(out_dir_, ec);
+  if (ec) throw InputError("--out " + out_dir_ + ": cannot create directory: " + ec.message());
+  const std::string path = out_dir_ + "/timeseries.csv";
+  if (scenario_.run.record_every > 0) {
+    timeseries_.reset(std::fopen(path.c_str(), "w"));
+    if (!timeseries_) throw InputError("--out " + out_dir_ + ": cannot write " + path);
+    std::fprintf(timeseries_.get(), "%s\n", kTimeseriesHeader);
+  } else {
+    std::filesystem::remove(path, ec);  // a stale file from an earlier run would mislead
+  }
+}
+
+RunRecorder::~RunRecorder() = default;
+
+void RunRecorder::record(const StepRecord& row) {
+  const Vector4 x = Eigen::Map<const Vector4>(row.sensor.state.data());
+  const RoadSample road{row.sensor.road_height_m, row.sensor.road_vertical_speed};
+  const double body_acc = model_.body_acceleration(x, row.applied.force_N);
+  const double travel = QuarterCarModel::suspension_travel(x);
+  const double tire = model_.tire_load(x, road);
+  sum_sq_body_acc_ += body_acc * body_acc;
+  sum_sq_tire_load_ += tire * tire;
+  peak_body_disp_ = std::max(peak_body_disp_, std::abs(x(1)));
+  peak_susp_travel_ = std::max(peak_susp_travel_, std::abs(travel));
+  const std::int64_t k = rows_++;
+  if (timeseries_ && k % scenario_.run.record_every == 0) {
+    std::fprintf(timeseries_.get(),
+                 "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+                 to_seconds(row.sensor.time_ns), road.height_m, x(0), x(1), x(2), x(3), row.command.force_N,
+                 row.applied.force_N, body_acc, travel, tire);
+  }
+}
+
+RunMetrics RunRecorder::metrics() const {
+  RunMetrics m;
+  m.rows = rows_;
+  if (rows_ == 0) return m;
+  const double n = static_cast<double>(rows_);
+  m.rms_body_acc = std::sqrt(sum_sq_body_acc_ / n);
+  m.rms_tire_load = std::sqrt(sum_sq_tire_load_ / n);
+  m.peak_body_disp = peak_body_disp_;
+  m.peak_susp_travel = peak_susp_travel_;
+  return m;
+}
+
+void RunRecorder::finish(const RunSummary& summary) {
+  if (timeseries_) {
+    if (std::fflush(timeseries_.get()) != 0) throw InputError("--out " + out_dir_ + ": writing timeseries.csv failed");
+  }
+  const std::string path = out_dir_ + "/summary.json";
+  const std::string temp = path + ".tmp";
+  {
+    std::ofstream out(temp);
+    out << summary_json(scenario_, summary) << "\n";
+    if (!out) throw InputError("--out " + out_dir_ + ": cannot write " + temp);
+  }
+  std::filesystem::rename(temp, path);
+}
+
+std::string summary_json(const Scenario& scenario, const RunSummary& s) {
+  nlohmann::ordered_json j;
+  j["qcar_version"] = QCAR_VERSION;
+  j["complete"] = s.complete;
+  j["error"] = s.error.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(s.error);
+  j["steps"] = scenario.run.steps();
+  j["rows"] = s.outcome.rows;
+  j["diverged"] = s.outcome.diverged;
+  j["diverged_at"] = s.outcome.diverged_at_ns ? nlohmann::ordered_json(to_seconds(*s.outcome.diverged_at_ns))
+                                              : nlohmann::ordered_json(nullptr);
+  j["metrics"] = {{"rms_body_acc", s.metrics.rms_body_acc},
+                  {"peak_body_disp", s.metrics.peak_body_disp},
+                  {"peak_susp_travel", s.metrics.peak_susp_travel},
+                  {"rms_tire_load", s.metrics.rms_tire_load}};
+  j["stability"] = {{"spectral_radius", s.stability.spectral_radius},
+                    {"stable", s.stability.stable},
+                    {"lifted_states", s.stability.lifted_states}};
+  j["solver"] = {{"plant_rhs_evaluations_per_step", s.plant_rhs_evaluations_per_step}};
+  j["scenario"] = scenario_json(scenario.values);
+  return j.dump(2);
+}
+
+}  // namespace qcar

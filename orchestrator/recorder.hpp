@@ -1,0 +1,69 @@
+// Records a run: streams rows to DIR/timeseries.csv (every run.record_every
+// row, values round-trip exact with %.17g), accumulates the metrics over
+// every row whatever is written, and writes DIR/summary.json atomically
+// (temp file + rename), also for runs that ended in an error.
+#pragma once
+
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "common/scenario.hpp"
+#include "orchestrator/lockstep.hpp"
+#include "orchestrator/stability.hpp"
+#include "plant/quarter_car.hpp"
+
+namespace qcar {
+
+inline constexpr const char* kTimeseriesHeader =
+    "t,road_disp,wheel_disp,body_disp,wheel_vel,body_vel,force_cmd,force_applied,body_acc,susp_travel,tire_load";
+
+struct RunMetrics {
+  std::int64_t rows = 0;
+  double rms_body_acc = 0;      // m/s^2
+  double peak_body_disp = 0;    // m, max |x2|
+  double peak_susp_travel = 0;  // m, max |x2 - x1|
+  double rms_tire_load = 0;     // N, dynamic tire load
+};
+
+struct RunSummary {
+  bool complete = false;
+  std::string error;  // empty when complete
+  LockstepOutcome outcome;
+  RunMetrics metrics;
+  StabilityReport stability;
+  double plant_rhs_evaluations_per_step = 0;
+};
+
+class RunRecorder {
+ public:
+  // Throws InputError when DIR cannot be created or written.
+  RunRecorder(const Scenario& scenario, const std::string& out_dir);
+  ~RunRecorder();
+  RunRecorder(const RunRecorder&) = delete;
+  RunRecorder& operator=(const RunRecorder&) = delete;
+
+  void record(const StepRecord& row);
+  RunMetrics metrics() const;
+  // Flushes the timeseries and writes summary.json.
+  void finish(const RunSummary& summary);
+
+  const std::string& out_dir() const { return out_dir_; }
+
+ private:
+  struct FileCloser {
+    void operator()(std::FILE* f) const { std::fclose(f); }
+  };
+  const Scenario& scenario_;
+  QuarterCarModel model_;
+  std::string out_dir_;
+  std::unique_ptr<std::FILE, FileCloser> timeseries_;
+  std::int64_t rows_ = 0;
+  double sum_sq_body_acc_ = 0, sum_sq_tire_load_ = 0;
+  double peak_body_disp_ = 0, peak_susp_travel_ = 0;
+};
+
+std::string summary_json(const Scenario& scenario, const RunSummary& summary);
+
+}  // namespace qcar

@@ -1,0 +1,19 @@
+// `qcar simulate`: the lockstep loop over the in-process transport,
+// recorded to a directory. Errors during the run are caught and recorded
+// (summary.json "complete": false with the reason); rows already recorded
+// are kept.
+#pragma once
+
+#include <string>
+
+#include "common/scenario.hpp"
+#include "orchestrator/recorder.hpp"
+
+namespace qcar {
+
+RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir);
+
+// A few lines for people: case, metrics, stability, divergence.
+std::string human_summary(const Scenario& scenario, const RunSummary& summary);
+
+}  // namespace qcar

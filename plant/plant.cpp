@@ -1,0 +1,54 @@
+#include "plant/plant.hpp"
+
+#include "common/errors.hpp"
+
+namespace qcar {
+namespace {
+
+class PlantRightHandSide final : public OdeRightHandSide {
+ public:
+  PlantRightHandSide(const QuarterCarModel& model, const RoadProfile& road, double force_N)
+      : model_(model), road_(road), force_N_(force_N) {}
+  void derivatives(double t, const double* x, double* dxdt) const override {
+    Eigen::Map<Vector4> out(dxdt);
+    out = model_.derivatives(Eigen::Map<const Vector4>(x), force_N_, road_.at(t));
+  }
+
+ private:
+  const QuarterCarModel& model_;
+  const RoadProfile& road_;
+  double force_N_;
+};
+
+CvodeSettings plant_settings(const PlantConfig& p) { return {p.rtol, p.atol, static_cast<long>(p.max_internal_steps)}; }
+
+}  // namespace
+
+QuarterCarPlant::QuarterCarPlant(const Scenario& s)
+    : model_(s.vehicle),
+      road_(make_road(s.road, s.vehicle.speed_m_per_s)),
+      integrator_(model_.a(), plant_settings(s.plant)),
+      step_ns_(s.run.step_ns),
+      x_(Eigen::Map<const Vector4>(s.plant.initial_state.data())) {}
+
+SensorSample QuarterCarPlant::sample(std::int64_t step) const {
+  QCAR_DEMAND(step == step_);
+  SensorSample out;
+  out.step = step;
+  out.time_ns = time_of(step);
+  Eigen::Map<Vector4>(out.state.data()) = x_;
+  const RoadSample road = road_->at(to_seconds(out.time_ns));
+  out.road_height_m = road.height_m;
+  out.road_vertical_speed = road.vertical_speed;
+  return out;
+}
+
+void QuarterCarPlant::advance(const ForceSample& applied) {
+  const std::int64_t step = applied.step;
+  QCAR_DEMAND(step == step_);
+  const PlantRightHandSide rhs(model_, *road_, applied.force_N);
+  integrator_.integrate(rhs, to_seconds(time_of(step)), to_seconds(time_of(step + 1)), x_.data());
+  ++step_;
+}
+
+}  // namespace qcar

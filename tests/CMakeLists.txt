@@ -1,0 +1,20 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(qcar_unit_tests
+  unit/actuator_test.cpp
+  unit/controller_test.cpp
+  unit/plant_test.cpp
+  unit/road_test.cpp
+  unit/scenario_test.cpp
+  unit/stability_test.cpp)
+target_link_libraries(qcar_unit_tests PRIVATE qcar_orchestrator qcar_warnings GTest::gtest_main)
+target_compile_definitions(qcar_unit_tests PRIVATE QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT 120)
+
+add_executable(qcar_cli_tests cli/cli_test.cpp)
+target_link_libraries(qcar_cli_tests PRIVATE qcar_warnings nlohmann_json::nlohmann_json GTest::gtest_main)
+target_compile_definitions(qcar_cli_tests PRIVATE
+  QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(qcar_cli_tests qcar)
+gtest_discover_tests(qcar_cli_tests PROPERTIES LABELS cli TIMEOUT 120)
