@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -200,9 +201,13 @@ void overlay_parsed(ScenarioValues& values, const std::string& text, const std::
   overlay_table(values, table, "", source_name);
 }
 
+// Shortest %g rendering that parses back to the same double.
 std::string format_double(double v) {
   char buffer[64];
-  std::snprintf(buffer, sizeof buffer, "%.17g", v);
+  for (int precision = 15; precision <= 17; ++precision) {
+    std::snprintf(buffer, sizeof buffer, "%.*g", precision, v);
+    if (std::strtod(buffer, nullptr) == v) break;
+  }
   std::string s = buffer;
   // Keep TOML's float type visible: 45 -> 45.0.
   if (std::isfinite(v) && s.find_first_of(".eE") == std::string::npos) s += ".0";

@@ -74,6 +74,7 @@ class BacksteppingController final : public Controller {
       z_.setZero();
       for (std::size_t j = 1; j <= delay_steps_; ++j) z_ += kernel_[j - 1] * history_.at(j);
     }
+    last_z_ = z_;
     const double u = gain_ * (transition_ * Eigen::Map<const Vector4>(x.state.data()) + z_);
     if (form_ == PredictorForm::kOde) {
       const double oldest = delay_steps_ > 0 ? history_.at(delay_steps_) : u;
@@ -100,7 +101,7 @@ class BacksteppingController final : public Controller {
     return sys;
   }
 
-  Vector4 predictor_state() const override { return z_; }
+  Vector4 predictor_state() const override { return last_z_; }
 
  private:
   RowVector4 gain_;
@@ -112,7 +113,8 @@ class BacksteppingController final : public Controller {
   CommandHistory history_;
   std::vector<Vector4> kernel_;
   Matrix4 transition_;
-  Vector4 z_ = Vector4::Zero();
+  Vector4 z_ = Vector4::Zero();       // z at the next step to command
+  Vector4 last_z_ = Vector4::Zero();  // z used by the last command
   std::unique_ptr<CvodeIntegrator> integrator_;
   std::int64_t next_step_ = 0;
 };

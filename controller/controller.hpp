@@ -24,7 +24,7 @@ class Controller {
   virtual ForceSample command(const SensorSample& sensor) = 0;
   // The control law as a discrete linear system from X_k to U_k.
   virtual DiscreteLinearSystem linear_model() const = 0;
-  // z_k of the last command (zero for laws without a predictor).
+  // z_k used by the last command (zero for laws without a predictor).
   virtual Vector4 predictor_state() const { return Vector4::Zero(); }
 };
 

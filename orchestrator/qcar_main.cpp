@@ -54,15 +54,19 @@ int margin(const ScenarioArgs& args, std::int64_t max_steps) {
   for (const auto& i : report.stable_intervals)
     std::printf(" [%lld, %lld]", static_cast<long long>(i.first_steps), static_cast<long long>(i.last_steps));
   std::printf(" steps\n");
+  if (!report.stable_intervals.empty()) {
+    const std::int64_t largest = report.stable_intervals.back().last_steps;
+    std::printf("largest stable actuator delay: %lld steps = %.6g s%s\n", static_cast<long long>(largest),
+                static_cast<double>(largest) * h, largest == max_steps ? " (or more: raise --max-delay-steps)" : "");
+  }
   if (report.around_scenario) {
     const auto& i = *report.around_scenario;
-    std::printf("largest stable actuator delay: %lld steps = %.6g s", static_cast<long long>(i.last_steps),
-                static_cast<double>(i.last_steps) * h);
-    if (i.last_steps == max_steps) std::printf(" (or more: raise --max-delay-steps)");
-    std::printf("\nsmallest stable actuator delay: %lld steps = %.6g s\n", static_cast<long long>(i.first_steps),
-                static_cast<double>(i.first_steps) * h);
+    std::printf("stable around the scenario's delay: %lld..%lld steps = %.6g..%.6g s\n",
+                static_cast<long long>(i.first_steps), static_cast<long long>(i.last_steps),
+                static_cast<double>(i.first_steps) * h, static_cast<double>(i.last_steps) * h);
   } else {
-    std::printf("the scenario's actuator delay is not stable\n");
+    std::printf("the scenario's actuator delay (%lld steps) is unstable\n",
+                static_cast<long long>(report.scenario_delay_steps));
   }
   if (s.controller.type == qcar::ControllerType::kSfc) {
     const auto c = qcar::continuous_sfc_delay_margin(s);
@@ -119,6 +123,15 @@ int main(int argc, char** argv) {
   auto* show = scen->add_subcommand("show", "Print the resolved scenario, defaults included, as TOML");
   add_scenario_args(show, show_args, false);
 
+  // CLI11 reports a mistyped subcommand only as "a subcommand is required".
+  if (argc > 1 && argv[1][0] != '-') {
+    bool known = false;
+    for (const auto* sub : app.get_subcommands({})) known = known || sub->get_name() == argv[1];
+    if (!known) {
+      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, margin or scenario)\n", argv[1]);
+      return kExitBadInput;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,1 +1,189 @@
+// Runs the real qcar binary: exit codes, messages, files and the paper's
+// qualitative results.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace {
+
+struct Result {
+  int exit_code;
+  std::string output;  // stdout and stderr
+};
+
+Result qcar(const std::string& args) {
+  const std::string command = std::string(QCAR_BIN) + " " + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return {-1, "popen failed"};
+  std::string output;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+}
+
+const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
+
+std::string out_dir(const std::string& name) { return ::testing::TempDir() + "/qcar_cli_" + name; }
+
+std::string read(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+nlohmann::json summary(const std::string& dir) { return nlohmann::json::parse(read(dir + "/summary.json")); }
+
+int count_lines(const std::string& text) {
+  int n = 0;
+  for (char c : text) n += c == '\n';
+  return n;
+}
+
+nlohmann::json simulate(const std::string& name, const std::string& sets) {
+  const std::string dir = out_dir(name);
+  const Result r = qcar("simulate " + kPaper + " " + sets + " --out " + dir);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  return summary(dir);
+}
+
+TEST(QcarSimulate, WritesTimeseriesAndSummary) {
+  const std::string dir = out_dir("paper");
+  const Result r = qcar("simulate " + kPaper + " --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("rms body acc"), std::string::npos);
+  const std::string csv = read(dir + "/timeseries.csv");
+  EXPECT_EQ(csv.substr(0, csv.find('\n')),
+            "t,road_disp,wheel_disp,body_disp,wheel_vel,body_vel,force_cmd,force_applied,body_acc,susp_travel,"
+            "tire_load");
+  EXPECT_EQ(count_lines(csv), 3002);  // header + rows k = 0..3000
+  EXPECT_NE(csv.find("\n3,"), std::string::npos) << "t = 3 s is the last row";
+  const auto s = summary(dir);
+  EXPECT_TRUE(s["complete"].get<bool>());
+  EXPECT_FALSE(s["diverged"].get<bool>());
+  EXPECT_TRUE(s["diverged_at"].is_null());
+  for (const char* m : {"rms_body_acc", "peak_body_disp", "peak_susp_travel", "rms_tire_load"})
+    EXPECT_GT(s["metrics"][m].get<double>(), 0.0) << m;
+  EXPECT_TRUE(s["stability"]["stable"].get<bool>());
+  EXPECT_EQ(s["scenario"]["vehicle"]["m2"].get<double>(), 320.0);
+  EXPECT_EQ(s["scenario"]["controller"]["type"].get<std::string>(), "dbc");
+  EXPECT_TRUE(s.contains("qcar_version"));
+}
+
+TEST(QcarSimulate, RunsAreByteIdentical) {
+  const Result a = qcar("simulate " + kPaper + " --out " + out_dir("repeat_a"));
+  const Result b = qcar("simulate " + kPaper + " --out " + out_dir("repeat_b"));
+  ASSERT_EQ(a.exit_code, 0);
+  ASSERT_EQ(b.exit_code, 0);
+  EXPECT_EQ(read(out_dir("repeat_a") + "/timeseries.csv"), read(out_dir("repeat_b") + "/timeseries.csv"));
+  EXPECT_EQ(read(out_dir("repeat_a") + "/summary.json"), read(out_dir("repeat_b") + "/summary.json"));
+}
+
+TEST(QcarSimulate, ReproducesThePapersQualitativeResults) {
+  const auto passive = simulate("passive", "--set controller.type=passive");
+  const auto sfc0 = simulate("sfc0", "--set controller.type=sfc --set actuator.delay=0");
+  const auto sfc35 = simulate("sfc35", "--set controller.type=sfc");
+  const auto dbc35 = simulate("dbc35", "--set controller.type=dbc");
+  auto metric = [](const nlohmann::json& s, const char* m) { return s["metrics"][m].get<double>(); };
+
+  // SFC without delay suppresses body motion.
+  EXPECT_TRUE(sfc0["stability"]["stable"].get<bool>());
+  EXPECT_LT(metric(sfc0, "peak_body_disp"), 0.5 * metric(passive, "peak_body_disp"));
+  EXPECT_LT(metric(sfc0, "rms_body_acc"), 0.5 * metric(passive, "rms_body_acc"));
+  // SFC with 35 ms grows without bound.
+  EXPECT_FALSE(sfc35["stability"]["stable"].get<bool>());
+  EXPECT_GT(metric(sfc35, "peak_body_disp"), 10 * metric(passive, "peak_body_disp"));
+  // DBC with 35 ms is stable and beats passive on both comfort and road holding.
+  EXPECT_TRUE(dbc35["stability"]["stable"].get<bool>());
+  EXPECT_FALSE(dbc35["diverged"].get<bool>());
+  EXPECT_LT(metric(dbc35, "rms_body_acc"), metric(passive, "rms_body_acc"));
+  EXPECT_LT(metric(dbc35, "rms_tire_load"), metric(passive, "rms_tire_load"));
+}
+
+TEST(QcarSimulate, DivergenceStopsCleanlyWithoutNaN) {
+  const std::string dir = out_dir("diverge");
+  const Result r =
+      qcar("simulate " + kPaper + " --set controller.type=sfc --set run.abort_above=0.1 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("DIVERGED"), std::string::npos);
+  const auto s = summary(dir);
+  EXPECT_TRUE(s["diverged"].get<bool>());
+  const double at = s["diverged_at"].get<double>();
+  EXPECT_GT(at, 0.0);
+  EXPECT_LT(at, 3.0);
+  const std::string csv = read(dir + "/timeseries.csv");
+  EXPECT_EQ(csv.find("nan"), std::string::npos);
+  EXPECT_EQ(csv.find("inf"), std::string::npos);
+  EXPECT_EQ(count_lines(csv), s["rows"].get<int>() + 1);
+}
+
+TEST(QcarSimulate, RecordEveryThinsRowsButNotMetrics) {
+  const auto full = simulate("every1", "");
+  const auto thinned = simulate("every10", "--set run.record_every=10");
+  const auto none = simulate("every0", "--set run.record_every=0");
+  EXPECT_EQ(count_lines(read(out_dir("every10") + "/timeseries.csv")), 302);
+  EXPECT_FALSE(std::ifstream(out_dir("every0") + "/timeseries.csv").good());
+  EXPECT_EQ(full["metrics"], thinned["metrics"]);
+  EXPECT_EQ(full["metrics"], none["metrics"]);
+}
+
+struct BadCommand {
+  const char* name;
+  std::string args;
+  std::string must_mention;
+};
+
+void PrintTo(const BadCommand& b, std::ostream* os) { *os << b.name; }
+
+class QcarRejects : public ::testing::TestWithParam<BadCommand> {};
+
+TEST_P(QcarRejects, WithExitCode2AndANamedCause) {
+  const Result r = qcar(GetParam().args);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find(GetParam().must_mention), std::string::npos) << r.output;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Table, QcarRejects,
+    ::testing::Values(
+        BadCommand{"UnknownKey", "simulate " + kPaper + " --set vehicle.mass=3 --out /tmp/qcar_x", "vehicle.mass"},
+        BadCommand{"WrongType", "simulate " + kPaper + " --set run.seed=abc --out /tmp/qcar_x", "run.seed"},
+        BadCommand{"DelayNotMultiple", "simulate " + kPaper + " --set actuator.delay=0.0005 --out /tmp/qcar_x",
+                   "actuator.delay"},
+        BadCommand{"NegativeMass", "simulate " + kPaper + " --set vehicle.m1=-45 --out /tmp/qcar_x", "vehicle.m1"},
+        BadCommand{"MissingScenario", "simulate /nonexistent.toml --out /tmp/qcar_x", "/nonexistent.toml"},
+        BadCommand{"MissingOut", "simulate " + kPaper, "--out"},
+        BadCommand{"NoSubcommand", "", "subcommand"},
+        BadCommand{"UnknownSubcommand", "fly", "fly"},
+        BadCommand{"MarginBadKey", "margin " + kPaper + " --set controller.kind=sfc", "controller.kind"}),
+    [](const auto& test) { return std::string(test.param.name); });
+
+TEST(QcarMargin, ReportsSfcDelayMargins) {
+  const Result r = qcar("margin " + kPaper + " --set controller.type=sfc --max-delay-steps 60");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("largest stable actuator delay"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("continuous SFC: crossover"), std::string::npos) << r.output;
+}
+
+TEST(QcarScenarioShow, PrintsEveryKeyResolved) {
+  const Result r = qcar("scenario show " + kPaper + " --set vehicle.m1=50");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("m1 = 50.0"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("[controller]"), std::string::npos);
+  EXPECT_NE(r.output.find("abort_above = 10.0"), std::string::npos);
+}
+
+TEST(QcarHelp, HasExamples) {
+  const Result r = qcar("--help");
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.output.find("Examples:"), std::string::npos);
+  EXPECT_NE(r.output.find("simulate"), std::string::npos);
+}
+
+}  // namespace

@@ -1,1 +1,90 @@
 #include <gtest/gtest.h>
+
+#include <complex>
+
+#include "common/linear.hpp"
+#include "plant/plant.hpp"
+#include "test_support.hpp"
+
+namespace qcar {
+namespace {
+
+using testing::scenario_with;
+
+// Open-loop CVODE at default tolerances must match the exact solution to this.
+constexpr double kOpenLoopTolerance_m = 1e-8;
+constexpr double kOpenLoopTolerance_m_per_s = 1e-7;
+constexpr double kStaticTolerance_m = 1e-9;
+
+TEST(QuarterCarPlant, OpenLoopStepResponseMatchesMatrixExponential) {
+  const Scenario s = scenario_with({"road.type=none", "plant.initial_state=[0.01, -0.02, 0.3, 0.1]"});
+  QuarterCarPlant plant(s);
+  const Vector4 x0(0.01, -0.02, 0.3, 0.1);
+  constexpr double kForce_N = 1000.0;
+  double worst_position = 0, worst_velocity = 0;
+  for (std::int64_t k = 0; k < s.run.steps(); ++k) {
+    plant.advance({k, k * s.run.step_ns, kForce_N});
+    // Reference straight from t = 0, not step by step: e^{At} x0 + Gamma(t) u.
+    const double t = to_seconds((k + 1) * s.run.step_ns);
+    const ZeroOrderHold exact = zero_order_hold(plant.model().a(), plant.model().b(), t);
+    const Vector4 expected = exact.phi * x0 + exact.gamma * kForce_N;
+    const Vector4 error = (plant.state() - expected).cwiseAbs();
+    worst_position = std::max({worst_position, error(0), error(1)});
+    worst_velocity = std::max({worst_velocity, error(2), error(3)});
+  }
+  EXPECT_LT(worst_position, kOpenLoopTolerance_m);
+  EXPECT_LT(worst_velocity, kOpenLoopTolerance_m_per_s);
+}
+
+TEST(QuarterCarPlant, StaticDeflectionUnderConstantRoadHeightIsEquilibrium) {
+  // Road steps up by H; a constant force F compresses nothing at the tire
+  // and stretches the suspension by F/k2: x1 = H, x2 = H + F/k2.
+  const Scenario s = scenario_with(
+      {"road.type=step", "road.height=0.05", "road.start=1", "run.duration=40", "run.step=0.005"});
+  QuarterCarPlant plant(s);
+  constexpr double kForce_N = 500.0;
+  for (std::int64_t k = 0; k < s.run.steps(); ++k) plant.advance({k, k * s.run.step_ns, kForce_N});
+  EXPECT_NEAR(plant.state()(0), 0.05, kStaticTolerance_m);
+  EXPECT_NEAR(plant.state()(1), 0.05 + kForce_N / s.vehicle.k2_N_per_m, kStaticTolerance_m);
+  EXPECT_NEAR(plant.state()(2), 0.0, kStaticTolerance_m);
+  EXPECT_NEAR(plant.state()(3), 0.0, kStaticTolerance_m);
+}
+
+TEST(QuarterCarPlant, RoadIsContinuousInsideTheStepNotSampled) {
+  // Steady state under a sine road equals the frequency response
+  // Im[(jw I - A)^{-1} W (a, j w a)^T e^{jwt}]. A road sampled once per
+  // step would be off by ~w h / 2 in phase, far above the tolerance.
+  const Scenario s = scenario_with({"road.type=sine", "road.amplitude=0.01", "road.wavelength=4", "road.start=0",
+                                    "run.duration=25", "run.step=0.01", "actuator.delay=0", "controller.model_delay=0"});
+  QuarterCarPlant plant(s);
+  const double w = 2 * 3.14159265358979323846 * s.vehicle.speed_m_per_s / 4.0;
+  using C = std::complex<double>;
+  const Eigen::Vector4cd response =
+      (C(0, w) * Eigen::Matrix4cd::Identity() - plant.model().a().cast<C>())
+          .partialPivLu()
+          .solve(plant.model().w().cast<C>() * Eigen::Vector2cd(C(0.01, 0), C(0, 0.01 * w)));
+  double worst = 0;
+  for (std::int64_t k = 0; k < s.run.steps(); ++k) {
+    plant.advance({k, k * s.run.step_ns, 0.0});
+    const double t = to_seconds((k + 1) * s.run.step_ns);
+    if (t < 20) continue;  // transients have decayed below 1e-12 by then
+    const Eigen::Vector4cd phasor = response * std::exp(C(0, w * t));
+    worst = std::max(worst, (plant.state() - phasor.imag()).head<2>().cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(worst, kOpenLoopTolerance_m);
+}
+
+TEST(QuarterCarModel, DerivedOutputsFollowTheirDefinitions) {
+  const Scenario s = scenario_with({});
+  const QuarterCarModel model(s.vehicle);
+  const Vector4 x(0.01, 0.03, -0.2, 0.5);
+  const RoadSample road{0.02, 0.4};
+  EXPECT_DOUBLE_EQ(model.body_acceleration(x, 100.0), (27000.0 * (0.01 - 0.03) + 935.0 * (-0.2 - 0.5) + 100.0) / 320.0);
+  EXPECT_DOUBLE_EQ(model.tire_load(x, road), 211180.0 * (0.02 - 0.01) + 20.0 * (0.4 + 0.2));
+  EXPECT_DOUBLE_EQ(QuarterCarModel::suspension_travel(x), 0.02);
+  // Body acceleration is the fourth row of the dynamics.
+  EXPECT_NEAR(model.body_acceleration(x, 100.0), model.derivatives(x, 100.0, road)(3), 1e-12);
+}
+
+}  // namespace
+}  // namespace qcar

@@ -1,1 +1,161 @@
 #include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "common/errors.hpp"
+#include "common/scenario.hpp"
+#include "test_support.hpp"
+
+namespace qcar {
+namespace {
+
+using testing::scenario_with;
+
+std::string write_file(const std::string& name, const std::string& text) {
+  const std::string path = ::testing::TempDir() + "/" + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+// Runs f, expects InputError, returns its message.
+template <typename F>
+std::string input_error(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no InputError thrown";
+  return "";
+}
+
+TEST(Scenario, DefaultsAreThePaperTableI) {
+  const Scenario s = scenario_with({});
+  EXPECT_EQ(s.vehicle.m1_kg, 45);
+  EXPECT_EQ(s.vehicle.m2_kg, 320);
+  EXPECT_EQ(s.vehicle.k1_N_per_m, 211180);
+  EXPECT_EQ(s.vehicle.k2_N_per_m, 27000);
+  EXPECT_EQ(s.vehicle.b1_Ns_per_m, 20);
+  EXPECT_EQ(s.vehicle.b2_Ns_per_m, 935);
+  EXPECT_EQ(s.vehicle.speed_m_per_s, 20);
+  EXPECT_EQ(s.run.step_ns, 1'000'000);
+  EXPECT_EQ(s.run.steps(), 3000);
+  EXPECT_EQ(s.actuator.delay_ns, 35'000'000);
+  EXPECT_EQ(s.controller.model_delay_ns, 35'000'000);
+  EXPECT_EQ(s.controller.gain, (std::array<double, 4>{-5000, -5000, -300, -15500}));
+}
+
+TEST(Scenario, PaperFileResolves) {
+  const Scenario s = load_scenario(testing::paper_scenario_path(), {});
+  EXPECT_EQ(s.controller.type, ControllerType::kDbc);
+  EXPECT_EQ(s.road.type, RoadType::kBump);
+  EXPECT_NE(s.values.entry("vehicle.m1").origin.find("paper.toml:"), std::string::npos);
+}
+
+TEST(Scenario, OverridesParseByTheKeysType) {
+  const Scenario s = scenario_with({"controller.type=sfc", "controller.gain=[1, 2, 3.5, 4]", "run.seed=42",
+                                    "vehicle.m1=50", "road.class=\"D\"", "road.type=iso8608"});
+  EXPECT_EQ(s.controller.type, ControllerType::kSfc);
+  EXPECT_EQ(s.controller.gain, (std::array<double, 4>{1, 2, 3.5, 4}));
+  EXPECT_EQ(s.run.seed, 42);
+  EXPECT_EQ(s.vehicle.m1_kg, 50);
+  EXPECT_EQ(s.road.iso_class, 'D');
+  EXPECT_EQ(s.values.entry("vehicle.m1").origin, "--set");
+}
+
+TEST(Scenario, TomlRenderingRoundTripsExactly) {
+  const Scenario original = scenario_with({"vehicle.m1=45.123456789012345", "run.step=0.0005", "road.type=sine"});
+  ScenarioValues reloaded;
+  load_toml_text(reloaded, to_toml(original.values), "rendered");
+  for (const auto& key : original.values.keys())
+    EXPECT_EQ(original.values.entry(key).value, reloaded.entry(key).value) << key;
+}
+
+struct BadInput {
+  const char* name;
+  std::vector<std::string> overrides;
+  std::vector<std::string> message_parts;  // each must appear in the error
+};
+
+void PrintTo(const BadInput& b, std::ostream* os) { *os << b.name; }
+
+class ScenarioRejects : public ::testing::TestWithParam<BadInput> {};
+
+TEST_P(ScenarioRejects, WithAMessageNamingTheKey) {
+  const auto& c = GetParam();
+  const std::string message = input_error([&] { scenario_with(c.overrides); });
+  for (const auto& part : c.message_parts) EXPECT_NE(message.find(part), std::string::npos) << message;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Table, ScenarioRejects,
+    ::testing::Values(
+        BadInput{"UnknownKey", {"vehicle.mass=3"}, {"unknown key 'vehicle.mass'", "m1"}},
+        BadInput{"UnknownSection", {"engine.power=3"}, {"unknown key 'engine.power'"}},
+        BadInput{"WrongType", {"vehicle.m1=heavy"}, {"vehicle.m1", "must be a number"}},
+        BadInput{"StringForNumberKey", {"vehicle.m1=\"45\""}, {"vehicle.m1", "must be a number"}},
+        BadInput{"FloatForInteger", {"run.seed=1.5"}, {"run.seed", "must be an integer"}},
+        BadInput{"NoEquals", {"vehicle.m1"}, {"expected key=value"}},
+        BadInput{"NegativeMass", {"vehicle.m2=-320"}, {"vehicle.m2 = -320.0", "must be > 0"}},
+        BadInput{"ZeroStiffness", {"vehicle.k1=0"}, {"vehicle.k1", "must be > 0"}},
+        BadInput{"NonFinite", {"vehicle.b2=nan"}, {"vehicle.b2", "finite"}},
+        BadInput{"InfiniteMass", {"vehicle.m1=inf"}, {"vehicle.m1", "finite"}},
+        BadInput{"DelayNotWholeSteps", {"actuator.delay=0.0355"}, {"actuator.delay = 0.0355", "run.step = 0.001"}},
+        BadInput{"ModelDelayNotWholeSteps",
+                 {"run.step=0.002", "actuator.delay=0.034", "controller.model_delay=0.035"},
+                 {"controller.model_delay = 0.035", "run.step = 0.002"}},
+        BadInput{"DurationNotWholeSteps", {"run.duration=0.0105"}, {"run.duration", "run.step"}},
+        BadInput{"UnknownRoad", {"road.type=gravel"}, {"road.type", "gravel", "bump"}},
+        BadInput{"GainWrongLength", {"controller.gain=[1, 2, 3]"}, {"controller.gain", "4 elements"}},
+        BadInput{"DelayBeyondBound", {"actuator.delay=100"}, {"actuator.delay", "<= 10"}},
+        BadInput{"CellsWithoutDelay", {"actuator.delay=0", "actuator.cells=10"}, {"actuator.cells"}},
+        BadInput{"CsvWithoutFile", {"road.type=csv"}, {"road.file", "needs a file"}},
+        BadInput{"CsvMissing", {"road.type=csv", "road.file=/nonexistent/road.csv"}, {"road.file", "cannot open"}},
+        BadInput{"RoadClass", {"road.class=Z"}, {"road.class", "one of"}}),
+    [](const auto& test) { return std::string(test.param.name); });
+
+TEST(Scenario, FileErrorsGiveFileAndLine) {
+  const std::string unknown = write_file("unknown.toml", "[run]\nstep = 0.001\n\n[vehicle]\nmass = 3\n");
+  std::string message = input_error([&] { load_scenario(unknown, {}); });
+  EXPECT_NE(message.find("unknown.toml:5"), std::string::npos) << message;
+  EXPECT_NE(message.find("vehicle.mass"), std::string::npos) << message;
+
+  const std::string bad_value = write_file("negative.toml", "[vehicle]\nm1 = 45\nm2 = -1\n");
+  message = input_error([&] { load_scenario(bad_value, {}); });
+  EXPECT_NE(message.find("negative.toml:3: vehicle.m2 = -1.0"), std::string::npos) << message;
+
+  const std::string syntax = write_file("syntax.toml", "[run]\nstep = = 1\n");
+  message = input_error([&] { load_scenario(syntax, {}); });
+  EXPECT_NE(message.find("syntax.toml:2"), std::string::npos) << message;
+
+  const std::string wrong_type = write_file("type.toml", "[controller]\ntype = 3\n");
+  message = input_error([&] { load_scenario(wrong_type, {}); });
+  EXPECT_NE(message.find("type.toml:2: controller.type must be a string"), std::string::npos) << message;
+
+  message = input_error([&] { load_scenario("/nonexistent.toml", {}); });
+  EXPECT_NE(message.find("/nonexistent.toml"), std::string::npos);
+}
+
+TEST(Scenario, CsvRoadErrorsNameFileAndLine) {
+  const auto csv_error = [](const std::string& name, const std::string& text) {
+    const std::string path = write_file(name, text);
+    return input_error([&] { scenario_with({"road.type=csv", "road.file=" + path}); });
+  };
+  EXPECT_NE(csv_error("decreasing.csv", "0,0\n5,1\n4,2\n").find("decreasing.csv:3"), std::string::npos);
+  EXPECT_NE(csv_error("nan.csv", "0,0\n5,nan\n").find("nan.csv:2"), std::string::npos);
+  EXPECT_NE(csv_error("empty.csv", "").find("no data rows"), std::string::npos);
+  EXPECT_NE(csv_error("one.csv", "distance,height\n0,0\n").find("at least 2 rows"), std::string::npos);
+  EXPECT_NE(csv_error("text.csv", "0,0\n1,abc\n").find("text.csv:2"), std::string::npos);
+  EXPECT_NE(csv_error("columns.csv", "0,0,0\n").find("expected 2"), std::string::npos);
+}
+
+TEST(Scenario, CsvPathIsRelativeToTheScenarioFile) {
+  const std::string dir = ::testing::TempDir();
+  write_file("relative_road.csv", "0,0\n10,0.1\n");
+  const std::string scenario = write_file("relative.toml", "[road]\ntype = \"csv\"\nfile = \"relative_road.csv\"\n");
+  const Scenario s = load_scenario(scenario, {});
+  EXPECT_EQ(s.road.csv_height_m, (std::vector<double>{0, 0.1}));
+}
+
+}  // namespace
+}  // namespace qcar

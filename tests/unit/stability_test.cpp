@@ -1,1 +1,97 @@
 #include <gtest/gtest.h>
+
+#include "orchestrator/in_process_transport.hpp"
+#include "orchestrator/lockstep.hpp"
+#include "orchestrator/stability.hpp"
+#include "test_support.hpp"
+
+namespace qcar {
+namespace {
+
+using testing::scenario_with;
+
+constexpr double kLiftedAgreement_m = 1e-8;  // lifted linear loop vs CVODE components
+const char* const kInitialState = "plant.initial_state=[0.01, 0.03, 0.0, 0.0]";
+
+// Peak |x2| over the last second of a road-free run, relative to the start.
+double late_body_amplitude(const Scenario& s) {
+  InProcessTransport transport(s);
+  double late = 0;
+  const auto outcome = run_lockstep(s.run, transport, [&](const StepRecord& r) {
+    if (r.sensor.time_ns >= s.run.duration_ns - kNanosPerSecond) late = std::max(late, std::abs(r.sensor.state[1]));
+  });
+  if (outcome.diverged) return INFINITY;
+  return late / 0.03;
+}
+
+TEST(Stability, SfcIsStableWithoutDelay) {
+  const Scenario s = scenario_with(
+      {"controller.type=sfc", "actuator.delay=0", "road.type=none", "run.duration=10", kInitialState});
+  EXPECT_TRUE(analyse_stability(s).stable);
+  EXPECT_LT(late_body_amplitude(s), 1e-3);
+}
+
+TEST(Stability, SfcIsUnstableWith35msDelay) {
+  const Scenario s = scenario_with({"controller.type=sfc", "actuator.delay=0.035", "road.type=none",
+                                    "run.duration=20", kInitialState});
+  const auto report = analyse_stability(s);
+  EXPECT_FALSE(report.stable);
+  EXPECT_GT(report.spectral_radius, 1.0);
+  EXPECT_GT(late_body_amplitude(s), 10.0) << "the response must grow";
+}
+
+TEST(Stability, DbcIsStableWith35msDelay) {
+  for (const char* form : {"controller.predictor=exact", "controller.predictor=ode"}) {
+    const Scenario s = scenario_with({"controller.type=dbc", "actuator.delay=0.035", "controller.model_delay=0.035",
+                                      "road.type=none", "run.duration=10", kInitialState, form});
+    EXPECT_TRUE(analyse_stability(s).stable);
+    EXPECT_LT(late_body_amplitude(s), 1e-3) << form;
+  }
+}
+
+TEST(Stability, LiftedLoopReproducesTheSimulatedComponents) {
+  // Mismatched delays, an upwind grid and a lag: every block of the lifted
+  // matrix is exercised, against the CVODE plant and the real components.
+  const Scenario s = scenario_with({"controller.type=dbc", "actuator.delay=0.02", "controller.model_delay=0.025",
+                                    "actuator.cells=30", "actuator.courant=0.8", "actuator.lag=0.004",
+                                    "road.type=none", "run.duration=1", kInitialState});
+  const Eigen::MatrixXd m = lifted_closed_loop(s);
+  Eigen::VectorXd xi = Eigen::VectorXd::Zero(m.rows());
+  xi.head<4>() = Eigen::Vector4d(0.01, 0.03, 0.0, 0.0);
+  InProcessTransport transport(s);
+  double worst = 0;
+  run_lockstep(s.run, transport, [&](const StepRecord& r) {
+    worst = std::max(worst, (Eigen::Map<const Eigen::Vector4d>(r.sensor.state.data()) - xi.head<4>())
+                                .head<2>()
+                                .cwiseAbs()
+                                .maxCoeff());
+    xi = m * xi;
+  });
+  EXPECT_LT(worst, kLiftedAgreement_m);
+}
+
+TEST(Stability, DiscreteSfcMarginMatchesContinuousDelayMargin) {
+  // The sampled loop adds about h/2 of delay through the hold; the whole-step
+  // margin must sit within two steps of the continuous one.
+  const Scenario s = scenario_with({"controller.type=sfc"});
+  const auto continuous = continuous_sfc_delay_margin(s);
+  ASSERT_TRUE(continuous.stable_without_delay);
+  ASSERT_TRUE(continuous.has_crossover);
+  const auto discrete = discrete_delay_margin(s, 60);
+  ASSERT_FALSE(discrete.stable_intervals.empty());
+  EXPECT_EQ(discrete.stable_intervals.front().first_steps, 0);
+  const double discrete_s = static_cast<double>(discrete.stable_intervals.front().last_steps) * 1e-3;
+  EXPECT_NEAR(discrete_s, continuous.delay_margin_s, 2e-3);
+  EXPECT_LT(continuous.delay_margin_s, 0.035) << "35 ms must exceed the SFC delay margin";
+}
+
+TEST(Stability, DbcToleratesItsModelledDelay) {
+  const Scenario s = scenario_with({"controller.type=dbc"});
+  const auto report = discrete_delay_margin(s, 80);
+  ASSERT_TRUE(report.around_scenario.has_value());
+  EXPECT_LE(report.around_scenario->first_steps, 35);
+  EXPECT_GE(report.around_scenario->last_steps, 35);
+}
+
+}  // namespace
+}  // namespace qcar
