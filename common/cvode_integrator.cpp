@@ -70,7 +70,6 @@ struct CvodeIntegrator::Impl {
   std::unique_ptr<_generic_SUNLinearSolver, SolverDeleter> solver;
   std::unique_ptr<void, CvodeDeleter> memory;
   CallbackData data;
-  bool initialised = false;
   Eigen::Index n = 0;
 };
 
@@ -96,7 +95,6 @@ CvodeIntegrator::CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSet
   check_flag(CVodeSetLinearSolver(mem, m.solver.get(), m.matrix.get()), "CVodeSetLinearSolver");
   check_flag(CVodeSetJacFn(mem, jacobian_callback), "CVodeSetJacFn");
   check_flag(CVodeSetMaxNumSteps(mem, settings.max_internal_steps), "CVodeSetMaxNumSteps");
-  m.initialised = true;
 }
 
 CvodeIntegrator::~CvodeIntegrator() = default;

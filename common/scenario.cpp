@@ -22,12 +22,11 @@ std::vector<KeySpec> build_key_table() {
   return {
       {"run.duration", ValueType::kFloat, 3.0, "s", "Simulated time T; rows are k = 0..T/h", 0, 1e5, true},
       {"run.step", ValueType::kFloat, 0.001, "s", "Lockstep period h", 1e-6, 1.0},
-      {"run.seed", ValueType::kInteger, std::int64_t{1}, "", "Seed of every random stream (iso8608 road)", 0,
-       9.007199254740992e15},
+      {"run.seed", ValueType::kInteger, std::int64_t{1}, "", "Seed of every random stream (iso8608 road)", 0, kInf},
       {"run.abort_above", ValueType::kFloat, 10.0, "m",
        "Stop cleanly and mark the run diverged when |x1| or |x2| exceeds this", 0, kInf, true},
       {"run.record_every", ValueType::kInteger, std::int64_t{1}, "rows",
-       "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, 1e12},
+       "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, kInf},
 
       {"vehicle.m1", ValueType::kFloat, 45.0, "kg", "Wheel (unsprung) mass", 0, kInf, true},
       {"vehicle.m2", ValueType::kFloat, 320.0, "kg", "Body (sprung) mass", 0, kInf, true},
@@ -48,7 +47,7 @@ std::vector<KeySpec> build_key_table() {
       {"road.type", ValueType::kString, std::string("bump"), "", "Road profile", -kInf, kInf, false, road_types},
       {"road.height", ValueType::kFloat, 0.05, "m", "bump/step height H", -10, 10},
       {"road.length", ValueType::kFloat, 5.0, "m", "bump/step length L", 0, 1e5, true},
-      {"road.start", ValueType::kFloat, 5.0, "m", "Road distance at t = 0 is -start", -1e6, 1e6},
+      {"road.start", ValueType::kFloat, 5.0, "m", "Distance to the road origin at t = 0: s = v t - start", -1e6, 1e6},
       {"road.amplitude", ValueType::kFloat, 0.01, "m", "sine amplitude", -10, 10},
       {"road.wavelength", ValueType::kFloat, 10.0, "m", "sine wavelength", 0, 1e5, true},
       {"road.class", ValueType::kString, std::string("C"), "", "iso8608 road class", -kInf, kInf, false,
@@ -103,10 +102,11 @@ std::string describe_allowed(const KeySpec& spec) {
     out << spec.array_length << " finite numbers";
     return out.str();
   }
-  out << (spec.min_exclusive ? "> " : ">= ") << format_value(spec.type == ValueType::kInteger
-                                                                 ? Value(static_cast<std::int64_t>(spec.min))
-                                                                 : Value(spec.min));
-  if (spec.max < kInf) out << " and <= " << format_value(Value(spec.max));
+  const auto bound = [&spec](double v) {
+    return format_value(spec.type == ValueType::kInteger ? Value(static_cast<std::int64_t>(v)) : Value(v));
+  };
+  out << (spec.min_exclusive ? "> " : ">= ") << bound(spec.min);
+  if (spec.max < kInf) out << " and <= " << bound(spec.max);
   if (spec.unit[0] != '\0') out << " " << spec.unit;
   return out.str();
 }
@@ -216,6 +216,12 @@ std::string format_double(double v) {
   return s;
 }
 
+std::string steps_text(double steps) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.6g", steps);
+  return buffer;
+}
+
 std::string quote(const std::string& s) {
   std::string out = "\"";
   for (char c : s) {
@@ -276,7 +282,7 @@ class Resolver {
       const auto& e = values_.entry(key);
       fail_value(e.origin, key, e.value,
                  "must be a whole number of run.step = " + format_value(values_.entry("run.step").value) +
-                     " s steps (" + format_double(seconds / to_seconds(step_ns)) + " steps)");
+                     " s steps (" + steps_text(seconds / to_seconds(step_ns)) + " steps)");
     }
     return ns;
   }
@@ -413,6 +419,26 @@ std::string format_value(const Value& value) {
   return std::visit(Formatter{}, value);
 }
 
+std::string key_reference_markdown() {
+  std::string out = "| key | type | default | unit | allowed | meaning |\n|---|---|---|---|---|---|\n";
+  for (const auto& spec : scenario_keys()) {
+    std::string allowed = spec.type == ValueType::kString && spec.choices.empty() ? "any" : describe_allowed(spec);
+    const std::string unit = spec.unit;
+    if (!unit.empty() && allowed.size() > unit.size() &&
+        allowed.compare(allowed.size() - unit.size(), unit.size(), unit) == 0)
+      allowed.erase(allowed.size() - unit.size() - 1);  // the unit has its own column
+    const char* type = spec.type == ValueType::kFloat     ? "float"
+                       : spec.type == ValueType::kInteger ? "integer"
+                       : spec.type == ValueType::kString  ? "string"
+                                                          : "float array";
+    std::string meaning;
+    for (const char* c = spec.description; *c; ++c) meaning += *c == '|' ? std::string("\\|") : std::string(1, *c);
+    out += std::string("| `") + spec.key + "` | " + type + " | `" + format_value(spec.default_value) + "` | " + unit +
+           " | " + allowed + " | " + meaning + " |\n";
+  }
+  return out;
+}
+
 std::string to_toml(const ScenarioValues& values) {
   std::string out;
   std::string section;
@@ -438,7 +464,6 @@ Scenario resolve(const ScenarioValues& values) {
   if (std::abs(step_s * 1e9 - static_cast<double>(s.run.step_ns)) > 1e-6)
     fail_value(r.entry("run.step").origin, "run.step", r.entry("run.step").value,
                "must be a whole number of nanoseconds");
-  r.number("run.duration");
   s.run.duration_ns = r.whole_steps("run.duration", s.run.step_ns);
   s.run.seed = r.integer("run.seed");
   s.run.abort_above_m = r.number("run.abort_above");
@@ -472,7 +497,6 @@ Scenario resolve(const ScenarioValues& values) {
     fail_value(r.entry("road.n_max").origin, "road.n_max", r.entry("road.n_max").value,
                "must be greater than road.n_min = " + format_value(r.entry("road.n_min").value));
   s.road.seed = static_cast<std::uint64_t>(s.run.seed);
-  r.text("road.file");
   if (s.road.type == RoadType::kCsv) load_road_csv(s.road, values);
 
   s.actuator.delay_ns = r.whole_steps("actuator.delay", s.run.step_ns);

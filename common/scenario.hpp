@@ -68,6 +68,9 @@ void load_toml_text(ScenarioValues& values, const std::string& text, const std::
 // Applies one "key=value" override.
 void apply_override(ScenarioValues& values, const std::string& assignment);
 
+// The key table as a Markdown table: key, type, default, unit, allowed, meaning.
+std::string key_reference_markdown();
+
 // Round-trip exact TOML rendering of every key (defaults included).
 std::string to_toml(const ScenarioValues& values);
 std::string format_value(const Value& value);

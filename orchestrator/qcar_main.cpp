@@ -122,6 +122,7 @@ int main(int argc, char** argv) {
   scen->require_subcommand(1);
   auto* show = scen->add_subcommand("show", "Print the resolved scenario, defaults included, as TOML");
   add_scenario_args(show, show_args, false);
+  auto* keys = scen->add_subcommand("keys", "Print every scenario key: type, default, unit, allowed range, meaning");
 
   // CLI11 reports a mistyped subcommand only as "a subcommand is required".
   if (argc > 1 && argv[1][0] != '-') {
@@ -143,6 +144,10 @@ int main(int argc, char** argv) {
     if (sim->parsed()) return simulate(sim_args, out_dir);
     if (mar->parsed()) return margin(margin_args, max_steps);
     if (show->parsed()) return show_scenario(show_args);
+    if (keys->parsed()) {
+      std::cout << qcar::key_reference_markdown();
+      return 0;
+    }
   } catch (const qcar::InputError& e) {
     std::fprintf(stderr, "qcar: error: %s\n", e.what());
     return kExitBadInput;

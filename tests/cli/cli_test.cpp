@@ -187,3 +187,16 @@ TEST(QcarHelp, HasExamples) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(QcarScenarioKeys, DocumentationMatchesTheValidatorsTable) {
+  const Result r = qcar("scenario keys");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("| `actuator.delay` | float | `0.035` | s |"), std::string::npos) << r.output;
+  const std::string doc = read(std::string(QCAR_SOURCE_DIR) + "/docs/scenario-keys.md");
+  EXPECT_NE(doc.find(r.output), std::string::npos)
+      << "docs/scenario-keys.md is stale: regenerate it from `qcar scenario keys`";
+}
+
+}  // namespace

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Installs the dependencies, builds, and runs the paper's four cases of
+# scenarios/paper.toml into out/paper/<case>/ (timeseries.csv, summary.json).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash deploy/install-deps.sh
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+cmake --build build -j2
+
+run_case() {
+  local name=$1; shift
+  echo "== ${name}"
+  ./build/bin/qcar simulate scenarios/paper.toml "$@" --out "out/paper/${name}"
+}
+run_case passive --set controller.type=passive
+run_case sfc-no-delay --set controller.type=sfc --set actuator.delay=0
+run_case sfc-35ms --set controller.type=sfc
+run_case dbc-35ms --set controller.type=dbc
