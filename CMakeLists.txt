@@ -15,6 +15,7 @@ find_package(SUNDIALS 6 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(CycloneDDS REQUIRED)
 
 add_library(qcar_warnings INTERFACE)
 target_compile_options(qcar_warnings INTERFACE
@@ -23,10 +24,12 @@ target_compile_options(qcar_warnings INTERFACE
 configure_file(common/qcar_version.hpp.in ${PROJECT_BINARY_DIR}/generated/qcar_version.hpp @ONLY)
 
 add_subdirectory(common)
+add_subdirectory(idl)
 add_subdirectory(plant)
 add_subdirectory(actuator)
 add_subdirectory(controller)
 add_subdirectory(orchestrator)
+add_subdirectory(dds)
 
 if(QCAR_BUILD_TESTS)
   enable_testing()

@@ -1,4 +1,5 @@
 add_library(qcar_orchestrator STATIC
+  child_processes.cpp
   in_process_transport.cpp
   lockstep.cpp
   recorder.cpp
@@ -9,4 +10,4 @@ target_link_libraries(qcar_orchestrator
   PRIVATE qcar_warnings nlohmann_json::nlohmann_json)
 
 add_executable(qcar qcar_main.cpp)
-target_link_libraries(qcar PRIVATE qcar_orchestrator qcar_warnings CLI11::CLI11)
+target_link_libraries(qcar PRIVATE qcar_orchestrator qcar_dds qcar_warnings CLI11::CLI11)

@@ -9,6 +9,7 @@
 
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
+#include "dds/distributed_run.hpp"
 #include "orchestrator/simulate.hpp"
 #include "orchestrator/stability.hpp"
 #include "qcar_version.hpp"
@@ -40,6 +41,24 @@ int simulate(const ScenarioArgs& args, const std::string& out_dir) {
   std::printf("  wrote %s/summary.json%s in %.3f s\n", out_dir.c_str(),
               scenario.run.record_every > 0 ? " and timeseries.csv" : "", wall);
   return summary.complete ? 0 : kExitRunFailed;
+}
+
+int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
+  const qcar::Scenario scenario = qcar::load_scenario(args.path, args.overrides);
+  const auto result = qcar::dds::run_distributed(scenario, request);
+  std::cout << qcar::human_summary(scenario, result.summary);
+  if (const auto& d = result.summary.distributed) {
+    std::printf("  run               %s, %zu participants\n", d->run_name.c_str(), d->participants.size());
+    std::printf("  wall time         %.3f s, %.1f us per step\n", d->wall_time_s, d->wall_time_per_step_us);
+    for (const auto& [link, l] : d->link_latency)
+      if (l.count > 0)
+        std::printf("  %-8s latency  median %.1f us, p99 %.1f us, max %.1f us\n", link.c_str(), l.median_us,
+                    l.p99_us, l.max_us);
+  }
+  std::printf("  wrote %s/summary.json%s\n", request.out_dir.c_str(),
+              scenario.run.record_every > 0 ? " and timeseries.csv" : "");
+  if (result.signal != 0) return 128 + result.signal;
+  return result.summary.complete ? 0 : kExitRunFailed;
 }
 
 int margin(const ScenarioArgs& args, std::int64_t max_steps) {
@@ -95,7 +114,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.footer(
       "Examples:\n"
-      "  qcar simulate scenarios/paper.toml --out out/dbc\n"
+      "  qcar run scenarios/paper.toml --out out/dbc          # four processes over DDS\n"
+      "  qcar simulate scenarios/paper.toml --out out/dbc     # the same, in one process\n"
       "  qcar simulate scenarios/paper.toml --set controller.type=sfc --set actuator.delay=0 --out out/sfc0\n"
       "  qcar margin scenarios/paper.toml --set controller.type=sfc\n"
       "  qcar scenario show scenarios/paper.toml\n"
@@ -107,6 +127,34 @@ int main(int argc, char** argv) {
   add_scenario_args(sim, sim_args, true);
   sim->add_option("--out", out_dir, "Output directory for timeseries.csv and summary.json")->required();
   sim->footer("Example:\n  qcar simulate scenarios/paper.toml --set controller.predictor=ode --out out/dbc-ode");
+
+  ScenarioArgs run_args;
+  qcar::dds::RunRequest run_request;
+  auto* runc = app.add_subcommand("run", "Run plant, actuator and controller as separate processes over DDS");
+  add_scenario_args(runc, run_args, true);
+  runc->add_option("--out", run_request.out_dir, "Output directory for timeseries.csv, summary.json and logs/")
+      ->required();
+  runc->add_flag("--attach", run_request.attach,
+                 "Start no participants: wait for qcar-plant, qcar-controller and qcar-actuator (or your own) "
+                 "started elsewhere with the same --run");
+  runc->add_option("--run", run_request.dds.run_name,
+                   "Run name (DDS partition qcar.NAME); default: unique per run, or 'qcar' with --attach");
+  runc->add_option("--domain", run_request.dds.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
+  runc->add_option("--dds-config", run_request.dds.dds_config,
+                   "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
+  runc->add_option("--discovery-timeout", run_request.dds.discovery_timeout_s,
+                   "Seconds to wait for every participant to be ready")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  runc->add_option("--step-timeout", run_request.dds.step_timeout_s, "Seconds to wait for any one reply in a step")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  runc->footer(
+      "Examples:\n"
+      "  qcar run scenarios/paper.toml --out out/dbc\n"
+      "  qcar run scenarios/paper.toml --set controller.type=sfc --out out/sfc\n"
+      "  qcar-plant --run lab1 & qcar-actuator --run lab1 & my-controller --run lab1 &\n"
+      "  qcar run scenarios/paper.toml --attach --run lab1 --discovery-timeout 60 --out out/lab1");
 
   ScenarioArgs margin_args;
   std::int64_t max_steps = 200;
@@ -129,7 +177,7 @@ int main(int argc, char** argv) {
     bool known = false;
     for (const auto* sub : app.get_subcommands({})) known = known || sub->get_name() == argv[1];
     if (!known) {
-      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, margin or scenario)\n", argv[1]);
+      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, margin or scenario)\n", argv[1]);
       return kExitBadInput;
     }
   }
@@ -142,6 +190,7 @@ int main(int argc, char** argv) {
 
   try {
     if (sim->parsed()) return simulate(sim_args, out_dir);
+    if (runc->parsed()) return run(run_args, run_request);
     if (mar->parsed()) return margin(margin_args, max_steps);
     if (show->parsed()) return show_scenario(show_args);
     if (keys->parsed()) {

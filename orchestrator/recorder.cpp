@@ -1,5 +1,6 @@
 #include "orchestrator/recorder.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -86,6 +87,18 @@ void RunRecorder::finish(const RunSummary& summary) {
   std::filesystem::rename(temp, path);
 }
 
+LatencyStats latency_stats(std::vector<std::int64_t> ns) {
+  LatencyStats s;
+  s.count = static_cast<std::int64_t>(ns.size());
+  if (ns.empty()) return s;
+  std::sort(ns.begin(), ns.end());
+  const auto at = [&](double q) { return static_cast<double>(ns[static_cast<std::size_t>(q * static_cast<double>(ns.size() - 1))]) / 1e3; };
+  s.median_us = at(0.5);
+  s.p99_us = at(0.99);
+  s.max_us = static_cast<double>(ns.back()) / 1e3;
+  return s;
+}
+
 std::string summary_json(const Scenario& scenario, const RunSummary& s) {
   nlohmann::ordered_json j;
   j["qcar_version"] = QCAR_VERSION;
@@ -103,8 +116,21 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
   j["stability"] = {{"spectral_radius", s.stability.spectral_radius},
                     {"stable", s.stability.stable},
                     {"lifted_states", s.stability.lifted_states}};
-  j["solver"] = {{"plant_rhs_evaluations_per_step", s.plant_rhs_evaluations_per_step}};
   j["scenario"] = scenario_json(scenario.values);
+  if (s.distributed) {
+    const DistributedReport& d = *s.distributed;
+    auto& participants = j["participants"] = nlohmann::ordered_json::array();
+    for (const auto& p : d.participants)
+      participants.push_back({{"name", p.role}, {"host", p.host}, {"pid", p.pid}, {"guid", p.guid}});
+    auto& transport = j["transport"];
+    transport["run_name"] = d.run_name;
+    transport["run_id"] = d.run_id;
+    transport["wall_time_s"] = d.wall_time_s;
+    transport["wall_time_per_step_us"] = d.wall_time_per_step_us;
+    auto& links = transport["latency_us"] = nlohmann::ordered_json::object();
+    for (const auto& [name, l] : d.link_latency)
+      links[name] = {{"samples", l.count}, {"median", l.median_us}, {"p99", l.p99_us}, {"max", l.max_us}};
+  }
   return j.dump(2);
 }
 

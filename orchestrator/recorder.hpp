@@ -8,6 +8,8 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "common/scenario.hpp"
 #include "orchestrator/lockstep.hpp"
@@ -27,13 +29,35 @@ struct RunMetrics {
   double rms_tire_load = 0;     // N, dynamic tire load
 };
 
+struct LatencyStats {
+  std::int64_t count = 0;
+  double median_us = 0, p99_us = 0, max_us = 0;
+};
+LatencyStats latency_stats(std::vector<std::int64_t> samples_ns);
+
+struct ParticipantInfo {
+  std::string role, host, guid;
+  std::int64_t pid = 0;
+};
+
+// Wall-clock facts of a distributed run; kept in their own sections of
+// summary.json ("participants", "transport") so the rest stays deterministic.
+struct DistributedReport {
+  std::string run_name;
+  std::uint64_t run_id = 0;
+  std::vector<ParticipantInfo> participants;
+  std::vector<std::pair<std::string, LatencyStats>> link_latency;  // link name, stats
+  double wall_time_s = 0;
+  double wall_time_per_step_us = 0;
+};
+
 struct RunSummary {
   bool complete = false;
   std::string error;  // empty when complete
   LockstepOutcome outcome;
   RunMetrics metrics;
   StabilityReport stability;
-  double plant_rhs_evaluations_per_step = 0;
+  std::optional<DistributedReport> distributed;
 };
 
 class RunRecorder {

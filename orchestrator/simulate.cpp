@@ -7,24 +7,25 @@
 
 namespace qcar {
 
-RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir) {
-  RunRecorder recorder(scenario, out_dir);
+RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder) {
   RunSummary summary;
   summary.stability = analyse_stability(scenario);
   try {
-    InProcessTransport transport(scenario);
     summary.outcome = run_lockstep(scenario.run, transport, [&](const StepRecord& row) { recorder.record(row); });
     summary.complete = true;
-    const auto stats = transport.plant().statistics();
-    if (stats.intervals > 0)
-      summary.plant_rhs_evaluations_per_step =
-          static_cast<double>(stats.rhs_evaluations) / static_cast<double>(stats.intervals);
   } catch (const std::exception& e) {
     summary.complete = false;
     summary.error = e.what();
     summary.outcome.rows = recorder.metrics().rows;
   }
   summary.metrics = recorder.metrics();
+  return summary;
+}
+
+RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir) {
+  RunRecorder recorder(scenario, out_dir);
+  InProcessTransport transport(scenario);
+  RunSummary summary = execute_run(scenario, transport, recorder);
   recorder.finish(summary);
   return summary;
 }

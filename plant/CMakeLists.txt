@@ -3,3 +3,6 @@ add_library(qcar_plant STATIC
   quarter_car.cpp
   road.cpp)
 target_link_libraries(qcar_plant PUBLIC qcar_common PRIVATE qcar_warnings)
+
+add_executable(qcar-plant plant_node.cpp)
+target_link_libraries(qcar-plant PRIVATE qcar_dds qcar_warnings)

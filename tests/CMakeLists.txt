@@ -18,3 +18,11 @@ target_compile_definitions(qcar_cli_tests PRIVATE
   QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(qcar_cli_tests qcar)
 gtest_discover_tests(qcar_cli_tests PROPERTIES LABELS cli TIMEOUT 120)
+
+add_executable(qcar_integration_tests integration/distributed_test.cpp)
+target_link_libraries(qcar_integration_tests PRIVATE qcar_orchestrator qcar_warnings nlohmann_json::nlohmann_json
+                                                     GTest::gtest_main)
+target_compile_definitions(qcar_integration_tests PRIVATE
+  QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(qcar_integration_tests qcar qcar-plant qcar-controller qcar-actuator)
+gtest_discover_tests(qcar_integration_tests PROPERTIES LABELS integration TIMEOUT 180)

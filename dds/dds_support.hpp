@@ -1,0 +1,125 @@
+// Thin C++ layer over the Cyclone DDS C API, shared by the nodes and the
+// orchestrator:
+//   - DdsError: a failing call, named, with dds_strretcode(-rc);
+//   - Participant: the one owning handle (dds_delete frees its children),
+//     created on the project's loopback configuration unless another is given;
+//   - one QoS function per topic role;
+//   - Waiter: a waitset whose wait always has a deadline;
+//   - take_all(): drains a reader through a loan.
+#pragma once
+
+#include <dds/dds.h>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "qcar.h"
+
+namespace qcar::dds {
+
+class DdsError : public std::runtime_error {
+ public:
+  DdsError(const std::string& call, dds_return_t rc);
+};
+
+dds_return_t check(dds_return_t rc, const char* call);
+
+// Topic names; the type names are what idlc gives them (qcar::RunConfig, ...).
+inline constexpr const char* kRunConfigTopic = "qcar_run_config";
+inline constexpr const char* kStepGrantTopic = "qcar_step_grant";
+inline constexpr const char* kSensorTopic = "qcar_sensor";
+inline constexpr const char* kForceCommandTopic = "qcar_force_command";
+inline constexpr const char* kAppliedForceTopic = "qcar_applied_force";
+inline constexpr const char* kStatusTopic = "qcar_status";
+
+// The compiled-in default: interface lo, no multicast, unicast peer
+// 127.0.0.1, automatic participant index, 1 s participant lease.
+const char* loopback_config_xml();
+
+// Which configuration to use: the option if given, else $QCAR_DDS_CONFIG,
+// else the loopback default. A path becomes a file:// URI.
+std::string select_config(const std::string& option);
+
+// Partition that isolates one run: "qcar.<run name>".
+std::string partition_for(const std::string& run_name);
+
+struct QosDeleter {
+  void operator()(dds_qos_t* q) const { dds_delete_qos(q); }
+};
+using Qos = std::unique_ptr<dds_qos_t, QosDeleter>;
+
+Qos lockstep_qos();    // reliable, keep-all, volatile
+Qos run_config_qos();  // reliable, transient-local, keep-last 1
+Qos status_qos();      // reliable, transient-local, keep-all (bounded durability history)
+Qos partition_qos(const std::string& partition);
+
+class Participant {
+ public:
+  Participant(dds_domainid_t domain, const std::string& config, const std::string& partition);
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  dds_entity_t handle() const { return participant_; }
+  std::string guid() const;  // 32 hex digits
+
+  dds_entity_t topic(const dds_topic_descriptor_t* type, const char* name);
+  dds_entity_t writer(dds_entity_t topic, const dds_qos_t* qos);
+  dds_entity_t reader(dds_entity_t topic, const dds_qos_t* qos);
+
+ private:
+  dds_entity_t participant_ = 0;
+  dds_entity_t publisher_ = 0;
+  dds_entity_t subscriber_ = 0;
+};
+
+// Waits on a waitset; every attached entity is named by a token.
+class Waiter {
+ public:
+  explicit Waiter(const Participant& participant);
+  ~Waiter();
+  Waiter(const Waiter&) = delete;
+  Waiter& operator=(const Waiter&) = delete;
+
+  void attach_data(dds_entity_t reader);                      // any sample state
+  void attach_status(dds_entity_t entity, uint32_t mask);     // e.g. DDS_SUBSCRIPTION_MATCHED_STATUS
+  void attach_guard(dds_entity_t guard);
+  // Blocks until something triggers or the relative timeout passes; returns
+  // false on timeout.
+  bool wait(dds_duration_t timeout);
+
+ private:
+  dds_entity_t waitset_;
+  std::vector<dds_entity_t> conditions_;
+};
+
+// Takes every available sample of type T, calling f for each valid one.
+template <typename T, typename F>
+void take_all(dds_entity_t reader, F&& f) {
+  constexpr int kBatch = 64;
+  void* samples[kBatch];
+  dds_sample_info_t infos[kBatch];
+  for (;;) {
+    samples[0] = nullptr;  // loan
+    const dds_return_t n = dds_take(reader, samples, infos, kBatch, kBatch);
+    check(n, "dds_take");
+    for (dds_return_t i = 0; i < n; ++i)
+      if (infos[i].valid_data) f(*static_cast<const T*>(samples[i]), infos[i]);
+    if (n > 0) dds_return_loan(reader, samples, n);
+    if (n < kBatch) return;
+  }
+}
+
+int32_t publication_matched(dds_entity_t writer);
+int32_t subscription_matched(dds_entity_t reader);
+
+// Wall clock, ns since the epoch, as carried in send_time_ns.
+inline int64_t wall_clock_ns() { return dds_time(); }
+
+std::string host_name();
+
+}  // namespace qcar::dds

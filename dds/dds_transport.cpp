@@ -1,0 +1,236 @@
+#include "dds/dds_transport.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "dds/signals.hpp"
+#include "dds/wire.hpp"
+
+namespace qcar::dds {
+namespace {
+
+constexpr std::int32_t kRoles[] = {qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR};
+
+std::uint64_t fresh_run_id() {
+  std::random_device device;
+  std::uint64_t id = 0;
+  while (id == 0) id = (static_cast<std::uint64_t>(device()) << 32) ^ device();
+  return id;
+}
+
+std::string hex_guid(const std::uint8_t* v) {
+  char hex[33];
+  for (int i = 0; i < 16; ++i) std::snprintf(hex + 2 * i, 3, "%02x", v[i]);
+  return hex;
+}
+
+}  // namespace
+
+RunInterrupted::RunInterrupted(int sig)
+    : std::runtime_error("interrupted by " + std::string(sig == 2 ? "SIGINT" : sig == 15 ? "SIGTERM" : "a signal")),
+      signal(sig) {}
+
+DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& options,
+                           std::function<void()> on_wake)
+    : scenario_(scenario),
+      options_(options),
+      on_wake_(std::move(on_wake)),
+      run_id_(fresh_run_id()),
+      participant_(options.domain, select_config(options.dds_config), partition_for(options.run_name)),
+      waiter_(participant_),
+      guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
+  const Qos lockstep = lockstep_qos();
+  config_writer_ =
+      participant_.writer(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  grant_writer_ = participant_.writer(participant_.topic(&qcar_StepGrant_desc, kStepGrantTopic), lockstep.get());
+  status_reader_ =
+      participant_.reader(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
+  sensor_reader_ = participant_.reader(participant_.topic(&qcar_SensorSample_desc, kSensorTopic), lockstep.get());
+  command_reader_ =
+      participant_.reader(participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic), lockstep.get());
+  applied_reader_ =
+      participant_.reader(participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
+  for (dds_entity_t r : {status_reader_, sensor_reader_, command_reader_, applied_reader_}) {
+    waiter_.attach_data(r);
+    if (r != status_reader_) waiter_.attach_status(r, DDS_SUBSCRIPTION_MATCHED_STATUS);
+  }
+  waiter_.attach_status(grant_writer_, DDS_PUBLICATION_MATCHED_STATUS);
+  waiter_.attach_guard(guard_);
+}
+
+DdsTransport::~DdsTransport() = default;
+
+void DdsTransport::publish_config() {
+  const std::string toml = to_toml(scenario_.values);
+  qcar_RunConfig c{};
+  c.run_id = run_id_;
+  c.seq_no = 1;
+  c.send_time_ns = wall_clock_ns();
+  c.step_ns = scenario_.run.step_ns;
+  c.last_step = scenario_.run.steps();
+  c.scenario_toml = const_cast<char*>(toml.c_str());
+  check(dds_write(config_writer_, &c), "dds_write(run config)");
+}
+
+void DdsTransport::poll() {
+  take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
+    if (s.run_id != run_id_) return;
+    Status& st = statuses_[s.role];
+    st.state = s.state;
+    st.at_step = s.at_step;
+    st.message = s.message;
+    st.info = {role_name(s.role), s.host, hex_guid(s.guid), s.pid};
+  });
+  take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
+    if (s.run_id != run_id_) return;
+    sensors_.emplace(s.sample_step, from_wire(s));
+    if (s.input_latency_ns >= 0) applied_link_ns_.push_back(s.input_latency_ns);
+  });
+  take_all<qcar_ForceSample>(command_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
+    if (s.run_id != run_id_) return;
+    commands_.emplace(s.sample_step, from_wire(s));
+    sensor_link_ns_.push_back(s.input_latency_ns);
+  });
+  take_all<qcar_ForceSample>(applied_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
+    if (s.run_id != run_id_) return;
+    applied_.emplace(s.sample_step, from_wire(s));
+    command_link_ns_.push_back(s.input_latency_ns);
+  });
+  for (const auto& [role, st] : statuses_) {
+    if (st.state == qcar_STATE_ERROR)
+      throw RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
+                       std::to_string(st.at_step) + ": " + st.message);
+    if (st.state == qcar_STATE_EXITING && !finishing_)
+      throw RunAborted(std::string("the ") + role_name(role) + " left the run at step " + std::to_string(st.at_step) +
+                       (st.message.empty() ? "" : ": " + st.message));
+  }
+  publication_matched(grant_writer_);  // resets the status trigger
+  const std::pair<dds_entity_t, std::int32_t> producers[] = {
+      {sensor_reader_, qcar_ROLE_PLANT}, {command_reader_, qcar_ROLE_CONTROLLER}, {applied_reader_, qcar_ROLE_ACTUATOR}};
+  for (const auto& [reader, role] : producers) {
+    if (subscription_matched(reader) < 1 && running_ && !finishing_)
+      throw RunAborted(std::string("lost the ") + role_name(role) + " at step " + std::to_string(current_step_) +
+                       " (its writer is gone: the process died or left)");
+  }
+}
+
+void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what) {
+  const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(timeout_s * 1e9);
+  for (;;) {
+    poll();
+    if (done()) return;
+    const dds_time_t now = dds_time();
+    if (now >= deadline) {
+      char seconds[32];
+      std::snprintf(seconds, sizeof seconds, "%.3g", timeout_s);
+      throw RunAborted("timed out after " + std::string(seconds) + " s " + what);
+    }
+    waiter_.wait(deadline - now);
+    bool triggered = false;
+    dds_take_guardcondition(guard_, &triggered);
+    if (terminating_signal() != 0) throw RunInterrupted(terminating_signal());
+    if (on_wake_) on_wake_();
+  }
+}
+
+void DdsTransport::await_participants() {
+  auto missing = [&] {
+    std::string names;
+    for (std::int32_t role : kRoles) {
+      const auto it = statuses_.find(role);
+      if (it != statuses_.end() && it->second.state == qcar_STATE_READY) continue;
+      names += std::string(names.empty() ? "" : ", ") + "qcar-" + role_name(role) +
+               (it == statuses_.end() ? " (never seen)" : " (joined, waiting for its peers)");
+    }
+    return names;
+  };
+  const auto ready = [&] { return missing().empty() && publication_matched(grant_writer_) >= 3; };
+  try {
+    wait_for(ready, options_.discovery_timeout_s, "for the participants of run '" + options_.run_name + "'");
+  } catch (const RunAborted& e) {
+    const std::string who = missing();
+    throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));
+  }
+  running_ = true;
+  started_ns_ = wall_clock_ns();
+}
+
+void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step) {
+  qcar_StepGrant g{};
+  g.run_id = run_id_;
+  g.grant_step = step;
+  g.sim_time_ns = step * scenario_.run.step_ns;
+  g.seq_no = ++grant_seq_;
+  g.send_time_ns = wall_clock_ns();
+  g.role = role;
+  g.action = action;
+  g.input_step = input_step;
+  check(dds_write(grant_writer_, &g), "dds_write(step grant)");
+}
+
+SensorSample DdsTransport::plant_sample(std::int64_t step) {
+  current_step_ = step;
+  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, step, -1);
+  wait_for([&] { return sensors_.count(step) > 0; }, options_.step_timeout_s,
+           "waiting for the plant's sensor sample of step " + std::to_string(step));
+  const SensorSample s = sensors_.at(step);
+  sensors_.erase(sensors_.begin(), sensors_.upper_bound(step));
+  return s;
+}
+
+ForceSample DdsTransport::controller_command(const SensorSample& sensor) {
+  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, sensor.step);
+  wait_for([&] { return commands_.count(current_step_) > 0; }, options_.step_timeout_s,
+           "waiting for the controller's command of step " + std::to_string(current_step_));
+  const ForceSample c = commands_.at(current_step_);
+  commands_.erase(commands_.begin(), commands_.upper_bound(current_step_));
+  return c;
+}
+
+ForceSample DdsTransport::actuator_apply(const ForceSample& command) {
+  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, command.step);
+  wait_for([&] { return applied_.count(current_step_) > 0; }, options_.step_timeout_s,
+           "waiting for the actuator's applied force of step " + std::to_string(current_step_));
+  const ForceSample a = applied_.at(current_step_);
+  applied_.erase(applied_.begin(), applied_.upper_bound(current_step_));
+  return a;
+}
+
+void DdsTransport::plant_advance(const ForceSample& applied) {
+  // Not awaited: the next sensor sample can only follow the advance.
+  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, current_step_, applied.step);
+}
+
+void DdsTransport::finish() {
+  finished_ns_ = wall_clock_ns();
+  finishing_ = true;
+  for (std::int32_t role : kRoles) grant(role, qcar_ACTION_END, current_step_ + 1, -1);
+  const auto all_exited = [&] {
+    for (std::int32_t role : kRoles) {
+      const auto it = statuses_.find(role);
+      if (it == statuses_.end() || it->second.state != qcar_STATE_EXITING) return false;
+    }
+    return true;
+  };
+  wait_for(all_exited, options_.step_timeout_s, "waiting for the participants to exit");
+}
+
+DistributedReport DdsTransport::report(std::int64_t rows) const {
+  DistributedReport r;
+  r.run_name = options_.run_name;
+  r.run_id = run_id_;
+  for (std::int32_t role : kRoles) {
+    const auto it = statuses_.find(role);
+    if (it != statuses_.end()) r.participants.push_back(it->second.info);
+  }
+  r.link_latency = {{"sensor", latency_stats(sensor_link_ns_)},
+                    {"command", latency_stats(command_link_ns_)},
+                    {"applied", latency_stats(applied_link_ns_)}};
+  const std::int64_t end = finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
+  r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
+  r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
+  return r;
+}
+
+}  // namespace qcar::dds

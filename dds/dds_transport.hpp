@@ -1,0 +1,103 @@
+// The orchestrator's side of the lockstep protocol (docs/protocol.md):
+// each LockstepTransport call becomes a StepGrant to one role, answered by
+// that role's output sample, which every consumer reads directly from the
+// producer. The grant names the input sample's step (the delivery
+// schedule); receivers only buffer by step.
+//
+// Every wait is bounded. A wait ends early, with RunAborted naming the role
+// and the step, when a participant reports STATE_ERROR, when its writer
+// unmatches (it died or left), on SIGINT/SIGTERM, or when `on_wake` throws
+// (the launcher's check of its child processes).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/scenario.hpp"
+#include "dds/dds_support.hpp"
+#include "orchestrator/lockstep.hpp"
+#include "orchestrator/recorder.hpp"
+
+namespace qcar::dds {
+
+class RunAborted : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class RunInterrupted : public std::runtime_error {
+ public:
+  explicit RunInterrupted(int sig);
+  int signal;
+};
+
+struct DistributedOptions {
+  std::string run_name;
+  int domain = 0;
+  std::string dds_config;  // empty: $QCAR_DDS_CONFIG or the loopback default
+  double discovery_timeout_s = 10;
+  double step_timeout_s = 10;
+};
+
+class DdsTransport final : public LockstepTransport {
+ public:
+  DdsTransport(const Scenario& scenario, const DistributedOptions& options, std::function<void()> on_wake);
+  ~DdsTransport() override;
+
+  // Publishes the run configuration (transient-local) for participants to pick up.
+  void publish_config();
+  // Waits until plant, controller and actuator are READY and matched.
+  void await_participants();
+
+  SensorSample plant_sample(std::int64_t step) override;
+  ForceSample controller_command(const SensorSample& sensor) override;
+  ForceSample actuator_apply(const ForceSample& command) override;
+  void plant_advance(const ForceSample& applied) override;
+
+  // Grants ACTION_END to every role and waits (bounded) for their EXITING.
+  void finish();
+
+  // rows: how many rows the run completed, for the wall time per step.
+  DistributedReport report(std::int64_t rows) const;
+  std::uint64_t run_id() const { return run_id_; }
+  dds_entity_t guard() const { return guard_; }
+
+ private:
+  struct Status {
+    std::int32_t state = 0;
+    std::int64_t at_step = -1;
+    std::string message;
+    ParticipantInfo info;
+  };
+
+  void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
+  // Drains every reader, then checks for errors and lost participants.
+  void poll();
+  void wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what);
+
+  const Scenario& scenario_;
+  DistributedOptions options_;
+  std::function<void()> on_wake_;
+  std::uint64_t run_id_;
+  Participant participant_;
+  Waiter waiter_;
+  dds_entity_t guard_;
+  dds_entity_t config_writer_, grant_writer_, status_reader_;
+  dds_entity_t sensor_reader_, command_reader_, applied_reader_;
+  bool running_ = false;  // participants are READY; losing one is now an error
+  bool finishing_ = false;
+  std::int64_t current_step_ = -1;
+  std::uint64_t grant_seq_ = 0;
+  std::map<std::int32_t, Status> statuses_;
+  std::map<std::int64_t, SensorSample> sensors_;
+  std::map<std::int64_t, ForceSample> commands_, applied_;
+  std::vector<std::int64_t> sensor_link_ns_, command_link_ns_, applied_link_ns_;
+  std::int64_t started_ns_ = 0, finished_ns_ = 0;
+};
+
+}  // namespace qcar::dds

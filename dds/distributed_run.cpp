@@ -1,0 +1,77 @@
+#include "dds/distributed_run.hpp"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <random>
+
+#include "dds/signals.hpp"
+#include "orchestrator/child_processes.hpp"
+#include "orchestrator/simulate.hpp"
+
+namespace qcar::dds {
+namespace {
+
+std::string fresh_run_name() {
+  std::random_device device;
+  char name[48];
+  std::snprintf(name, sizeof name, "run-%d-%08x", static_cast<int>(getpid()), device());
+  return name;
+}
+
+std::string seconds_text(double s) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", s);
+  return text;
+}
+
+void start_participants(ChildProcesses& children, const RunRequest& request) {
+  const std::string bin = executable_directory();
+  const std::string logs = request.out_dir + "/logs";
+  std::filesystem::create_directories(logs);
+  // The participants must outlive the orchestrator's longest wait.
+  const double grant_timeout = request.dds.discovery_timeout_s + request.dds.step_timeout_s + 5;
+  std::vector<std::string> args = {"--run", request.dds.run_name, "--domain", std::to_string(request.dds.domain),
+                                   "--config-timeout", seconds_text(request.dds.discovery_timeout_s),
+                                   "--grant-timeout", seconds_text(grant_timeout)};
+  if (!request.dds.dds_config.empty()) {
+    args.push_back("--dds-config");
+    args.push_back(request.dds.dds_config);
+  }
+  for (const char* role : {"plant", "controller", "actuator"}) {
+    const std::string name = std::string("qcar-") + role;
+    children.spawn(name, bin + "/" + name, args, logs + "/" + name + ".log");
+  }
+}
+
+}  // namespace
+
+DistributedResult run_distributed(const Scenario& scenario, RunRequest request) {
+  if (request.dds.run_name.empty()) request.dds.run_name = request.attach ? "qcar" : fresh_run_name();
+  RunRecorder recorder(scenario, request.out_dir);
+  ChildProcesses children;
+  DdsTransport transport(scenario, request.dds, [&children] { children.check_failures(); });
+  install_signal_guard(transport.guard(), !request.attach);
+
+  DistributedResult result;
+  try {
+    transport.publish_config();
+    if (!request.attach) start_participants(children, request);
+    transport.await_participants();
+    result.summary = execute_run(scenario, transport, recorder);
+    if (result.summary.complete) transport.finish();
+  } catch (const std::exception& e) {
+    result.summary.complete = false;
+    result.summary.error = e.what();
+    result.summary.stability = analyse_stability(scenario);
+    result.summary.metrics = recorder.metrics();
+    result.summary.outcome.rows = result.summary.metrics.rows;
+  }
+  result.signal = terminating_signal();
+  result.summary.distributed = transport.report(result.summary.outcome.rows);
+  recorder.finish(result.summary);
+  children.stop_all(result.summary.complete ? 2.0 : 0.5);
+  return result;
+}
+
+}  // namespace qcar::dds

@@ -1,0 +1,347 @@
+#include "dds/participant_node.hpp"
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <deque>
+#include <map>
+#include <memory>
+#include <optional>
+
+#include "actuator/transport_delay.hpp"
+#include "common/errors.hpp"
+#include "common/scenario.hpp"
+#include "controller/controller.hpp"
+#include "dds/dds_support.hpp"
+#include "dds/signals.hpp"
+#include "dds/wire.hpp"
+#include "plant/plant.hpp"
+
+namespace qcar::dds {
+namespace {
+
+struct NodeOptions {
+  std::string run_name = "qcar";
+  int domain = 0;
+  std::string dds_config;
+  double config_timeout_s = 30;
+  double grant_timeout_s = 120;
+};
+
+class Interrupted : public std::runtime_error {
+ public:
+  explicit Interrupted(int sig) : std::runtime_error("interrupted by signal " + std::to_string(sig)), signal(sig) {}
+  int signal;
+};
+
+dds_duration_t seconds(double s) { return static_cast<dds_duration_t>(s * 1e9); }
+
+template <typename Sample>
+struct Buffered {
+  Sample sample;
+  int64_t latency_ns;
+};
+
+class Node {
+ public:
+  Node(int32_t role, const NodeOptions& options)
+      : role_(role),
+        options_(options),
+        participant_(options.domain, select_config(options.dds_config), partition_for(options.run_name)),
+        waiter_(participant_),
+        guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
+    const Qos lockstep = lockstep_qos();
+    config_reader_ = participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic),
+                                         run_config_qos().get());
+    status_writer_ = participant_.writer(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic),
+                                         status_qos().get());
+    grant_reader_ = participant_.reader(participant_.topic(&qcar_StepGrant_desc, kStepGrantTopic), lockstep.get());
+    const dds_entity_t sensor = participant_.topic(&qcar_SensorSample_desc, kSensorTopic);
+    const dds_entity_t command = participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic);
+    const dds_entity_t applied = participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic);
+    switch (role_) {
+      case qcar_ROLE_PLANT:
+        input_reader_ = participant_.reader(applied, lockstep.get());
+        output_writer_ = participant_.writer(sensor, lockstep.get());
+        break;
+      case qcar_ROLE_CONTROLLER:
+        input_reader_ = participant_.reader(sensor, lockstep.get());
+        output_writer_ = participant_.writer(command, lockstep.get());
+        break;
+      default:
+        input_reader_ = participant_.reader(command, lockstep.get());
+        output_writer_ = participant_.writer(applied, lockstep.get());
+        break;
+    }
+    waiter_.attach_data(config_reader_);
+    waiter_.attach_data(grant_reader_);
+    waiter_.attach_data(input_reader_);
+    waiter_.attach_status(grant_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    waiter_.attach_status(output_writer_, DDS_PUBLICATION_MATCHED_STATUS);
+    waiter_.attach_status(status_writer_, DDS_PUBLICATION_MATCHED_STATUS);
+    waiter_.attach_guard(guard_);
+    install_signal_guard(guard_, false);
+  }
+
+  ~Node() {
+    // Let the last status and output reach their readers before leaving.
+    dds_wait_for_acks(output_writer_, DDS_SECS(1));
+    dds_wait_for_acks(status_writer_, DDS_SECS(1));
+  }
+
+  int run() {
+    try {
+      await_config();
+      report(qcar_STATE_JOINED, "");
+      await_matches();
+      report(qcar_STATE_READY, "");
+      step_until_end();
+      report(qcar_STATE_EXITING, "");
+      return 0;
+    } catch (const Interrupted& e) {
+      report(qcar_STATE_EXITING, e.what());
+      log("%s", e.what());
+      return 128 + e.signal;
+    } catch (const InputError& e) {
+      report(qcar_STATE_ERROR, e.what());
+      log("error: %s", e.what());
+      return 2;
+    } catch (const std::exception& e) {
+      report(qcar_STATE_ERROR, e.what());
+      log("error: %s", e.what());
+      return 1;
+    }
+  }
+
+ private:
+  template <typename... Args>
+  void log(const char* format, Args... args) const {
+    std::fprintf(stderr, "qcar-%s: ", role_name(role_));
+    std::fprintf(stderr, format, args...);
+    std::fprintf(stderr, "\n");
+  }
+
+  // One waitset wake-up, bounded by `deadline` (absolute, dds_time()).
+  void wait_until(dds_time_t deadline, const char* what) {
+    const dds_time_t now = dds_time();
+    if (now >= deadline || !waiter_.wait(deadline - now)) {
+      if (dds_time() >= deadline) throw std::runtime_error(std::string("timed out ") + what);
+    }
+    bool triggered = false;
+    dds_take_guardcondition(guard_, &triggered);
+    if (terminating_signal() != 0) throw Interrupted(terminating_signal());
+    const int32_t grant_writers = subscription_matched(grant_reader_);
+    if (grant_writers > 0) orchestrator_seen_ = true;
+    if (orchestrator_seen_ && grant_writers == 0)
+      throw std::runtime_error("the orchestrator disappeared (its grant writer is gone)");
+    publication_matched(output_writer_);  // resets the status trigger
+    publication_matched(status_writer_);
+  }
+
+  void await_config() {
+    const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
+    std::optional<std::string> toml;
+    while (!toml) {
+      take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+        if (toml) return;
+        run_id_ = c.run_id;
+        toml = c.scenario_toml != nullptr ? c.scenario_toml : "";
+      });
+      if (toml) break;
+      char what[160];
+      std::snprintf(what, sizeof what, "after %.3g s waiting for the run configuration of run '%s'",
+                    options_.config_timeout_s, options_.run_name.c_str());
+      wait_until(deadline, what);
+    }
+    ScenarioValues values;
+    load_toml_text(values, *toml, "run configuration");
+    scenario_ = std::make_unique<Scenario>(resolve(values));
+    switch (role_) {
+      case qcar_ROLE_PLANT: plant_ = std::make_unique<QuarterCarPlant>(*scenario_); break;
+      case qcar_ROLE_CONTROLLER: controller_ = make_controller(*scenario_); break;
+      default: actuator_ = std::make_unique<TransportDelayActuator>(scenario_->actuator, scenario_->run.step_ns);
+    }
+  }
+
+  // Writers write only once every reader of the protocol has matched them:
+  // our output has two readers (the next role and the orchestrator).
+  void await_matches() {
+    const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
+    while (publication_matched(output_writer_) < 2 || publication_matched(status_writer_) < 1)
+      wait_until(deadline, "waiting for the other participants to match our writers");
+  }
+
+  void step_until_end() {
+    dds_time_t deadline = dds_time() + seconds(options_.grant_timeout_s);
+    for (;;) {
+      take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+        if (g.run_id == run_id_ && g.role == role_) grants_.push_back(g);
+      });
+      drain_inputs();
+      while (!grants_.empty() && input_ready(grants_.front())) {
+        const qcar_StepGrant grant = grants_.front();
+        grants_.pop_front();
+        if (grant.action == qcar_ACTION_END) return;
+        act(grant);
+        deadline = dds_time() + seconds(options_.grant_timeout_s);
+      }
+      char what[96];
+      std::snprintf(what, sizeof what, "after %.3g s without a step grant (last step %lld)",
+                    options_.grant_timeout_s, static_cast<long long>(last_step_));
+      wait_until(deadline, what);
+    }
+  }
+
+  void drain_inputs() {
+    const int64_t now = wall_clock_ns();
+    if (role_ == qcar_ROLE_CONTROLLER) {
+      take_all<qcar_SensorSample>(input_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
+        if (s.run_id == run_id_) sensors_.emplace(s.sample_step, Buffered<SensorSample>{from_wire(s), now - s.send_time_ns});
+      });
+    } else {
+      take_all<qcar_ForceSample>(input_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
+        if (s.run_id == run_id_) forces_.emplace(s.sample_step, Buffered<ForceSample>{from_wire(s), now - s.send_time_ns});
+      });
+    }
+  }
+
+  bool input_ready(const qcar_StepGrant& g) const {
+    if (g.input_step < 0) return true;
+    return role_ == qcar_ROLE_CONTROLLER ? sensors_.count(g.input_step) > 0 : forces_.count(g.input_step) > 0;
+  }
+
+  template <typename Sample>
+  static Buffered<Sample> consume(std::map<int64_t, Buffered<Sample>>& buffer, int64_t step) {
+    const Buffered<Sample> b = buffer.at(step);
+    buffer.erase(buffer.begin(), buffer.lower_bound(step));  // older samples can no longer be granted
+    return b;
+  }
+
+  void act(const qcar_StepGrant& g) {
+    last_step_ = g.grant_step;
+    const TimeNs t = g.sim_time_ns;
+    switch (g.action) {
+      case qcar_ACTION_PLANT_SAMPLE: {
+        qcar_SensorSample out{};
+        to_wire(plant_->sample(g.grant_step), out);
+        out.input_step = last_input_step_;
+        out.input_latency_ns = last_input_latency_ns_;
+        publish(out);
+        break;
+      }
+      case qcar_ACTION_PLANT_ADVANCE: {
+        const auto in = consume(forces_, g.input_step);
+        plant_->advance({g.grant_step, t, in.sample.force_N});
+        last_input_step_ = g.input_step;
+        last_input_latency_ns_ = in.latency_ns;
+        break;
+      }
+      case qcar_ACTION_CONTROLLER_COMMAND: {
+        auto in = consume(sensors_, g.input_step);
+        in.sample.step = g.grant_step;  // the state of input_step, used at this step
+        in.sample.time_ns = t;
+        publish_force(controller_->command(in.sample), g.input_step, in.latency_ns);
+        break;
+      }
+      case qcar_ACTION_ACTUATOR_APPLY: {
+        const auto in = consume(forces_, g.input_step);
+        publish_force(actuator_->apply({g.grant_step, t, in.sample.force_N}), g.input_step, in.latency_ns);
+        break;
+      }
+      default:
+        throw std::runtime_error("step grant with unknown action " + std::to_string(g.action));
+    }
+  }
+
+  void publish_force(const ForceSample& f, int64_t input_step, int64_t latency_ns) {
+    qcar_ForceSample out{};
+    to_wire(f, out);
+    out.input_step = input_step;
+    out.input_latency_ns = latency_ns;
+    publish(out);
+  }
+
+  template <typename Wire>
+  void publish(Wire& out) {
+    out.run_id = run_id_;
+    out.seq_no = ++output_seq_;
+    out.send_time_ns = wall_clock_ns();
+    check(dds_write(output_writer_, &out), "dds_write");
+  }
+
+  void report(int32_t state, const std::string& message) {
+    qcar_ParticipantStatus s{};
+    s.run_id = run_id_;
+    s.role = role_;
+    s.seq_no = ++status_seq_;
+    s.send_time_ns = wall_clock_ns();
+    s.state = state;
+    s.at_step = last_step_;
+    s.pid = getpid();
+    dds_guid_t guid;
+    if (dds_get_guid(participant_.handle(), &guid) == DDS_RETCODE_OK) std::copy(guid.v, guid.v + 16, s.guid);
+    copy_bounded(s.host, host_name());
+    copy_bounded(s.message, message);
+    // Best effort: a failure to report must not hide the original error.
+    dds_write(status_writer_, &s);
+  }
+
+  int32_t role_;
+  NodeOptions options_;
+  Participant participant_;
+  Waiter waiter_;
+  dds_entity_t guard_;
+  dds_entity_t config_reader_ = 0, status_writer_ = 0, grant_reader_ = 0, input_reader_ = 0, output_writer_ = 0;
+  uint64_t run_id_ = 0;
+  bool orchestrator_seen_ = false;
+  std::unique_ptr<Scenario> scenario_;
+  std::unique_ptr<QuarterCarPlant> plant_;
+  std::unique_ptr<Controller> controller_;
+  std::unique_ptr<TransportDelayActuator> actuator_;
+  std::deque<qcar_StepGrant> grants_;
+  std::map<int64_t, Buffered<SensorSample>> sensors_;
+  std::map<int64_t, Buffered<ForceSample>> forces_;
+  int64_t last_step_ = -1;
+  int64_t last_input_step_ = -1;
+  int64_t last_input_latency_ns_ = -1;
+  uint64_t output_seq_ = 0, status_seq_ = 0;
+};
+
+}  // namespace
+
+int participant_main(int32_t role, int argc, char** argv) {
+  NodeOptions options;
+  if (const char* env = std::getenv("QCAR_RUN")) options.run_name = env;
+  if (const char* env = std::getenv("QCAR_DOMAIN")) options.domain = std::atoi(env);
+  const std::string name = std::string("qcar-") + role_name(role);
+  CLI::App app{name + ": the " + role_name(role) + " participant of a qcar lockstep run over DDS"};
+  app.add_option("--run", options.run_name, "Run name to join (partition qcar.NAME); env QCAR_RUN")
+      ->capture_default_str();
+  app.add_option("--domain", options.domain, "DDS domain id; env QCAR_DOMAIN")
+      ->check(CLI::Range(0, 230))
+      ->capture_default_str();
+  app.add_option("--dds-config", options.dds_config,
+                 "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
+  app.add_option("--config-timeout", options.config_timeout_s, "Seconds to wait for the run configuration")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--grant-timeout", options.grant_timeout_s, "Seconds without a step grant before giving up")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.footer("Example:\n  " + name + " --run lab1     # then: qcar run SCENARIO --attach --run lab1 --out DIR");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    Node node(role, options);
+    return node.run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: error: %s\n", name.c_str(), e.what());
+    return 1;
+  }
+}
+
+}  // namespace qcar::dds

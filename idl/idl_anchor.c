@@ -1,0 +1,1 @@
+/* Anchor: the library consists of the idlc-generated qcar.c. */

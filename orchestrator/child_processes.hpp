@@ -1,0 +1,55 @@
+// The participant processes `qcar run` starts. Each child's stdout and
+// stderr go to its own log file. Nothing outlives the owner: the destructor
+// terminates whatever still runs (SIGTERM, then SIGKILL after a grace period).
+#pragma once
+
+#include <sys/types.h>
+
+#include <string>
+#include <vector>
+
+namespace qcar {
+
+class ChildProcesses {
+ public:
+  ChildProcesses() = default;
+  ~ChildProcesses();
+  ChildProcesses(const ChildProcesses&) = delete;
+  ChildProcesses& operator=(const ChildProcesses&) = delete;
+
+  // Throws std::runtime_error when the program cannot be started.
+  void spawn(const std::string& name, const std::string& program, const std::vector<std::string>& args,
+             const std::string& log_path);
+
+  // Reaps exited children; throws std::runtime_error naming the first one
+  // that failed (non-zero exit or killed by a signal), with its log's tail.
+  void check_failures();
+
+  // Waits up to grace_s for every child to exit, then SIGTERMs, and after
+  // another grace_s SIGKILLs what is left. Returns when all are reaped.
+  void stop_all(double grace_s);
+
+  // Sends `signal` to every child still running.
+  void kill_all(int signal);
+
+  bool empty() const { return children_.empty(); }
+
+ private:
+  struct Child {
+    std::string name, log_path;
+    pid_t pid;
+    int pidfd = -1;
+    bool reaped = false;
+    int status = 0;
+  };
+  bool reap(Child& child, bool block);
+  std::vector<Child> children_;
+};
+
+// Directory of the running executable (where the participant programs are).
+std::string executable_directory();
+
+// The last `lines` lines of a text file, for error messages.
+std::string tail_of_file(const std::string& path, int lines);
+
+}  // namespace qcar

@@ -1,0 +1,5 @@
+// qcar-plant: the quarter-car plant as a DDS participant.
+#include "dds/participant_node.hpp"
+#include "qcar.h"
+
+int main(int argc, char** argv) { return qcar::dds::participant_main(qcar_ROLE_PLANT, argc, argv); }

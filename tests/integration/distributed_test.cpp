@@ -1,0 +1,175 @@
+// Real processes over real DDS on loopback (the compiled-in configuration):
+// the distributed run against the in-process one, attach mode, concurrent
+// runs and failures. Every process is bounded by a timeout.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "orchestrator/child_processes.hpp"
+
+namespace {
+
+const std::string kBin = QCAR_BIN_DIR;
+const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
+
+struct Result {
+  int exit_code;
+  std::string output;
+  double seconds;
+};
+
+// Runs a command line under `timeout` so that no test can hang.
+Result sh(const std::string& command, int timeout_s = 60) {
+  const auto start = std::chrono::steady_clock::now();
+  const std::string line = "timeout -k 2 " + std::to_string(timeout_s) + " " + command + " 2>&1";
+  FILE* pipe = popen(line.c_str(), "r");
+  std::string output;
+  char buffer[4096];
+  while (pipe && std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  const int status = pipe ? pclose(pipe) : -1;
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output, seconds};
+}
+
+std::string read(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string dir(const std::string& name) { return ::testing::TempDir() + "/qcar_it_" + name; }
+
+// The deterministic part of a summary: everything but the wall-clock sections.
+nlohmann::json deterministic(const std::string& out) {
+  auto j = nlohmann::json::parse(read(out + "/summary.json"));
+  j.erase("participants");
+  j.erase("transport");
+  return j;
+}
+
+void expect_distributed_equals_in_process(const std::string& name, const std::string& sets) {
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " " + sets + " --out " + dir(name + "_sim"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  const Result run = sh(kBin + "/qcar run " + kPaper + " " + sets + " --out " + dir(name + "_dds"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string a = read(dir(name + "_sim") + "/timeseries.csv");
+  const std::string b = read(dir(name + "_dds") + "/timeseries.csv");
+  ASSERT_GT(a.size(), 1000u);
+  EXPECT_TRUE(a == b) << "timeseries.csv differs between qcar simulate and qcar run";
+  EXPECT_EQ(deterministic(dir(name + "_sim")), deterministic(dir(name + "_dds")));
+  const auto summary = nlohmann::json::parse(read(dir(name + "_dds") + "/summary.json"));
+  EXPECT_EQ(summary["participants"].size(), 3u);
+  for (const auto& p : summary["participants"]) {
+    EXPECT_GT(p["pid"].get<int>(), 0);
+    EXPECT_EQ(p["guid"].get<std::string>().size(), 32u);
+  }
+  EXPECT_GT(summary["transport"]["latency_us"]["sensor"]["samples"].get<int>(), 0);
+  EXPECT_GT(summary["transport"]["wall_time_per_step_us"].get<double>(), 0.0);
+}
+
+TEST(Distributed, PassiveEqualsInProcess) { expect_distributed_equals_in_process("passive", "--set controller.type=passive"); }
+
+TEST(Distributed, SfcWithoutDelayEqualsInProcess) {
+  expect_distributed_equals_in_process("sfc0", "--set controller.type=sfc --set actuator.delay=0");
+}
+
+TEST(Distributed, DivergingSfcEqualsInProcess) {
+  // abort_above makes the unstable loop stop inside the run.
+  expect_distributed_equals_in_process("sfc35", "--set controller.type=sfc --set run.abort_above=0.2");
+  EXPECT_TRUE(deterministic(dir("sfc35_dds"))["diverged"].get<bool>());
+}
+
+TEST(Distributed, DbcEqualsInProcess) { expect_distributed_equals_in_process("dbc35", "--set controller.type=dbc"); }
+
+TEST(Distributed, DbcOdePredictorEqualsInProcess) {
+  expect_distributed_equals_in_process("dbcode", "--set controller.predictor=ode --set run.duration=1");
+}
+
+std::string unique_run(const std::string& what) { return what + "-" + std::to_string(getpid()); }
+
+TEST(Distributed, AttachToParticipantsStartedSeparately) {
+  const std::string run = unique_run("attach");
+  qcar::ChildProcesses participants;
+  std::system(("mkdir -p " + dir("attach_logs")).c_str());
+  for (const char* role : {"qcar-plant", "qcar-controller", "qcar-actuator"})
+    participants.spawn(role, kBin + "/" + role, {"--run", run, "--config-timeout", "30", "--grant-timeout", "30"},
+                       dir("attach_logs") + "/" + role + ".log");
+  const Result r = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --out " + dir("attach"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  participants.stop_all(5.0);
+  EXPECT_NO_THROW(participants.check_failures()) << "the participants must exit 0 after the run";
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --out " + dir("attach_sim"));
+  ASSERT_EQ(sim.exit_code, 0);
+  EXPECT_TRUE(read(dir("attach") + "/timeseries.csv") == read(dir("attach_sim") + "/timeseries.csv"));
+}
+
+TEST(Distributed, TwoConcurrentRunsDoNotDisturbEachOther) {
+  const std::string a = kBin + "/qcar run " + kPaper + " --set controller.type=dbc --out " + dir("concurrent_a");
+  const std::string b = kBin + "/qcar run " + kPaper + " --set controller.type=passive --out " + dir("concurrent_b");
+  Result ra, rb;
+  std::thread other([&] { rb = sh(b); });
+  ra = sh(a);
+  other.join();
+  ASSERT_EQ(ra.exit_code, 0) << ra.output;
+  ASSERT_EQ(rb.exit_code, 0) << rb.output;
+  const Result sa = sh(kBin + "/qcar simulate " + kPaper + " --set controller.type=dbc --out " + dir("concurrent_sa"));
+  const Result sb =
+      sh(kBin + "/qcar simulate " + kPaper + " --set controller.type=passive --out " + dir("concurrent_sb"));
+  EXPECT_TRUE(read(dir("concurrent_a") + "/timeseries.csv") == read(dir("concurrent_sa") + "/timeseries.csv"));
+  EXPECT_TRUE(read(dir("concurrent_b") + "/timeseries.csv") == read(dir("concurrent_sb") + "/timeseries.csv"));
+}
+
+TEST(Distributed, MissingParticipantFailsWithinTheDiscoveryTimeoutNamingIt) {
+  const std::string run = unique_run("missing");
+  qcar::ChildProcesses participants;
+  std::system(("mkdir -p " + dir("missing_logs")).c_str());
+  for (const char* role : {"qcar-plant", "qcar-actuator"})
+    participants.spawn(role, kBin + "/" + role, {"--run", run, "--config-timeout", "20", "--grant-timeout", "20"},
+                       dir("missing_logs") + "/" + role + ".log");
+  const Result r = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --discovery-timeout 2 --out " +
+                      dir("missing"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("qcar-controller (never seen)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("qcar-plant (joined"), std::string::npos) << r.output;
+  EXPECT_LT(r.seconds, 10.0);
+  const auto summary = nlohmann::json::parse(read(dir("missing") + "/summary.json"));
+  EXPECT_FALSE(summary["complete"].get<bool>());
+  // The orchestrator left: the participants must leave by themselves, with an error.
+  participants.stop_all(8.0);
+  EXPECT_THROW(participants.check_failures(), std::runtime_error);
+}
+
+TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
+  const std::string run = unique_run("orphan");
+  qcar::ChildProcesses participants;
+  std::system(("mkdir -p " + dir("orphan_logs")).c_str());
+  for (const char* role : {"qcar-plant", "qcar-controller", "qcar-actuator"})
+    participants.spawn(role, kBin + "/" + role, {"--run", run, "--config-timeout", "30", "--grant-timeout", "60"},
+                       dir("orphan_logs") + "/" + role + ".log");
+  qcar::ChildProcesses orchestrator;
+  orchestrator.spawn("qcar", kBin + "/qcar",
+                     {"run", kPaper, "--attach", "--run", run, "--set", "run.duration=600", "--set",
+                      "run.record_every=0", "--out", dir("orphan")},
+                     dir("orphan_logs") + "/qcar.log");
+  // Let the run get going, then kill the orchestrator without warning.
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  const auto killed = std::chrono::steady_clock::now();
+  orchestrator.kill_all(SIGKILL);
+  participants.stop_all(6.0);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
+  EXPECT_LT(seconds, 6.0) << "participants must notice the orchestrator is gone within a few seconds";
+  EXPECT_THROW(participants.check_failures(), std::runtime_error) << "an orphaned participant exits with an error";
+  EXPECT_NE(qcar::tail_of_file(dir("orphan_logs") + "/qcar-plant.log", 3).find("orchestrator"), std::string::npos);
+}
+
+}  // namespace
