@@ -26,3 +26,11 @@ target_compile_definitions(qcar_integration_tests PRIVATE
   QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(qcar_integration_tests qcar qcar-plant qcar-controller qcar-actuator)
 gtest_discover_tests(qcar_integration_tests PROPERTIES LABELS integration TIMEOUT 180)
+
+# Shell-driven integration tests that need root; exit code 77 means skipped.
+foreach(script netns_multihost loopback_only)
+  add_test(NAME ${script}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/${script}.sh
+                   $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/${script}_work)
+  set_tests_properties(${script} PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+endforeach()

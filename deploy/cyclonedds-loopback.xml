@@ -1,0 +1,19 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- qcar's default Cyclone DDS configuration: every packet stays on the
+     loopback interface. It is compiled into every qcar program as the
+     default, so a process started without configuration behaves the same.
+     Unicast discovery to 127.0.0.1, no multicast, automatic participant
+     indices (at most 100 processes per domain on this host), and a 1 s
+     participant lease so that a vanished process is noticed quickly. -->
+<CycloneDDS><Domain id="any">
+  <General>
+    <Interfaces><NetworkInterface name="lo"/></Interfaces>
+    <AllowMulticast>false</AllowMulticast>
+  </General>
+  <Discovery>
+    <ParticipantIndex>auto</ParticipantIndex>
+    <MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>
+    <Peers><Peer address="127.0.0.1"/></Peers>
+    <LeaseDuration>1s</LeaseDuration>
+  </Discovery>
+</Domain></CycloneDDS>

@@ -1,0 +1,25 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- Template for a run across several hosts: unicast discovery between
+     the listed peers, no multicast. Each host sets, in its environment:
+       QCAR_DDS_INTERFACE  the interface facing the other hosts (e.g. eth1)
+       QCAR_PEER_1..QCAR_PEER_4  the addresses of the orchestrator's and
+                           the participants' hosts (unused ones may repeat)
+     and points qcar at this file: QCAR_DDS_CONFIG=/path/cyclonedds-multihost.xml
+     or --dds-config. Peers default to 127.0.0.1. -->
+<CycloneDDS><Domain id="any">
+  <General>
+    <Interfaces><NetworkInterface name="${QCAR_DDS_INTERFACE:-lo}"/></Interfaces>
+    <AllowMulticast>false</AllowMulticast>
+  </General>
+  <Discovery>
+    <ParticipantIndex>auto</ParticipantIndex>
+    <MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>
+    <Peers>
+      <Peer address="${QCAR_PEER_1:-127.0.0.1}"/>
+      <Peer address="${QCAR_PEER_2:-127.0.0.1}"/>
+      <Peer address="${QCAR_PEER_3:-127.0.0.1}"/>
+      <Peer address="${QCAR_PEER_4:-127.0.0.1}"/>
+    </Peers>
+    <LeaseDuration>1s</LeaseDuration>
+  </Discovery>
+</Domain></CycloneDDS>

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The hard network rule: a distributed run sends nothing on any interface
+# but loopback. Captures UDP on every other interface that is up during a
+# `qcar run` and requires zero packets. Needs root and tcpdump (exit 77,
+# CTest skip, without them). Domain 0 of RTPS uses UDP ports 7400-7700 here..
+set -euo pipefail
+bin=$1 source_dir=$2 work=$3
+[ "$(id -u)" -eq 0 ] || { echo "skip: needs root"; exit 77; }
+command -v tcpdump >/dev/null || { echo "skip: needs tcpdump"; exit 77; }
+rm -rf "$work" && mkdir -p "$work"
+
+mapfile -t interfaces < <(ip -o link show up | awk -F': ' '{print $2}' | cut -d@ -f1 | grep -vx lo || true)
+[ ${#interfaces[@]} -gt 0 ] || { echo "no interface besides lo is up: nothing to check"; exit 0; }
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
+trap cleanup EXIT
+for i in "${interfaces[@]}"; do
+  timeout 60 tcpdump -i "$i" -n -w "$work/$i.pcap" udp portrange 7400-7700 > "$work/$i.log" 2>&1 & pids+=($!)
+done
+sleep 1  # tcpdump needs a moment to attach; there is no event to wait on
+timeout 60 "$bin/qcar" run "$source_dir/scenarios/paper.toml" --set run.duration=1 --out "$work/run" > /dev/null
+sleep 1
+cleanup
+for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
+pids=()
+for i in "${interfaces[@]}"; do
+  n=$(tcpdump -r "$work/$i.pcap" -n 2>/dev/null | wc -l)
+  echo "$i: $n DDS (UDP 7400-7700) packets during the run"
+  [ "$n" -eq 0 ] || { tcpdump -r "$work/$i.pcap" -n | head; exit 1; }
+done
+echo "no DDS traffic left loopback"
