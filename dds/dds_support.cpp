@@ -31,6 +31,15 @@ std::string select_config(const std::string& option) {
   return "file://" + chosen;
 }
 
+const char* step_grant_topic(int32_t role) {
+  switch (role) {
+    case qcar_ROLE_PLANT: return "qcar_grant_plant";
+    case qcar_ROLE_CONTROLLER: return "qcar_grant_controller";
+    case qcar_ROLE_ACTUATOR: return "qcar_grant_actuator";
+  }
+  throw std::invalid_argument("no grant topic for role " + std::to_string(role));
+}
+
 std::string partition_for(const std::string& run_name) { return "qcar." + run_name; }
 
 Qos lockstep_qos() {

@@ -30,7 +30,8 @@ dds_return_t check(dds_return_t rc, const char* call);
 
 // Topic names; the type names are what idlc gives them (qcar::RunConfig, ...).
 inline constexpr const char* kRunConfigTopic = "qcar_run_config";
-inline constexpr const char* kStepGrantTopic = "qcar_step_grant";
+// One grant topic per role, so that a grant wakes only the process it is for.
+const char* step_grant_topic(int32_t role);  // "qcar_grant_plant", "qcar_grant_controller", "qcar_grant_actuator"
 inline constexpr const char* kSensorTopic = "qcar_sensor";
 inline constexpr const char* kForceCommandTopic = "qcar_force_command";
 inline constexpr const char* kAppliedForceTopic = "qcar_applied_force";

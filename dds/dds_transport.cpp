@@ -43,7 +43,9 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   const Qos lockstep = lockstep_qos();
   config_writer_ =
       participant_.writer(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
-  grant_writer_ = participant_.writer(participant_.topic(&qcar_StepGrant_desc, kStepGrantTopic), lockstep.get());
+  for (std::int32_t role : kRoles)
+    grant_writers_[role] =
+        participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
   status_reader_ =
       participant_.reader(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
   sensor_reader_ = participant_.reader(participant_.topic(&qcar_SensorSample_desc, kSensorTopic), lockstep.get());
@@ -55,7 +57,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
     waiter_.attach_data(r);
     if (r != status_reader_) waiter_.attach_status(r, DDS_SUBSCRIPTION_MATCHED_STATUS);
   }
-  waiter_.attach_status(grant_writer_, DDS_PUBLICATION_MATCHED_STATUS);
+  for (const auto& [role, writer] : grant_writers_) waiter_.attach_status(writer, DDS_PUBLICATION_MATCHED_STATUS);
   waiter_.attach_guard(guard_);
 }
 
@@ -105,7 +107,7 @@ void DdsTransport::poll() {
       throw RunAborted(std::string("the ") + role_name(role) + " left the run at step " + std::to_string(st.at_step) +
                        (st.message.empty() ? "" : ": " + st.message));
   }
-  publication_matched(grant_writer_);  // resets the status trigger
+  for (const auto& [role, writer] : grant_writers_) publication_matched(writer);  // resets the status trigger
   const std::pair<dds_entity_t, std::int32_t> producers[] = {
       {sensor_reader_, qcar_ROLE_PLANT}, {command_reader_, qcar_ROLE_CONTROLLER}, {applied_reader_, qcar_ROLE_ACTUATOR}};
   for (const auto& [reader, role] : producers) {
@@ -145,7 +147,12 @@ void DdsTransport::await_participants() {
     }
     return names;
   };
-  const auto ready = [&] { return missing().empty() && publication_matched(grant_writer_) >= 3; };
+  const auto ready = [&] {
+    if (!missing().empty()) return false;
+    for (const auto& [role, writer] : grant_writers_)
+      if (publication_matched(writer) < 1) return false;
+    return true;
+  };
   try {
     wait_for(ready, options_.discovery_timeout_s, "for the participants of run '" + options_.run_name + "'");
   } catch (const RunAborted& e) {
@@ -166,7 +173,7 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
   g.role = role;
   g.action = action;
   g.input_step = input_step;
-  check(dds_write(grant_writer_, &g), "dds_write(step grant)");
+  check(dds_write(grant_writers_.at(role), &g), "dds_write(step grant)");
 }
 
 SensorSample DdsTransport::plant_sample(std::int64_t step) {

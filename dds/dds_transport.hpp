@@ -87,7 +87,8 @@ class DdsTransport final : public LockstepTransport {
   Participant participant_;
   Waiter waiter_;
   dds_entity_t guard_;
-  dds_entity_t config_writer_, grant_writer_, status_reader_;
+  dds_entity_t config_writer_, status_reader_;
+  std::map<std::int32_t, dds_entity_t> grant_writers_;
   dds_entity_t sensor_reader_, command_reader_, applied_reader_;
   bool running_ = false;  // participants are READY; losing one is now an error
   bool finishing_ = false;

@@ -56,7 +56,7 @@ class Node {
                                          run_config_qos().get());
     status_writer_ = participant_.writer(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic),
                                          status_qos().get());
-    grant_reader_ = participant_.reader(participant_.topic(&qcar_StepGrant_desc, kStepGrantTopic), lockstep.get());
+    grant_reader_ = participant_.reader(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role_)), lockstep.get());
     const dds_entity_t sensor = participant_.topic(&qcar_SensorSample_desc, kSensorTopic);
     const dds_entity_t command = participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic);
     const dds_entity_t applied = participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic);

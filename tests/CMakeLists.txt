@@ -34,3 +34,10 @@ foreach(script netns_multihost loopback_only)
                    $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/${script}_work)
   set_tests_properties(${script} PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endforeach()
+
+# Short smoke version of the lockstep benchmark (the full one: bench/lockstep_vs_ddsperf.sh).
+add_test(NAME bench_lockstep_smoke
+         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/lockstep_vs_ddsperf.sh --duration 0.5 --repeats 1
+                 --ddsperf-seconds 2 --bin $<TARGET_FILE_DIR:qcar>)
+set_tests_properties(bench_lockstep_smoke PROPERTIES LABELS bench TIMEOUT 120 RUN_SERIAL TRUE
+                     PASS_REGULAR_EXPRESSION "step / \\(hops x round trip / 2\\) \\| [0-9.]+ \\|")

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Wall time per lockstep step of `qcar run` (paper scenario) next to
+# Cyclone's own ddsperf ping/pong round trip, both measured now, on the
+# same loopback configuration.
+#   bench/lockstep_vs_ddsperf.sh [--duration S] [--repeats N] [--ddsperf-seconds S] [--bin DIR]
+set -euo pipefail
+here=$(cd "$(dirname "$0")/.." && pwd)
+duration=20 repeats=3 ddsperf_seconds=5 bin="$here/build/bin"
+while [ $# -gt 0 ]; do
+  case $1 in
+    --duration) duration=$2; shift 2 ;;
+    --repeats) repeats=$2; shift 2 ;;
+    --ddsperf-seconds) ddsperf_seconds=$2; shift 2 ;;
+    --bin) bin=$2; shift 2 ;;
+    *) echo "unknown option $1" >&2; exit 2 ;;
+  esac
+done
+command -v ddsperf >/dev/null || { echo "ddsperf not found (package cyclonedds-tools)" >&2; exit 2; }
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+# ddsperf has no --config option; every process here gets the loopback file.
+export CYCLONEDDS_URI="file://$here/deploy/cyclonedds-loopback.xml"
+
+timeout $((ddsperf_seconds + 10)) ddsperf -D $((ddsperf_seconds + 2)) pong > "$work/pong.log" 2>&1 &
+pong=$!
+timeout $((ddsperf_seconds + 10)) ddsperf -D "$ddsperf_seconds" ping > "$work/ping.log" 2>&1 || true
+kill "$pong" 2>/dev/null || true
+wait "$pong" 2>/dev/null || true
+# Median of the per-second medians ("50% X us").
+rtt_us=$(grep -o ' 50% [0-9.]*us' "$work/ping.log" | grep -o '[0-9.]*' | sort -g | awk '{v[NR]=$1} END {if (NR) print v[int((NR+1)/2)]; else print "nan"}')
+
+for r in $(seq 1 "$repeats"); do
+  timeout 600 "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$duration" --set run.record_every=0 \
+    --out "$work/run$r" > "$work/run$r.log"
+done
+
+python3 - "$work" "$repeats" "$rtt_us" "$duration" <<'PY'
+import json, statistics, sys
+work, repeats, rtt, duration = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+runs = [json.load(open(f"{work}/run{r}/summary.json")) for r in range(1, repeats + 1)]
+step = statistics.median(r["transport"]["wall_time_per_step_us"] for r in runs)
+hops = 6  # critical path per step, docs/protocol.md
+print(f"lockstep step cost, paper scenario, {duration} s at 1 ms, median of {repeats} run(s)")
+print(f"| quantity | value |")
+print(f"|---|---|")
+print(f"| wall time per step | {step:.1f} us |")
+print(f"| ddsperf round trip (median) | {rtt:.1f} us |")
+print(f"| step / round trip | {step / rtt:.2f} |")
+print(f"| one-way hops per step | {hops} |")
+print(f"| step / (hops x round trip / 2) | {step / (hops * rtt / 2):.2f} |")
+for link in ("sensor", "command", "applied"):
+    l = runs[0]["transport"]["latency_us"][link]
+    print(f"| {link} link latency median / p99 | {l['median']:.1f} / {l['p99']:.1f} us |")
+PY
