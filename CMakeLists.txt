@@ -35,3 +35,13 @@ if(QCAR_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+include(GNUInstallDirs)
+install(TARGETS qcar qcar-plant qcar-controller qcar-actuator RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES idl/qcar.idl DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/idl)
+install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/dds)
+install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participant.env
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd)
+install(FILES scenarios/paper.toml DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios)
+install(FILES docs/protocol.md docs/scenario-keys.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

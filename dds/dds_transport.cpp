@@ -151,6 +151,9 @@ void DdsTransport::await_participants() {
     if (!missing().empty()) return false;
     for (const auto& [role, writer] : grant_writers_)
       if (publication_matched(writer) < 1) return false;
+    // Losing a producer is detected by its writer unmatching: it must have matched first.
+    for (dds_entity_t reader : {sensor_reader_, command_reader_, applied_reader_})
+      if (subscription_matched(reader) < 1) return false;
     return true;
   };
   try {

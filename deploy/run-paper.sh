@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the dependencies, builds, and runs the paper's four cases of
-# scenarios/paper.toml into out/paper/<case>/ (timeseries.csv, summary.json).
+# scenarios/paper.toml, each as four processes over Cyclone DDS on loopback
+# (qcar run), into out/paper/<case>/: timeseries.csv, summary.json, logs/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/install-deps.sh
@@ -10,7 +11,7 @@ cmake --build build -j2
 run_case() {
   local name=$1; shift
   echo "== ${name}"
-  ./build/bin/qcar simulate scenarios/paper.toml "$@" --out "out/paper/${name}"
+  ./build/bin/qcar run scenarios/paper.toml "$@" --out "out/paper/${name}"
 }
 run_case passive --set controller.type=passive
 run_case sfc-no-delay --set controller.type=sfc --set actuator.delay=0

@@ -41,3 +41,8 @@ add_test(NAME bench_lockstep_smoke
                  --ddsperf-seconds 2 --bin $<TARGET_FILE_DIR:qcar>)
 set_tests_properties(bench_lockstep_smoke PROPERTIES LABELS bench TIMEOUT 120 RUN_SERIAL TRUE
                      PASS_REGULAR_EXPRESSION "step / \\(hops x round trip / 2\\) \\| [0-9.]+ \\|")
+
+add_test(NAME install_smoke
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/install_smoke.sh ${PROJECT_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/install_smoke_work)
+set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 120)
