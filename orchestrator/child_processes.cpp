@@ -96,6 +96,12 @@ void ChildProcesses::kill_all(int signal) {
     if (!reap(child, false)) kill(child.pid, signal);
 }
 
+int ChildProcesses::exit_code(const std::string& name) const {
+  for (const auto& child : children_)
+    if (child.name == name && child.reaped && WIFEXITED(child.status)) return WEXITSTATUS(child.status);
+  return -1;
+}
+
 std::string executable_directory() {
   std::error_code ec;
   const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);

@@ -32,6 +32,9 @@ class ChildProcesses {
   // Sends `signal` to every child still running.
   void kill_all(int signal);
 
+  // The exit code of a reaped child that exited normally; -1 otherwise.
+  int exit_code(const std::string& name) const;
+
   bool empty() const { return children_.empty(); }
 
  private:

@@ -28,12 +28,16 @@ add_dependencies(qcar_integration_tests qcar qcar-plant qcar-controller qcar-act
 gtest_discover_tests(qcar_integration_tests PROPERTIES LABELS integration TIMEOUT 180)
 
 # Shell-driven integration tests that need root; exit code 77 means skipped.
-foreach(script netns_multihost loopback_only)
-  add_test(NAME ${script}
-           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/${script}.sh
-                   $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/${script}_work)
-  set_tests_properties(${script} PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
-endforeach()
+# Arguments: the bin directory, the source directory, a scratch directory.
+set(QCAR_ROOT_TESTS
+  netns_multihost ${PROJECT_SOURCE_DIR}/deploy/netns-multihost.sh
+  loopback_only ${CMAKE_CURRENT_SOURCE_DIR}/integration/loopback_only.sh)
+while(QCAR_ROOT_TESTS)
+  list(POP_FRONT QCAR_ROOT_TESTS name script)
+  add_test(NAME ${name}
+           COMMAND bash ${script} $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/${name}_work)
+  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+endwhile()
 
 # Short smoke version of the lockstep benchmark (the full one: bench/lockstep_vs_ddsperf.sh).
 add_test(NAME bench_lockstep_smoke

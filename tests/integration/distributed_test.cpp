@@ -172,4 +172,31 @@ TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
   EXPECT_NE(qcar::tail_of_file(dir("orphan_logs") + "/qcar-plant.log", 3).find("orchestrator"), std::string::npos);
 }
 
+class DistributedSignal : public ::testing::TestWithParam<int> {};
+
+TEST_P(DistributedSignal, StopsEveryProcessKeepsResultsAndExitsWith128PlusSignal) {
+  const int sig = GetParam();
+  const std::string out = dir("signal" + std::to_string(sig));
+  const std::string run = unique_run("signal" + std::to_string(sig));
+  qcar::ChildProcesses orchestrator;
+  std::system(("mkdir -p " + out).c_str());
+  orchestrator.spawn("qcar", kBin + "/qcar",
+                     {"run", kPaper, "--run", run, "--set", "run.duration=600", "--set", "run.record_every=100",
+                      "--out", out},
+                     out + "/qcar.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // let it reach the lockstep loop
+  orchestrator.kill_all(sig);
+  orchestrator.stop_all(10.0);
+  EXPECT_EQ(orchestrator.exit_code("qcar"), 128 + sig) << qcar::tail_of_file(out + "/qcar.log", 20);
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  EXPECT_FALSE(summary["complete"].get<bool>());
+  EXPECT_NE(summary["error"].get<std::string>().find("interrupted"), std::string::npos);
+  EXPECT_GT(summary["rows"].get<int>(), 0);
+  // Every participant it started is gone.
+  const Result left = sh("pgrep -f -- '--run " + run + " ' || true");
+  EXPECT_EQ(left.output, "") << "participants still running";
+}
+
+INSTANTIATE_TEST_SUITE_P(Signals, DistributedSignal, ::testing::Values(SIGINT, SIGTERM));
+
 }  // namespace

@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# deploy/netns-multihost.sh BIN_DIR SOURCE_DIR WORK_DIR
 # Multi-host run: the orchestrator, the plant, the controller and the
 # actuator each in a network namespace of their own, joined by veth pairs
 # to a bridge in a fifth namespace, with addresses that exist only inside
