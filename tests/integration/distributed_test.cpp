@@ -193,7 +193,8 @@ TEST_P(DistributedSignal, StopsEveryProcessKeepsResultsAndExitsWith128PlusSignal
   EXPECT_NE(summary["error"].get<std::string>().find("interrupted"), std::string::npos);
   EXPECT_GT(summary["rows"].get<int>(), 0);
   // Every participant it started is gone.
-  const Result left = sh("pgrep -f -- '--run " + run + " ' || true");
+  // [-] keeps pgrep's own command line (and its shell's) from matching.
+  const Result left = sh("pgrep -f -- '[-]-run " + run + " ' || true");
   EXPECT_EQ(left.output, "") << "participants still running";
 }
 
