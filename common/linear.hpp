@@ -27,4 +27,10 @@ struct DiscreteLinearSystem {
   Eigen::Index states() const { return f.rows(); }
 };
 
+// y_k = u_{k-n} for `channels` inputs, zero before the first n steps.
+DiscreteLinearSystem delay_line(Eigen::Index channels, Eigen::Index steps);
+
+// `second` fed by `first`: u -> first -> second -> y. States [first; second].
+DiscreteLinearSystem series(const DiscreteLinearSystem& first, const DiscreteLinearSystem& second);
+
 }  // namespace qcar

@@ -16,7 +16,47 @@ namespace {
 
 constexpr double kInf = 1e300;
 
+std::vector<KeySpec> build_base_keys();
+
+// The keys of one network link, network.<link>.*.
+void add_link_keys(std::vector<KeySpec>& table, const std::string& link, const std::string& path) {
+  const std::string p = "network." + link + ".";
+  const std::string on = " (" + path + ")";
+  table.insert(table.end(), {
+      {p + "delay", ValueType::kFloat, 0.0, "s", "Constant delay of every sample, whole steps" + on, 0, 10},
+      {p + "jitter", ValueType::kString, std::string("none"), "", "Random extra delay per sample, quantised to steps",
+       -kInf, kInf, false, {"none", "uniform", "normal", "exponential", "lognormal", "gamma"}},
+      {p + "jitter_mean", ValueType::kFloat, 0.0, "s", "Mean of the jitter (normal: before truncation at 0)", 0, 10},
+      {p + "jitter_std", ValueType::kFloat, 0.0, "s", "Standard deviation of the jitter (exponential: unused)", 0,
+       10},
+      {p + "trace", ValueType::kString, std::string(""), "path",
+       "CSV of delays in s added per sample; relative to the scenario file"},
+      {p + "trace_mode", ValueType::kString, std::string("sequence"), "",
+       "sequence: one delay per sample, repeated; histogram: delay,weight rows to draw from", -kInf, kInf, false,
+       {"sequence", "histogram"}},
+      {p + "loss", ValueType::kString, std::string("none"), "", "Loss model", -kInf, kInf, false,
+       {"none", "bernoulli", "gilbert_elliott"}},
+      {p + "loss_probability", ValueType::kFloat, 0.0, "", "bernoulli: probability a sample is lost", 0, 1},
+      {p + "ge_good_to_bad", ValueType::kFloat, 0.0, "", "gilbert_elliott: P(good -> bad) per sample", 0, 1},
+      {p + "ge_bad_to_good", ValueType::kFloat, 1.0, "", "gilbert_elliott: P(bad -> good) per sample", 0, 1},
+      {p + "ge_loss_good", ValueType::kFloat, 0.0, "", "gilbert_elliott: loss probability in the good state", 0, 1},
+      {p + "ge_loss_bad", ValueType::kFloat, 1.0, "", "gilbert_elliott: loss probability in the bad state", 0, 1},
+      {p + "on_missing", ValueType::kString, std::string("hold"), "",
+       "No new sample at a step: hold the last one or use zero", -kInf, kInf, false, {"hold", "zero"}},
+      {p + "out_of_order", ValueType::kString, std::string("drop"), "",
+       "A sample older than one already used: drop it or use it", -kInf, kInf, false, {"drop", "use"}},
+      {p + "max_delay", ValueType::kFloat, 1.0, "s", "Samples delayed beyond this are lost (whole steps)", 0, 10},
+  });
+}
+
 std::vector<KeySpec> build_key_table() {
+  auto table = build_base_keys();
+  add_link_keys(table, "sensor", "plant -> controller");
+  add_link_keys(table, "command", "controller -> actuator");
+  return table;
+}
+
+std::vector<KeySpec> build_base_keys() {
   using V = std::vector<double>;
   const std::vector<std::string> road_types = {"none", "bump", "step", "sine", "iso8608", "csv"};
   return {
@@ -78,6 +118,9 @@ std::vector<KeySpec> build_key_table() {
        true},
       {"controller.atol", ValueType::kFloat, 1e-12, "", "CVODE absolute tolerance of the ODE predictor", 0, 1.0,
        true},
+      {"controller.compensate", ValueType::kString, std::string("none"), "",
+       "network: the DBC models D = actuator.delay + nominal network delays instead of model_delay", -kInf, kInf,
+       false, {"none", "network"}},
   };
 }
 
@@ -107,7 +150,7 @@ std::string describe_allowed(const KeySpec& spec) {
   };
   out << (spec.min_exclusive ? "> " : ">= ") << bound(spec.min);
   if (spec.max < kInf) out << " and <= " << bound(spec.max);
-  if (spec.unit[0] != '\0') out << " " << spec.unit;
+  if (!spec.unit.empty()) out << " " << spec.unit;
   return out.str();
 }
 
@@ -116,23 +159,36 @@ std::string describe_allowed(const KeySpec& spec) {
   throw InputError(origin + ": " + key + " = " + format_value(value) + ": " + problem);
 }
 
-std::string section_keys(const std::string& section) {
+// The TOML table a key lives in: everything before its last dot.
+std::string table_of(const std::string& key) { return key.substr(0, key.rfind('.')); }
+
+std::string table_keys(const std::string& table) {
   std::string list;
-  for (const auto& spec : scenario_keys()) {
-    const std::string key = spec.key;
-    if (key.rfind(section + ".", 0) == 0) list += (list.empty() ? "" : ", ") + key.substr(section.size() + 1);
-  }
+  for (const auto& spec : scenario_keys())
+    if (table_of(spec.key) == table) list += (list.empty() ? "" : ", ") + spec.key.substr(table.size() + 1);
   return list;
 }
 
+bool is_table(const std::string& name) {
+  for (const auto& spec : scenario_keys())
+    if (spec.key.rfind(name + ".", 0) == 0) return true;
+  return false;
+}
+
 [[noreturn]] void fail_unknown_key(const std::string& origin, const std::string& key) {
-  const auto dot = key.find('.');
   std::string hint;
-  if (dot != std::string::npos) {
-    const std::string keys = section_keys(key.substr(0, dot));
-    if (!keys.empty()) hint = " (keys in [" + key.substr(0, dot) + "]: " + keys + ")";
+  if (key.find('.') != std::string::npos) {
+    const std::string keys = table_keys(table_of(key));
+    if (!keys.empty()) hint = " (keys in [" + table_of(key) + "]: " + keys + ")";
   }
-  if (hint.empty()) hint = " (sections: run, vehicle, plant, road, actuator, controller)";
+  if (hint.empty()) {
+    std::string tables;
+    for (const auto& spec : scenario_keys()) {
+      const std::string t = table_of(spec.key);
+      if (tables.find("[" + t + "]") == std::string::npos) tables += (tables.empty() ? "" : " ") + ("[" + t + "]");
+    }
+    hint = " (tables: " + tables + ")";
+  }
   throw InputError(origin + ": unknown key '" + key + "'" + hint);
 }
 
@@ -180,7 +236,7 @@ void overlay_table(ScenarioValues& values, const toml::table& table, const std::
     const std::string key = prefix.empty() ? std::string(name.str()) : prefix + "." + std::string(name.str());
     const std::string origin = source_name + ":" + std::to_string(node.source().begin.line);
     if (const auto* sub = node.as_table()) {
-      if (!prefix.empty()) fail_unknown_key(origin, key);
+      if (!is_table(key)) fail_unknown_key(origin, key);
       overlay_table(values, *sub, key, source_name);
       continue;
     }
@@ -307,13 +363,19 @@ RoadType road_type_from(const std::string& s) {
   return RoadType::kCsv;
 }
 
+// Relative paths in a file are relative to that file; on --set, to the working directory.
+std::string resolved_path(const ScenarioValues& values, const std::string& key) {
+  const auto& e = values.entry(key);
+  std::filesystem::path path(std::get<std::string>(e.value));
+  if (path.is_relative() && e.origin != "--set") path = std::filesystem::path(values.base_directory) / path;
+  return path.lexically_normal().string();
+}
+
 void load_road_csv(RoadConfig& road, const ScenarioValues& values) {
   const auto& e = values.entry("road.file");
   const std::string& file = std::get<std::string>(e.value);
   if (file.empty()) fail_value(e.origin, "road.file", e.value, "road.type = \"csv\" needs a file");
-  std::filesystem::path path(file);
-  if (path.is_relative() && e.origin != "--set") path = std::filesystem::path(values.base_directory) / path;
-  road.file = path.lexically_normal().string();
+  road.file = resolved_path(values, "road.file");
   NumericTable table;
   try {
     table = read_numeric_csv(road.file, 2);
@@ -329,6 +391,74 @@ void load_road_csv(RoadConfig& road, const ScenarioValues& values) {
   }
   road.csv_distance_m = table.columns[0];
   road.csv_height_m = table.columns[1];
+}
+
+NetworkLinkConfig resolve_link(Resolver& r, const ScenarioValues& values, const std::string& link,
+                               const RunConfig& run) {
+  const std::string p = "network." + link + ".";
+  NetworkLinkConfig c;
+  c.name = link;
+  c.delay_ns = r.whole_steps(p + "delay", run.step_ns);
+  c.max_delay_ns = r.whole_steps(p + "max_delay", run.step_ns);
+  if (c.delay_ns > c.max_delay_ns)
+    fail_value(r.entry(p + "delay").origin, p + "delay", r.entry(p + "delay").value,
+               "exceeds " + p + "max_delay = " + format_value(r.entry(p + "max_delay").value));
+  const std::string jitter = r.text(p + "jitter");
+  c.jitter = jitter == "uniform"       ? JitterType::kUniform
+             : jitter == "normal"      ? JitterType::kNormal
+             : jitter == "exponential" ? JitterType::kExponential
+             : jitter == "lognormal"   ? JitterType::kLognormal
+             : jitter == "gamma"       ? JitterType::kGamma
+                                       : JitterType::kNone;
+  c.jitter_mean_s = r.number(p + "jitter_mean");
+  c.jitter_std_s = r.number(p + "jitter_std");
+  const auto& mean_entry = r.entry(p + "jitter_mean");
+  if (c.jitter == JitterType::kUniform && c.jitter_mean_s < std::sqrt(3.0) * c.jitter_std_s)
+    fail_value(mean_entry.origin, p + "jitter_mean", mean_entry.value,
+               "uniform jitter spans mean +- sqrt(3) std and must stay >= 0: needs jitter_mean >= 1.732 * jitter_std");
+  if ((c.jitter == JitterType::kExponential || c.jitter == JitterType::kLognormal ||
+       c.jitter == JitterType::kGamma) &&
+      !(c.jitter_mean_s > 0))
+    fail_value(mean_entry.origin, p + "jitter_mean", mean_entry.value, jitter + " jitter needs jitter_mean > 0");
+  if (c.jitter == JitterType::kGamma && !(c.jitter_std_s > 0))
+    fail_value(r.entry(p + "jitter_std").origin, p + "jitter_std", r.entry(p + "jitter_std").value,
+               "gamma jitter needs jitter_std > 0");
+
+  c.trace_histogram = r.text(p + "trace_mode") == "histogram";
+  if (!std::get<std::string>(r.entry(p + "trace").value).empty()) {
+    c.trace_file = resolved_path(values, p + "trace");
+    NumericTable t;
+    try {
+      t = read_numeric_csv(c.trace_file, c.trace_histogram ? 2 : 1);
+    } catch (const InputError& e) {
+      throw InputError(r.entry(p + "trace").origin + ": " + p + "trace: " + e.what());
+    }
+    double weight_sum = 0;
+    for (std::size_t i = 0; i < t.rows(); ++i) {
+      const std::string where = c.trace_file + ":" + std::to_string(t.line_of_row[i]) + ": ";
+      if (t.columns[0][i] < 0) throw InputError(where + "delay " + format_double(t.columns[0][i]) + " is negative");
+      if (c.trace_histogram) {
+        if (t.columns[1][i] < 0) throw InputError(where + "weight " + format_double(t.columns[1][i]) + " is negative");
+        weight_sum += t.columns[1][i];
+      }
+    }
+    if (c.trace_histogram && !(weight_sum > 0)) throw InputError(c.trace_file + ": the weights sum to zero");
+    c.trace_delay_s = t.columns[0];
+    if (c.trace_histogram) c.trace_weight = t.columns[1];
+  }
+
+  const std::string loss = r.text(p + "loss");
+  c.loss = loss == "bernoulli" ? LossType::kBernoulli : loss == "gilbert_elliott" ? LossType::kGilbertElliott
+                                                                                  : LossType::kNone;
+  c.loss_probability = r.number(p + "loss_probability");
+  c.ge_good_to_bad = r.number(p + "ge_good_to_bad");
+  c.ge_bad_to_good = r.number(p + "ge_bad_to_good");
+  c.ge_loss_good = r.number(p + "ge_loss_good");
+  c.ge_loss_bad = r.number(p + "ge_loss_bad");
+  c.hold_on_missing = r.text(p + "on_missing") == "hold";
+  c.use_out_of_order = r.text(p + "out_of_order") == "use";
+  c.seed = derive_seed(run.seed, "network." + link);
+  return c;
 }
 
 }  // namespace
@@ -432,7 +562,7 @@ std::string key_reference_markdown() {
                        : spec.type == ValueType::kString  ? "string"
                                                           : "float array";
     std::string meaning;
-    for (const char* c = spec.description; *c; ++c) meaning += *c == '|' ? std::string("\\|") : std::string(1, *c);
+    for (char c : spec.description) meaning += c == '|' ? std::string("\\|") : std::string(1, c);
     out += std::string("| `") + spec.key + "` | " + type + " | `" + format_value(spec.default_value) + "` | " + unit +
            " | " + allowed + " | " + meaning + " |\n";
   }
@@ -443,13 +573,12 @@ std::string to_toml(const ScenarioValues& values) {
   std::string out;
   std::string section;
   for (const auto& key : values.keys()) {
-    const auto dot = key.find('.');
-    const std::string this_section = key.substr(0, dot);
+    const std::string this_section = table_of(key);
     if (this_section != section) {
       out += (section.empty() ? "[" : "\n[") + this_section + "]\n";
       section = this_section;
     }
-    out += key.substr(dot + 1) + " = " + format_value(values.entry(key).value) + "\n";
+    out += key.substr(this_section.size() + 1) + " = " + format_value(values.entry(key).value) + "\n";
   }
   return out;
 }
@@ -516,7 +645,29 @@ Scenario resolve(const ScenarioValues& values) {
   s.controller.predictor = r.text("controller.predictor") == "ode" ? PredictorForm::kOde : PredictorForm::kExact;
   s.controller.rtol = r.number("controller.rtol");
   s.controller.atol = r.number("controller.atol");
+
+  s.network.sensor = resolve_link(r, values, "sensor", s.run);
+  s.network.command = resolve_link(r, values, "command", s.run);
+  s.controller.compensate_network = r.text("controller.compensate") == "network";
+  if (s.controller.compensate_network)
+    s.controller.model_delay_ns = s.actuator.delay_ns + s.network.sensor.nominal_delay_ns(s.run.step_ns) +
+                                  s.network.command.nominal_delay_ns(s.run.step_ns);
   return s;
+}
+
+TimeNs NetworkLinkConfig::nominal_delay_ns(TimeNs step_ns) const {
+  const double jitter_steps = jitter == JitterType::kNone ? 0.0 : jitter_mean_s * 1e9 / static_cast<double>(step_ns);
+  return delay_ns + std::llround(jitter_steps) * step_ns;
+}
+
+std::uint64_t derive_seed(std::int64_t run_seed, const std::string& name) {
+  std::uint64_t h = 14695981039346656037ull;  // FNV-1a
+  for (unsigned char c : name) h = (h ^ c) * 1099511628211ull;
+  std::uint64_t z = static_cast<std::uint64_t>(run_seed) ^ h;  // splitmix64
+  z += 0x9e3779b97f4a7c15ull;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
 }
 
 Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides) {

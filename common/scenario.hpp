@@ -25,11 +25,11 @@ enum class ValueType { kFloat, kInteger, kString, kFloatArray };
 using Value = std::variant<double, std::int64_t, std::string, std::vector<double>>;
 
 struct KeySpec {
-  const char* key;
+  std::string key;
   ValueType type;
   Value default_value;
-  const char* unit;
-  const char* description;
+  std::string unit;
+  std::string description;
   double min = -1e300;  // numeric keys: allowed closed or open interval
   double max = 1e300;
   bool min_exclusive = false;
@@ -128,9 +128,37 @@ enum class PredictorForm { kExact, kOde };
 struct ControllerConfig {
   ControllerType type;
   std::array<double, 4> gain;
-  TimeNs model_delay_ns;
+  TimeNs model_delay_ns;  // resolved: with compensate = network, actuator + nominal network delays
   PredictorForm predictor;
   double rtol, atol;
+  bool compensate_network;
+};
+
+enum class JitterType { kNone, kUniform, kNormal, kExponential, kLognormal, kGamma };
+enum class LossType { kNone, kBernoulli, kGilbertElliott };
+
+// One network link of the delivery schedule (network.sensor, network.command).
+struct NetworkLinkConfig {
+  std::string name;
+  TimeNs delay_ns = 0;
+  JitterType jitter = JitterType::kNone;
+  double jitter_mean_s = 0, jitter_std_s = 0;
+  std::string trace_file;  // resolved path; empty: none
+  bool trace_histogram = false;
+  std::vector<double> trace_delay_s, trace_weight;
+  LossType loss = LossType::kNone;
+  double loss_probability = 0;
+  double ge_good_to_bad = 0, ge_bad_to_good = 1, ge_loss_good = 0, ge_loss_bad = 1;
+  bool hold_on_missing = true;
+  bool use_out_of_order = false;
+  TimeNs max_delay_ns = 1'000'000'000;
+  std::uint64_t seed = 0;  // derived from run.seed and the link name
+  // The constant delay plus the jitter's mean, rounded to whole steps.
+  TimeNs nominal_delay_ns(TimeNs step_ns) const;
+};
+
+struct NetworkConfig {
+  NetworkLinkConfig sensor, command;
 };
 
 struct Scenario {
@@ -141,7 +169,11 @@ struct Scenario {
   RoadConfig road;
   ActuatorConfig actuator;
   ControllerConfig controller;
+  NetworkConfig network;
 };
+
+// Seed of a named random stream: run.seed mixed with the name (splitmix64 of FNV-1a).
+std::uint64_t derive_seed(std::int64_t run_seed, const std::string& stream_name);
 
 Scenario resolve(const ScenarioValues& values);
 

@@ -189,8 +189,10 @@ SensorSample DdsTransport::plant_sample(std::int64_t step) {
   return s;
 }
 
-ForceSample DdsTransport::controller_command(const SensorSample& sensor) {
-  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, sensor.step);
+// The controller holds its own copy of every sensor sample; the grant names
+// which one (the delivery schedule), so `delivered` is not sent.
+ForceSample DdsTransport::controller_command(const SensorSample&, std::int64_t source_step) {
+  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, source_step);
   wait_for([&] { return commands_.count(current_step_) > 0; }, options_.step_timeout_s,
            "waiting for the controller's command of step " + std::to_string(current_step_));
   const ForceSample c = commands_.at(current_step_);
@@ -198,8 +200,8 @@ ForceSample DdsTransport::controller_command(const SensorSample& sensor) {
   return c;
 }
 
-ForceSample DdsTransport::actuator_apply(const ForceSample& command) {
-  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, command.step);
+ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source_step) {
+  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, source_step);
   wait_for([&] { return applied_.count(current_step_) > 0; }, options_.step_timeout_s,
            "waiting for the actuator's applied force of step " + std::to_string(current_step_));
   const ForceSample a = applied_.at(current_step_);

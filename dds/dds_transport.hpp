@@ -55,8 +55,8 @@ class DdsTransport final : public LockstepTransport {
   void await_participants();
 
   SensorSample plant_sample(std::int64_t step) override;
-  ForceSample controller_command(const SensorSample& sensor) override;
-  ForceSample actuator_apply(const ForceSample& command) override;
+  ForceSample controller_command(const SensorSample& delivered, std::int64_t source_step) override;
+  ForceSample actuator_apply(const ForceSample& delivered, std::int64_t source_step) override;
   void plant_advance(const ForceSample& applied) override;
 
   // Grants ACTION_END to every role and waits (bounded) for their EXITING.

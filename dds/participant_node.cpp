@@ -157,10 +157,16 @@ class Node {
     ScenarioValues values;
     load_toml_text(values, *toml, "run configuration");
     scenario_ = std::make_unique<Scenario>(resolve(values));
+    const TimeNs step_ns = scenario_->run.step_ns;
     switch (role_) {
       case qcar_ROLE_PLANT: plant_ = std::make_unique<QuarterCarPlant>(*scenario_); break;
-      case qcar_ROLE_CONTROLLER: controller_ = make_controller(*scenario_); break;
-      default: actuator_ = std::make_unique<TransportDelayActuator>(scenario_->actuator, scenario_->run.step_ns);
+      case qcar_ROLE_CONTROLLER:
+        controller_ = make_controller(*scenario_);
+        retention_steps_ = scenario_->network.sensor.max_delay_ns / step_ns + 1;
+        break;
+      default:
+        actuator_ = std::make_unique<TransportDelayActuator>(scenario_->actuator, step_ns);
+        retention_steps_ = scenario_->network.command.max_delay_ns / step_ns + 1;
     }
   }
 
@@ -207,15 +213,27 @@ class Node {
   }
 
   bool input_ready(const qcar_StepGrant& g) const {
-    if (g.input_step < 0) return true;
+    if (g.input_step < 0 || g.input_step == held_step_) return true;
     return role_ == qcar_ROLE_CONTROLLER ? sensors_.count(g.input_step) > 0 : forces_.count(g.input_step) > 0;
   }
 
+  // The sample a grant names: -1 is zero (the equilibrium); a sample held
+  // from an earlier step is kept even after it left the buffer.
   template <typename Sample>
-  static Buffered<Sample> consume(std::map<int64_t, Buffered<Sample>>& buffer, int64_t step) {
-    const Buffered<Sample> b = buffer.at(step);
-    buffer.erase(buffer.begin(), buffer.lower_bound(step));  // older samples can no longer be granted
-    return b;
+  Buffered<Sample> consume(std::map<int64_t, Buffered<Sample>>& buffer, Buffered<Sample>& held, int64_t grant_step,
+                           int64_t input_step) {
+    // Samples older than the link's longest delay can no longer be delivered fresh.
+    buffer.erase(buffer.begin(), buffer.lower_bound(grant_step - retention_steps_));
+    if (input_step < 0) return Buffered<Sample>{Sample{}, -1};
+    if (input_step != held_step_) {
+      const auto it = buffer.find(input_step);
+      if (it == buffer.end())
+        throw std::runtime_error("grant for step " + std::to_string(grant_step) + " names input step " +
+                                 std::to_string(input_step) + ", which was never received");
+      held = it->second;
+      held_step_ = input_step;
+    }
+    return held;
   }
 
   void act(const qcar_StepGrant& g) {
@@ -231,21 +249,21 @@ class Node {
         break;
       }
       case qcar_ACTION_PLANT_ADVANCE: {
-        const auto in = consume(forces_, g.input_step);
+        const auto in = consume(forces_, held_force_, g.grant_step, g.input_step);
         plant_->advance({g.grant_step, t, in.sample.force_N});
         last_input_step_ = g.input_step;
         last_input_latency_ns_ = in.latency_ns;
         break;
       }
       case qcar_ACTION_CONTROLLER_COMMAND: {
-        auto in = consume(sensors_, g.input_step);
+        auto in = consume(sensors_, held_sensor_, g.grant_step, g.input_step);
         in.sample.step = g.grant_step;  // the state of input_step, used at this step
         in.sample.time_ns = t;
         publish_force(controller_->command(in.sample), g.input_step, in.latency_ns);
         break;
       }
       case qcar_ACTION_ACTUATOR_APPLY: {
-        const auto in = consume(forces_, g.input_step);
+        const auto in = consume(forces_, held_force_, g.grant_step, g.input_step);
         publish_force(actuator_->apply({g.grant_step, t, in.sample.force_N}), g.input_step, in.latency_ns);
         break;
       }
@@ -302,6 +320,10 @@ class Node {
   std::deque<qcar_StepGrant> grants_;
   std::map<int64_t, Buffered<SensorSample>> sensors_;
   std::map<int64_t, Buffered<ForceSample>> forces_;
+  Buffered<SensorSample> held_sensor_{};
+  Buffered<ForceSample> held_force_{};
+  int64_t held_step_ = -1;
+  int64_t retention_steps_ = 1;
   int64_t last_step_ = -1;
   int64_t last_input_step_ = -1;
   int64_t last_input_latency_ns_ = -1;

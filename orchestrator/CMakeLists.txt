@@ -2,6 +2,7 @@ add_library(qcar_orchestrator STATIC
   child_processes.cpp
   in_process_transport.cpp
   lockstep.cpp
+  network_link.cpp
   recorder.cpp
   simulate.cpp
   stability.cpp)

@@ -16,8 +16,10 @@ class InProcessTransport final : public LockstepTransport {
   explicit InProcessTransport(const Scenario& scenario);
 
   SensorSample plant_sample(std::int64_t step) override { return plant_.sample(step); }
-  ForceSample controller_command(const SensorSample& sensor) override { return controller_->command(sensor); }
-  ForceSample actuator_apply(const ForceSample& command) override { return actuator_.apply(command); }
+  ForceSample controller_command(const SensorSample& delivered, std::int64_t) override {
+    return controller_->command(delivered);
+  }
+  ForceSample actuator_apply(const ForceSample& delivered, std::int64_t) override { return actuator_.apply(delivered); }
   void plant_advance(const ForceSample& applied) override { plant_.advance(applied); }
 
   const QuarterCarPlant& plant() const { return plant_; }

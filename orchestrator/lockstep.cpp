@@ -1,31 +1,130 @@
 #include "orchestrator/lockstep.hpp"
 
 #include <cmath>
+#include <deque>
+
+#include "common/errors.hpp"
 
 namespace qcar {
+namespace {
 
-LockstepOutcome run_lockstep(const RunConfig& run, LockstepTransport& transport,
-                             const std::function<void(const StepRecord&)>& on_row) {
-  LockstepOutcome outcome;
+// Values by step over a sliding window of the most recent steps.
+template <typename T>
+class StepWindow {
+ public:
+  explicit StepWindow(std::int64_t length) : length_(length + 1) {}
+  void push(std::int64_t step, const T& value) {
+    if (values_.empty()) first_ = step;
+    values_.push_back(value);
+    while (static_cast<std::int64_t>(values_.size()) > length_) {
+      values_.pop_front();
+      ++first_;
+    }
+  }
+  const T* find(std::int64_t step) const {
+    if (values_.empty() || step < first_ || step >= first_ + static_cast<std::int64_t>(values_.size())) return nullptr;
+    return &values_[static_cast<std::size_t>(step - first_)];
+  }
+
+ private:
+  std::int64_t length_;
+  std::int64_t first_ = 0;
+  std::deque<T> values_;
+};
+
+template <typename T>
+class HeldSample {
+ public:
+  const T& take(std::int64_t stamp, const StepWindow<T>& window) {
+    if (stamp != stamp_) {
+      const T* found = window.find(stamp);
+      QCAR_DEMAND(found != nullptr);  // a fresh delivery is never older than max_delay
+      stamp_ = stamp;
+      value_ = *found;
+    }
+    return value_;
+  }
+
+ private:
+  std::int64_t stamp_ = -1;
+  T value_{};
+};
+
+bool finite(const SensorSample& s) {
+  bool ok = std::isfinite(s.road_height_m) && std::isfinite(s.road_vertical_speed);
+  for (double v : s.state) ok = ok && std::isfinite(v);
+  return ok;
+}
+
+}  // namespace
+
+LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transport,
+                             const std::function<void(const StepRecord&)>& on_row, LockstepOutcome* progress) {
+  LockstepOutcome local;
+  LockstepOutcome& outcome = progress != nullptr ? *progress : local;
+  outcome = {};
+  const RunConfig& run = scenario.run;
+  NetworkLink sensor_link(scenario.network.sensor, run.step_ns);
+  NetworkLink command_link(scenario.network.command, run.step_ns);
+  const std::int64_t actuator_steps = scenario.actuator.delay_ns / run.step_ns;
+  StepWindow<SensorSample> sensors(sensor_link.max_delay_steps());
+  StepWindow<ForceSample> commands(command_link.max_delay_steps());
+  // For the effective delay: which sensor step each command came from, and
+  // which command step the actuator took at each step.
+  StepWindow<std::int64_t> command_source(actuator_steps + command_link.max_delay_steps());
+  StepWindow<std::int64_t> actuator_source(actuator_steps);
+  // A held sample may be older than the window; keep the one in use.
+  HeldSample<SensorSample> held_sensor;
+  HeldSample<ForceSample> held_command;
+  auto& effective = outcome.effective_delay;
+
   const std::int64_t last = run.steps();
   for (std::int64_t k = 0; k <= last; ++k) {
+    const TimeNs t = k * run.step_ns;
     StepRecord row;
     row.sensor = transport.plant_sample(k);
-    bool finite = std::isfinite(row.sensor.road_height_m) && std::isfinite(row.sensor.road_vertical_speed);
-    for (double v : row.sensor.state) finite = finite && std::isfinite(v);
-    if (!finite) {
+    if (!finite(row.sensor)) {
       outcome.diverged = true;
       outcome.diverged_at_ns = row.sensor.time_ns;
-      return outcome;
+      break;
     }
-    row.command = transport.controller_command(row.sensor);
-    row.applied = transport.actuator_apply(row.command);
+    sensors.push(k, row.sensor);
+    sensor_link.send(k);
+    const Delivery to_controller = sensor_link.receive(k);
+    SensorSample delivered_sensor;  // zero: the equilibrium
+    if (to_controller.stamp) delivered_sensor = held_sensor.take(*to_controller.stamp, sensors);
+    delivered_sensor.step = k;
+    delivered_sensor.time_ns = t;
+    row.command = transport.controller_command(delivered_sensor, to_controller.stamp.value_or(-1));
+
+    commands.push(k, row.command);
+    command_source.push(k, to_controller.stamp.value_or(-1));
+    command_link.send(k);
+    const Delivery to_actuator = command_link.receive(k);
+    ForceSample delivered_command{k, t, 0.0};
+    if (to_actuator.stamp) delivered_command.force_N = held_command.take(*to_actuator.stamp, commands).force_N;
+    row.applied = transport.actuator_apply(delivered_command, to_actuator.stamp.value_or(-1));
+    actuator_source.push(k, to_actuator.stamp.value_or(-1));
+
+    // u_k is the command the actuator took d_a steps ago.
+    if (const std::int64_t* taken = actuator_source.find(k - actuator_steps); taken && *taken >= 0) {
+      if (const std::int64_t* origin = command_source.find(*taken); origin && *origin >= 0) {
+        const std::int64_t age = k - *origin;
+        effective.min_steps = effective.count == 0 ? age : std::min(effective.min_steps, age);
+        effective.max_steps = effective.count == 0 ? age : std::max(effective.max_steps, age);
+        effective.sum_steps += static_cast<double>(age);
+        ++effective.count;
+      }
+    }
+
     on_row(row);
     outcome.rows = k + 1;
+    outcome.sensor_link = sensor_link.statistics();
+    outcome.command_link = command_link.statistics();
     if (std::abs(row.sensor.state[0]) > run.abort_above_m || std::abs(row.sensor.state[1]) > run.abort_above_m) {
       outcome.diverged = true;
       outcome.diverged_at_ns = row.sensor.time_ns;
-      return outcome;
+      break;
     }
     if (k < last) transport.plant_advance(row.applied);
   }

@@ -87,6 +87,13 @@ int margin(const ScenarioArgs& args, std::int64_t max_steps) {
     std::printf("the scenario's actuator delay (%lld steps) is unstable\n",
                 static_cast<long long>(report.scenario_delay_steps));
   }
+  for (const char* link : {"sensor", "command"}) {
+    const std::int64_t extra = qcar::extra_link_delay_tolerated(s, link, max_steps);
+    if (extra < 0) continue;
+    std::printf("extra network delay tolerated on the %s link: %lld steps = %.6g s%s\n", link,
+                static_cast<long long>(extra), static_cast<double>(extra) * h,
+                extra == max_steps ? " (or more: raise --max-delay-steps)" : "");
+  }
   if (s.controller.type == qcar::ControllerType::kSfc) {
     const auto c = qcar::continuous_sfc_delay_margin(s);
     if (!c.stable_without_delay)

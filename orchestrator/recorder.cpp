@@ -15,12 +15,54 @@ namespace {
 nlohmann::ordered_json scenario_json(const ScenarioValues& values) {
   nlohmann::ordered_json out = nlohmann::ordered_json::object();
   for (const auto& key : values.keys()) {
-    const auto dot = key.find('.');
-    const auto& value = values.entry(key).value;
-    auto& slot = out[key.substr(0, dot)][key.substr(dot + 1)];
-    std::visit([&slot](const auto& v) { slot = v; }, value);
+    // network.sensor.delay -> {"network": {"sensor": {"delay": ...}}}
+    nlohmann::ordered_json* slot = &out;
+    std::size_t begin = 0;
+    for (std::size_t dot = key.find('.'); dot != std::string::npos; dot = key.find('.', begin)) {
+      slot = &(*slot)[key.substr(begin, dot - begin)];
+      begin = dot + 1;
+    }
+    slot = &(*slot)[key.substr(begin)];
+    std::visit([slot](const auto& v) { *slot = v; }, values.entry(key).value);
   }
   return out;
+}
+
+nlohmann::ordered_json link_json(const NetworkLinkConfig& config, const LinkStatistics& stats, double h) {
+  nlohmann::ordered_json j;
+  j["nominal"] = to_seconds(config.nominal_delay_ns(static_cast<TimeNs>(std::llround(h * 1e9))));
+  j["seed"] = config.seed;
+  j["sent"] = stats.sent;
+  j["lost"] = stats.lost;
+  j["stale_arrivals"] = stats.dropped_out_of_order;
+  const bool any = stats.sent > stats.lost;
+  j["applied"] = {{"mean", any ? nlohmann::ordered_json(stats.mean_delay_steps() * h) : nlohmann::ordered_json()},
+                  {"min", any ? nlohmann::ordered_json(static_cast<double>(stats.delay_min_steps) * h)
+                              : nlohmann::ordered_json()},
+                  {"max", any ? nlohmann::ordered_json(static_cast<double>(stats.delay_max_steps) * h)
+                              : nlohmann::ordered_json()}};
+  return j;
+}
+
+nlohmann::ordered_json delay_json(const Scenario& s, const LockstepOutcome& o) {
+  const double h = to_seconds(s.run.step_ns);
+  nlohmann::ordered_json j;
+  j["modelled"] = to_seconds(s.controller.model_delay_ns);
+  j["actuator"] = to_seconds(s.actuator.delay_ns);
+  j["network"] = {{"sensor", link_json(s.network.sensor, o.sensor_link, h)},
+                  {"command", link_json(s.network.command, o.command_link, h)}};
+  const auto& e = o.effective_delay;
+  if (e.count > 0) {
+    j["effective"] = {{"mean", e.mean_steps() * h},
+                      {"min", static_cast<double>(e.min_steps) * h},
+                      {"max", static_cast<double>(e.max_steps) * h},
+                      {"steps", e.count}};
+    j["mismatch"] = e.mean_steps() * h - to_seconds(s.controller.model_delay_ns);
+  } else {
+    j["effective"] = nullptr;
+    j["mismatch"] = nullptr;
+  }
+  return j;
 }
 
 }  // namespace
@@ -116,6 +158,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
   j["stability"] = {{"spectral_radius", s.stability.spectral_radius},
                     {"stable", s.stability.stable},
                     {"lifted_states", s.stability.lifted_states}};
+  j["delay"] = delay_json(scenario, s.outcome);
   j["scenario"] = scenario_json(scenario.values);
   if (s.distributed) {
     const DistributedReport& d = *s.distributed;

@@ -11,12 +11,11 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
   RunSummary summary;
   summary.stability = analyse_stability(scenario);
   try {
-    summary.outcome = run_lockstep(scenario.run, transport, [&](const StepRecord& row) { recorder.record(row); });
+    run_lockstep(scenario, transport, [&](const StepRecord& row) { recorder.record(row); }, &summary.outcome);
     summary.complete = true;
   } catch (const std::exception& e) {
     summary.complete = false;
     summary.error = e.what();
-    summary.outcome.rows = recorder.metrics().rows;
   }
   summary.metrics = recorder.metrics();
   return summary;
@@ -53,6 +52,26 @@ std::string human_summary(const Scenario& s, const RunSummary& r) {
                 diverged.c_str(), r.metrics.rms_body_acc, r.metrics.peak_body_disp, r.metrics.peak_susp_travel,
                 r.metrics.rms_tire_load, r.stability.spectral_radius, r.stability.stable ? "stable" : "unstable");
   std::string out = buffer;
+  const auto& e = r.outcome.effective_delay;
+  const double h = to_seconds(s.run.step_ns);
+  std::snprintf(buffer, sizeof buffer,
+                "  delay (s)         modelled %.6g, actuator %.6g, sensor link %.6g, command link %.6g\n",
+                to_seconds(s.controller.model_delay_ns), to_seconds(s.actuator.delay_ns),
+                r.outcome.sensor_link.mean_delay_steps() * h, r.outcome.command_link.mean_delay_steps() * h);
+  out += buffer;
+  if (e.count > 0) {
+    std::snprintf(buffer, sizeof buffer, "  effective delay   mean %.6g s [%.6g, %.6g], mismatch %+.6g s\n",
+                  e.mean_steps() * h, static_cast<double>(e.min_steps) * h, static_cast<double>(e.max_steps) * h,
+                  e.mean_steps() * h - to_seconds(s.controller.model_delay_ns));
+    out += buffer;
+  }
+  if (r.outcome.sensor_link.lost + r.outcome.command_link.lost > 0) {
+    std::snprintf(buffer, sizeof buffer, "  lost samples      sensor %lld of %lld, command %lld of %lld\n",
+                  static_cast<long long>(r.outcome.sensor_link.lost), static_cast<long long>(r.outcome.sensor_link.sent),
+                  static_cast<long long>(r.outcome.command_link.lost),
+                  static_cast<long long>(r.outcome.command_link.sent));
+    out += buffer;
+  }
   if (!r.complete) out += "  error             " + r.error + "\n";
   return out;
 }

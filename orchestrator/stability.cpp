@@ -13,23 +13,17 @@ namespace qcar {
 Eigen::MatrixXd lifted_closed_loop(const Scenario& s) {
   const QuarterCarModel model(s.vehicle);
   const ZeroOrderHold zoh = zero_order_hold(model.a(), model.b(), to_seconds(s.run.step_ns));
-  const DiscreteLinearSystem act = TransportDelayActuator(s.actuator, s.run.step_ns).linear_model();
-  const DiscreteLinearSystem ctl = make_controller(s)->linear_model();
-  const Eigen::Index na = act.states(), nc = ctl.states(), n = 4 + na + nc;
-
-  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(n, n);
-  // u_k = Ja Jc X + Ha a + Ja Hc c, as one row over [X; a; c].
-  Eigen::MatrixXd applied(1, n);
-  applied << act.j * ctl.j, act.h, act.j * ctl.h;
-  Eigen::MatrixXd command(1, n);
-  command << ctl.j, Eigen::MatrixXd::Zero(1, na), ctl.h;
-
-  m.topRows(4) = zoh.gamma * applied;
-  m.topLeftCorner(4, 4) += zoh.phi;
-  m.middleRows(4, na) = act.g * command;
-  m.block(4, 4, na, na) += act.f;
-  m.block(4 + na, 0, nc, 4) = ctl.g;
-  m.block(4 + na, 4 + na, nc, nc) = ctl.f;
+  // X_k -> sensor link -> controller -> command link -> actuator -> u_k; the
+  // links at their constant delays (jitter and loss are not linear).
+  const DiscreteLinearSystem sensor_link = delay_line(4, s.network.sensor.delay_ns / s.run.step_ns);
+  const DiscreteLinearSystem command_link = delay_line(1, s.network.command.delay_ns / s.run.step_ns);
+  const DiscreteLinearSystem chain =
+      series(series(series(sensor_link, make_controller(s)->linear_model()), command_link),
+             TransportDelayActuator(s.actuator, s.run.step_ns).linear_model());
+  // With u_k = H c_k + J X_k:  X' = (Phi + Gamma J) X + Gamma H c,  c' = F c + G X.
+  const Eigen::Index nc = chain.states();
+  Eigen::MatrixXd m(4 + nc, 4 + nc);
+  m << zoh.phi + zoh.gamma * chain.j, zoh.gamma * chain.h, chain.g, chain.f;
   return m;
 }
 
@@ -60,6 +54,17 @@ DelayMarginReport discrete_delay_margin(const Scenario& s, std::int64_t max_step
     if (interval.first_steps <= r.scenario_delay_steps && r.scenario_delay_steps <= interval.last_steps)
       r.around_scenario = interval;
   return r;
+}
+
+std::int64_t extra_link_delay_tolerated(const Scenario& s, const std::string& link, std::int64_t max_steps) {
+  Scenario varied = s;
+  NetworkLinkConfig& config = link == "sensor" ? varied.network.sensor : varied.network.command;
+  const TimeNs base = config.delay_ns;
+  for (std::int64_t n = 0; n <= max_steps; ++n) {
+    config.delay_ns = base + n * s.run.step_ns;
+    if (!analyse_stability(varied).stable) return n - 1;
+  }
+  return max_steps;
 }
 
 ContinuousMarginReport continuous_sfc_delay_margin(const Scenario& s) {

@@ -38,6 +38,12 @@ struct DelayMarginReport {
 // Scans actuator.delay = 0..max_steps steps, everything else as in the scenario.
 DelayMarginReport discrete_delay_margin(const Scenario& scenario, std::int64_t max_steps);
 
+// Extra constant delay on one network link ("sensor" or "command") on top
+// of the scenario's, everything else fixed: the largest n such that extra
+// delays 0..n all keep the loop stable; -1 when the scenario itself is
+// unstable; max_steps when the scan found no limit.
+std::int64_t extra_link_delay_tolerated(const Scenario& scenario, const std::string& link, std::int64_t max_steps);
+
 // Continuous-time SFC loop L(s) = -K (sI - A)^{-1} B, closed by u(t - tau).
 struct ContinuousMarginReport {
   bool stable_without_delay = false;

@@ -95,6 +95,17 @@ TEST(Distributed, DbcOdePredictorEqualsInProcess) {
   expect_distributed_equals_in_process("dbcode", "--set controller.predictor=ode --set run.duration=1");
 }
 
+TEST(Distributed, InjectedDelayJitterAndLossEqualInProcess) {
+  // Zero deliveries (-1), held samples and out-of-order arrivals all cross the wire.
+  expect_distributed_equals_in_process(
+      "network",
+      "--set network.sensor.jitter=exponential --set network.sensor.jitter_mean=0.003 "
+      "--set network.sensor.loss=bernoulli --set network.sensor.loss_probability=0.2 "
+      "--set network.sensor.out_of_order=use --set network.command.delay=0.004 "
+      "--set network.command.loss=gilbert_elliott --set network.command.ge_good_to_bad=0.05 "
+      "--set network.command.on_missing=zero --set run.duration=1.5");
+}
+
 std::string unique_run(const std::string& what) { return what + "-" + std::to_string(getpid()); }
 
 TEST(Distributed, AttachToParticipantsStartedSeparately) {

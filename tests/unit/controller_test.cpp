@@ -43,7 +43,7 @@ TEST(Controller, BacksteppingWithoutModelDelayIsStateFeedback) {
 std::vector<Vector4> predictor_trace(const Scenario& s) {
   InProcessTransport transport(s);
   std::vector<Vector4> z;
-  run_lockstep(s.run, transport, [&](const StepRecord&) { z.push_back(transport.controller().predictor_state()); });
+  run_lockstep(s, transport, [&](const StepRecord&) { z.push_back(transport.controller().predictor_state()); });
   return z;
 }
 
@@ -64,7 +64,7 @@ TEST(Controller, OdePredictorAgreesWithExactSum) {
 std::vector<Vector4> states(const Scenario& s) {
   InProcessTransport transport(s);
   std::vector<Vector4> x;
-  run_lockstep(s.run, transport,
+  run_lockstep(s, transport,
                [&](const StepRecord& r) { x.push_back(Eigen::Map<const Vector4>(r.sensor.state.data())); });
   return x;
 }

@@ -17,7 +17,7 @@ const char* const kInitialState = "plant.initial_state=[0.01, 0.03, 0.0, 0.0]";
 double late_body_amplitude(const Scenario& s) {
   InProcessTransport transport(s);
   double late = 0;
-  const auto outcome = run_lockstep(s.run, transport, [&](const StepRecord& r) {
+  const auto outcome = run_lockstep(s, transport, [&](const StepRecord& r) {
     if (r.sensor.time_ns >= s.run.duration_ns - kNanosPerSecond) late = std::max(late, std::abs(r.sensor.state[1]));
   });
   if (outcome.diverged) return INFINITY;
@@ -54,13 +54,14 @@ TEST(Stability, LiftedLoopReproducesTheSimulatedComponents) {
   // matrix is exercised, against the CVODE plant and the real components.
   const Scenario s = scenario_with({"controller.type=dbc", "actuator.delay=0.02", "controller.model_delay=0.025",
                                     "actuator.cells=30", "actuator.courant=0.8", "actuator.lag=0.004",
+                                    "network.sensor.delay=0.003", "network.command.delay=0.004",
                                     "road.type=none", "run.duration=1", kInitialState});
   const Eigen::MatrixXd m = lifted_closed_loop(s);
   Eigen::VectorXd xi = Eigen::VectorXd::Zero(m.rows());
   xi.head<4>() = Eigen::Vector4d(0.01, 0.03, 0.0, 0.0);
   InProcessTransport transport(s);
   double worst = 0;
-  run_lockstep(s.run, transport, [&](const StepRecord& r) {
+  run_lockstep(s, transport, [&](const StepRecord& r) {
     worst = std::max(worst, (Eigen::Map<const Eigen::Vector4d>(r.sensor.state.data()) - xi.head<4>())
                                 .head<2>()
                                 .cwiseAbs()
@@ -83,6 +84,28 @@ TEST(Stability, DiscreteSfcMarginMatchesContinuousDelayMargin) {
   const double discrete_s = static_cast<double>(discrete.stable_intervals.front().last_steps) * 1e-3;
   EXPECT_NEAR(discrete_s, continuous.delay_margin_s, 2e-3);
   EXPECT_LT(continuous.delay_margin_s, 0.035) << "35 ms must exceed the SFC delay margin";
+}
+
+TEST(Stability, ExtraCommandLinkDelayToleratedMatchesTheActuatorScan) {
+  // With a pure-shift actuator, command-link delay and actuator delay are the same thing.
+  for (const char* controller : {"controller.type=sfc", "controller.type=dbc"}) {
+    const Scenario s = scenario_with({controller, "actuator.delay=0.01"});
+    const auto scan = discrete_delay_margin(s, 120);
+    ASSERT_TRUE(scan.around_scenario.has_value()) << controller;
+    EXPECT_EQ(extra_link_delay_tolerated(s, "command", 120), scan.around_scenario->last_steps - 10) << controller;
+  }
+}
+
+TEST(Stability, CompensatingTheNetworkDelayRestoresThePrediction) {
+  // DBC modelling only the actuator delay, facing 60 ms more on the network,
+  // is unstable; modelling actuator + network delay makes it stable again.
+  const std::vector<std::string> network = {"controller.type=dbc", "network.command.delay=0.06"};
+  auto fixed = network, compensated = network;
+  compensated.push_back("controller.compensate=network");
+  EXPECT_FALSE(analyse_stability(scenario_with(fixed)).stable);
+  const Scenario s = scenario_with(compensated);
+  EXPECT_EQ(s.controller.model_delay_ns, 95'000'000);
+  EXPECT_TRUE(analyse_stability(s).stable);
 }
 
 TEST(Stability, DbcToleratesItsModelledDelay) {
