@@ -51,7 +51,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   RunRecorder recorder(scenario, request.out_dir);
   ChildProcesses children;
   DdsTransport transport(scenario, request.dds, [&children] { children.check_failures(); });
-  install_signal_guard(transport.guard(), !request.attach);
+  const SignalGuard signals(transport.guard(), !request.attach);
 
   DistributedResult result;
   try {

@@ -81,7 +81,6 @@ class Node {
     waiter_.attach_status(output_writer_, DDS_PUBLICATION_MATCHED_STATUS);
     waiter_.attach_status(status_writer_, DDS_PUBLICATION_MATCHED_STATUS);
     waiter_.attach_guard(guard_);
-    install_signal_guard(guard_, false);
   }
 
   ~Node() {
@@ -310,6 +309,7 @@ class Node {
   Participant participant_;
   Waiter waiter_;
   dds_entity_t guard_;
+  SignalGuard signal_guard_{guard_, false};
   dds_entity_t config_reader_ = 0, status_writer_ = 0, grant_reader_ = 0, input_reader_ = 0, output_writer_ = 0;
   uint64_t run_id_ = 0;
   bool orchestrator_seen_ = false;

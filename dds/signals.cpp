@@ -1,28 +1,42 @@
 #include "dds/signals.hpp"
 
+#include <atomic>
 #include <csignal>
+#include <mutex>
+#include <stdexcept>
 
 namespace qcar::dds {
 namespace {
 
+constexpr int kSlots = 64;
 volatile std::sig_atomic_t g_signal = 0;
-volatile std::sig_atomic_t g_child = 0;
-dds_entity_t g_guard = 0;
+std::atomic<dds_entity_t> g_guards[kSlots];
+std::mutex g_install_mutex;
+
+void trigger_all() {
+  for (auto& guard : g_guards) {
+    const dds_entity_t g = guard.load();
+    if (g > 0) dds_set_guardcondition(g, true);
+  }
+}
 
 extern "C" void on_terminate(int sig) {
   if (g_signal == 0) g_signal = sig;
-  if (g_guard > 0) dds_set_guardcondition(g_guard, true);
+  trigger_all();
 }
 
-extern "C" void on_child(int) {
-  g_child = 1;
-  if (g_guard > 0) dds_set_guardcondition(g_guard, true);
-}
+// Only wakes the waits: the launcher then reaps and checks its children.
+extern "C" void on_child(int) { trigger_all(); }
 
 }  // namespace
 
-void install_signal_guard(dds_entity_t guard, bool watch_children) {
-  g_guard = guard;
+SignalGuard::SignalGuard(dds_entity_t guard, bool watch_children) : slot_(-1) {
+  std::lock_guard<std::mutex> lock(g_install_mutex);
+  for (int i = 0; i < kSlots && slot_ < 0; ++i) {
+    dds_entity_t empty = 0;
+    if (g_guards[i].compare_exchange_strong(empty, guard)) slot_ = i;
+  }
+  if (slot_ < 0) throw std::runtime_error("more than 64 concurrent runs in one process");
   struct sigaction action {};
   action.sa_handler = on_terminate;
   sigemptyset(&action.sa_mask);
@@ -37,12 +51,8 @@ void install_signal_guard(dds_entity_t guard, bool watch_children) {
   }
 }
 
-int terminating_signal() { return g_signal; }
+SignalGuard::~SignalGuard() { g_guards[slot_].store(0); }
 
-bool take_child_event() {
-  if (g_child == 0) return false;
-  g_child = 0;
-  return true;
-}
+int terminating_signal() { return g_signal; }
 
 }  // namespace qcar::dds

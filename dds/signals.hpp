@@ -1,4 +1,4 @@
-// SIGINT/SIGTERM (and optionally SIGCHLD) wake a DDS guard condition, so
+// SIGINT/SIGTERM (and optionally SIGCHLD) wake DDS guard conditions, so
 // that a process blocked on a waitset reacts at once, as in Cyclone's
 // examples/roundtrip/pong.c.
 #pragma once
@@ -7,13 +7,20 @@
 
 namespace qcar::dds {
 
-// Installs the handlers; `guard` is triggered from them. Call once.
-void install_signal_guard(dds_entity_t guard, bool watch_children);
+// While it lives, SIGINT/SIGTERM (and SIGCHLD if asked) trigger `guard`.
+// Several may live at once (parallel runs in one process).
+class SignalGuard {
+ public:
+  SignalGuard(dds_entity_t guard, bool watch_children);
+  ~SignalGuard();
+  SignalGuard(const SignalGuard&) = delete;
+  SignalGuard& operator=(const SignalGuard&) = delete;
+
+ private:
+  int slot_;
+};
 
 // The first terminating signal received (SIGINT or SIGTERM), or 0.
 int terminating_signal();
-
-// True once after each SIGCHLD; clears the flag.
-bool take_child_event();
 
 }  // namespace qcar::dds

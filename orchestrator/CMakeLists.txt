@@ -5,6 +5,7 @@ add_library(qcar_orchestrator STATIC
   network_link.cpp
   recorder.cpp
   simulate.cpp
+  sweep.cpp
   stability.cpp)
 target_link_libraries(qcar_orchestrator
   PUBLIC qcar_plant qcar_actuator qcar_controller

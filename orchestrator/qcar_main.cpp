@@ -1,5 +1,7 @@
 // qcar: the user-facing program. Exit codes: 0 success (a diverged run is
 // a result, not a failure), 1 the run failed, 2 bad input.
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
@@ -10,7 +12,9 @@
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
 #include "dds/distributed_run.hpp"
+#include "dds/signals.hpp"
 #include "orchestrator/simulate.hpp"
+#include "orchestrator/sweep.hpp"
 #include "orchestrator/stability.hpp"
 #include "qcar_version.hpp"
 
@@ -59,6 +63,27 @@ int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
               scenario.run.record_every > 0 ? " and timeseries.csv" : "");
   if (result.signal != 0) return 128 + result.signal;
   return result.summary.complete ? 0 : kExitRunFailed;
+}
+
+int sweep(qcar::SweepOptions options, const std::vector<std::string>& varies, bool distributed) {
+  for (const auto& v : varies) options.axes.push_back(qcar::parse_vary(v));
+  options.progress = isatty(STDERR_FILENO) != 0;
+  qcar::SweepRunner runner = [](const qcar::Scenario& s, const std::string& dir) {
+    return qcar::simulate_in_process(s, dir);
+  };
+  if (distributed)
+    runner = [](const qcar::Scenario& s, const std::string& dir) {
+      qcar::dds::RunRequest request;
+      request.out_dir = dir;
+      return qcar::dds::run_distributed(s, request).summary;
+    };
+  const auto start = std::chrono::steady_clock::now();
+  const auto result = qcar::run_sweep(options, runner);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::printf("sweep: %zu runs (%zu diverged, %zu failed or invalid) in %.2f s, %s\n  wrote %s/sweep.csv\n",
+              result.runs, result.diverged, result.failed, wall, distributed ? "distributed" : "in-process",
+              options.out_dir.c_str());
+  return qcar::dds::terminating_signal() != 0 ? 128 + qcar::dds::terminating_signal() : 0;
 }
 
 int margin(const ScenarioArgs& args, std::int64_t max_steps) {
@@ -163,6 +188,26 @@ int main(int argc, char** argv) {
       "  qcar-plant --run lab1 & qcar-actuator --run lab1 & my-controller --run lab1 &\n"
       "  qcar run scenarios/paper.toml --attach --run lab1 --discovery-timeout 60 --out out/lab1");
 
+  ScenarioArgs sweep_args;
+  qcar::SweepOptions sweep_options;
+  std::vector<std::string> varies;
+  bool sweep_distributed = false;
+  auto* swp = app.add_subcommand("sweep", "Run the cross product of varied keys, several runs at a time");
+  add_scenario_args(swp, sweep_args, true);
+  swp->add_option("--vary", varies,
+                  "KEY=START:STOP:STEP (inclusive), KEY=V1,V2,... or KEY1,KEY2=... (varied together); repeatable")
+      ->required()
+      ->allow_extra_args(false);
+  swp->add_option("--out", sweep_options.out_dir, "Output directory: sweep.csv and runs/NNNN/")->required();
+  swp->add_option("--jobs", sweep_options.jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
+  swp->add_flag("--distributed", sweep_distributed, "Each run as processes over DDS (qcar run) instead of in-process");
+  swp->footer(
+      "Examples:\n"
+      "  qcar sweep scenarios/paper.toml --vary actuator.delay,controller.model_delay=0:0.049:0.001 \\\n"
+      "      --vary controller.type=sfc,dbc --set run.record_every=0 --out out/fig9\n"
+      "  qcar sweep scenarios/paper.toml --vary network.command.delay=0:0.08:0.005 \\\n"
+      "      --vary controller.compensate=none,network --out out/mismatch");
+
   ScenarioArgs margin_args;
   std::int64_t max_steps = 200;
   auto* mar = app.add_subcommand("margin", "Delay margins of the scenario's controller (linear analysis)");
@@ -184,7 +229,7 @@ int main(int argc, char** argv) {
     bool known = false;
     for (const auto* sub : app.get_subcommands({})) known = known || sub->get_name() == argv[1];
     if (!known) {
-      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, margin or scenario)\n", argv[1]);
+      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, sweep, margin or scenario)\n", argv[1]);
       return kExitBadInput;
     }
   }
@@ -198,6 +243,11 @@ int main(int argc, char** argv) {
   try {
     if (sim->parsed()) return simulate(sim_args, out_dir);
     if (runc->parsed()) return run(run_args, run_request);
+    if (swp->parsed()) {
+      sweep_options.scenario_path = sweep_args.path;
+      sweep_options.base_overrides = sweep_args.overrides;
+      return sweep(sweep_options, varies, sweep_distributed);
+    }
     if (mar->parsed()) return margin(margin_args, max_steps);
     if (show->parsed()) return show_scenario(show_args);
     if (keys->parsed()) {

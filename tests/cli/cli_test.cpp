@@ -200,3 +200,86 @@ TEST(QcarScenarioKeys, DocumentationMatchesTheValidatorsTable) {
 }
 
 }  // namespace
+
+namespace {
+
+std::vector<std::vector<std::string>> read_csv(const std::string& path) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(read(path));
+  std::string line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> fields;
+    std::stringstream s(line);
+    std::string f;
+    while (std::getline(s, f, ',')) fields.push_back(f);
+    rows.push_back(fields);
+  }
+  return rows;
+}
+
+std::size_t column(const std::vector<std::string>& header, const std::string& name) {
+  for (std::size_t i = 0; i < header.size(); ++i)
+    if (header[i] == name) return i;
+  ADD_FAILURE() << "no column " << name;
+  return 0;
+}
+
+TEST(QcarSweep, SfcStabilityBoundaryEqualsMargin) {
+  const std::string dir = out_dir("sweep_boundary");
+  const Result r = qcar("sweep " + kPaper +
+                        " --set controller.type=sfc --set run.record_every=0 --set run.duration=0.5"
+                        " --vary actuator.delay=0:0.04:0.001 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto rows = read_csv(dir + "/sweep.csv");
+  ASSERT_EQ(rows.size(), 42u);
+  const auto stable = column(rows[0], "stable"), delay = column(rows[0], "actuator.delay");
+  double boundary = -1;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    if (rows[i][stable] != "true") break;
+    boundary = std::stod(rows[i][delay]);
+  }
+  const Result m = qcar("margin " + kPaper + " --set controller.type=sfc --max-delay-steps 60");
+  ASSERT_EQ(m.exit_code, 0) << m.output;
+  char expected[96];
+  std::snprintf(expected, sizeof expected, "largest stable actuator delay: %d steps", static_cast<int>(boundary * 1000 + 0.5));
+  EXPECT_NE(m.output.find(expected), std::string::npos) << "sweep boundary " << boundary << " s; margin said:\n"
+                                                        << m.output;
+  EXPECT_NEAR(boundary, 0.029, 1e-12);
+}
+
+TEST(QcarSweep, AnInvalidCombinationIsARowNotACrash) {
+  const std::string dir = out_dir("sweep_invalid");
+  const Result r = qcar("sweep " + kPaper + " --set run.duration=0.2 --vary actuator.delay=0.0305,0.03 --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto rows = read_csv(dir + "/sweep.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  const auto status = column(rows[0], "status");
+  EXPECT_EQ(rows[1][status].rfind("invalid: ", 0), 0u) << rows[1][status];
+  EXPECT_EQ(rows[2][status], "ok");
+}
+
+TEST(QcarSweep, DistributedRowsEqualInProcessRows) {
+  const std::string vary = " --set run.duration=0.3 --vary controller.type=passive,sfc,dbc --out ";
+  const Result a = qcar("sweep " + kPaper + vary + out_dir("sweep_inproc"));
+  const Result b = qcar("sweep " + kPaper + " --distributed" + vary + out_dir("sweep_dds"));
+  ASSERT_EQ(a.exit_code, 0) << a.output;
+  ASSERT_EQ(b.exit_code, 0) << b.output;
+  EXPECT_EQ(read(out_dir("sweep_inproc") + "/sweep.csv"), read(out_dir("sweep_dds") + "/sweep.csv"));
+  EXPECT_EQ(read(out_dir("sweep_inproc") + "/runs/0002/timeseries.csv"),
+            read(out_dir("sweep_dds") + "/runs/0002/timeseries.csv"));
+}
+
+void PrintTo(const BadCommand& b, std::ostream* os);
+
+INSTANTIATE_TEST_SUITE_P(
+    Sweep, QcarRejects,
+    ::testing::Values(
+        BadCommand{"SweepUnknownKey", "sweep " + kPaper + " --vary vehicle.mass=1,2 --out /tmp/qcar_x", "vehicle.mass"},
+        BadCommand{"SweepWrongType", "sweep " + kPaper + " --vary run.seed=1,x --out /tmp/qcar_x", "run.seed"},
+        BadCommand{"SweepBadRange", "sweep " + kPaper + " --vary actuator.delay=0:1 --out /tmp/qcar_x",
+                   "actuator.delay=0:1"},
+        BadCommand{"SweepNegativeStep", "sweep " + kPaper + " --vary actuator.delay=0:0.1:-0.01 --out /tmp/qcar_x",
+                   "STEP > 0"}),
+    [](const auto& test) { return std::string(test.param.name); });
+
+}  // namespace
