@@ -1,5 +1,6 @@
 add_library(qcar_orchestrator STATIC
   child_processes.cpp
+  comfort.cpp
   in_process_transport.cpp
   lockstep.cpp
   network_link.cpp

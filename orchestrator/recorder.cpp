@@ -68,7 +68,7 @@ nlohmann::ordered_json delay_json(const Scenario& s, const LockstepOutcome& o) {
 }  // namespace
 
 RunRecorder::RunRecorder(const Scenario& scenario, const std::string& out_dir)
-    : scenario_(scenario), model_(scenario.vehicle), out_dir_(out_dir) {
+    : scenario_(scenario), model_(scenario.vehicle), out_dir_(out_dir), comfort_(to_seconds(scenario.run.step_ns)) {
   std::error_code ec;
   std::filesystem::create_directories(out_dir_, ec);
   if (ec) throw InputError("--out " + out_dir_ + ": cannot create directory: " + ec.message());
@@ -91,6 +91,7 @@ void RunRecorder::record(const StepRecord& row) {
   const double travel = QuarterCarModel::suspension_travel(x);
   const double tire = model_.tire_load(x, road);
   sum_sq_body_acc_ += body_acc * body_acc;
+  comfort_.push(body_acc);
   sum_sq_tire_load_ += tire * tire;
   peak_body_disp_ = std::max(peak_body_disp_, std::abs(x(1)));
   peak_susp_travel_ = std::max(peak_susp_travel_, std::abs(travel));
@@ -109,6 +110,7 @@ RunMetrics RunRecorder::metrics() const {
   if (rows_ == 0) return m;
   const double n = static_cast<double>(rows_);
   m.rms_body_acc = std::sqrt(sum_sq_body_acc_ / n);
+  m.rms_body_acc_wk = comfort_.rms();
   m.rms_tire_load = std::sqrt(sum_sq_tire_load_ / n);
   m.peak_body_disp = peak_body_disp_;
   m.peak_susp_travel = peak_susp_travel_;
@@ -152,6 +154,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
   j["diverged_at"] = s.outcome.diverged_at_ns ? nlohmann::ordered_json(to_seconds(*s.outcome.diverged_at_ns))
                                               : nlohmann::ordered_json(nullptr);
   j["metrics"] = {{"rms_body_acc", s.metrics.rms_body_acc},
+                  {"rms_body_acc_wk", s.metrics.rms_body_acc_wk},
                   {"peak_body_disp", s.metrics.peak_body_disp},
                   {"peak_susp_travel", s.metrics.peak_susp_travel},
                   {"rms_tire_load", s.metrics.rms_tire_load}};

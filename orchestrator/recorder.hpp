@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "common/scenario.hpp"
+#include "orchestrator/comfort.hpp"
 #include "orchestrator/lockstep.hpp"
 #include "orchestrator/stability.hpp"
 #include "plant/quarter_car.hpp"
@@ -24,6 +25,7 @@ inline constexpr const char* kTimeseriesHeader =
 struct RunMetrics {
   std::int64_t rows = 0;
   double rms_body_acc = 0;      // m/s^2
+  double rms_body_acc_wk = 0;   // m/s^2, ISO 2631-1 Wk-weighted
   double peak_body_disp = 0;    // m, max |x2|
   double peak_susp_travel = 0;  // m, max |x2 - x1|
   double rms_tire_load = 0;     // N, dynamic tire load
@@ -83,6 +85,7 @@ class RunRecorder {
   QuarterCarModel model_;
   std::string out_dir_;
   std::unique_ptr<std::FILE, FileCloser> timeseries_;
+  WkWeightedRms comfort_;
   std::int64_t rows_ = 0;
   double sum_sq_body_acc_ = 0, sum_sq_tire_load_ = 0;
   double peak_body_disp_ = 0, peak_susp_travel_ = 0;

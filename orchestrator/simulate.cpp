@@ -41,7 +41,7 @@ std::string human_summary(const Scenario& s, const RunSummary& r) {
   std::snprintf(buffer, sizeof buffer,
                 "controller %s (predictor %s), actuator.delay %.6g s, controller.model_delay %.6g s, road %s\n"
                 "  rows              %lld of %lld, %s%s\n"
-                "  rms body acc      %.6g m/s^2\n"
+                "  rms body acc      %.6g m/s^2 (ISO 2631-1 Wk-weighted %.6g)\n"
                 "  peak body disp    %.6g m\n"
                 "  peak susp travel  %.6g m\n"
                 "  rms tire load     %.6g N\n"
@@ -49,7 +49,7 @@ std::string human_summary(const Scenario& s, const RunSummary& r) {
                 to_string(s.controller.type), to_string(s.controller.predictor), to_seconds(s.actuator.delay_ns),
                 to_seconds(s.controller.model_delay_ns), to_string(s.road.type),
                 static_cast<long long>(r.outcome.rows), static_cast<long long>(s.run.steps() + 1), status,
-                diverged.c_str(), r.metrics.rms_body_acc, r.metrics.peak_body_disp, r.metrics.peak_susp_travel,
+                diverged.c_str(), r.metrics.rms_body_acc, r.metrics.rms_body_acc_wk, r.metrics.peak_body_disp, r.metrics.peak_susp_travel,
                 r.metrics.rms_tire_load, r.stability.spectral_radius, r.stability.stable ? "stable" : "unstable");
   std::string out = buffer;
   const auto& e = r.outcome.effective_delay;

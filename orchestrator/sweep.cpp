@@ -37,7 +37,7 @@ std::string number_text(double v) {
 
 // The columns of sweep.csv after the varied keys.
 constexpr const char* kResultColumns =
-    "status,diverged,diverged_at,rms_body_acc,peak_body_disp,peak_susp_travel,rms_tire_load,stable,"
+    "status,diverged,diverged_at,rms_body_acc,rms_body_acc_wk,peak_body_disp,peak_susp_travel,rms_tire_load,stable,"
     "spectral_radius,delay_modelled,delay_actuator,delay_sensor_mean,delay_command_mean,lost_sensor,"
     "lost_command,delay_effective_mean,delay_mismatch,run_dir";
 
@@ -56,13 +56,14 @@ std::string result_row(const Scenario* scenario, const RunSummary* s, const std:
     return std::string(b);
   };
   std::string row = csv_field(status);
-  if (s == nullptr || scenario == nullptr) return row + std::string(17, ',') + run_dir;
+  if (s == nullptr || scenario == nullptr) return row + std::string(18, ',') + run_dir;
   const double h = to_seconds(scenario->run.step_ns);
   const auto& o = s->outcome;
   const auto& e = o.effective_delay;
   row += std::string(",") + (o.diverged ? "true" : "false");
   row += "," + (o.diverged_at_ns ? num(to_seconds(*o.diverged_at_ns)) : std::string());
-  row += "," + num(s->metrics.rms_body_acc) + "," + num(s->metrics.peak_body_disp) + "," +
+  row += "," + num(s->metrics.rms_body_acc) + "," + num(s->metrics.rms_body_acc_wk) + "," +
+         num(s->metrics.peak_body_disp) + "," +
          num(s->metrics.peak_susp_travel) + "," + num(s->metrics.rms_tire_load);
   row += std::string(",") + (s->stability.stable ? "true" : "false") + "," + num(s->stability.spectral_radius);
   row += "," + num(to_seconds(scenario->controller.model_delay_ns)) + "," + num(to_seconds(scenario->actuator.delay_ns));

@@ -3,6 +3,7 @@ include(GoogleTest)
 
 add_executable(qcar_unit_tests
   unit/actuator_test.cpp
+  unit/comfort_test.cpp
   unit/controller_test.cpp
   unit/network_test.cpp
   unit/plant_test.cpp
