@@ -44,4 +44,5 @@ install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml
 install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participant.env
         DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd)
 install(FILES scenarios/paper.toml DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios)
+install(PROGRAMS orchestrator/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar)
 install(FILES docs/protocol.md docs/scenario-keys.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -34,7 +34,7 @@ for r in $(seq 1 "$repeats"); do
     --out "$work/run$r" > "$work/run$r.log"
 done
 
-python3 - "$work" "$repeats" "$rtt_us" "$duration" <<'PY'
+/usr/bin/python3 - "$work" "$repeats" "$rtt_us" "$duration" <<'PY'
 import json, statistics, sys
 work, repeats, rtt, duration = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
 runs = [json.load(open(f"{work}/run{r}/summary.json")) for r in range(1, repeats + 1)]

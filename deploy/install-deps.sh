@@ -10,6 +10,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   iproute2 tcpdump
+  python3 python3-matplotlib python3-numpy
 )
 
 missing=()

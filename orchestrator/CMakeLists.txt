@@ -4,6 +4,7 @@ add_library(qcar_orchestrator STATIC
   in_process_transport.cpp
   lockstep.cpp
   network_link.cpp
+  paper.cpp
   recorder.cpp
   simulate.cpp
   sweep.cpp
@@ -11,6 +12,9 @@ add_library(qcar_orchestrator STATIC
 target_link_libraries(qcar_orchestrator
   PUBLIC qcar_plant qcar_actuator qcar_controller
   PRIVATE qcar_warnings nlohmann_json::nlohmann_json)
+
+target_compile_definitions(qcar_orchestrator PRIVATE
+  QCAR_REPORT_SCRIPT_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}/qcar_report.py")
 
 add_executable(qcar qcar_main.cpp)
 target_link_libraries(qcar PRIVATE qcar_orchestrator qcar_dds qcar_warnings CLI11::CLI11)

@@ -13,6 +13,7 @@
 #include "common/scenario.hpp"
 #include "dds/distributed_run.hpp"
 #include "dds/signals.hpp"
+#include "orchestrator/paper.hpp"
 #include "orchestrator/simulate.hpp"
 #include "orchestrator/sweep.hpp"
 #include "orchestrator/stability.hpp"
@@ -65,18 +66,20 @@ int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
   return result.summary.complete ? 0 : kExitRunFailed;
 }
 
+qcar::SweepRunner make_runner(bool distributed) {
+  if (!distributed)
+    return [](const qcar::Scenario& s, const std::string& dir) { return qcar::simulate_in_process(s, dir); };
+  return [](const qcar::Scenario& s, const std::string& dir) {
+    qcar::dds::RunRequest request;
+    request.out_dir = dir;
+    return qcar::dds::run_distributed(s, request).summary;
+  };
+}
+
 int sweep(qcar::SweepOptions options, const std::vector<std::string>& varies, bool distributed) {
   for (const auto& v : varies) options.axes.push_back(qcar::parse_vary(v));
   options.progress = isatty(STDERR_FILENO) != 0;
-  qcar::SweepRunner runner = [](const qcar::Scenario& s, const std::string& dir) {
-    return qcar::simulate_in_process(s, dir);
-  };
-  if (distributed)
-    runner = [](const qcar::Scenario& s, const std::string& dir) {
-      qcar::dds::RunRequest request;
-      request.out_dir = dir;
-      return qcar::dds::run_distributed(s, request).summary;
-    };
+  const qcar::SweepRunner runner = make_runner(distributed);
   const auto start = std::chrono::steady_clock::now();
   const auto result = qcar::run_sweep(options, runner);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -208,6 +211,22 @@ int main(int argc, char** argv) {
       "  qcar sweep scenarios/paper.toml --vary network.command.delay=0:0.08:0.005 \\\n"
       "      --vary controller.compensate=none,network --out out/mismatch");
 
+  qcar::PaperOptions paper_options;
+  bool paper_distributed = false;
+  auto* pap = app.add_subcommand("paper", "Reproduce the paper: cases, Figure 9 sweep, margins, every figure");
+  pap->add_option("scenario", paper_options.scenario_path, "Base scenario (default: the built-in paper setup)");
+  pap->add_option("--set", paper_options.overrides, "Override one key of the base, KEY=VALUE; repeatable")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+  pap->add_option("--out", paper_options.out_dir, "Output directory")->required();
+  pap->add_option("--jobs", paper_options.jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
+  pap->add_flag("--distributed", paper_distributed, "Every run as processes over DDS");
+  pap->footer("Example:\n  qcar paper --out out/paper   # then open out/paper/summary.md and *.png");
+
+  std::string report_dir;
+  auto* rep = app.add_subcommand("report", "PNG figures of a run, sweep or paper directory");
+  rep->add_option("dir", report_dir, "Output directory of qcar simulate, run, sweep or paper")->required();
+
   ScenarioArgs margin_args;
   std::int64_t max_steps = 200;
   auto* mar = app.add_subcommand("margin", "Delay margins of the scenario's controller (linear analysis)");
@@ -229,7 +248,7 @@ int main(int argc, char** argv) {
     bool known = false;
     for (const auto* sub : app.get_subcommands({})) known = known || sub->get_name() == argv[1];
     if (!known) {
-      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, sweep, margin or scenario)\n", argv[1]);
+      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, sweep, paper, report, margin or scenario)\n", argv[1]);
       return kExitBadInput;
     }
   }
@@ -243,6 +262,13 @@ int main(int argc, char** argv) {
   try {
     if (sim->parsed()) return simulate(sim_args, out_dir);
     if (runc->parsed()) return run(run_args, run_request);
+    if (pap->parsed()) return qcar::run_paper(paper_options, make_runner(paper_distributed));
+    if (rep->parsed()) {
+      std::string log;
+      const int rc = qcar::run_report(report_dir, log);
+      std::fputs(log.c_str(), rc == 0 ? stdout : stderr);
+      return rc == 0 ? 0 : rc == 2 ? kExitBadInput : kExitRunFailed;
+    }
     if (swp->parsed()) {
       sweep_options.scenario_path = sweep_args.path;
       sweep_options.base_overrides = sweep_args.overrides;

@@ -108,6 +108,7 @@ SweepAxis parse_vary(const std::string& text) {
     if (find_key(key) == nullptr) ScenarioValues().set(key, 0.0, "--vary " + text);  // throws, naming the key
   const std::string spec = text.substr(eq + 1);
   const auto range = split(spec, ':');
+  std::vector<std::string> values;
   if (range.size() == 3) {
     double start, stop, step;
     if (!parse_double(range[0], start) || !parse_double(range[1], stop) || !parse_double(range[2], step))
@@ -117,17 +118,17 @@ SweepAxis parse_vary(const std::string& text) {
     const double count = std::floor((stop - start) / step + 1e-9) + 1;
     if (count > 1e6) throw InputError("--vary " + text + ": more than a million values");
     for (long i = 0; i < static_cast<long>(count); ++i)
-      axis.values.push_back(number_text(start + static_cast<double>(i) * step));
+      values.push_back(number_text(start + static_cast<double>(i) * step));
   } else if (range.size() == 1) {
-    axis.values = split(spec, ',');
-    for (const auto& v : axis.values)
+    values = split(spec, ',');
+    for (const auto& v : values)
       if (v.empty()) throw InputError("--vary " + text + ": empty value in the list");
   } else {
     throw InputError("--vary " + text + ": expected START:STOP:STEP or a comma-separated list");
   }
   // Wrong types fail the whole sweep now; range and cross-key problems become rows.
-  for (const auto& key : axis.keys)
-    for (const auto& v : axis.values) {
+  for (const auto& v : values) {
+    for (const auto& key : axis.keys) {
       ScenarioValues probe;
       try {
         apply_override(probe, key + "=" + v);
@@ -135,6 +136,8 @@ SweepAxis parse_vary(const std::string& text) {
         throw InputError("--vary " + text + ": " + e.what());
       }
     }
+    axis.tuples.emplace_back(axis.keys.size(), v);
+  }
   return axis;
 }
 
@@ -143,9 +146,10 @@ std::vector<SweepPoint> cross_product(const std::vector<SweepAxis>& axes) {
   for (const auto& axis : axes) {
     std::vector<SweepPoint> next;
     for (const auto& p : points)
-      for (const auto& v : axis.values) {
+      for (const auto& tuple : axis.tuples) {
+        QCAR_DEMAND(tuple.size() == axis.keys.size());
         SweepPoint q = p;
-        for (const auto& key : axis.keys) q.overrides.push_back(key + "=" + v);
+        for (std::size_t i = 0; i < tuple.size(); ++i) q.overrides.push_back(axis.keys[i] + "=" + tuple[i]);
         next.push_back(std::move(q));
       }
     points = std::move(next);

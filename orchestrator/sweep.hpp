@@ -17,9 +17,10 @@
 
 namespace qcar {
 
+// Keys varied together; each tuple holds one value (as text, for --set) per key.
 struct SweepAxis {
-  std::vector<std::string> keys;    // varied together
-  std::vector<std::string> values;  // as text, for --set
+  std::vector<std::string> keys;
+  std::vector<std::vector<std::string>> tuples;
 };
 
 // Throws InputError naming the --vary that is malformed or has an unknown key.

@@ -283,3 +283,37 @@ INSTANTIATE_TEST_SUITE_P(
     [](const auto& test) { return std::string(test.param.name); });
 
 }  // namespace
+
+namespace {
+
+TEST(QcarPaper, ProducesEveryFigureAndTheSummary) {
+  const std::string dir = out_dir("paper_all");
+  const Result r = qcar("paper --out " + dir);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* figure : {"fig2_road.png", "fig3_body_disp.png", "fig4_body_disp_dbc.png", "fig5_body_acc.png",
+                             "fig6_control.png", "fig7_tire_load.png", "fig8_susp_travel.png",
+                             "fig9_rms_vs_delay.png", "mismatch.png", "jitter.png"}) {
+    const std::string png = read(dir + "/" + figure);
+    EXPECT_GT(png.size(), 10000u) << figure;
+    EXPECT_EQ(png.substr(1, 3), "PNG") << figure;
+  }
+  const std::string md = read(dir + "/summary.md");
+  EXPECT_NE(md.find("| DBC, D = 35 ms |"), std::string::npos) << md;
+  EXPECT_NE(md.find("SFC critical delay:** stable up to 29 steps"), std::string::npos) << md;
+  EXPECT_NE(md.find("extra network delay tolerated"), std::string::npos) << md;
+}
+
+TEST(QcarReport, DrawsARunAndRefusesAnEmptyDirectory) {
+  const std::string run = out_dir("report_run");
+  ASSERT_EQ(qcar("simulate " + kPaper + " --set run.duration=0.5 --out " + run).exit_code, 0);
+  const Result r = qcar("report " + run);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_GT(read(run + "/run.png").size(), 10000u);
+  const std::string empty = out_dir("report_empty");
+  std::system(("mkdir -p " + empty).c_str());
+  const Result bad = qcar("report " + empty);
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("no timeseries.csv"), std::string::npos) << bad.output;
+}
+
+}  // namespace

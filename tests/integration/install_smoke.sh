@@ -7,7 +7,7 @@ rm -rf "$work" && mkdir -p "$work"
 cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
 for f in bin/qcar bin/qcar-plant bin/qcar-controller bin/qcar-actuator share/qcar/idl/qcar.idl \
          share/qcar/dds/cyclonedds-loopback.xml share/qcar/dds/cyclonedds-multihost.xml \
-         share/qcar/scenarios/paper.toml share/qcar/systemd/qcar-participant@.service; do
+         share/qcar/scenarios/paper.toml share/qcar/systemd/qcar-participant@.service share/qcar/qcar_report.py; do
   [ -e "$work/prefix/$f" ] || { echo "not installed: $f"; exit 1; }
 done
 timeout 60 "$work/prefix/bin/qcar" run "$work/prefix/share/qcar/scenarios/paper.toml" --set run.duration=0.2 \

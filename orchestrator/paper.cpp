@@ -1,0 +1,169 @@
+#include "orchestrator/paper.hpp"
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "common/errors.hpp"
+#include "orchestrator/child_processes.hpp"
+#include "orchestrator/stability.hpp"
+
+namespace qcar {
+namespace {
+
+struct Case {
+  const char* name;
+  const char* label;
+  std::vector<std::string> overrides;
+};
+
+const std::vector<Case>& paper_cases() {
+  static const std::vector<Case> cases = {
+      {"passive", "passive", {"controller.type=passive"}},
+      {"sfc-no-delay", "SFC, no delay", {"controller.type=sfc", "actuator.delay=0"}},
+      {"sfc-35ms", "SFC, D = 35 ms", {"controller.type=sfc"}},
+      {"dbc-35ms", "DBC, D = 35 ms", {"controller.type=dbc"}},
+  };
+  return cases;
+}
+
+std::string fmt(const char* format, double v) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, format, v);
+  return buffer;
+}
+
+std::string with_ratio(double v, double passive) {
+  return fmt("%.4g", v) + (passive > 0 ? " (" + fmt("%.2f", v / passive) + ")" : "");
+}
+
+SweepAxis axis(std::vector<std::string> keys, std::vector<std::vector<std::string>> tuples) {
+  return {std::move(keys), std::move(tuples)};
+}
+
+}  // namespace
+
+std::string report_script_path() {
+  if (const char* env = std::getenv("QCAR_REPORT_SCRIPT")) return env;
+  const std::string source = QCAR_REPORT_SCRIPT_SOURCE;
+  if (std::filesystem::exists(source)) return source;
+  return executable_directory() + "/../share/qcar/qcar_report.py";
+}
+
+int run_report(const std::string& dir, std::string& log) {
+  const std::string log_path = dir + "/report.log";
+  const char* python = std::getenv("QCAR_PYTHON");
+  ChildProcesses report;
+  report.spawn("qcar report", python != nullptr ? python : "/usr/bin/python3", {report_script_path(), dir},
+               log_path);
+  report.stop_all(600.0);
+  log = tail_of_file(log_path, 40);
+  return report.exit_code("qcar report");
+}
+
+int run_paper(const PaperOptions& options, const SweepRunner& runner) {
+  const std::string& out = options.out_dir;
+  std::error_code ec;
+  std::filesystem::create_directories(out + "/cases", ec);
+  if (ec) throw InputError("--out " + out + ": cannot create directory: " + ec.message());
+
+  std::vector<std::pair<const Case*, RunSummary>> results;
+  for (const auto& c : paper_cases()) {
+    auto overrides = options.overrides;
+    overrides.insert(overrides.end(), c.overrides.begin(), c.overrides.end());
+    const Scenario s = load_scenario(options.scenario_path, overrides);
+    results.emplace_back(&c, runner(s, out + "/cases/" + c.name));
+    std::printf("case %-13s rms body acc %.4g m/s^2%s\n", c.name, results.back().second.metrics.rms_body_acc,
+                results.back().second.complete ? "" : "  FAILED");
+  }
+
+  auto sweep = [&](const std::string& name, std::vector<SweepAxis> axes, std::vector<std::string> extra) {
+    SweepOptions o;
+    o.scenario_path = options.scenario_path;
+    o.base_overrides = options.overrides;
+    o.base_overrides.insert(o.base_overrides.end(), extra.begin(), extra.end());
+    o.axes = std::move(axes);
+    o.out_dir = out + "/" + name;
+    o.jobs = options.jobs;
+    const auto r = run_sweep(o, runner);
+    std::printf("sweep %-9s %zu runs, %zu diverged, %zu failed\n", name.c_str(), r.runs, r.diverged, r.failed);
+  };
+  std::vector<std::vector<std::string>> delays, mismatch_delays, seeds;
+  for (int ms = 0; ms < 50; ++ms) delays.push_back(std::vector<std::string>(2, fmt("%g", ms * 1e-3)));
+  for (int ms = 0; ms <= 80; ms += 5) mismatch_delays.push_back({fmt("%g", ms * 1e-3)});
+  for (int seed = 1; seed <= 10; ++seed) seeds.push_back({std::to_string(seed)});
+  // Figure 9: RMS body acceleration against D, with the DBC modelling the actual D.
+  sweep("fig9",
+        {axis({"actuator.delay", "controller.model_delay"}, delays), axis({"controller.type"}, {{"sfc"}, {"dbc"}})},
+        {"run.record_every=0"});
+  // Beyond the paper: network delay the controller does not model, and jitter.
+  sweep("mismatch",
+        {axis({"network.command.delay"}, mismatch_delays),
+         axis({"controller.type", "controller.compensate"}, {{"dbc", "none"}, {"dbc", "network"}, {"sfc", "none"}})},
+        {"run.record_every=0", "network.command.max_delay=0.2"});
+  sweep("jitter",
+        {axis({"network.command.jitter", "network.command.jitter_mean"},
+              {{"none", "0"}, {"exponential", "0.002"}, {"exponential", "0.005"}, {"exponential", "0.01"}}),
+         axis({"run.seed"}, seeds)},
+        {"run.record_every=0", "controller.type=dbc"});
+
+  // Margins for the summary.
+  auto sfc = options.overrides, dbc = options.overrides;
+  sfc.push_back("controller.type=sfc");
+  dbc.push_back("controller.type=dbc");
+  const Scenario sfc_s = load_scenario(options.scenario_path, sfc);
+  const Scenario dbc_s = load_scenario(options.scenario_path, dbc);
+  const double h_ms = to_seconds(sfc_s.run.step_ns) * 1e3;
+  const auto sfc_scan = discrete_delay_margin(sfc_s, 200);
+  const auto continuous = continuous_sfc_delay_margin(sfc_s);
+  const auto dbc_scan = discrete_delay_margin(dbc_s, 200);
+  const std::int64_t dbc_sensor = extra_link_delay_tolerated(dbc_s, "sensor", 200);
+  const std::int64_t dbc_command = extra_link_delay_tolerated(dbc_s, "command", 200);
+
+  std::ofstream md(out + "/summary.md");
+  md << "# qcar paper: quarter car with actuator delay\n\n"
+     << "Metrics over the run; in parentheses, the ratio to passive.\n\n"
+     << "| case | rms body acc (m/s²) | Wk-weighted rms (m/s²) | peak body disp (m) | peak susp travel (m) | "
+        "rms tire load (N) | stable | spectral radius |\n|---|---|---|---|---|---|---|---|\n";
+  const RunMetrics& p = results.front().second.metrics;
+  for (const auto& [c, r] : results) {
+    const RunMetrics& m = r.metrics;
+    md << "| " << c->label << " | " << with_ratio(m.rms_body_acc, p.rms_body_acc) << " | "
+       << with_ratio(m.rms_body_acc_wk, p.rms_body_acc_wk) << " | " << with_ratio(m.peak_body_disp, p.peak_body_disp)
+       << " | " << with_ratio(m.peak_susp_travel, p.peak_susp_travel) << " | "
+       << with_ratio(m.rms_tire_load, p.rms_tire_load) << " | " << (r.stability.stable ? "yes" : "**no**") << " | "
+       << fmt("%.6f", r.stability.spectral_radius) << " |\n";
+  }
+  md << "\n## Delay margins (linear analysis)\n\n";
+  if (!sfc_scan.stable_intervals.empty() && sfc_scan.stable_intervals.front().first_steps == 0) {
+    const auto last = sfc_scan.stable_intervals.front().last_steps;
+    md << "- **SFC critical delay:** stable up to " << last << " steps (" << fmt("%g", static_cast<double>(last) * h_ms)
+       << " ms) of actuator delay, unstable from " << last + 1 << " steps.";
+  }
+  if (continuous.has_crossover)
+    md << " Continuous time: phase margin " << fmt("%.3g", continuous.phase_margin_deg) << "° at "
+       << fmt("%.4g", continuous.crossover_rad_per_s) << " rad/s, delay margin "
+       << fmt("%.4g", continuous.delay_margin_s * 1e3) << " ms.\n";
+  if (dbc_scan.around_scenario)
+    md << "- **DBC, D fixed at " << fmt("%g", to_seconds(dbc_s.controller.model_delay_ns) * 1e3)
+       << " ms:** stable for actuator delays " << fmt("%g", static_cast<double>(dbc_scan.around_scenario->first_steps) * h_ms) << "–"
+       << fmt("%g", static_cast<double>(dbc_scan.around_scenario->last_steps) * h_ms) << " ms; extra network delay tolerated "
+       << fmt("%g", static_cast<double>(dbc_sensor) * h_ms) << " ms on the sensor link, " << fmt("%g", static_cast<double>(dbc_command) * h_ms)
+       << " ms on the command link.\n";
+  md << "\n## Figures\n\n"
+     << "fig2_road.png, fig3_body_disp.png, fig4_body_disp_dbc.png, fig5_body_acc.png, fig6_control.png, "
+        "fig7_tire_load.png, fig8_susp_travel.png, fig9_rms_vs_delay.png, mismatch.png, jitter.png\n";
+  md.close();
+
+  std::string log;
+  const int rc = run_report(out, log);
+  if (rc != 0) {
+    std::fprintf(stderr, "qcar paper: the report script failed (exit %d):\n%s", rc, log.c_str());
+    return 1;
+  }
+  std::printf("wrote %s/summary.md and the figures:\n%s", out.c_str(), log.c_str());
+  return 0;
+}
+
+}  // namespace qcar

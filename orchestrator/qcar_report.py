@@ -1,0 +1,217 @@
+#!/usr/bin/python3
+"""qcar report: PNG figures from qcar output directories.
+
+  qcar_report.py DIR
+
+DIR may be:
+  - a run (timeseries.csv): its time histories;
+  - a sweep (sweep.csv): the metric against the first varied key, one line
+    per combination of the others;
+  - a `qcar paper` directory (cases/, fig9/, mismatch/, jitter/): the paper's
+    figures 2-9 plus the delay-mismatch and jitter figures.
+Figures are written into DIR; the names written are printed.
+"""
+import csv
+import os
+import sys
+from collections import OrderedDict, defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+CASE_LABELS = OrderedDict([
+    ("passive", "passive"),
+    ("sfc-no-delay", "SFC, no delay"),
+    ("sfc-35ms", "SFC, D = 35 ms"),
+    ("dbc-35ms", "DBC, D = 35 ms"),
+])
+
+
+def fail(message):
+    print(f"qcar report: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
+def read_timeseries(path):
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    if data.size == 0:
+        fail(f"{path}: no rows")
+    return np.atleast_1d(data)
+
+
+def read_sweep(path):
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        fail(f"{path}: no rows")
+    header = list(rows[0].keys())
+    varied = header[: header.index("status")]
+    return rows, varied
+
+
+def save(fig, out_dir, name, written):
+    path = os.path.join(out_dir, name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    written.append(path)
+
+
+def stable_limits(series, margin=1.3):
+    """Axis limits that fit the bounded curves; a diverging one leaves the axes."""
+    peak = max(np.max(np.abs(s)) for s in series) if series else 1.0
+    return -margin * peak, margin * peak
+
+
+def plot_cases(case_dir, out_dir, written):
+    cases = OrderedDict()
+    for name in CASE_LABELS:
+        path = os.path.join(case_dir, name, "timeseries.csv")
+        if os.path.exists(path):
+            cases[name] = read_timeseries(path)
+    if not cases:
+        return
+    any_case = next(iter(cases.values()))
+
+    fig, ax = plt.subplots(figsize=(7, 3))
+    ax.plot(any_case["t"], any_case["road_disp"] * 100, color="k")
+    ax.set(xlabel="t (s)", ylabel="road height x0 (cm)", title="Fig. 2: road profile")
+    save(fig, out_dir, "fig2_road.png", written)
+
+    def overlay(names, column, scale, ylabel, title, filename):
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        bounded = []
+        for name in names:
+            if name not in cases:
+                continue
+            y = cases[name][column] * scale
+            ax.plot(cases[name]["t"], y, label=CASE_LABELS[name])
+            if name != "sfc-35ms":
+                bounded.append(y)
+        if bounded:
+            ax.set_ylim(*stable_limits(bounded))
+        note = " (SFC at 35 ms grows off the axes)" if "sfc-35ms" in names and "sfc-35ms" in cases else ""
+        ax.set(xlabel="t (s)", ylabel=ylabel, title=title + note)
+        ax.legend(fontsize=8)
+        save(fig, out_dir, filename, written)
+
+    three = ["passive", "sfc-no-delay", "sfc-35ms"]
+    four = three + ["dbc-35ms"]
+    overlay(three, "body_disp", 100, "body displacement x2 (cm)", "Fig. 3: body displacement", "fig3_body_disp.png")
+    overlay(four, "body_disp", 100, "body displacement x2 (cm)", "Fig. 4: with DBC", "fig4_body_disp_dbc.png")
+    overlay(four, "body_acc", 1, "body acceleration (m/s²)", "Fig. 5: body acceleration", "fig5_body_acc.png")
+    overlay(four, "tire_load", 1e-3, "dynamic tire load (kN)", "Fig. 7: dynamic tire load", "fig7_tire_load.png")
+    overlay(four, "susp_travel", 100, "suspension travel x2 - x1 (cm)", "Fig. 8: suspension travel",
+            "fig8_susp_travel.png")
+
+    if "dbc-35ms" in cases:
+        d = cases["dbc-35ms"]
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax.plot(d["t"], d["force_cmd"], label="U(t), commanded")
+        ax.plot(d["t"], d["force_applied"], "--", label="U(t - D), applied")
+        ax.set(xlabel="t (s)", ylabel="force (N)", title="Fig. 6: DBC control signal and its delayed application")
+        ax.legend(fontsize=8)
+        save(fig, out_dir, "fig6_control.png", written)
+
+
+def group_rows(rows, x_key, group_keys):
+    groups = OrderedDict()
+    for row in rows:
+        label = ", ".join(f"{k.split('.')[-1]}={row[k]}" for k in group_keys) or "runs"
+        groups.setdefault(label, []).append(row)
+    for label in groups:
+        groups[label].sort(key=lambda r: float(r[x_key]))
+    return groups
+
+
+def value(row, key):
+    try:
+        return float(row[key])
+    except (ValueError, KeyError):
+        return float("nan")
+
+
+def plot_sweep(sweep_dir, out_dir, written, name, title, metric="rms_body_acc", x_scale=1000.0,
+               x_label=None, log_y=True):
+    rows, varied = read_sweep(os.path.join(sweep_dir, "sweep.csv"))
+    x_key = varied[0]
+    groups = group_rows(rows, x_key, [k for k in varied[1:] if k != "controller.model_delay"])
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for label, members in groups.items():
+        x = np.array([value(r, x_key) for r in members]) * x_scale
+        y = np.array([value(r, metric) for r in members])
+        stable = np.array([r["stable"] == "true" for r in members])
+        line, = ax.plot(x, y, marker=".", label=label)
+        ax.plot(x[~stable], y[~stable], "x", color=line.get_color(), markersize=7)
+    ax.set(xlabel=x_label or f"{x_key} ({'ms' if x_scale == 1000.0 else ''})", ylabel=metric.replace("_", " "),
+           title=title + " (x: linearly unstable)")
+    if log_y:
+        ax.set_yscale("log")
+    ax.legend(fontsize=8)
+    save(fig, out_dir, name, written)
+
+
+def plot_jitter(sweep_dir, out_dir, written):
+    rows, varied = read_sweep(os.path.join(sweep_dir, "sweep.csv"))
+    level_key = next(k for k in varied if k.endswith("jitter_mean"))
+    by_level = defaultdict(list)
+    for r in rows:
+        by_level[value(r, level_key)].append(value(r, "rms_body_acc"))
+    levels = sorted(by_level)
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    ax.boxplot([by_level[l] for l in levels], labels=[f"{l * 1000:g}" for l in levels])
+    ax.set(xlabel="mean exponential jitter on the command link (ms)", ylabel="rms body acc (m/s²)",
+           title=f"DBC under jitter: distribution over {len(by_level[levels[0]])} seeds per level")
+    save(fig, out_dir, "jitter.png", written)
+
+
+def plot_run(run_dir, out_dir, written):
+    d = read_timeseries(os.path.join(run_dir, "timeseries.csv"))
+    panels = [("road_disp", "road (m)"), ("body_disp", "body x2 (m)"), ("body_acc", "body acc (m/s²)"),
+              ("force_cmd", "force (N)"), ("tire_load", "tire load (N)"), ("susp_travel", "susp travel (m)")]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 10), sharex=True)
+    for ax, (column, label) in zip(axes, panels):
+        ax.plot(d["t"], d[column])
+        if column == "force_cmd":
+            ax.plot(d["t"], d["force_applied"], "--", label="applied")
+            ax.legend(fontsize=7)
+        ax.set_ylabel(label, fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    save(fig, out_dir, "run.png", written)
+
+
+def main():
+    if len(sys.argv) != 2:
+        fail("usage: qcar report DIR")
+    root = sys.argv[1]
+    if not os.path.isdir(root):
+        fail(f"{root}: not a directory")
+    written = []
+    if os.path.isdir(os.path.join(root, "cases")):
+        plot_cases(os.path.join(root, "cases"), root, written)
+        if os.path.exists(os.path.join(root, "fig9", "sweep.csv")):
+            plot_sweep(os.path.join(root, "fig9"), root, written, "fig9_rms_vs_delay.png",
+                       "Fig. 9: RMS body acceleration against delay D", x_label="D (ms)")
+        if os.path.exists(os.path.join(root, "mismatch", "sweep.csv")):
+            plot_sweep(os.path.join(root, "mismatch"), root, written, "mismatch.png",
+                       "Injected network delay vs D = 35 ms",
+                       x_label="injected command-link delay (ms)")
+        if os.path.exists(os.path.join(root, "jitter", "sweep.csv")):
+            plot_jitter(os.path.join(root, "jitter"), root, written)
+    elif os.path.exists(os.path.join(root, "sweep.csv")):
+        plot_sweep(root, root, written, "sweep.png", "sweep")
+    elif os.path.exists(os.path.join(root, "timeseries.csv")):
+        plot_run(root, root, written)
+    elif any(os.path.exists(os.path.join(root, c, "timeseries.csv")) for c in CASE_LABELS):
+        plot_cases(root, root, written)
+    else:
+        fail(f"{root}: no timeseries.csv, sweep.csv or cases/ to report on")
+    for path in written:
+        print(path)
+
+
+if __name__ == "__main__":
+    main()
