@@ -42,37 +42,31 @@ const char* step_grant_topic(int32_t role) {
 
 std::string partition_for(const std::string& run_name) { return "qcar." + run_name; }
 
-Qos lockstep_qos() {
+namespace {
+
+// Every topic is reliable and carried as XCDR1 (what other vendors read).
+// Transient-local topics keep `late_joiner_depth` samples per instance for
+// readers that join later.
+Qos reliable_xcdr1(dds_history_kind_t history, int32_t depth, int32_t late_joiner_depth) {
   Qos q(dds_create_qos());
   dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
-  dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
-  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  dds_qset_history(q.get(), history, depth);
+  if (late_joiner_depth > 0) {
+    dds_qset_durability(q.get(), DDS_DURABILITY_TRANSIENT_LOCAL);
+    dds_qset_durability_service(q.get(), 0, DDS_HISTORY_KEEP_LAST, late_joiner_depth, -1, -1, -1);
+  } else {
+    dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  }
   dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
   dds_qset_data_representation(q.get(), 1, &xcdr1);
   return q;
 }
 
-Qos run_config_qos() {
-  Qos q(dds_create_qos());
-  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
-  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
-  dds_qset_durability(q.get(), DDS_DURABILITY_TRANSIENT_LOCAL);
-  dds_qset_durability_service(q.get(), 0, DDS_HISTORY_KEEP_LAST, 1, -1, -1, -1);
-  dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
-  dds_qset_data_representation(q.get(), 1, &xcdr1);
-  return q;
-}
+}  // namespace
 
-Qos status_qos() {
-  Qos q(dds_create_qos());
-  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
-  dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
-  dds_qset_durability(q.get(), DDS_DURABILITY_TRANSIENT_LOCAL);
-  dds_qset_durability_service(q.get(), 0, DDS_HISTORY_KEEP_LAST, 16, -1, -1, -1);
-  dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
-  dds_qset_data_representation(q.get(), 1, &xcdr1);
-  return q;
-}
+Qos lockstep_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_ALL, 0, 0); }
+Qos run_config_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_LAST, 1, 1); }
+Qos status_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_ALL, 0, 16); }
 
 Qos partition_qos(const std::string& partition) {
   Qos q(dds_create_qos());

@@ -179,34 +179,33 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
   check(dds_write(grant_writers_.at(role), &g), "dds_write(step grant)");
 }
 
-SensorSample DdsTransport::plant_sample(std::int64_t step) {
-  current_step_ = step;
-  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, step, -1);
-  wait_for([&] { return sensors_.count(step) > 0; }, options_.step_timeout_s,
-           "waiting for the plant's sensor sample of step " + std::to_string(step));
-  const SensorSample s = sensors_.at(step);
-  sensors_.erase(sensors_.begin(), sensors_.upper_bound(step));
+template <typename Sample>
+Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, const std::string& what) {
+  const std::int64_t step = current_step_;
+  wait_for([&] { return received.count(step) > 0; }, options_.step_timeout_s,
+           "waiting for " + what + " of step " + std::to_string(step));
+  const Sample s = received.at(step);
+  received.erase(received.begin(), received.upper_bound(step));
   return s;
 }
 
-// The controller holds its own copy of every sensor sample; the grant names
-// which one (the delivery schedule), so `delivered` is not sent.
+SensorSample DdsTransport::plant_sample(std::int64_t step) {
+  current_step_ = step;
+  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, step, -1);
+  return await_output(sensors_, "the plant's sensor sample");
+}
+
+// The controller and the actuator hold their own copies of every input
+// sample; the grant names which one (the delivery schedule), so `delivered`
+// is not sent.
 ForceSample DdsTransport::controller_command(const SensorSample&, std::int64_t source_step) {
   grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, source_step);
-  wait_for([&] { return commands_.count(current_step_) > 0; }, options_.step_timeout_s,
-           "waiting for the controller's command of step " + std::to_string(current_step_));
-  const ForceSample c = commands_.at(current_step_);
-  commands_.erase(commands_.begin(), commands_.upper_bound(current_step_));
-  return c;
+  return await_output(commands_, "the controller's command");
 }
 
 ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source_step) {
   grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, source_step);
-  wait_for([&] { return applied_.count(current_step_) > 0; }, options_.step_timeout_s,
-           "waiting for the actuator's applied force of step " + std::to_string(current_step_));
-  const ForceSample a = applied_.at(current_step_);
-  applied_.erase(applied_.begin(), applied_.upper_bound(current_step_));
-  return a;
+  return await_output(applied_, "the actuator's applied force");
 }
 
 void DdsTransport::plant_advance(const ForceSample& applied) {

@@ -79,6 +79,9 @@ class DdsTransport final : public LockstepTransport {
   // Drains every reader, then checks for errors and lost participants.
   void poll();
   void wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what);
+  // Waits for the current step's output in `received` and takes it.
+  template <typename Sample>
+  Sample await_output(std::map<std::int64_t, Sample>& received, const std::string& what);
 
   const Scenario& scenario_;
   DistributedOptions options_;

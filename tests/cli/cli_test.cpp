@@ -269,8 +269,6 @@ TEST(QcarSweep, DistributedRowsEqualInProcessRows) {
             read(out_dir("sweep_dds") + "/runs/0002/timeseries.csv"));
 }
 
-void PrintTo(const BadCommand& b, std::ostream* os);
-
 INSTANTIATE_TEST_SUITE_P(
     Sweep, QcarRejects,
     ::testing::Values(

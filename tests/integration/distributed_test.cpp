@@ -108,13 +108,21 @@ TEST(Distributed, InjectedDelayJitterAndLossEqualInProcess) {
 
 std::string unique_run(const std::string& what) { return what + "-" + std::to_string(getpid()); }
 
+// Starts participants of `run` by hand, as a user on other hosts would.
+void start_participants(qcar::ChildProcesses& children, const std::string& run, std::vector<std::string> roles,
+                        const std::string& logs, const std::string& config_timeout, const std::string& grant_timeout) {
+  std::system(("mkdir -p " + logs).c_str());
+  for (const auto& role : roles)
+    children.spawn(role, kBin + "/" + role,
+                   {"--run", run, "--config-timeout", config_timeout, "--grant-timeout", grant_timeout},
+                   logs + "/" + role + ".log");
+}
+
 TEST(Distributed, AttachToParticipantsStartedSeparately) {
   const std::string run = unique_run("attach");
   qcar::ChildProcesses participants;
-  std::system(("mkdir -p " + dir("attach_logs")).c_str());
-  for (const char* role : {"qcar-plant", "qcar-controller", "qcar-actuator"})
-    participants.spawn(role, kBin + "/" + role, {"--run", run, "--config-timeout", "30", "--grant-timeout", "30"},
-                       dir("attach_logs") + "/" + role + ".log");
+  start_participants(participants, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, dir("attach_logs"), "30",
+                     "30");
   const Result r = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --out " + dir("attach"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   participants.stop_all(5.0);
@@ -143,10 +151,7 @@ TEST(Distributed, TwoConcurrentRunsDoNotDisturbEachOther) {
 TEST(Distributed, MissingParticipantFailsWithinTheDiscoveryTimeoutNamingIt) {
   const std::string run = unique_run("missing");
   qcar::ChildProcesses participants;
-  std::system(("mkdir -p " + dir("missing_logs")).c_str());
-  for (const char* role : {"qcar-plant", "qcar-actuator"})
-    participants.spawn(role, kBin + "/" + role, {"--run", run, "--config-timeout", "20", "--grant-timeout", "20"},
-                       dir("missing_logs") + "/" + role + ".log");
+  start_participants(participants, run, {"qcar-plant", "qcar-actuator"}, dir("missing_logs"), "20", "20");
   const Result r = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --discovery-timeout 2 --out " +
                       dir("missing"));
   EXPECT_EQ(r.exit_code, 1) << r.output;
@@ -163,10 +168,8 @@ TEST(Distributed, MissingParticipantFailsWithinTheDiscoveryTimeoutNamingIt) {
 TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
   const std::string run = unique_run("orphan");
   qcar::ChildProcesses participants;
-  std::system(("mkdir -p " + dir("orphan_logs")).c_str());
-  for (const char* role : {"qcar-plant", "qcar-controller", "qcar-actuator"})
-    participants.spawn(role, kBin + "/" + role, {"--run", run, "--config-timeout", "30", "--grant-timeout", "60"},
-                       dir("orphan_logs") + "/" + role + ".log");
+  start_participants(participants, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, dir("orphan_logs"), "30",
+                     "60");
   qcar::ChildProcesses orchestrator;
   orchestrator.spawn("qcar", kBin + "/qcar",
                      {"run", kPaper, "--attach", "--run", run, "--set", "run.duration=600", "--set",
