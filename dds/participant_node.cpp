@@ -235,7 +235,24 @@ class Node {
     return held;
   }
 
+  // Grants come from the network: a wrong one is an error to report, not a
+  // broken invariant of the component.
+  void check_grant(const qcar_StepGrant& g) const {
+    const bool action_of_role =
+        role_ == qcar_ROLE_PLANT ? g.action == qcar_ACTION_PLANT_SAMPLE || g.action == qcar_ACTION_PLANT_ADVANCE
+        : role_ == qcar_ROLE_CONTROLLER ? g.action == qcar_ACTION_CONTROLLER_COMMAND
+                                        : g.action == qcar_ACTION_ACTUATOR_APPLY;
+    if (!action_of_role)
+      throw std::runtime_error("step grant with action " + std::to_string(g.action) + ", which the " +
+                               role_name(role_) + " does not perform");
+    const int64_t expected = role_ == qcar_ROLE_PLANT ? plant_->step() : last_step_ + 1;
+    if (g.grant_step != expected)
+      throw std::runtime_error("step grant for step " + std::to_string(g.grant_step) + " (action " +
+                               std::to_string(g.action) + ") out of order: expected step " + std::to_string(expected));
+  }
+
   void act(const qcar_StepGrant& g) {
+    check_grant(g);
     last_step_ = g.grant_step;
     const TimeNs t = g.sim_time_ns;
     switch (g.action) {
@@ -267,7 +284,7 @@ class Node {
         break;
       }
       default:
-        throw std::runtime_error("step grant with unknown action " + std::to_string(g.action));
+        QCAR_DEMAND(false);  // check_grant() admits only the actions above
     }
   }
 

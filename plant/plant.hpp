@@ -23,6 +23,7 @@ class QuarterCarPlant {
   SensorSample sample(std::int64_t step) const;
   void advance(const ForceSample& applied);
 
+  std::int64_t step() const { return step_; }  // the state is X(t_step)
   const Vector4& state() const { return x_; }
   const QuarterCarModel& model() const { return model_; }
   const RoadProfile& road() const { return *road_; }
