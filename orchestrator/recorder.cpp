@@ -31,7 +31,7 @@ nlohmann::ordered_json scenario_json(const ScenarioValues& values) {
 nlohmann::ordered_json link_json(const NetworkLinkConfig& config, const LinkStatistics& stats, double h) {
   nlohmann::ordered_json j;
   j["nominal"] = to_seconds(config.nominal_delay_ns(static_cast<TimeNs>(std::llround(h * 1e9))));
-  j["seed"] = config.seed;
+  j["seed"] = std::to_string(config.seed);  // a string: 64-bit seeds exceed a JSON double
   j["sent"] = stats.sent;
   j["lost"] = stats.lost;
   j["stale_arrivals"] = stats.dropped_out_of_order;
@@ -170,7 +170,9 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
       participants.push_back({{"name", p.role}, {"host", p.host}, {"pid", p.pid}, {"guid", p.guid}});
     auto& transport = j["transport"];
     transport["run_name"] = d.run_name;
-    transport["run_id"] = d.run_id;
+    char run_id[17];
+    std::snprintf(run_id, sizeof run_id, "%016llx", static_cast<unsigned long long>(d.run_id));
+    transport["run_id"] = run_id;  // hex string: 64 bits exceed a JSON double
     transport["wall_time_s"] = d.wall_time_s;
     transport["wall_time_per_step_us"] = d.wall_time_per_step_us;
     auto& links = transport["latency_us"] = nlohmann::ordered_json::object();
