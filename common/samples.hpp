@@ -23,6 +23,9 @@ struct ForceSample {
   std::int64_t step = 0;
   TimeNs time_ns = 0;
   double force_N = 0;
+  // The step stamp of the input it was computed from (-1: zero, the
+  // equilibrium), as the receiver actually used it.
+  std::int64_t source_step = -1;
 };
 
 }  // namespace qcar

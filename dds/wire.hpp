@@ -21,7 +21,9 @@ inline SensorSample from_wire(const qcar_SensorSample& w) {
   return s;
 }
 
-inline ForceSample from_wire(const qcar_ForceSample& w) { return {w.sample_step, w.sim_time_ns, w.force_n}; }
+inline ForceSample from_wire(const qcar_ForceSample& w) {
+  return {w.sample_step, w.sim_time_ns, w.force_n, w.input_step};
+}
 
 inline void to_wire(const SensorSample& s, qcar_SensorSample& w) {
   w.sample_step = s.step;

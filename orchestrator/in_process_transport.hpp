@@ -16,10 +16,16 @@ class InProcessTransport final : public LockstepTransport {
   explicit InProcessTransport(const Scenario& scenario);
 
   SensorSample plant_sample(std::int64_t step) override { return plant_.sample(step); }
-  ForceSample controller_command(const SensorSample& delivered, std::int64_t) override {
-    return controller_->command(delivered);
+  ForceSample controller_command(const SensorSample& delivered, std::int64_t source_step) override {
+    ForceSample command = controller_->command(delivered);
+    command.source_step = source_step;
+    return command;
   }
-  ForceSample actuator_apply(const ForceSample& delivered, std::int64_t) override { return actuator_.apply(delivered); }
+  ForceSample actuator_apply(const ForceSample& delivered, std::int64_t source_step) override {
+    ForceSample applied = actuator_.apply(delivered);
+    applied.source_step = source_step;
+    return applied;
+  }
   void plant_advance(const ForceSample& applied) override { plant_.advance(applied); }
 
   const QuarterCarPlant& plant() const { return plant_; }

@@ -98,13 +98,13 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
     row.command = transport.controller_command(delivered_sensor, to_controller.stamp.value_or(-1));
 
     commands.push(k, row.command);
-    command_source.push(k, to_controller.stamp.value_or(-1));
+    command_source.push(k, row.command.source_step);
     command_link.send(k);
     const Delivery to_actuator = command_link.receive(k);
     ForceSample delivered_command{k, t, 0.0};
     if (to_actuator.stamp) delivered_command.force_N = held_command.take(*to_actuator.stamp, commands).force_N;
     row.applied = transport.actuator_apply(delivered_command, to_actuator.stamp.value_or(-1));
-    actuator_source.push(k, to_actuator.stamp.value_or(-1));
+    actuator_source.push(k, row.applied.source_step);
 
     // u_k is the command the actuator took d_a steps ago.
     if (const std::int64_t* taken = actuator_source.find(k - actuator_steps); taken && *taken >= 0) {

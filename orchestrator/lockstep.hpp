@@ -52,7 +52,8 @@ struct LockstepOutcome {
   std::optional<TimeNs> diverged_at_ns;
   LinkStatistics sensor_link, command_link;
   // Age of the state behind u_k: k - (step of the sensor sample that produced
-  // the command the actuator delivered d_a steps earlier).
+  // the command the actuator took d_a steps earlier), from the source steps
+  // the receivers report they used.
   EffectiveDelay effective_delay;
 };
 
