@@ -65,6 +65,11 @@ std::vector<KeySpec> build_base_keys() {
       {"run.seed", ValueType::kInteger, std::int64_t{1}, "", "Seed of every random stream (iso8608 road)", 0, kInf},
       {"run.abort_above", ValueType::kFloat, 10.0, "m",
        "Stop cleanly and mark the run diverged when |x1| or |x2| exceeds this", 0, kInf, true},
+      {"run.pacing", ValueType::kString, std::string("lockstep"), "",
+       "lockstep: virtual time, deterministic; realtime: steps released on the wall clock (qcar run only)", -kInf,
+       kInf, false, {"lockstep", "realtime"}},
+      {"run.realtime_scale", ValueType::kFloat, 1.0, "wall s per s",
+       "realtime: wall-clock seconds per simulated second", 0.01, 1000},
       {"run.record_every", ValueType::kInteger, std::int64_t{1}, "rows",
        "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, kInf},
 
@@ -597,6 +602,8 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.seed = r.integer("run.seed");
   s.run.abort_above_m = r.number("run.abort_above");
   s.run.record_every = r.integer("run.record_every");
+  s.run.realtime = r.text("run.pacing") == "realtime";
+  s.run.realtime_scale = r.number("run.realtime_scale");
 
   s.vehicle.m1_kg = r.number("vehicle.m1");
   s.vehicle.m2_kg = r.number("vehicle.m2");

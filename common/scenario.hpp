@@ -81,6 +81,8 @@ struct RunConfig {
   std::int64_t seed;
   double abort_above_m;
   std::int64_t record_every;
+  bool realtime;          // run.pacing = "realtime"
+  double realtime_scale;  // wall seconds per simulated second
   std::int64_t steps() const { return duration_ns / step_ns; }  // rows are 0..steps()
 };
 

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "common/errors.hpp"
 #include "loopback_config.hpp"
 
 namespace qcar::dds {
@@ -78,7 +79,12 @@ Participant::Participant(dds_domainid_t domain, const std::string& config, const
   // Creating the domain with an explicit configuration, before the first
   // participant, takes precedence over CYCLONEDDS_URI.
   const dds_entity_t dom = dds_create_domain(domain, config.c_str());
-  if (dom < 0 && dom != DDS_RETCODE_PRECONDITION_NOT_MET) check(dom, "dds_create_domain");
+  if (dom < 0 && dom != DDS_RETCODE_PRECONDITION_NOT_MET) {
+    if (config != loopback_config_xml())
+      throw InputError("the DDS configuration " + config.substr(0, 200) +
+                       " was refused by Cyclone DDS (its message is above): " + dds_strretcode(-dom));
+    check(dom, "dds_create_domain");
+  }
   participant_ = check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant");
   const Qos part = partition_qos(partition);
   publisher_ = check(dds_create_publisher(participant_, part.get(), nullptr), "dds_create_publisher");

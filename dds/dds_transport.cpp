@@ -117,7 +117,8 @@ void DdsTransport::poll() {
   }
 }
 
-void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what) {
+void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
+                            std::int64_t wake_at) {
   const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(timeout_s * 1e9);
   for (;;) {
     poll();
@@ -128,7 +129,8 @@ void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s,
       std::snprintf(seconds, sizeof seconds, "%.3g", timeout_s);
       throw RunAborted("timed out after " + std::string(seconds) + " s " + what);
     }
-    waiter_.wait(deadline - now);
+    if (wake_at > 0 && wake_at <= now) continue;  // due already: check done() again rather than block
+    waiter_.wait((wake_at > 0 ? std::min<dds_time_t>(deadline, wake_at) : deadline) - now);
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw RunInterrupted(terminating_signal());
@@ -163,7 +165,8 @@ void DdsTransport::await_participants() {
     throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));
   }
   running_ = true;
-  started_ns_ = wall_clock_ns();
+  // Real time: step 0 is released a little after everyone is ready.
+  started_ns_ = wall_clock_ns() + (scenario_.run.realtime ? 20'000'000 : 0);
 }
 
 void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step) {
@@ -189,8 +192,21 @@ Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, cons
   return s;
 }
 
+// Within step k (wall period P = h x scale) the plant samples at 0, the
+// controller acts at P/4, the actuator at P/2 and the plant advances at 3P/4,
+// each on whatever has arrived by then.
+void DdsTransport::await_release(int phase) {
+  if (!scenario_.run.realtime) return;
+  const double period_ns = static_cast<double>(scenario_.run.step_ns) * scenario_.run.realtime_scale;
+  const auto due = started_ns_ + static_cast<std::int64_t>((static_cast<double>(current_step_) + phase / 4.0) * period_ns);
+  if (wall_clock_ns() > due + static_cast<std::int64_t>(period_ns / 4)) ++overruns_;
+  wait_for([&] { return wall_clock_ns() >= due; }, static_cast<double>(due - wall_clock_ns()) / 1e9 + 1.0,
+           "waiting for the release of step " + std::to_string(current_step_), due);
+}
+
 SensorSample DdsTransport::plant_sample(std::int64_t step) {
   current_step_ = step;
+  await_release(0);
   grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, step, -1);
   return await_output(sensors_, "the plant's sensor sample");
 }
@@ -199,18 +215,22 @@ SensorSample DdsTransport::plant_sample(std::int64_t step) {
 // sample; the grant names which one (the delivery schedule), so `delivered`
 // is not sent.
 ForceSample DdsTransport::controller_command(const SensorSample&, std::int64_t source_step) {
+  await_release(1);
   grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, source_step);
   return await_output(commands_, "the controller's command");
 }
 
 ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source_step) {
+  await_release(2);
   grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, source_step);
   return await_output(applied_, "the actuator's applied force");
 }
 
 void DdsTransport::plant_advance(const ForceSample& applied) {
   // Not awaited: the next sensor sample can only follow the advance.
-  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, current_step_, applied.step);
+  await_release(3);
+  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, current_step_,
+        scenario_.run.realtime ? kNewestArrived : applied.step);
 }
 
 void DdsTransport::finish() {
@@ -241,6 +261,8 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   const std::int64_t end = finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
+  r.realtime = scenario_.run.realtime;
+  r.overruns = overruns_;
   return r;
 }
 

@@ -78,7 +78,13 @@ class DdsTransport final : public LockstepTransport {
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
   // Drains every reader, then checks for errors and lost participants.
   void poll();
-  void wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what);
+  // Waits until done(), failing after timeout_s. wake_at (wall clock ns, 0:
+  // none) also ends each blocking wait, for conditions that are about time.
+  void wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
+                std::int64_t wake_at = 0);
+  // Real-time pacing: waits until phase (0..3) of the current step is due on
+  // the wall clock. Lockstep: returns at once.
+  void await_release(int phase);
   // Waits for the current step's output in `received` and takes it.
   template <typename Sample>
   Sample await_output(std::map<std::int64_t, Sample>& received, const std::string& what);
@@ -102,6 +108,7 @@ class DdsTransport final : public LockstepTransport {
   std::map<std::int64_t, ForceSample> commands_, applied_;
   std::vector<std::int64_t> sensor_link_ns_, command_link_ns_, applied_link_ns_;
   std::int64_t started_ns_ = 0, finished_ns_ = 0;
+  std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
 };
 
 }  // namespace qcar::dds

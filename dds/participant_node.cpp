@@ -13,6 +13,8 @@
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
 #include "controller/controller.hpp"
+#include "orchestrator/lockstep.hpp"
+#include "orchestrator/network_link.hpp"
 #include "dds/dds_support.hpp"
 #include "dds/signals.hpp"
 #include "dds/wire.hpp"
@@ -40,7 +42,8 @@ dds_duration_t seconds(double s) { return static_cast<dds_duration_t>(s * 1e9); 
 template <typename Sample>
 struct Buffered {
   Sample sample;
-  int64_t latency_ns;
+  int64_t latency_ns;    // send to receive, wall clock
+  int64_t available_ns;  // when it counts as arrived: on receipt, or later by an injected wall-clock delay
 };
 
 class Node {
@@ -161,11 +164,21 @@ class Node {
       case qcar_ROLE_PLANT: plant_ = std::make_unique<QuarterCarPlant>(*scenario_); break;
       case qcar_ROLE_CONTROLLER:
         controller_ = make_controller(*scenario_);
-        retention_steps_ = scenario_->network.sensor.max_delay_ns / step_ns + 1;
+        use_link(scenario_->network.sensor);
         break;
       default:
         actuator_ = std::make_unique<TransportDelayActuator>(scenario_->actuator, step_ns);
-        retention_steps_ = scenario_->network.command.max_delay_ns / step_ns + 1;
+        use_link(scenario_->network.command);
+    }
+  }
+
+  void use_link(const NetworkLinkConfig& link) {
+    const TimeNs step_ns = scenario_->run.step_ns;
+    retention_steps_ = link.max_delay_ns / step_ns + 1;
+    hold_on_missing_ = link.hold_on_missing;
+    if (scenario_->run.realtime) {
+      wall_link_.emplace(link, step_ns);
+      wall_link_max_delay_ns_ = link.max_delay_ns;
     }
   }
 
@@ -198,15 +211,29 @@ class Node {
     }
   }
 
+  // When a received sample counts as arrived. In real-time pacing the
+  // link's model (network.<link>.*) is applied here on the wall clock:
+  // nullopt for a lost sample.
+  std::optional<int64_t> arrival(int64_t now) {
+    if (!wall_link_) return now;
+    const LinkDraw d = wall_link_->draw();
+    if (d.lost || d.delay_s > to_seconds(wall_link_max_delay_ns_)) return std::nullopt;
+    return now + static_cast<int64_t>(d.delay_s * scenario_->run.realtime_scale * 1e9);
+  }
+
   void drain_inputs() {
     const int64_t now = wall_clock_ns();
     if (role_ == qcar_ROLE_CONTROLLER) {
       take_all<qcar_SensorSample>(input_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
-        if (s.run_id == run_id_) sensors_.emplace(s.sample_step, Buffered<SensorSample>{from_wire(s), now - s.send_time_ns});
+        if (s.run_id != run_id_) return;
+        if (const auto at = arrival(now))
+          sensors_.emplace(s.sample_step, Buffered<SensorSample>{from_wire(s), now - s.send_time_ns, *at});
       });
     } else {
       take_all<qcar_ForceSample>(input_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
-        if (s.run_id == run_id_) forces_.emplace(s.sample_step, Buffered<ForceSample>{from_wire(s), now - s.send_time_ns});
+        if (s.run_id != run_id_) return;
+        if (const auto at = arrival(now))
+          forces_.emplace(s.sample_step, Buffered<ForceSample>{from_wire(s), now - s.send_time_ns, *at});
       });
     }
   }
@@ -216,14 +243,32 @@ class Node {
     return role_ == qcar_ROLE_CONTROLLER ? sensors_.count(g.input_step) > 0 : forces_.count(g.input_step) > 0;
   }
 
-  // The sample a grant names: -1 is zero (the equilibrium); a sample held
-  // from an earlier step is kept even after it left the buffer.
+  // The sample a grant names: -1 is zero (the equilibrium); kNewestArrived
+  // (real time) is the newest that has arrived by now; a sample held from
+  // an earlier step is kept even after it left the buffer. `used` is the
+  // step stamp taken (-1: zero).
   template <typename Sample>
   Buffered<Sample> consume(std::map<int64_t, Buffered<Sample>>& buffer, Buffered<Sample>& held, int64_t grant_step,
-                           int64_t input_step) {
+                           int64_t input_step, int64_t& used) {
     // Samples older than the link's longest delay can no longer be delivered fresh.
     buffer.erase(buffer.begin(), buffer.lower_bound(grant_step - retention_steps_));
-    if (input_step < 0) return Buffered<Sample>{Sample{}, -1};
+    used = input_step;
+    if (input_step == kNewestArrived) {
+      const int64_t now = wall_clock_ns();
+      auto newest = buffer.end();
+      for (auto it = buffer.begin(); it != buffer.end() && it->first <= grant_step; ++it)
+        if (it->second.available_ns <= now) newest = it;
+      if (newest != buffer.end() && newest->first > held_step_) {
+        held = newest->second;
+        held_step_ = newest->first;
+      } else if (!hold_on_missing_ || held_step_ < 0) {
+        used = -1;
+        return Buffered<Sample>{Sample{}, -1, 0};
+      }
+      used = held_step_;
+      return held;
+    }
+    if (input_step < 0) return Buffered<Sample>{Sample{}, -1, 0};
     if (input_step != held_step_) {
       const auto it = buffer.find(input_step);
       if (it == buffer.end())
@@ -265,22 +310,25 @@ class Node {
         break;
       }
       case qcar_ACTION_PLANT_ADVANCE: {
-        const auto in = consume(forces_, held_force_, g.grant_step, g.input_step);
+        int64_t used = -1;
+        const auto in = consume(forces_, held_force_, g.grant_step, g.input_step, used);
         plant_->advance({g.grant_step, t, in.sample.force_N});
-        last_input_step_ = g.input_step;
+        last_input_step_ = used;
         last_input_latency_ns_ = in.latency_ns;
         break;
       }
       case qcar_ACTION_CONTROLLER_COMMAND: {
-        auto in = consume(sensors_, held_sensor_, g.grant_step, g.input_step);
+        int64_t used = -1;
+        auto in = consume(sensors_, held_sensor_, g.grant_step, g.input_step, used);
         in.sample.step = g.grant_step;  // the state of input_step, used at this step
         in.sample.time_ns = t;
-        publish_force(controller_->command(in.sample), g.input_step, in.latency_ns);
+        publish_force(controller_->command(in.sample), used, in.latency_ns);
         break;
       }
       case qcar_ACTION_ACTUATOR_APPLY: {
-        const auto in = consume(forces_, held_force_, g.grant_step, g.input_step);
-        publish_force(actuator_->apply({g.grant_step, t, in.sample.force_N}), g.input_step, in.latency_ns);
+        int64_t used = -1;
+        const auto in = consume(forces_, held_force_, g.grant_step, g.input_step, used);
+        publish_force(actuator_->apply({g.grant_step, t, in.sample.force_N}), used, in.latency_ns);
         break;
       }
       default:
@@ -341,6 +389,9 @@ class Node {
   Buffered<ForceSample> held_force_{};
   int64_t held_step_ = -1;
   int64_t retention_steps_ = 1;
+  bool hold_on_missing_ = true;
+  std::optional<NetworkLink> wall_link_;  // real-time pacing only
+  TimeNs wall_link_max_delay_ns_ = 0;
   int64_t last_step_ = -1;
   int64_t last_input_step_ = -1;
   int64_t last_input_latency_ns_ = -1;
@@ -377,6 +428,9 @@ int participant_main(int32_t role, int argc, char** argv) {
   try {
     Node node(role, options);
     return node.run();
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "%s: error: %s\n", name.c_str(), e.what());
+    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: error: %s\n", name.c_str(), e.what());
     return 1;

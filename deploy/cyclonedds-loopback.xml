@@ -4,7 +4,9 @@
      default, so a process started without configuration behaves the same.
      Unicast discovery to 127.0.0.1, no multicast, automatic participant
      indices (at most 100 processes per domain on this host), and a 1 s
-     participant lease so that a vanished process is noticed quickly. -->
+     participant lease so that a vanished process is noticed quickly. SPDP
+     is re-sent every second: a participant that missed a peer's first
+     announcement (both starting at once) finds it within a second. -->
 <CycloneDDS><Domain id="any">
   <General>
     <Interfaces><NetworkInterface name="lo"/></Interfaces>
@@ -15,5 +17,6 @@
     <MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>
     <Peers><Peer address="127.0.0.1"/></Peers>
     <LeaseDuration>1s</LeaseDuration>
+    <SPDPInterval>1s</SPDPInterval>
   </Discovery>
 </Domain></CycloneDDS>

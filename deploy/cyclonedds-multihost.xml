@@ -21,5 +21,6 @@
       <Peer address="${QCAR_PEER_4:-127.0.0.1}"/>
     </Peers>
     <LeaseDuration>1s</LeaseDuration>
+    <SPDPInterval>1s</SPDPInterval>
   </Discovery>
 </Domain></CycloneDDS>

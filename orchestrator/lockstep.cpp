@@ -67,6 +67,7 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
   NetworkLink sensor_link(scenario.network.sensor, run.step_ns);
   NetworkLink command_link(scenario.network.command, run.step_ns);
   const std::int64_t actuator_steps = scenario.actuator.delay_ns / run.step_ns;
+  const bool realtime = run.realtime;
   StepWindow<SensorSample> sensors(sensor_link.max_delay_steps());
   StepWindow<ForceSample> commands(command_link.max_delay_steps());
   // For the effective delay: which sensor step each command came from, and
@@ -88,22 +89,31 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
       outcome.diverged_at_ns = row.sensor.time_ns;
       break;
     }
-    sensors.push(k, row.sensor);
-    sensor_link.send(k);
-    const Delivery to_controller = sensor_link.receive(k);
+    // Real-time pacing: the receivers take what has arrived on the wall clock.
     SensorSample delivered_sensor;  // zero: the equilibrium
-    if (to_controller.stamp) delivered_sensor = held_sensor.take(*to_controller.stamp, sensors);
+    std::int64_t sensor_source = kNewestArrived;
+    if (!realtime) {
+      sensors.push(k, row.sensor);
+      sensor_link.send(k);
+      const Delivery to_controller = sensor_link.receive(k);
+      if (to_controller.stamp) delivered_sensor = held_sensor.take(*to_controller.stamp, sensors);
+      sensor_source = to_controller.stamp.value_or(-1);
+    }
     delivered_sensor.step = k;
     delivered_sensor.time_ns = t;
-    row.command = transport.controller_command(delivered_sensor, to_controller.stamp.value_or(-1));
+    row.command = transport.controller_command(delivered_sensor, sensor_source);
 
-    commands.push(k, row.command);
     command_source.push(k, row.command.source_step);
-    command_link.send(k);
-    const Delivery to_actuator = command_link.receive(k);
     ForceSample delivered_command{k, t, 0.0};
-    if (to_actuator.stamp) delivered_command.force_N = held_command.take(*to_actuator.stamp, commands).force_N;
-    row.applied = transport.actuator_apply(delivered_command, to_actuator.stamp.value_or(-1));
+    std::int64_t command_source_step = kNewestArrived;
+    if (!realtime) {
+      commands.push(k, row.command);
+      command_link.send(k);
+      const Delivery to_actuator = command_link.receive(k);
+      if (to_actuator.stamp) delivered_command.force_N = held_command.take(*to_actuator.stamp, commands).force_N;
+      command_source_step = to_actuator.stamp.value_or(-1);
+    }
+    row.applied = transport.actuator_apply(delivered_command, command_source_step);
     actuator_source.push(k, row.applied.source_step);
 
     // u_k is the command the actuator took d_a steps ago.

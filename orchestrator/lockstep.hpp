@@ -24,6 +24,10 @@
 
 namespace qcar {
 
+// source_step in real-time pacing: the receiver takes the newest sample that
+// has arrived by its deadline and reports which one it took.
+inline constexpr std::int64_t kNewestArrived = -2;
+
 class LockstepTransport {
  public:
   virtual ~LockstepTransport() = default;

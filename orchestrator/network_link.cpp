@@ -79,7 +79,7 @@ bool NetworkLink::draw_lost() {
   return false;
 }
 
-std::int64_t NetworkLink::draw_delay_steps() {
+double NetworkLink::draw_extra_delay_s() {
   double extra_s = draw_jitter_s(config_.jitter, config_.jitter_mean_s, config_.jitter_std_s, random_);
   if (!config_.trace_delay_s.empty()) {
     if (!config_.trace_histogram) {
@@ -91,14 +91,21 @@ std::int64_t NetworkLink::draw_delay_steps() {
       extra_s += config_.trace_delay_s[i];
     }
   }
-  return delay_steps_ + std::llround(extra_s / step_s_);
+  return extra_s;
+}
+
+LinkDraw NetworkLink::draw() {
+  // Both draws happen for every sample, so the stream stays aligned across policies.
+  const bool lost = draw_lost();
+  const double extra_s = draw_extra_delay_s();
+  return {lost, to_seconds(config_.delay_ns) + extra_s};
 }
 
 void NetworkLink::send(std::int64_t stamp) {
   ++stats_.sent;
-  // Both draws happen for every sample, so the stream stays aligned across policies.
+  // The same draws as draw(), in the same order; the delay quantised to steps.
   const bool lost = draw_lost();
-  const std::int64_t delay = draw_delay_steps();
+  const std::int64_t delay = delay_steps_ + std::llround(draw_extra_delay_s() / step_s_);
   if (lost || delay > max_delay_steps_) {
     ++stats_.lost;
     return;

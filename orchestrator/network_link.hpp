@@ -52,9 +52,19 @@ struct LinkStatistics {
   }
 };
 
+// One draw of a link model for one sample.
+struct LinkDraw {
+  bool lost;
+  double delay_s;  // constant + jitter + trace, not yet quantised
+};
+
 class NetworkLink {
  public:
   NetworkLink(const NetworkLinkConfig& config, TimeNs step_ns);
+
+  // The next sample's loss and delay. send() uses it in virtual time; in
+  // real-time pacing the receiver applies it on the wall clock.
+  LinkDraw draw();
 
   // The producer made sample `stamp` at step `stamp`.
   void send(std::int64_t stamp);
@@ -65,7 +75,7 @@ class NetworkLink {
   const LinkStatistics& statistics() const { return stats_; }
 
  private:
-  std::int64_t draw_delay_steps();
+  double draw_extra_delay_s();
   bool draw_lost();
 
   NetworkLinkConfig config_;

@@ -28,10 +28,15 @@ nlohmann::ordered_json scenario_json(const ScenarioValues& values) {
   return out;
 }
 
-nlohmann::ordered_json link_json(const NetworkLinkConfig& config, const LinkStatistics& stats, double h) {
+nlohmann::ordered_json link_json(const NetworkLinkConfig& config, const LinkStatistics& stats, double h,
+                                 bool realtime) {
   nlohmann::ordered_json j;
   j["nominal"] = to_seconds(config.nominal_delay_ns(static_cast<TimeNs>(std::llround(h * 1e9))));
   j["seed"] = std::to_string(config.seed);  // a string: 64-bit seeds exceed a JSON double
+  // In real time the receiver applies the model on the wall clock; what it
+  // amounted to shows in "effective".
+  j["applied_in"] = realtime ? "wall clock, by the receiver" : "virtual time, by the delivery schedule";
+  if (realtime) return j;
   j["sent"] = stats.sent;
   j["lost"] = stats.lost;
   j["stale_arrivals"] = stats.dropped_out_of_order;
@@ -49,8 +54,8 @@ nlohmann::ordered_json delay_json(const Scenario& s, const LockstepOutcome& o) {
   nlohmann::ordered_json j;
   j["modelled"] = to_seconds(s.controller.model_delay_ns);
   j["actuator"] = to_seconds(s.actuator.delay_ns);
-  j["network"] = {{"sensor", link_json(s.network.sensor, o.sensor_link, h)},
-                  {"command", link_json(s.network.command, o.command_link, h)}};
+  j["network"] = {{"sensor", link_json(s.network.sensor, o.sensor_link, h, s.run.realtime)},
+                  {"command", link_json(s.network.command, o.command_link, h, s.run.realtime)}};
   const auto& e = o.effective_delay;
   if (e.count > 0) {
     j["effective"] = {{"mean", e.mean_steps() * h},
@@ -175,6 +180,8 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     transport["run_id"] = run_id;  // hex string: 64 bits exceed a JSON double
     transport["wall_time_s"] = d.wall_time_s;
     transport["wall_time_per_step_us"] = d.wall_time_per_step_us;
+    transport["pacing"] = d.realtime ? "realtime" : "lockstep";
+    if (d.realtime) transport["overruns"] = d.overruns;
     auto& links = transport["latency_us"] = nlohmann::ordered_json::object();
     for (const auto& [name, l] : d.link_latency)
       links[name] = {{"samples", l.count}, {"median", l.median_us}, {"p99", l.p99_us}, {"max", l.max_us}};

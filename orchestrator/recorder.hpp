@@ -51,6 +51,8 @@ struct DistributedReport {
   std::vector<std::pair<std::string, LatencyStats>> link_latency;  // link name, stats
   double wall_time_s = 0;
   double wall_time_per_step_us = 0;
+  bool realtime = false;
+  std::int64_t overruns = 0;  // real time: phases released more than a quarter step late
 };
 
 struct RunSummary {

@@ -2,6 +2,8 @@
 
 #include <cstdio>
 
+#include "common/errors.hpp"
+
 #include "orchestrator/in_process_transport.hpp"
 #include "orchestrator/lockstep.hpp"
 
@@ -22,6 +24,9 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
 }
 
 RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir) {
+  if (scenario.run.realtime)
+    throw InputError(scenario.values.entry("run.pacing").origin +
+                     ": run.pacing = \"realtime\" releases steps on the wall clock over DDS: use qcar run");
   RunRecorder recorder(scenario, out_dir);
   InProcessTransport transport(scenario);
   RunSummary summary = execute_run(scenario, transport, recorder);

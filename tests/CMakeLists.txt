@@ -52,3 +52,11 @@ add_test(NAME install_smoke
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/install_smoke.sh ${PROJECT_BINARY_DIR}
                  ${CMAKE_CURRENT_BINARY_DIR}/install_smoke_work)
 set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 120)
+
+# Real-time pacing depends on the wall clock: run alone, never beside other tests.
+add_executable(qcar_realtime_tests integration/realtime_test.cpp)
+target_link_libraries(qcar_realtime_tests PRIVATE qcar_warnings nlohmann_json::nlohmann_json GTest::gtest_main)
+target_compile_definitions(qcar_realtime_tests PRIVATE
+  QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(qcar_realtime_tests qcar qcar-plant qcar-controller qcar-actuator)
+gtest_discover_tests(qcar_realtime_tests PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)

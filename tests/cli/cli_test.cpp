@@ -161,6 +161,10 @@ INSTANTIATE_TEST_SUITE_P(
         BadCommand{"MissingOut", "simulate " + kPaper, "--out"},
         BadCommand{"NoSubcommand", "", "subcommand"},
         BadCommand{"UnknownSubcommand", "fly", "fly"},
+        BadCommand{"RealtimeNeedsDds", "simulate " + kPaper + " --set run.pacing=realtime --out /tmp/qcar_x",
+                   "use qcar run"},
+        BadCommand{"RunBadDdsConfig", "run " + kPaper + " --dds-config /nonexistent/dds.xml --out /tmp/qcar_x",
+                   "DDS configuration"},
         BadCommand{"MarginBadKey", "margin " + kPaper + " --set controller.kind=sfc", "controller.kind"}),
     [](const auto& test) { return std::string(test.param.name); });
 
