@@ -262,20 +262,6 @@ void overlay_parsed(ScenarioValues& values, const std::string& text, const std::
   overlay_table(values, table, "", source_name);
 }
 
-// Shortest %g rendering that parses back to the same double.
-std::string format_double(double v) {
-  char buffer[64];
-  for (int precision = 15; precision <= 17; ++precision) {
-    std::snprintf(buffer, sizeof buffer, "%.*g", precision, v);
-    if (std::strtod(buffer, nullptr) == v) break;
-  }
-  std::string s = buffer;
-  // Keep TOML's float type visible: 45 -> 45.0.
-  if (std::isfinite(v) && s.find_first_of(".eE") == std::string::npos) s += ".0";
-  if (std::isnan(v)) s = "nan";
-  if (std::isinf(v)) s = v > 0 ? "inf" : "-inf";
-  return s;
-}
 
 std::string steps_text(double steps) {
   char buffer[32];
@@ -538,6 +524,20 @@ void apply_override(ScenarioValues& values, const std::string& assignment) {
                      "'");
   }
   values.set(key, value_from_node(*spec, *parsed.get("v"), "--set " + key), "--set");
+}
+
+std::string format_double(double v) {
+  char buffer[64];
+  for (int precision = 15; precision <= 17; ++precision) {
+    std::snprintf(buffer, sizeof buffer, "%.*g", precision, v);
+    if (std::strtod(buffer, nullptr) == v) break;
+  }
+  std::string s = buffer;
+  // Keep TOML's float type visible: 45 -> 45.0.
+  if (std::isfinite(v) && s.find_first_of(".eE") == std::string::npos) s += ".0";
+  if (std::isnan(v)) s = "nan";
+  if (std::isinf(v)) s = v > 0 ? "inf" : "-inf";
+  return s;
 }
 
 std::string format_value(const Value& value) {

@@ -74,6 +74,8 @@ std::string key_reference_markdown();
 // Round-trip exact TOML rendering of every key (defaults included).
 std::string to_toml(const ScenarioValues& values);
 std::string format_value(const Value& value);
+// The shortest %g text that reads back as the same double ("45.0" for 45).
+std::string format_double(double v);
 
 struct RunConfig {
   TimeNs duration_ns;

@@ -178,6 +178,7 @@ class Node {
     hold_on_missing_ = link.hold_on_missing;
     if (scenario_->run.realtime) {
       wall_link_.emplace(link, step_ns);
+      wall_link_delay_ns_ = link.delay_ns;
       wall_link_max_delay_ns_ = link.max_delay_ns;
     }
   }
@@ -217,8 +218,9 @@ class Node {
   std::optional<int64_t> arrival(int64_t now) {
     if (!wall_link_) return now;
     const LinkDraw d = wall_link_->draw();
-    if (d.lost || d.delay_s > to_seconds(wall_link_max_delay_ns_)) return std::nullopt;
-    return now + static_cast<int64_t>(d.delay_s * scenario_->run.realtime_scale * 1e9);
+    const double delay_s = to_seconds(wall_link_delay_ns_) + d.extra_delay_s;
+    if (d.lost || delay_s > to_seconds(wall_link_max_delay_ns_)) return std::nullopt;
+    return now + static_cast<int64_t>(delay_s * scenario_->run.realtime_scale * 1e9);
   }
 
   void drain_inputs() {
@@ -391,7 +393,7 @@ class Node {
   int64_t retention_steps_ = 1;
   bool hold_on_missing_ = true;
   std::optional<NetworkLink> wall_link_;  // real-time pacing only
-  TimeNs wall_link_max_delay_ns_ = 0;
+  TimeNs wall_link_delay_ns_ = 0, wall_link_max_delay_ns_ = 0;
   int64_t last_step_ = -1;
   int64_t last_input_step_ = -1;
   int64_t last_input_latency_ns_ = -1;

@@ -97,15 +97,14 @@ double NetworkLink::draw_extra_delay_s() {
 LinkDraw NetworkLink::draw() {
   // Both draws happen for every sample, so the stream stays aligned across policies.
   const bool lost = draw_lost();
-  const double extra_s = draw_extra_delay_s();
-  return {lost, to_seconds(config_.delay_ns) + extra_s};
+  return {lost, draw_extra_delay_s()};
 }
 
 void NetworkLink::send(std::int64_t stamp) {
   ++stats_.sent;
-  // The same draws as draw(), in the same order; the delay quantised to steps.
-  const bool lost = draw_lost();
-  const std::int64_t delay = delay_steps_ + std::llround(draw_extra_delay_s() / step_s_);
+  const LinkDraw d = draw();
+  const bool lost = d.lost;
+  const std::int64_t delay = delay_steps_ + std::llround(d.extra_delay_s / step_s_);
   if (lost || delay > max_delay_steps_) {
     ++stats_.lost;
     return;

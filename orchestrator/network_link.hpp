@@ -55,7 +55,7 @@ struct LinkStatistics {
 // One draw of a link model for one sample.
 struct LinkDraw {
   bool lost;
-  double delay_s;  // constant + jitter + trace, not yet quantised
+  double extra_delay_s;  // jitter + trace on top of the constant delay, not yet quantised
 };
 
 class NetworkLink {

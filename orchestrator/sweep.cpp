@@ -50,11 +50,7 @@ std::string csv_field(const std::string& text) {
 
 std::string result_row(const Scenario* scenario, const RunSummary* s, const std::string& status,
                        const std::string& run_dir) {
-  auto num = [](double v) {
-    char b[40];
-    std::snprintf(b, sizeof b, "%.17g", v);
-    return std::string(b);
-  };
+  const auto num = format_double;  // round-trip exact
   std::string row = csv_field(status);
   if (s == nullptr || scenario == nullptr) return row + std::string(18, ',') + run_dir;
   const double h = to_seconds(scenario->run.step_ns);

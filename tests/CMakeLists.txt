@@ -15,6 +15,7 @@ target_compile_definitions(qcar_unit_tests PRIVATE QCAR_SOURCE_DIR="${PROJECT_SO
 gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT 120)
 
 add_executable(qcar_cli_tests cli/cli_test.cpp)
+target_include_directories(qcar_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(qcar_cli_tests PRIVATE qcar_warnings nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(qcar_cli_tests PRIVATE
   QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -22,6 +23,7 @@ add_dependencies(qcar_cli_tests qcar)
 gtest_discover_tests(qcar_cli_tests PROPERTIES LABELS cli TIMEOUT 120)
 
 add_executable(qcar_integration_tests integration/distributed_test.cpp)
+target_include_directories(qcar_integration_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(qcar_integration_tests PRIVATE qcar_orchestrator qcar_warnings nlohmann_json::nlohmann_json
                                                      GTest::gtest_main)
 target_compile_definitions(qcar_integration_tests PRIVATE
@@ -55,6 +57,7 @@ set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 120)
 
 # Real-time pacing depends on the wall clock: run alone, never beside other tests.
 add_executable(qcar_realtime_tests integration/realtime_test.cpp)
+target_include_directories(qcar_realtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(qcar_realtime_tests PRIVATE qcar_warnings nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(qcar_realtime_tests PRIVATE
   QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,42 +1,26 @@
 // Runs the real qcar binary: exit codes, messages, files and the paper's
 // qualitative results.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cstdio>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
+#include "command_helpers.hpp"
+
 namespace {
 
-struct Result {
-  int exit_code;
-  std::string output;  // stdout and stderr
-};
+using Result = qcar::testing::CommandResult;
+using qcar::testing::read_file;
 
-Result qcar(const std::string& args) {
-  const std::string command = std::string(QCAR_BIN) + " " + args + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return {-1, "popen failed"};
-  std::string output;
-  char buffer[4096];
-  while (std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
-}
+Result qcar(const std::string& args) { return qcar::testing::run_command(std::string(QCAR_BIN) + " " + args); }
 
 const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
 
 std::string out_dir(const std::string& name) { return ::testing::TempDir() + "/qcar_cli_" + name; }
 
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string read(const std::string& path) { return read_file(path); }
 
 nlohmann::json summary(const std::string& dir) { return nlohmann::json::parse(read(dir + "/summary.json")); }
 

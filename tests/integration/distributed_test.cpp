@@ -14,6 +14,7 @@
 #include <string>
 #include <thread>
 
+#include "command_helpers.hpp"
 #include "orchestrator/child_processes.hpp"
 
 namespace {
@@ -21,31 +22,12 @@ namespace {
 const std::string kBin = QCAR_BIN_DIR;
 const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
 
-struct Result {
-  int exit_code;
-  std::string output;
-  double seconds;
-};
+using Result = qcar::testing::CommandResult;
 
-// Runs a command line under `timeout` so that no test can hang.
-Result sh(const std::string& command, int timeout_s = 60) {
-  const auto start = std::chrono::steady_clock::now();
-  const std::string line = "timeout -k 2 " + std::to_string(timeout_s) + " " + command + " 2>&1";
-  FILE* pipe = popen(line.c_str(), "r");
-  std::string output;
-  char buffer[4096];
-  while (pipe && std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
-  const int status = pipe ? pclose(pipe) : -1;
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output, seconds};
-}
+// Every command runs under `timeout`, so that no test can hang.
+Result sh(const std::string& command) { return qcar::testing::run_command(command, 60); }
 
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string read(const std::string& path) { return qcar::testing::read_file(path); }
 
 std::string dir(const std::string& name) { return ::testing::TempDir() + "/qcar_it_" + name; }
 

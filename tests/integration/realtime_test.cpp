@@ -2,12 +2,11 @@
 // each receiver takes what has arrived by its deadline. A 10 ms wall-clock
 // delay on the command link must show up in the measured effective delay.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cstdio>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
+
+#include "command_helpers.hpp"
 
 namespace {
 
@@ -19,18 +18,11 @@ constexpr double kDelayTolerance_s = 0.003;
 
 nlohmann::json run_realtime(const std::string& name, const std::string& sets) {
   const std::string out = ::testing::TempDir() + "/qcar_rt_" + name;
-  const std::string command = "timeout -k 2 60 " + kBin + "/qcar run " + kPaper +
-                              " --set run.pacing=realtime --set run.duration=1 " + sets + " --out " + out + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  std::string output;
-  char buffer[4096];
-  while (pipe && std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
-  const int status = pipe ? pclose(pipe) : -1;
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << output;
-  std::ifstream in(out + "/summary.json");
-  std::stringstream text;
-  text << in.rdbuf();
-  return nlohmann::json::parse(text.str());
+  const auto r = qcar::testing::run_command(kBin + "/qcar run " + kPaper +
+                                            " --set run.pacing=realtime --set run.duration=1 " + sets + " --out " + out,
+                                            60);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  return nlohmann::json::parse(qcar::testing::read_file(out + "/summary.json"));
 }
 
 void expect_effective_delay(const nlohmann::json& s, double expected_s) {

@@ -1,0 +1,40 @@
+// Running programs from tests: every command is bounded by `timeout`, and
+// its output (stdout and stderr) is returned with its exit code.
+#pragma once
+
+#include <sys/wait.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace qcar::testing {
+
+struct CommandResult {
+  int exit_code;  // -1 when it did not exit normally
+  std::string output;
+  double seconds;
+};
+
+inline CommandResult run_command(const std::string& command, int timeout_s = 120) {
+  const auto start = std::chrono::steady_clock::now();
+  const std::string line = "timeout -k 2 " + std::to_string(timeout_s) + " " + command + " 2>&1";
+  FILE* pipe = popen(line.c_str(), "r");
+  std::string output;
+  char buffer[4096];
+  while (pipe != nullptr && std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  const int status = pipe != nullptr ? pclose(pipe) : -1;
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output, seconds};
+}
+
+inline std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+}  // namespace qcar::testing
