@@ -14,22 +14,23 @@ target_link_libraries(qcar_unit_tests PRIVATE qcar_orchestrator qcar_warnings GT
 target_compile_definitions(qcar_unit_tests PRIVATE QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT 120)
 
-add_executable(qcar_cli_tests cli/cli_test.cpp)
-target_include_directories(qcar_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(qcar_cli_tests PRIVATE qcar_warnings nlohmann_json::nlohmann_json GTest::gtest_main)
-target_compile_definitions(qcar_cli_tests PRIVATE
-  QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(qcar_cli_tests qcar)
-gtest_discover_tests(qcar_cli_tests PROPERTIES LABELS cli TIMEOUT 120)
+# Test binaries that run the built programs: they get the paths of the
+# programs and the sources, and the shared command helpers.
+function(qcar_program_test target source label timeout)
+  add_executable(${target} ${source})
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${target} PRIVATE qcar_orchestrator qcar_warnings nlohmann_json::nlohmann_json
+                                          GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(${target} qcar qcar-plant qcar-controller qcar-actuator)
+  gtest_discover_tests(${target} PROPERTIES LABELS ${label} TIMEOUT ${timeout} ${ARGN})
+endfunction()
 
-add_executable(qcar_integration_tests integration/distributed_test.cpp)
-target_include_directories(qcar_integration_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(qcar_integration_tests PRIVATE qcar_orchestrator qcar_warnings nlohmann_json::nlohmann_json
-                                                     GTest::gtest_main)
-target_compile_definitions(qcar_integration_tests PRIVATE
-  QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(qcar_integration_tests qcar qcar-plant qcar-controller qcar-actuator)
-gtest_discover_tests(qcar_integration_tests PROPERTIES LABELS integration TIMEOUT 180)
+qcar_program_test(qcar_cli_tests cli/cli_test.cpp cli 120)
+qcar_program_test(qcar_integration_tests integration/distributed_test.cpp integration 180)
+# Real-time pacing depends on the wall clock: run alone, never beside other tests.
+qcar_program_test(qcar_realtime_tests integration/realtime_test.cpp integration 120 RUN_SERIAL TRUE)
 
 # Shell-driven integration tests that need root; exit code 77 means skipped.
 # Arguments: the bin directory, the source directory, a scratch directory.
@@ -54,12 +55,3 @@ add_test(NAME install_smoke
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/install_smoke.sh ${PROJECT_BINARY_DIR}
                  ${CMAKE_CURRENT_BINARY_DIR}/install_smoke_work)
 set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 120)
-
-# Real-time pacing depends on the wall clock: run alone, never beside other tests.
-add_executable(qcar_realtime_tests integration/realtime_test.cpp)
-target_include_directories(qcar_realtime_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(qcar_realtime_tests PRIVATE qcar_warnings nlohmann_json::nlohmann_json GTest::gtest_main)
-target_compile_definitions(qcar_realtime_tests PRIVATE
-  QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(qcar_realtime_tests qcar qcar-plant qcar-controller qcar-actuator)
-gtest_discover_tests(qcar_realtime_tests PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
