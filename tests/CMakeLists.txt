@@ -36,7 +36,8 @@ qcar_program_test(qcar_realtime_tests integration/realtime_test.cpp integration 
 # Arguments: the bin directory, the source directory, a scratch directory.
 set(QCAR_ROOT_TESTS
   netns_multihost ${PROJECT_SOURCE_DIR}/deploy/netns-multihost.sh
-  loopback_only ${CMAKE_CURRENT_SOURCE_DIR}/integration/loopback_only.sh)
+  loopback_only ${CMAKE_CURRENT_SOURCE_DIR}/integration/loopback_only.sh
+  netns_packet_delay ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_delay.sh)
 while(QCAR_ROOT_TESTS)
   list(POP_FRONT QCAR_ROOT_TESTS name script)
   add_test(NAME ${name}

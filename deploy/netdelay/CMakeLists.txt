@@ -1,0 +1,12 @@
+# Optional: needs Debian's libnetfilter-queue-dev (deploy/install-deps.sh installs it).
+find_package(PkgConfig)
+if(PkgConfig_FOUND)
+  pkg_check_modules(NETFILTER_QUEUE IMPORTED_TARGET libnetfilter_queue)
+endif()
+if(NETFILTER_QUEUE_FOUND)
+  add_executable(qcar-netdelay qcar_netdelay.cpp)
+  target_compile_features(qcar-netdelay PRIVATE cxx_std_17)
+  target_link_libraries(qcar-netdelay PRIVATE PkgConfig::NETFILTER_QUEUE CLI11::CLI11)
+else()
+  message(STATUS "libnetfilter_queue not found: qcar-netdelay (packet-level delay tests) is not built")
+endif()
