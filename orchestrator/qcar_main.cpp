@@ -152,9 +152,14 @@ int main(int argc, char** argv) {
       "  qcar run scenarios/paper.toml --out out/dbc          # four processes over DDS\n"
       "  qcar simulate scenarios/paper.toml --out out/dbc     # the same, in one process\n"
       "  qcar simulate scenarios/paper.toml --set controller.type=sfc --set actuator.delay=0 --out out/sfc0\n"
+      "  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.001 --set controller.type=sfc --out out/sfc\n"
+      "  qcar paper --out out/figures                       # every figure of the paper, and summary.md\n"
+      "  qcar report out/dbc                                 # PNG figures of a run or sweep\n"
       "  qcar margin scenarios/paper.toml --set controller.type=sfc\n"
       "  qcar scenario show scenarios/paper.toml\n"
-      "Exit codes: 0 success (a diverged run is a result), 1 the run failed, 2 bad input.");
+      "  qcar scenario keys                                  # every key, default, unit and range\n"
+      "Exit codes: 0 success (a diverged run is a result), 1 the run failed, 2 bad input,\n"
+      "128+N stopped by signal N. Each subcommand has --help with examples.");
 
   ScenarioArgs sim_args;
   std::string out_dir;
@@ -226,6 +231,7 @@ int main(int argc, char** argv) {
   std::string report_dir;
   auto* rep = app.add_subcommand("report", "PNG figures of a run, sweep or paper directory");
   rep->add_option("dir", report_dir, "Output directory of qcar simulate, run, sweep or paper")->required();
+  rep->footer("Example:\n  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.002 --out out/s && qcar report out/s");
 
   ScenarioArgs margin_args;
   std::int64_t max_steps = 200;
