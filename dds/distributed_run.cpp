@@ -54,18 +54,27 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   const SignalGuard signals(transport.guard(), !request.attach);
 
   DistributedResult result;
+  bool started = false;
   try {
     transport.publish_config();
     if (!request.attach) start_participants(children, request);
     transport.await_participants();
-    result.summary = execute_run(scenario, transport, recorder);
-    if (result.summary.complete) transport.finish();
+    started = true;
   } catch (const std::exception& e) {
-    result.summary.complete = false;
     result.summary.error = e.what();
     result.summary.stability = analyse_stability(scenario);
-    result.summary.metrics = recorder.metrics();
-    result.summary.outcome.rows = result.summary.metrics.rows;
+  }
+  if (started) {
+    // execute_run records its own failures; only the shutdown can still throw.
+    result.summary = execute_run(scenario, transport, recorder);
+    if (result.summary.complete) {
+      try {
+        transport.finish();
+      } catch (const std::exception& e) {
+        result.summary.complete = false;
+        result.summary.error = std::string("every row was recorded, but the shutdown failed: ") + e.what();
+      }
+    }
   }
   result.signal = terminating_signal();
   result.summary.distributed = transport.report(result.summary.outcome.rows);
