@@ -30,7 +30,6 @@ class TransportDelayActuator {
   ForceSample apply(const ForceSample& command);
 
   std::int64_t delay_steps() const { return delay_steps_; }
-  std::int64_t cells() const { return cells_; }
   std::int64_t substeps() const { return substeps_; }
   double courant() const { return courant_; }
 

@@ -110,12 +110,6 @@ void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t
   realtype reached = t0;
   check_flag(CVode(mem, t1, m.state.get(), &reached, CV_NORMAL), "CVode");
   std::copy(y, y + m.n, x);
-  long steps = 0, rhs_evals = 0;
-  CVodeGetNumSteps(mem, &steps);
-  CVodeGetNumRhsEvals(mem, &rhs_evals);
-  stats_.steps += steps;
-  stats_.rhs_evaluations += rhs_evals;
-  ++stats_.intervals;
 }
 
 }  // namespace qcar

@@ -24,12 +24,6 @@ struct CvodeSettings {
   long max_internal_steps = 100000;
 };
 
-struct CvodeStatistics {
-  long steps = 0;
-  long rhs_evaluations = 0;
-  long intervals = 0;
-};
-
 class CvodeIntegrator {
  public:
   CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSettings& settings);
@@ -39,12 +33,10 @@ class CvodeIntegrator {
 
   // Advances x (in/out, length n) from t0 to t1 under rhs.
   void integrate(const OdeRightHandSide& rhs, double t0, double t1, double* x);
-  CvodeStatistics statistics() const { return stats_; }
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  CvodeStatistics stats_;
 };
 
 }  // namespace qcar

@@ -95,14 +95,6 @@ Participant::~Participant() {
   if (participant_ > 0) dds_delete(participant_);
 }
 
-std::string Participant::guid() const {
-  dds_guid_t g;
-  check(dds_get_guid(participant_, &g), "dds_get_guid");
-  char hex[33];
-  for (int i = 0; i < 16; ++i) std::snprintf(hex + 2 * i, 3, "%02x", g.v[i]);
-  return hex;
-}
-
 dds_entity_t Participant::topic(const dds_topic_descriptor_t* type, const char* name) {
   return check(dds_create_topic(participant_, type, name, nullptr, nullptr), "dds_create_topic");
 }

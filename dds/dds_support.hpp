@@ -66,7 +66,6 @@ class Participant {
   Participant& operator=(const Participant&) = delete;
 
   dds_entity_t handle() const { return participant_; }
-  std::string guid() const;  // 32 hex digits
 
   dds_entity_t topic(const dds_topic_descriptor_t* type, const char* name);
   dds_entity_t writer(dds_entity_t topic, const dds_qos_t* qos);

@@ -64,7 +64,6 @@ class DdsTransport final : public LockstepTransport {
 
   // rows: how many rows the run completed, for the wall time per step.
   DistributedReport report(std::int64_t rows) const;
-  std::uint64_t run_id() const { return run_id_; }
   dds_entity_t guard() const { return guard_; }
 
  private:

@@ -28,7 +28,6 @@ class InProcessTransport final : public LockstepTransport {
   }
   void plant_advance(const ForceSample& applied) override { plant_.advance(applied); }
 
-  const QuarterCarPlant& plant() const { return plant_; }
   const Controller& controller() const { return *controller_; }
 
  private:

@@ -77,7 +77,6 @@ class RunRecorder {
   // Flushes the timeseries and writes summary.json.
   void finish(const RunSummary& summary);
 
-  const std::string& out_dir() const { return out_dir_; }
 
  private:
   struct FileCloser {

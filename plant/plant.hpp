@@ -26,8 +26,6 @@ class QuarterCarPlant {
   std::int64_t step() const { return step_; }  // the state is X(t_step)
   const Vector4& state() const { return x_; }
   const QuarterCarModel& model() const { return model_; }
-  const RoadProfile& road() const { return *road_; }
-  CvodeStatistics statistics() const { return integrator_.statistics(); }
 
  private:
   TimeNs time_of(std::int64_t step) const { return step * step_ns_; }
