@@ -62,6 +62,8 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     started = true;
   } catch (const std::exception& e) {
     result.summary.error = e.what();
+    const std::string running = children.describe_running(4);
+    if (!running.empty()) result.summary.error += "\n" + running;
     result.summary.stability = analyse_stability(scenario);
   }
   if (started) {

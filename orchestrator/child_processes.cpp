@@ -67,6 +67,16 @@ void ChildProcesses::check_failures() {
   }
 }
 
+std::string ChildProcesses::describe_running(int lines) {
+  std::string out;
+  for (auto& child : children_) {
+    if (reap(child, false)) continue;
+    out += child.name + " (pid " + std::to_string(child.pid) + ") is still running; its log " + child.log_path +
+           " ends:\n" + tail_of_file(child.log_path, lines);
+  }
+  return out;
+}
+
 void ChildProcesses::stop_all(double grace_s) {
   const auto wait_all = [&](double seconds) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);

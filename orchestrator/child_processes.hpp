@@ -32,6 +32,10 @@ class ChildProcesses {
   // Sends `signal` to every child still running.
   void kill_all(int signal);
 
+  // One paragraph per child still running: its pid and its log's tail. For
+  // errors where a child is alive but silent (e.g. it never discovered us).
+  std::string describe_running(int lines);
+
   // The exit code of a reaped child that exited normally; -1 otherwise.
   int exit_code(const std::string& name) const;
 

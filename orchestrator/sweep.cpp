@@ -176,7 +176,9 @@ SweepResult run_sweep(const SweepOptions& options, const SweepRunner& runner) {
       try {
         const Scenario scenario = load_scenario(options.scenario_path, overrides);
         const RunSummary summary = runner(scenario, options.out_dir + "/" + run_dir);
-        const std::string status = !summary.complete ? "failed: " + summary.error
+        // One line per row: the full error, with logs, is in the run's summary.json.
+        const std::string first_line = summary.error.substr(0, summary.error.find('\n'));
+        const std::string status = !summary.complete ? "failed: " + first_line
                                    : summary.outcome.diverged ? "diverged"
                                                               : "ok";
         outcome[i] = !summary.complete ? 1 : summary.outcome.diverged ? 2 : 0;

@@ -130,6 +130,25 @@ TEST(Distributed, TwoConcurrentRunsDoNotDisturbEachOther) {
   EXPECT_TRUE(read(dir("concurrent_b") + "/timeseries.csv") == read(dir("concurrent_sb") + "/timeseries.csv"));
 }
 
+// A participant that is alive but silent (it never discovered the
+// orchestrator) is described by its pid and the tail of its log.
+TEST(Distributed, ARunningButSilentChildIsDescribedWithItsLog) {
+  qcar::ChildProcesses children;
+  const std::string log = dir("silent_child.log");
+  children.spawn("qcar-controller", "/bin/sh", {"-c", "echo still waiting for the run configuration; exec sleep 30"},
+                 log);
+  std::string text;
+  for (int i = 0; i < 200 && text.find("still waiting") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    text = children.describe_running(4);
+  }
+  EXPECT_NE(text.find("qcar-controller (pid "), std::string::npos) << text;
+  EXPECT_NE(text.find("is still running; its log " + log), std::string::npos) << text;
+  EXPECT_NE(text.find("| still waiting for the run configuration"), std::string::npos) << text;
+  children.stop_all(0.1);
+  EXPECT_EQ(children.describe_running(4), "");
+}
+
 TEST(Distributed, MissingParticipantFailsWithinTheDiscoveryTimeoutNamingIt) {
   const std::string run = unique_run("missing");
   qcar::ChildProcesses participants;
