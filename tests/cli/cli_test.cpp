@@ -252,7 +252,12 @@ TEST(QcarSweep, DistributedRowsEqualInProcessRows) {
   const Result b = qcar("sweep " + kPaper + " --distributed" + vary + out_dir("sweep_dds"));
   ASSERT_EQ(a.exit_code, 0) << a.output;
   ASSERT_EQ(b.exit_code, 0) << b.output;
-  EXPECT_EQ(read(out_dir("sweep_inproc") + "/sweep.csv"), read(out_dir("sweep_dds") + "/sweep.csv"));
+  std::string errors;  // a failed distributed row keeps its full error, with logs, in its summary.json
+  for (const char* run : {"0000", "0001", "0002"}) {
+    const auto summary = nlohmann::json::parse(read(out_dir("sweep_dds") + "/runs/" + run + "/summary.json"));
+    if (summary["error"].is_string()) errors += summary["error"].get<std::string>() + "\n";
+  }
+  EXPECT_EQ(read(out_dir("sweep_inproc") + "/sweep.csv"), read(out_dir("sweep_dds") + "/sweep.csv")) << errors;
   EXPECT_EQ(read(out_dir("sweep_inproc") + "/runs/0002/timeseries.csv"),
             read(out_dir("sweep_dds") + "/runs/0002/timeseries.csv"));
 }
