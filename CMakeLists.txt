@@ -38,7 +38,7 @@ if(QCAR_BUILD_TESTS)
 endif()
 
 include(GNUInstallDirs)
-install(TARGETS qcar qcar-plant qcar-controller qcar-actuator RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS qcar qcar-plant qcar-controller qcar-actuator qcar-link RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES idl/qcar.idl DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/idl)
 install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml
         DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/dds)
@@ -50,3 +50,10 @@ install(FILES docs/protocol.md docs/scenario-keys.md DESTINATION ${CMAKE_INSTALL
 if(TARGET qcar-netdelay)
   install(TARGETS qcar-netdelay RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# Regenerates docs/scenario-keys.md below its marker line from the validator's table.
+add_custom_target(scenario-keys-doc
+  COMMAND sh -c "{ sed '/^<!-- generated below this line/q' docs/scenario-keys.md && \"$1\" scenario keys; } > docs/scenario-keys.md.new && mv docs/scenario-keys.md.new docs/scenario-keys.md" sh $<TARGET_FILE:qcar>
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+  DEPENDS qcar
+  VERBATIM)

@@ -70,6 +70,10 @@ std::vector<KeySpec> build_base_keys() {
        kInf, false, {"lockstep", "realtime"}},
       {"run.realtime_scale", ValueType::kFloat, 1.0, "wall s per s",
        "realtime: wall-clock seconds per simulated second", 0.01, 1000},
+      {"run.wall_clock_links", ValueType::kString, std::string("receiver"), "",
+       "realtime: where the network.* models act: in the receiving participant, or in one qcar-link relay "
+       "process per link that republishes each sample after its delay",
+       -kInf, kInf, false, {"receiver", "qcar-link"}},
       {"run.record_every", ValueType::kInteger, std::int64_t{1}, "rows",
        "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, kInf},
 
@@ -604,6 +608,11 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.record_every = r.integer("run.record_every");
   s.run.realtime = r.text("run.pacing") == "realtime";
   s.run.realtime_scale = r.number("run.realtime_scale");
+  s.run.link_processes = r.text("run.wall_clock_links") == "qcar-link";
+  if (s.run.link_processes && !s.run.realtime)
+    fail_value(r.entry("run.wall_clock_links").origin, "run.wall_clock_links", r.entry("run.wall_clock_links").value,
+               "needs run.pacing = \"realtime\" (in lockstep pacing the orchestrator's delivery schedule applies "
+               "the links)");
 
   s.vehicle.m1_kg = r.number("vehicle.m1");
   s.vehicle.m2_kg = r.number("vehicle.m2");

@@ -85,6 +85,7 @@ struct RunConfig {
   std::int64_t record_every;
   bool realtime;          // run.pacing = "realtime"
   double realtime_scale;  // wall seconds per simulated second
+  bool link_processes;    // run.wall_clock_links = "qcar-link": relay processes apply the links
   std::int64_t steps() const { return duration_ns / step_ns; }  // rows are 0..steps()
 };
 

@@ -37,6 +37,8 @@ const char* step_grant_topic(int32_t role) {
     case qcar_ROLE_PLANT: return "qcar_grant_plant";
     case qcar_ROLE_CONTROLLER: return "qcar_grant_controller";
     case qcar_ROLE_ACTUATOR: return "qcar_grant_actuator";
+    case qcar_ROLE_SENSOR_LINK: return "qcar_grant_sensor_link";
+    case qcar_ROLE_COMMAND_LINK: return "qcar_grant_command_link";
   }
   throw std::invalid_argument("no grant topic for role " + std::to_string(role));
 }

@@ -31,10 +31,15 @@ dds_return_t check(dds_return_t rc, const char* call);
 // Topic names; the type names are what idlc gives them (qcar::RunConfig, ...).
 inline constexpr const char* kRunConfigTopic = "qcar_run_config";
 // One grant topic per role, so that a grant wakes only the process it is for.
-const char* step_grant_topic(int32_t role);  // "qcar_grant_plant", "qcar_grant_controller", "qcar_grant_actuator"
+// "qcar_grant_plant", "qcar_grant_controller", "qcar_grant_actuator",
+// "qcar_grant_sensor_link", "qcar_grant_command_link".
+const char* step_grant_topic(int32_t role);
 inline constexpr const char* kSensorTopic = "qcar_sensor";
 inline constexpr const char* kForceCommandTopic = "qcar_force_command";
 inline constexpr const char* kAppliedForceTopic = "qcar_applied_force";
+// What the qcar-link relays republish, for the receiving role to read instead.
+inline constexpr const char* kSensorDeliveredTopic = "qcar_sensor_delivered";
+inline constexpr const char* kForceCommandDeliveredTopic = "qcar_force_command_delivered";
 inline constexpr const char* kStatusTopic = "qcar_status";
 
 // The compiled-in default: interface lo, no multicast, unicast peer

@@ -10,7 +10,13 @@
 namespace qcar::dds {
 namespace {
 
-constexpr std::int32_t kRoles[] = {qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR};
+// Who takes part: the three components, and the two relays when qcar-link
+// applies the links.
+std::vector<std::int32_t> roles_of(const Scenario& scenario) {
+  std::vector<std::int32_t> roles = {qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR};
+  if (scenario.run.link_processes) roles.insert(roles.end(), {qcar_ROLE_SENSOR_LINK, qcar_ROLE_COMMAND_LINK});
+  return roles;
+}
 
 std::uint64_t fresh_run_id() {
   std::random_device device;
@@ -36,6 +42,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
     : scenario_(scenario),
       options_(options),
       on_wake_(std::move(on_wake)),
+      roles_(roles_of(scenario)),
       run_id_(fresh_run_id()),
       participant_(options.domain, select_config(options.dds_config), partition_for(options.run_name)),
       waiter_(participant_),
@@ -43,7 +50,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   const Qos lockstep = lockstep_qos();
   config_writer_ =
       participant_.writer(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
-  for (std::int32_t role : kRoles)
+  for (std::int32_t role : roles_)
     grant_writers_[role] =
         participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
   status_reader_ =
@@ -82,7 +89,8 @@ void DdsTransport::poll() {
     st.state = s.state;
     st.at_step = s.at_step;
     st.message = s.message;
-    st.info = {role_name(s.role), s.host, hex_guid(s.guid), s.pid};
+    st.info = {role_name(s.role), s.host, hex_guid(s.guid), s.pid,
+               s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string()};
   });
   take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
     if (s.run_id != run_id_) return;
@@ -107,7 +115,13 @@ void DdsTransport::poll() {
       throw RunAborted(std::string("the ") + role_name(role) + " left the run at step " + std::to_string(st.at_step) +
                        (st.message.empty() ? "" : ": " + st.message));
   }
-  for (const auto& [role, writer] : grant_writers_) publication_matched(writer);  // resets the status trigger
+  for (const auto& [role, writer] : grant_writers_) {
+    // A relay has no writer the orchestrator reads: its grant reader tells it is gone.
+    const bool relay = role == qcar_ROLE_SENSOR_LINK || role == qcar_ROLE_COMMAND_LINK;
+    if (publication_matched(writer) < 1 && relay && running_ && !finishing_)  // also resets the status trigger
+      throw RunAborted(std::string("lost the ") + role_name(role) + " relay (" + role_program(role) +
+                       ") at step " + std::to_string(current_step_) + ": the process died or left");
+  }
   const std::pair<dds_entity_t, std::int32_t> producers[] = {
       {sensor_reader_, qcar_ROLE_PLANT}, {command_reader_, qcar_ROLE_CONTROLLER}, {applied_reader_, qcar_ROLE_ACTUATOR}};
   for (const auto& [reader, role] : producers) {
@@ -141,10 +155,10 @@ void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s,
 void DdsTransport::await_participants() {
   auto missing = [&] {
     std::string names;
-    for (std::int32_t role : kRoles) {
+    for (std::int32_t role : roles_) {
       const auto it = statuses_.find(role);
       if (it != statuses_.end() && it->second.state == qcar_STATE_READY) continue;
-      names += std::string(names.empty() ? "" : ", ") + "qcar-" + role_name(role) +
+      names += std::string(names.empty() ? "" : ", ") + role_program(role) +
                (it == statuses_.end() ? " (never seen)" : " (joined, waiting for its peers)");
     }
     return names;
@@ -236,9 +250,9 @@ void DdsTransport::plant_advance(const ForceSample& applied) {
 void DdsTransport::finish() {
   finished_ns_ = wall_clock_ns();
   finishing_ = true;
-  for (std::int32_t role : kRoles) grant(role, qcar_ACTION_END, current_step_ + 1, -1);
+  for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, -1);
   const auto all_exited = [&] {
-    for (std::int32_t role : kRoles) {
+    for (std::int32_t role : roles_) {
       const auto it = statuses_.find(role);
       if (it == statuses_.end() || it->second.state != qcar_STATE_EXITING) return false;
     }
@@ -251,7 +265,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   DistributedReport r;
   r.run_name = options_.run_name;
   r.run_id = run_id_;
-  for (std::int32_t role : kRoles) {
+  for (std::int32_t role : roles_) {
     const auto it = statuses_.find(role);
     if (it != statuses_.end()) r.participants.push_back(it->second.info);
   }

@@ -51,7 +51,8 @@ class DdsTransport final : public LockstepTransport {
 
   // Publishes the run configuration (transient-local) for participants to pick up.
   void publish_config();
-  // Waits until plant, controller and actuator are READY and matched.
+  // Waits until plant, controller and actuator (and the qcar-link relays
+  // when the scenario uses them) are READY and matched.
   void await_participants();
 
   SensorSample plant_sample(std::int64_t step) override;
@@ -91,6 +92,7 @@ class DdsTransport final : public LockstepTransport {
   const Scenario& scenario_;
   DistributedOptions options_;
   std::function<void()> on_wake_;
+  std::vector<std::int32_t> roles_;
   std::uint64_t run_id_;
   Participant participant_;
   Waiter waiter_;

@@ -25,7 +25,7 @@ std::string seconds_text(double s) {
   return text;
 }
 
-void start_participants(ChildProcesses& children, const RunRequest& request) {
+void start_participants(ChildProcesses& children, const RunRequest& request, bool link_processes) {
   const std::string bin = executable_directory();
   const std::string logs = request.out_dir + "/logs";
   std::filesystem::create_directories(logs);
@@ -42,6 +42,13 @@ void start_participants(ChildProcesses& children, const RunRequest& request) {
     const std::string name = std::string("qcar-") + role;
     children.spawn(name, bin + "/" + name, args, logs + "/" + name + ".log");
   }
+  if (!link_processes) return;
+  for (const char* link : {"sensor", "command"}) {
+    std::vector<std::string> link_args = {"--link", link};
+    link_args.insert(link_args.end(), args.begin(), args.end());
+    const std::string name = std::string("qcar-link-") + link;
+    children.spawn(name, bin + "/qcar-link", link_args, logs + "/" + name + ".log");
+  }
 }
 
 }  // namespace
@@ -57,7 +64,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   bool started = false;
   try {
     transport.publish_config();
-    if (!request.attach) start_participants(children, request);
+    if (!request.attach) start_participants(children, request, scenario.run.link_processes);
     transport.await_participants();
     started = true;
   } catch (const std::exception& e) {

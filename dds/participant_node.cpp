@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -46,60 +47,27 @@ struct Buffered {
   int64_t available_ns;  // when it counts as arrived: on receipt, or later by an injected wall-clock delay
 };
 
-class Node {
+// What every process of a run shares (docs/protocol.md, "Participant life
+// cycle"): the run configuration, the status reports, the grant topic of its
+// role, the orchestrator's presence and bounded waits.
+class Member {
  public:
-  Node(int32_t role, const NodeOptions& options)
-      : role_(role),
-        options_(options),
-        participant_(options.domain, select_config(options.dds_config), partition_for(options.run_name)),
-        waiter_(participant_),
-        guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
-    const Qos lockstep = lockstep_qos();
-    config_reader_ = participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic),
-                                         run_config_qos().get());
-    status_writer_ = participant_.writer(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic),
-                                         status_qos().get());
-    grant_reader_ = participant_.reader(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role_)), lockstep.get());
-    const dds_entity_t sensor = participant_.topic(&qcar_SensorSample_desc, kSensorTopic);
-    const dds_entity_t command = participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic);
-    const dds_entity_t applied = participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic);
-    switch (role_) {
-      case qcar_ROLE_PLANT:
-        input_reader_ = participant_.reader(applied, lockstep.get());
-        output_writer_ = participant_.writer(sensor, lockstep.get());
-        break;
-      case qcar_ROLE_CONTROLLER:
-        input_reader_ = participant_.reader(sensor, lockstep.get());
-        output_writer_ = participant_.writer(command, lockstep.get());
-        break;
-      default:
-        input_reader_ = participant_.reader(command, lockstep.get());
-        output_writer_ = participant_.writer(applied, lockstep.get());
-        break;
-    }
-    waiter_.attach_data(config_reader_);
-    waiter_.attach_data(grant_reader_);
-    waiter_.attach_data(input_reader_);
-    waiter_.attach_status(grant_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
-    waiter_.attach_status(output_writer_, DDS_PUBLICATION_MATCHED_STATUS);
-    waiter_.attach_status(status_writer_, DDS_PUBLICATION_MATCHED_STATUS);
-    waiter_.attach_guard(guard_);
-  }
-
-  ~Node() {
-    // Let the last status and output reach their readers before leaving.
-    dds_wait_for_acks(output_writer_, DDS_SECS(1));
+  Member(const Member&) = delete;
+  Member& operator=(const Member&) = delete;
+  virtual ~Member() {
+    // Let the last status reach the orchestrator before leaving.
     dds_wait_for_acks(status_writer_, DDS_SECS(1));
   }
 
   int run() {
     try {
       await_config();
+      prepare();
       report(qcar_STATE_JOINED, "");
       await_matches();
       report(qcar_STATE_READY, "");
-      step_until_end();
-      report(qcar_STATE_EXITING, "");
+      serve();
+      report(qcar_STATE_EXITING, exit_message());
       return 0;
     } catch (const Interrupted& e) {
       report(qcar_STATE_EXITING, e.what());
@@ -116,7 +84,40 @@ class Node {
     }
   }
 
- private:
+ protected:
+  Member(int32_t role, const NodeOptions& options)
+      : role_(role),
+        options_(options),
+        participant_(options.domain, select_config(options.dds_config), partition_for(options.run_name)),
+        waiter_(participant_),
+        guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
+    config_reader_ = participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic),
+                                         run_config_qos().get());
+    status_writer_ = participant_.writer(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic),
+                                         status_qos().get());
+    grant_reader_ =
+        participant_.reader(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role_)), lockstep_qos().get());
+    waiter_.attach_data(config_reader_);
+    waiter_.attach_data(grant_reader_);
+    waiter_.attach_status(grant_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    watch_writer(status_writer_);
+    waiter_.attach_guard(guard_);
+  }
+
+  // After the configuration: build what the role needs from scenario_.
+  virtual void prepare() = 0;
+  // Until every writer has the readers the protocol gives it.
+  virtual void await_matches() = 0;
+  // Until ACTION_END.
+  virtual void serve() = 0;
+  virtual std::string exit_message() const { return ""; }
+
+  // A writer whose matched-status change should wake the waits.
+  void watch_writer(dds_entity_t writer) {
+    waiter_.attach_status(writer, DDS_PUBLICATION_MATCHED_STATUS);
+    watched_writers_.push_back(writer);
+  }
+
   template <typename... Args>
   void log(const char* format, Args... args) const {
     std::fprintf(stderr, "qcar-%s: ", role_name(role_));
@@ -126,10 +127,15 @@ class Node {
 
   // One waitset wake-up, bounded by `deadline` (absolute, dds_time()).
   void wait_until(dds_time_t deadline, const char* what) {
+    wake_by(deadline);
+    if (dds_time() >= deadline) throw std::runtime_error(std::string("timed out ") + what);
+  }
+
+  // One waitset wake-up, at the latest at `deadline`; checks for signals and
+  // for the orchestrator leaving.
+  void wake_by(dds_time_t deadline) {
     const dds_time_t now = dds_time();
-    if (now >= deadline || !waiter_.wait(deadline - now)) {
-      if (dds_time() >= deadline) throw std::runtime_error(std::string("timed out ") + what);
-    }
+    if (now < deadline) waiter_.wait(deadline - now);
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw Interrupted(terminating_signal());
@@ -137,8 +143,7 @@ class Node {
     if (grant_writers > 0) orchestrator_seen_ = true;
     if (orchestrator_seen_ && grant_writers == 0)
       throw std::runtime_error("the orchestrator disappeared (its grant writer is gone)");
-    publication_matched(output_writer_);  // resets the status trigger
-    publication_matched(status_writer_);
+    for (dds_entity_t writer : watched_writers_) publication_matched(writer);  // resets the status trigger
   }
 
   void await_config() {
@@ -159,6 +164,66 @@ class Node {
     ScenarioValues values;
     load_toml_text(values, *toml, "run configuration");
     scenario_ = std::make_unique<Scenario>(resolve(values));
+  }
+
+  void report(int32_t state, const std::string& message) {
+    qcar_ParticipantStatus s{};
+    s.run_id = run_id_;
+    s.role = role_;
+    s.seq_no = ++status_seq_;
+    s.send_time_ns = wall_clock_ns();
+    s.state = state;
+    s.at_step = last_step_;
+    s.pid = getpid();
+    dds_guid_t guid;
+    if (dds_get_guid(participant_.handle(), &guid) == DDS_RETCODE_OK) std::copy(guid.v, guid.v + 16, s.guid);
+    copy_bounded(s.host, host_name());
+    copy_bounded(s.message, message);
+    // Best effort: a failure to report must not hide the original error.
+    dds_write(status_writer_, &s);
+  }
+
+  int32_t role_;
+  NodeOptions options_;
+  Participant participant_;
+  Waiter waiter_;
+  dds_entity_t guard_;
+  SignalGuard signal_guard_{guard_, false};
+  dds_entity_t config_reader_ = 0, status_writer_ = 0, grant_reader_ = 0;
+  std::vector<dds_entity_t> watched_writers_;
+  uint64_t run_id_ = 0;
+  bool orchestrator_seen_ = false;
+  std::unique_ptr<Scenario> scenario_;
+  int64_t last_step_ = -1;
+  uint64_t status_seq_ = 0;
+};
+
+// The plant, controller or actuator: acts on step grants, each on the input
+// sample the grant names.
+class Node final : public Member {
+ public:
+  Node(int32_t role, const NodeOptions& options) : Member(role, options) {
+    const dds_entity_t output = participant_.topic(
+        role == qcar_ROLE_PLANT ? &qcar_SensorSample_desc : &qcar_ForceSample_desc,
+        role == qcar_ROLE_PLANT ? kSensorTopic : role == qcar_ROLE_CONTROLLER ? kForceCommandTopic : kAppliedForceTopic);
+    output_writer_ = participant_.writer(output, lockstep_qos().get());
+    watch_writer(output_writer_);
+  }
+
+  ~Node() override { dds_wait_for_acks(output_writer_, DDS_SECS(1)); }
+
+ private:
+  // The input reader is created only now: with qcar-link relays the
+  // controller and the actuator read what the relay republishes.
+  void prepare() override {
+    const bool relayed = scenario_->run.link_processes;
+    const char* input = role_ == qcar_ROLE_PLANT        ? kAppliedForceTopic
+                        : role_ == qcar_ROLE_CONTROLLER ? (relayed ? kSensorDeliveredTopic : kSensorTopic)
+                                                        : (relayed ? kForceCommandDeliveredTopic : kForceCommandTopic);
+    input_reader_ = participant_.reader(
+        participant_.topic(role_ == qcar_ROLE_CONTROLLER ? &qcar_SensorSample_desc : &qcar_ForceSample_desc, input),
+        lockstep_qos().get());
+    waiter_.attach_data(input_reader_);
     const TimeNs step_ns = scenario_->run.step_ns;
     switch (role_) {
       case qcar_ROLE_PLANT: plant_ = std::make_unique<QuarterCarPlant>(*scenario_); break;
@@ -172,11 +237,12 @@ class Node {
     }
   }
 
+
   void use_link(const NetworkLinkConfig& link) {
     const TimeNs step_ns = scenario_->run.step_ns;
     retention_steps_ = link.max_delay_ns / step_ns + 1;
     hold_on_missing_ = link.hold_on_missing;
-    if (scenario_->run.realtime) {
+    if (scenario_->run.realtime && !scenario_->run.link_processes) {
       wall_link_.emplace(link, step_ns);
       wall_link_delay_ns_ = link.delay_ns;
       wall_link_max_delay_ns_ = link.max_delay_ns;
@@ -185,13 +251,13 @@ class Node {
 
   // Writers write only once every reader of the protocol has matched them:
   // our output has two readers (the next role and the orchestrator).
-  void await_matches() {
+  void await_matches() override {
     const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
     while (publication_matched(output_writer_) < 2 || publication_matched(status_writer_) < 1)
       wait_until(deadline, "waiting for the other participants to match our writers");
   }
 
-  void step_until_end() {
+  void serve() override {
     dds_time_t deadline = dds_time() + seconds(options_.grant_timeout_s);
     for (;;) {
       take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
@@ -354,33 +420,7 @@ class Node {
     check(dds_write(output_writer_, &out), "dds_write");
   }
 
-  void report(int32_t state, const std::string& message) {
-    qcar_ParticipantStatus s{};
-    s.run_id = run_id_;
-    s.role = role_;
-    s.seq_no = ++status_seq_;
-    s.send_time_ns = wall_clock_ns();
-    s.state = state;
-    s.at_step = last_step_;
-    s.pid = getpid();
-    dds_guid_t guid;
-    if (dds_get_guid(participant_.handle(), &guid) == DDS_RETCODE_OK) std::copy(guid.v, guid.v + 16, s.guid);
-    copy_bounded(s.host, host_name());
-    copy_bounded(s.message, message);
-    // Best effort: a failure to report must not hide the original error.
-    dds_write(status_writer_, &s);
-  }
-
-  int32_t role_;
-  NodeOptions options_;
-  Participant participant_;
-  Waiter waiter_;
-  dds_entity_t guard_;
-  SignalGuard signal_guard_{guard_, false};
-  dds_entity_t config_reader_ = 0, status_writer_ = 0, grant_reader_ = 0, input_reader_ = 0, output_writer_ = 0;
-  uint64_t run_id_ = 0;
-  bool orchestrator_seen_ = false;
-  std::unique_ptr<Scenario> scenario_;
+  dds_entity_t input_reader_ = 0, output_writer_ = 0;
   std::unique_ptr<QuarterCarPlant> plant_;
   std::unique_ptr<Controller> controller_;
   std::unique_ptr<TransportDelayActuator> actuator_;
@@ -392,22 +432,108 @@ class Node {
   int64_t held_step_ = -1;
   int64_t retention_steps_ = 1;
   bool hold_on_missing_ = true;
-  std::optional<NetworkLink> wall_link_;  // real-time pacing only
+  std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)
   TimeNs wall_link_delay_ns_ = 0, wall_link_max_delay_ns_ = 0;
-  int64_t last_step_ = -1;
   int64_t last_input_step_ = -1;
   int64_t last_input_latency_ns_ = -1;
-  uint64_t output_seq_ = 0, status_seq_ = 0;
+  uint64_t output_seq_ = 0;
 };
 
-}  // namespace
+// qcar-link: relays one link's samples after a wall-clock delay drawn from
+// the link's model (network.<link>.*), or drops them as lost. Samples are
+// republished unchanged: send_time_ns stays the producer's, so what the
+// receiver measures is the whole path.
+template <typename Wire>
+class LinkRelay final : public Member {
+ public:
+  LinkRelay(int32_t role, const NodeOptions& options) : Member(role, options) {
+    const bool sensor = role == qcar_ROLE_SENSOR_LINK;
+    const dds_topic_descriptor_t* type = sensor ? &qcar_SensorSample_desc : &qcar_ForceSample_desc;
+    input_reader_ = participant_.reader(participant_.topic(type, sensor ? kSensorTopic : kForceCommandTopic),
+                                        lockstep_qos().get());
+    output_writer_ = participant_.writer(
+        participant_.topic(type, sensor ? kSensorDeliveredTopic : kForceCommandDeliveredTopic), lockstep_qos().get());
+    waiter_.attach_data(input_reader_);
+    waiter_.attach_status(input_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    watch_writer(output_writer_);
+  }
 
-int participant_main(int32_t role, int argc, char** argv) {
-  NodeOptions options;
+  ~LinkRelay() override { dds_wait_for_acks(output_writer_, DDS_SECS(1)); }
+
+ private:
+  void prepare() override {
+    if (!scenario_->run.link_processes)
+      throw InputError("the run does not use qcar-link relays (run.wall_clock_links = \"receiver\")");
+    const NetworkLinkConfig& config =
+        role_ == qcar_ROLE_SENSOR_LINK ? scenario_->network.sensor : scenario_->network.command;
+    link_.emplace(config, scenario_->run.step_ns);
+    delay_s_ = to_seconds(config.delay_ns);
+    max_delay_s_ = to_seconds(config.max_delay_ns);
+  }
+
+  void await_matches() override {
+    const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
+    while (subscription_matched(input_reader_) < 1 || publication_matched(output_writer_) < 1 ||
+           publication_matched(status_writer_) < 1)
+      wait_until(deadline, "waiting for the producer and the receiver of the link to match");
+  }
+
+  void serve() override {
+    dds_time_t idle_deadline = dds_time() + seconds(options_.grant_timeout_s);
+    for (;;) {
+      bool end = false;
+      take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+        if (g.run_id != run_id_ || g.role != role_) return;
+        if (g.action != qcar_ACTION_END)
+          throw std::runtime_error("step grant with action " + std::to_string(g.action) +
+                                   ", which a link does not perform");
+        end = true;
+      });
+      if (end) return;
+      const int64_t now = wall_clock_ns();
+      take_all<Wire>(input_reader_, [&](const Wire& sample, const dds_sample_info_t&) {
+        if (sample.run_id != run_id_) return;
+        idle_deadline = dds_time() + seconds(options_.grant_timeout_s);
+        last_step_ = sample.sample_step;
+        const LinkDraw d = link_->draw();
+        const double delay_s = delay_s_ + d.extra_delay_s;
+        if (d.lost || delay_s > max_delay_s_) {
+          ++dropped_;
+          return;
+        }
+        pending_.emplace(now + static_cast<int64_t>(delay_s * scenario_->run.realtime_scale * 1e9), sample);
+      });
+      while (!pending_.empty() && pending_.begin()->first <= wall_clock_ns()) {
+        check(dds_write(output_writer_, &pending_.begin()->second), "dds_write");
+        pending_.erase(pending_.begin());
+        ++relayed_;
+      }
+      if (dds_time() >= idle_deadline) {
+        char what[96];
+        std::snprintf(what, sizeof what, "timed out after %.3g s without a sample or the end of the run",
+                      options_.grant_timeout_s);
+        throw std::runtime_error(what);
+      }
+      wake_by(pending_.empty() ? idle_deadline : std::min<dds_time_t>(idle_deadline, pending_.begin()->first));
+    }
+  }
+
+  std::string exit_message() const override {
+    return "relayed " + std::to_string(relayed_) + " samples, dropped " + std::to_string(dropped_) +
+           (pending_.empty() ? "" : ", " + std::to_string(pending_.size()) + " still in flight at the end");
+  }
+
+  dds_entity_t input_reader_ = 0, output_writer_ = 0;
+  std::optional<NetworkLink> link_;
+  double delay_s_ = 0, max_delay_s_ = 0;
+  std::multimap<int64_t, Wire> pending_;  // by wall-clock release time; equal times keep arrival order
+  int64_t relayed_ = 0, dropped_ = 0;
+};
+
+// The command line every process of a run shares.
+void add_common_options(CLI::App& app, NodeOptions& options) {
   if (const char* env = std::getenv("QCAR_RUN")) options.run_name = env;
   if (const char* env = std::getenv("QCAR_DOMAIN")) options.domain = std::atoi(env);
-  const std::string name = std::string("qcar-") + role_name(role);
-  CLI::App app{name + ": the " + role_name(role) + " participant of a qcar lockstep run over DDS"};
   app.add_option("--run", options.run_name, "Run name to join (partition qcar.NAME); env QCAR_RUN")
       ->capture_default_str();
   app.add_option("--domain", options.domain, "DDS domain id; env QCAR_DOMAIN")
@@ -421,15 +547,11 @@ int participant_main(int32_t role, int argc, char** argv) {
   app.add_option("--grant-timeout", options.grant_timeout_s, "Seconds without a step grant before giving up")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  app.footer("Example:\n  " + name + " --run lab1     # then: qcar run SCENARIO --attach --run lab1 --out DIR");
+}
+
+int run_member(const std::string& name, const std::function<std::unique_ptr<Member>()>& make) {
   try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
-  try {
-    Node node(role, options);
-    return node.run();
+    return make()->run();
   } catch (const InputError& e) {
     std::fprintf(stderr, "%s: error: %s\n", name.c_str(), e.what());
     return 2;
@@ -437,6 +559,46 @@ int participant_main(int32_t role, int argc, char** argv) {
     std::fprintf(stderr, "%s: error: %s\n", name.c_str(), e.what());
     return 1;
   }
+}
+
+}  // namespace
+
+int participant_main(int32_t role, int argc, char** argv) {
+  NodeOptions options;
+  const std::string name = std::string("qcar-") + role_name(role);
+  CLI::App app{name + ": the " + role_name(role) + " participant of a qcar lockstep run over DDS"};
+  add_common_options(app, options);
+  app.footer("Example:\n  " + name + " --run lab1     # then: qcar run SCENARIO --attach --run lab1 --out DIR");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  return run_member(name, [&] { return std::make_unique<Node>(role, options); });
+}
+
+int link_main(int argc, char** argv) {
+  NodeOptions options;
+  std::string link;
+  CLI::App app{
+      "qcar-link: relays one network link of a real-time qcar run (run.wall_clock_links = \"qcar-link\"), "
+      "republishing each sample after the wall-clock delay its network.<link>.* model draws"};
+  app.add_option("--link", link, "Which link: sensor (plant -> controller) or command (controller -> actuator)")
+      ->required()
+      ->check(CLI::IsMember({"sensor", "command"}));
+  add_common_options(app, options);
+  app.footer(
+      "Example:\n  qcar-link --link command --run lab1   # then: qcar run SCENARIO --attach --run lab1 --set "
+      "run.pacing=realtime --set run.wall_clock_links=qcar-link --out DIR");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  return run_member("qcar-link", [&]() -> std::unique_ptr<Member> {
+    if (link == "sensor") return std::make_unique<LinkRelay<qcar_SensorSample>>(qcar_ROLE_SENSOR_LINK, options);
+    return std::make_unique<LinkRelay<qcar_ForceSample>>(qcar_ROLE_COMMAND_LINK, options);
+  });
 }
 
 }  // namespace qcar::dds

@@ -18,4 +18,8 @@ namespace qcar::dds {
 
 int participant_main(int32_t role, int argc, char** argv);
 
+// qcar-link: the same life cycle for a relay of the sensor or the command
+// link (run.wall_clock_links = "qcar-link"); it serves until ACTION_END.
+int link_main(int argc, char** argv);
+
 }  // namespace qcar::dds

@@ -53,8 +53,19 @@ inline const char* role_name(int32_t role) {
     case qcar_ROLE_PLANT: return "plant";
     case qcar_ROLE_CONTROLLER: return "controller";
     case qcar_ROLE_ACTUATOR: return "actuator";
+    case qcar_ROLE_SENSOR_LINK: return "sensor link";
+    case qcar_ROLE_COMMAND_LINK: return "command link";
   }
   return "unknown";
+}
+
+// The command line that plays a role, for messages about who is missing.
+inline std::string role_program(int32_t role) {
+  switch (role) {
+    case qcar_ROLE_SENSOR_LINK: return "qcar-link --link sensor";
+    case qcar_ROLE_COMMAND_LINK: return "qcar-link --link command";
+  }
+  return std::string("qcar-") + role_name(role);
 }
 
 }  // namespace qcar::dds

@@ -18,3 +18,6 @@ target_compile_definitions(qcar_orchestrator PRIVATE
 
 add_executable(qcar qcar_main.cpp)
 target_link_libraries(qcar PRIVATE qcar_orchestrator qcar_dds qcar_warnings CLI11::CLI11)
+
+add_executable(qcar-link link_node.cpp)
+target_link_libraries(qcar-link PRIVATE qcar_dds qcar_warnings)

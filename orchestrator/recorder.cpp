@@ -29,13 +29,16 @@ nlohmann::ordered_json scenario_json(const ScenarioValues& values) {
 }
 
 nlohmann::ordered_json link_json(const NetworkLinkConfig& config, const LinkStatistics& stats, double h,
-                                 bool realtime) {
+                                 const RunConfig& run) {
+  const bool realtime = run.realtime;
   nlohmann::ordered_json j;
   j["nominal"] = to_seconds(config.nominal_delay_ns(static_cast<TimeNs>(std::llround(h * 1e9))));
   j["seed"] = std::to_string(config.seed);  // a string: 64-bit seeds exceed a JSON double
-  // In real time the receiver applies the model on the wall clock; what it
-  // amounted to shows in "effective".
-  j["applied_in"] = realtime ? "wall clock, by the receiver" : "virtual time, by the delivery schedule";
+  // In real time the receiver or a qcar-link relay applies the model on the
+  // wall clock; what it amounted to shows in "effective".
+  j["applied_in"] = !realtime ? "virtual time, by the delivery schedule"
+                    : run.link_processes ? "wall clock, by the qcar-link relay"
+                                         : "wall clock, by the receiver";
   if (realtime) return j;
   j["sent"] = stats.sent;
   j["lost"] = stats.lost;
@@ -54,8 +57,8 @@ nlohmann::ordered_json delay_json(const Scenario& s, const LockstepOutcome& o) {
   nlohmann::ordered_json j;
   j["modelled"] = to_seconds(s.controller.model_delay_ns);
   j["actuator"] = to_seconds(s.actuator.delay_ns);
-  j["network"] = {{"sensor", link_json(s.network.sensor, o.sensor_link, h, s.run.realtime)},
-                  {"command", link_json(s.network.command, o.command_link, h, s.run.realtime)}};
+  j["network"] = {{"sensor", link_json(s.network.sensor, o.sensor_link, h, s.run)},
+                  {"command", link_json(s.network.command, o.command_link, h, s.run)}};
   const auto& e = o.effective_delay;
   if (e.count > 0) {
     j["effective"] = {{"mean", e.mean_steps() * h},
@@ -171,8 +174,10 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
   if (s.distributed) {
     const DistributedReport& d = *s.distributed;
     auto& participants = j["participants"] = nlohmann::ordered_json::array();
-    for (const auto& p : d.participants)
+    for (const auto& p : d.participants) {
       participants.push_back({{"name", p.role}, {"host", p.host}, {"pid", p.pid}, {"guid", p.guid}});
+      if (!p.exit_message.empty()) participants.back()["exit_message"] = p.exit_message;
+    }
     auto& transport = j["transport"];
     transport["run_name"] = d.run_name;
     char run_id[17];

@@ -40,6 +40,7 @@ LatencyStats latency_stats(std::vector<std::int64_t> samples_ns);
 struct ParticipantInfo {
   std::string role, host, guid;
   std::int64_t pid = 0;
+  std::string exit_message;  // what it said when it left (a relay: how many samples it relayed and dropped)
 };
 
 // Wall-clock facts of a distributed run; kept in their own sections of

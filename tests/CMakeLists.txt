@@ -23,7 +23,7 @@ function(qcar_program_test target source label timeout)
                                           GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  add_dependencies(${target} qcar qcar-plant qcar-controller qcar-actuator)
+  add_dependencies(${target} qcar qcar-plant qcar-controller qcar-actuator qcar-link)
   gtest_discover_tests(${target} PROPERTIES LABELS ${label} TIMEOUT ${timeout} ${ARGN})
 endfunction()
 

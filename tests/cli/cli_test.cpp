@@ -149,7 +149,9 @@ INSTANTIATE_TEST_SUITE_P(
                    "use qcar run"},
         BadCommand{"RunBadDdsConfig", "run " + kPaper + " --dds-config /nonexistent/dds.xml --out /tmp/qcar_x",
                    "DDS configuration"},
-        BadCommand{"MarginBadKey", "margin " + kPaper + " --set controller.kind=sfc", "controller.kind"}),
+        BadCommand{"MarginBadKey", "margin " + kPaper + " --set controller.kind=sfc", "controller.kind"},
+        BadCommand{"LinkRelaysNeedRealtime", "run " + kPaper + " --set run.wall_clock_links=qcar-link --out /tmp/qcar_x",
+                   "run.wall_clock_links = \"qcar-link\": needs run.pacing = \"realtime\""}),
     [](const auto& test) { return std::string(test.param.name); });
 
 TEST(QcarMargin, ReportsSfcDelayMargins) {
@@ -165,6 +167,23 @@ TEST(QcarScenarioShow, PrintsEveryKeyResolved) {
   EXPECT_NE(r.output.find("m1 = 50.0"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("[controller]"), std::string::npos);
   EXPECT_NE(r.output.find("abort_above = 10.0"), std::string::npos);
+}
+
+TEST(QcarLink, RefusesAnUnknownLinkWithExitCode2) {
+  const Result r = qcar::testing::run_command(std::string(QCAR_BIN_DIR) + "/qcar-link --link applied --run x");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--link"), std::string::npos) << r.output;
+}
+
+// Attached runs name a relay that never came by the command that starts it.
+TEST(QcarLink, AMissingRelayIsNamedByItsCommandLine) {
+  const Result r = qcar("run " + kPaper + " --attach --run qcar-cli-no-relays --discovery-timeout 1 " +
+                        "--set run.pacing=realtime --set run.wall_clock_links=qcar-link --out " +
+                        out_dir("missing_relays"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("qcar-link --link sensor (never seen), qcar-link --link command (never seen)"),
+            std::string::npos)
+      << r.output;
 }
 
 TEST(QcarHelp, HasExamples) {

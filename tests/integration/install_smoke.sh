@@ -5,7 +5,7 @@ set -euo pipefail
 build=$1 work=$2
 rm -rf "$work" && mkdir -p "$work"
 cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
-for f in bin/qcar bin/qcar-plant bin/qcar-controller bin/qcar-actuator share/qcar/idl/qcar.idl \
+for f in bin/qcar bin/qcar-plant bin/qcar-controller bin/qcar-actuator bin/qcar-link share/qcar/idl/qcar.idl \
          share/qcar/dds/cyclonedds-loopback.xml share/qcar/dds/cyclonedds-multihost.xml \
          share/qcar/scenarios/paper.toml share/qcar/systemd/qcar-participant@.service share/qcar/qcar_report.py; do
   [ -e "$work/prefix/$f" ] || { echo "not installed: $f"; exit 1; }

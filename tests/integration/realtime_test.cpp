@@ -44,4 +44,31 @@ TEST(Realtime, TenMillisecondWallClockCommandDelayIsMeasured) {
   expect_effective_delay(run_realtime("command10", "--set network.command.delay=0.01"), 0.045);
 }
 
+// The same 10 ms, applied by qcar-link relays between the participants:
+// one more DDS hop per link, still near the modelled delay.
+TEST(Realtime, QcarLinkRelaysATenMillisecondCommandDelay) {
+  const auto s = run_realtime("relay10", "--set run.wall_clock_links=qcar-link --set network.command.delay=0.01");
+  expect_effective_delay(s, 0.045);
+  ASSERT_EQ(s["participants"].size(), 5u);
+  EXPECT_EQ(s["participants"][4]["name"], "command link");
+  EXPECT_EQ(s["delay"]["network"]["command"]["applied_in"], "wall clock, by the qcar-link relay");
+}
+
+// The relay draws the link's seeded stream one sample at a time, exactly as
+// the lockstep delivery schedule does: the same samples are lost.
+TEST(Realtime, QcarLinkLosesWhatTheLockstepLinkLoses) {
+  const std::string loss = "--set network.sensor.loss=bernoulli --set network.sensor.loss_probability=0.2";
+  const auto s = run_realtime("relay_loss", "--set run.wall_clock_links=qcar-link " + loss);
+  const std::string lockstep = ::testing::TempDir() + "/qcar_rt_relay_loss_lockstep";
+  const auto sim = qcar::testing::run_command(
+      kBin + "/qcar simulate " + kPaper + " --set run.duration=1 " + loss + " --out " + lockstep, 60);
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  const auto lockstep_summary = nlohmann::json::parse(qcar::testing::read_file(lockstep + "/summary.json"));
+  const int lost = lockstep_summary["delay"]["network"]["sensor"]["lost"].get<int>();
+  EXPECT_GT(lost, 150);
+  ASSERT_EQ(s["participants"].size(), 5u);
+  const std::string said = s["participants"][3]["exit_message"].get<std::string>();
+  EXPECT_EQ(said, "relayed " + std::to_string(1001 - lost) + " samples, dropped " + std::to_string(lost)) << said;
+}
+
 }  // namespace
