@@ -46,7 +46,7 @@ install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participan
         DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd)
 install(FILES scenarios/paper.toml DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios)
 install(PROGRAMS orchestrator/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar)
-install(FILES docs/protocol.md docs/scenario-keys.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES docs/protocol.md docs/scenario-keys.md deploy/netem-recipes.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 if(TARGET qcar-netdelay)
   install(TARGETS qcar-netdelay RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
