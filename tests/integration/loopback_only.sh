@@ -19,6 +19,9 @@ for i in "${interfaces[@]}"; do
 done
 sleep 1  # tcpdump needs a moment to attach; there is no event to wait on
 timeout 60 "$bin/qcar" run "$source_dir/scenarios/paper.toml" --set run.duration=1 --out "$work/run" > /dev/null
+# Every program: the relays too.
+timeout 60 "$bin/qcar" run "$source_dir/scenarios/paper.toml" --set run.duration=0.5 --set run.pacing=realtime \
+  --set run.wall_clock_links=qcar-link --out "$work/relay_run" > /dev/null
 sleep 1
 cleanup
 for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
