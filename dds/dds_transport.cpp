@@ -148,7 +148,13 @@ void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s,
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw RunInterrupted(terminating_signal());
-    if (on_wake_) on_wake_();
+    if (on_wake_) {
+      try {
+        on_wake_();
+      } catch (const std::runtime_error& e) {
+        throw RunAborted("at step " + std::to_string(current_step_) + ": " + e.what());
+      }
+    }
   }
 }
 

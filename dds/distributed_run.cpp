@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <memory>
 #include <random>
 
 #include "dds/signals.hpp"
@@ -57,14 +58,21 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   if (request.dds.run_name.empty()) request.dds.run_name = request.attach ? "qcar" : fresh_run_name();
   RunRecorder recorder(scenario, request.out_dir);
   ChildProcesses children;
-  DdsTransport transport(scenario, request.dds, [&children] { children.check_failures(); });
+  auto owned_transport =
+      std::make_unique<DdsTransport>(scenario, request.dds, [&children] { children.check_failures(); });
+  DdsTransport& transport = *owned_transport;
   const SignalGuard signals(transport.guard(), !request.attach);
 
   DistributedResult result;
   bool started = false;
   try {
     transport.publish_config();
-    if (!request.attach) start_participants(children, request, scenario.run.link_processes);
+    if (!request.attach) {
+      start_participants(children, request, scenario.run.link_processes);
+      // A child that dies wakes the orchestrator's wait at once (it then
+      // checks its children), rather than when DDS notices the lost peer.
+      children.notify_on_exit([guard = transport.guard()] { dds_set_guardcondition(guard, true); });
+    }
     transport.await_participants();
     started = true;
   } catch (const std::exception& e) {
@@ -88,7 +96,12 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   result.signal = terminating_signal();
   result.summary.distributed = transport.report(result.summary.outcome.rows);
   recorder.finish(result.summary);
-  children.stop_all(result.summary.complete ? 2.0 : 0.5);
+  // Leaving the domain tells every participant at once that the run is
+  // over (their grant readers unmatch), so that after an abort they exit
+  // by themselves instead of waiting for a timeout or our SIGTERM.
+  children.stop_watching();
+  owned_transport.reset();
+  children.stop_all(result.summary.complete ? 2.0 : 1.0);
   return result;
 }
 

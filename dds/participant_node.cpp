@@ -67,6 +67,7 @@ class Member {
       await_matches();
       report(qcar_STATE_READY, "");
       serve();
+      served_ = true;
       report(qcar_STATE_EXITING, exit_message());
       return 0;
     } catch (const Interrupted& e) {
@@ -196,6 +197,9 @@ class Member {
   std::unique_ptr<Scenario> scenario_;
   int64_t last_step_ = -1;
   uint64_t status_seq_ = 0;
+  // The run ended normally: the last outputs are worth waiting for. After a
+  // failure a dead reader would hold the wait until its lease expires.
+  bool served_ = false;
 };
 
 // The plant, controller or actuator: acts on step grants, each on the input
@@ -210,7 +214,9 @@ class Node final : public Member {
     watch_writer(output_writer_);
   }
 
-  ~Node() override { dds_wait_for_acks(output_writer_, DDS_SECS(1)); }
+  ~Node() override {
+    if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
+  }
 
  private:
   // The input reader is created only now: with qcar-link relays the
@@ -458,7 +464,9 @@ class LinkRelay final : public Member {
     watch_writer(output_writer_);
   }
 
-  ~LinkRelay() override { dds_wait_for_acks(output_writer_, DDS_SECS(1)); }
+  ~LinkRelay() override {
+    if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
+  }
 
  private:
   void prepare() override {

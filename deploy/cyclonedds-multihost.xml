@@ -23,4 +23,8 @@
     <LeaseDuration>1s</LeaseDuration>
     <SPDPInterval>1s</SPDPInterval>
   </Discovery>
+  <!-- qcar waits for acknowledgements itself where they matter. Without
+       this, deleting a writer that a dead peer never acknowledged blocks
+       for the default 1 s, which delays every exit after a crash. -->
+  <Internal><WriterLingerDuration>50ms</WriterLingerDuration></Internal>
 </Domain></CycloneDDS>

@@ -2,12 +2,15 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/eventfd.h>
 #include <sys/syscall.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
+#include <cstdlib>
 #include <chrono>
 #include <cstring>
 #include <deque>
@@ -20,6 +23,39 @@ extern char** environ;
 namespace qcar {
 
 ChildProcesses::~ChildProcesses() { stop_all(0.5); }
+
+void ChildProcesses::notify_on_exit(std::function<void()> notify) {
+  stop_watching();
+  // The watcher polls its own copies of the pidfds: reap() may close ours.
+  std::vector<pollfd> fds;
+  for (const auto& child : children_)
+    if (child.pidfd >= 0) fds.push_back({fcntl(child.pidfd, F_DUPFD_CLOEXEC, 0), POLLIN, 0});
+  watcher_stop_fd_ = eventfd(0, EFD_CLOEXEC);
+  fds.push_back({watcher_stop_fd_, POLLIN, 0});
+  watcher_ = std::thread([fds, notify = std::move(notify)]() mutable {
+    for (;;) {
+      if (poll(fds.data(), fds.size(), -1) < 0 && errno != EINTR) break;
+      if (fds.back().revents != 0) break;
+      for (std::size_t i = 0; i + 1 < fds.size(); ++i) {
+        if (fds[i].fd < 0 || fds[i].revents == 0) continue;
+        close(fds[i].fd);
+        fds[i].fd = -1;  // poll() ignores it from now on
+        notify();
+      }
+    }
+    for (std::size_t i = 0; i + 1 < fds.size(); ++i)
+      if (fds[i].fd >= 0) close(fds[i].fd);
+  });
+}
+
+void ChildProcesses::stop_watching() {
+  if (!watcher_.joinable()) return;
+  const std::uint64_t one = 1;
+  if (write(watcher_stop_fd_, &one, sizeof one) < 0) std::abort();  // cannot end the thread: fail loudly
+  watcher_.join();
+  close(watcher_stop_fd_);
+  watcher_stop_fd_ = -1;
+}
 
 void ChildProcesses::spawn(const std::string& name, const std::string& program,
                            const std::vector<std::string>& args, const std::string& log_path) {
@@ -78,6 +114,7 @@ std::string ChildProcesses::describe_running(int lines) {
 }
 
 void ChildProcesses::stop_all(double grace_s) {
+  stop_watching();
   const auto wait_all = [&](double seconds) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
     for (;;) {

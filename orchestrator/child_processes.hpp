@@ -5,7 +5,9 @@
 
 #include <sys/types.h>
 
+#include <functional>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace qcar {
@@ -20,6 +22,13 @@ class ChildProcesses {
   // Throws std::runtime_error when the program cannot be started.
   void spawn(const std::string& name, const std::string& program, const std::vector<std::string>& args,
              const std::string& log_path);
+
+  // From now on, calls `notify` on a background thread as soon as a child
+  // exits (once per child), so that a waiting owner wakes at once instead of
+  // at its next timeout. Spawn every child first. Ends in stop_watching()
+  // or stop_all().
+  void notify_on_exit(std::function<void()> notify);
+  void stop_watching();
 
   // Reaps exited children; throws std::runtime_error naming the first one
   // that failed (non-zero exit or killed by a signal), with its log's tail.
@@ -51,6 +60,8 @@ class ChildProcesses {
   };
   bool reap(Child& child, bool block);
   std::vector<Child> children_;
+  std::thread watcher_;
+  int watcher_stop_fd_ = -1;  // an eventfd that ends the watcher
 };
 
 // Directory of the running executable (where the participant programs are).

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -186,6 +187,77 @@ TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
   EXPECT_THROW(participants.check_failures(), std::runtime_error) << "an orphaned participant exits with an error";
   EXPECT_NE(qcar::tail_of_file(dir("orphan_logs") + "/qcar-plant.log", 3).find("orchestrator"), std::string::npos);
 }
+
+// pid of the process whose command line is `program ... --run RUN ...`; 0 when none.
+pid_t find_process(const std::string& program, const std::string& run) {
+  const Result r = sh("pgrep -f -- '" + program + " .*[-]-run " + run + " ' || true");
+  return static_cast<pid_t>(std::atoi(r.output.c_str()));
+}
+
+struct KillCase {
+  const char* role;  // qcar-plant, qcar-controller, qcar-actuator
+  bool attach;       // started by hand: only DDS can tell the orchestrator
+};
+
+void PrintTo(const KillCase& k, std::ostream* os) { *os << k.role << (k.attach ? " attached" : " spawned"); }
+
+class DistributedKill : public ::testing::TestWithParam<KillCase> {};
+
+// SIGKILL of one participant at a random moment of a long run: the
+// orchestrator names it and the step within 2 s, keeps what it recorded,
+// and the other participants leave by themselves.
+TEST_P(DistributedKill, IsNamedWithTheStepWithinTwoSecondsAndTheRestIsKept) {
+  const KillCase k = GetParam();
+  const std::string name = std::string("kill_") + k.role + (k.attach ? "_attached" : "");
+  const std::string run = unique_run(name);
+  const std::string out = dir(name);
+  std::system(("rm -rf " + out + " && mkdir -p " + out).c_str());
+  qcar::ChildProcesses participants;
+  if (k.attach)
+    start_participants(participants, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, out + "_logs", "30",
+                       "60");
+  qcar::ChildProcesses orchestrator;
+  std::vector<std::string> args = {"run", kPaper, "--run", run, "--set", "run.duration=600", "--set",
+                                   "run.record_every=10", "--out", out};
+  if (k.attach) args.push_back("--attach");
+  orchestrator.spawn("qcar", kBin + "/qcar", args, out + "_qcar.log");
+  // A random moment once the loop runs (the run reports a step on stdout).
+  std::random_device device;
+  const int after_ms = 800 + static_cast<int>(device() % 1200);
+  std::this_thread::sleep_for(std::chrono::milliseconds(after_ms));
+  const pid_t victim = find_process(k.role, run);
+  ASSERT_GT(victim, 0) << "no " << k.role << " for run " << run;
+  const auto killed = std::chrono::steady_clock::now();
+  ASSERT_EQ(kill(victim, SIGKILL), 0);
+  orchestrator.stop_all(10.0);
+  const double detect_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
+  std::printf("%s killed %d ms into the run: qcar run exited %.3f s later\n", k.role, after_ms, detect_s);
+  ::testing::Test::RecordProperty("time_to_detect_s", std::to_string(detect_s));
+  EXPECT_LT(detect_s, 2.0);
+  EXPECT_EQ(orchestrator.exit_code("qcar"), 1) << qcar::tail_of_file(out + "_qcar.log", 20);
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  EXPECT_FALSE(summary["complete"].get<bool>());
+  const std::string error = summary["error"].get<std::string>();
+  const std::string role = std::string(k.role).substr(5);
+  EXPECT_NE(error.find(role), std::string::npos) << error;
+  EXPECT_NE(error.find("at step " + std::to_string(summary["rows"].get<int>())), std::string::npos) << error;
+  EXPECT_GT(summary["rows"].get<int>(), 100);
+  EXPECT_GT(read(out + "/timeseries.csv").size(), 1000u);
+  // The survivors leave by themselves, with an error.
+  const auto left_by = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  for (const char* other : {"qcar-plant", "qcar-controller", "qcar-actuator"}) {
+    while (find_process(other, run) != 0 && std::chrono::steady_clock::now() < left_by)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    EXPECT_EQ(find_process(other, run), 0) << other << " is still running";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Roles, DistributedKill,
+                         ::testing::Values(KillCase{"qcar-plant", false}, KillCase{"qcar-controller", false},
+                                           KillCase{"qcar-actuator", false}, KillCase{"qcar-controller", true}),
+                         [](const auto& test) {
+                           return std::string(test.param.role).substr(5) + (test.param.attach ? "Attached" : "Spawned");
+                         });
 
 class DistributedSignal : public ::testing::TestWithParam<int> {};
 
