@@ -133,7 +133,11 @@ void DdsTransport::poll() {
 
 void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
                             std::int64_t wake_at) {
-  const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(timeout_s * 1e9);
+  wait_until(done, dds_time() + static_cast<dds_duration_t>(timeout_s * 1e9), timeout_s, what, wake_at);
+}
+
+void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t deadline, double timeout_s,
+                              const std::string& what, std::int64_t wake_at) {
   for (;;) {
     poll();
     if (done()) return;
@@ -178,8 +182,23 @@ void DdsTransport::await_participants() {
       if (subscription_matched(reader) < 1) return false;
     return true;
   };
+  // The configuration is re-published every 0.5 s until every role has
+  // joined: a participant that missed it must not stall the start.
+  const auto joined = [&] {
+    for (std::int32_t role : roles_)
+      if (statuses_.count(role) == 0) return false;
+    return true;
+  };
+  const std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(options_.discovery_timeout_s * 1e9);
   try {
-    wait_for(ready, options_.discovery_timeout_s, "for the participants of run '" + options_.run_name + "'");
+    for (;;) {
+      const std::int64_t republish_at = wall_clock_ns() + 500'000'000;
+      wait_until([&] { return ready() || (!joined() && wall_clock_ns() >= republish_at); }, deadline,
+                 options_.discovery_timeout_s, "for the participants of run '" + options_.run_name + "'",
+                 republish_at);
+      if (ready()) break;
+      publish_config();
+    }
   } catch (const RunAborted& e) {
     const std::string who = missing();
     throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));

@@ -82,6 +82,10 @@ class DdsTransport final : public LockstepTransport {
   // none) also ends each blocking wait, for conditions that are about time.
   void wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
                 std::int64_t wake_at = 0);
+  // The same with an absolute deadline (wall clock ns); timeout_s is what
+  // the error message reports.
+  void wait_until(const std::function<bool()>& done, std::int64_t deadline, double timeout_s,
+                  const std::string& what, std::int64_t wake_at);
   // Real-time pacing: waits until phase (0..3) of the current step is due on
   // the wall clock. Lockstep: returns at once.
   void await_release(int phase);

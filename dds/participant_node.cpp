@@ -136,7 +136,9 @@ class Member {
   // for the orchestrator leaving.
   void wake_by(dds_time_t deadline) {
     const dds_time_t now = dds_time();
-    if (now < deadline) waiter_.wait(deadline - now);
+    const dds_time_t until = announcing_ ? std::min(deadline, next_announcement_) : deadline;
+    if (now < until) waiter_.wait(until - now);
+    if (announcing_ && dds_time() >= next_announcement_) report(announced_state_, "");
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw Interrupted(terminating_signal());
@@ -165,9 +167,17 @@ class Member {
     ScenarioValues values;
     load_toml_text(values, *toml, "run configuration");
     scenario_ = std::make_unique<Scenario>(resolve(values));
+    log("joined run '%s' (run id %llu)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
   }
 
+  // JOINED and READY are repeated until the run starts (see
+  // docs/protocol.md): a lost announcement must not stall the start.
+  void stop_announcing() { announcing_ = false; }
+
   void report(int32_t state, const std::string& message) {
+    announcing_ = state == qcar_STATE_JOINED || state == qcar_STATE_READY;
+    announced_state_ = state;
+    next_announcement_ = dds_time() + kAnnouncementPeriod;
     qcar_ParticipantStatus s{};
     s.run_id = run_id_;
     s.role = role_;
@@ -200,6 +210,10 @@ class Member {
   // The run ended normally: the last outputs are worth waiting for. After a
   // failure a dead reader would hold the wait until its lease expires.
   bool served_ = false;
+  static constexpr dds_duration_t kAnnouncementPeriod = DDS_MSECS(500);
+  bool announcing_ = false;
+  int32_t announced_state_ = 0;
+  dds_time_t next_announcement_ = 0;
 };
 
 // The plant, controller or actuator: acts on step grants, each on the input
@@ -273,6 +287,7 @@ class Node final : public Member {
       while (!grants_.empty() && input_ready(grants_.front())) {
         const qcar_StepGrant grant = grants_.front();
         grants_.pop_front();
+        stop_announcing();  // a grant: the orchestrator has seen us READY
         if (grant.action == qcar_ACTION_END) return;
         act(grant);
         deadline = dds_time() + seconds(options_.grant_timeout_s);
@@ -501,6 +516,7 @@ class LinkRelay final : public Member {
       const int64_t now = wall_clock_ns();
       take_all<Wire>(input_reader_, [&](const Wire& sample, const dds_sample_info_t&) {
         if (sample.run_id != run_id_) return;
+        stop_announcing();  // samples flow: the run has started
         idle_deadline = dds_time() + seconds(options_.grant_timeout_s);
         last_step_ = sample.sample_step;
         const LinkDraw d = link_->draw();
