@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 
@@ -130,6 +131,29 @@ void Waiter::attach_guard(dds_entity_t guard) { check(dds_waitset_attach(waitset
 bool Waiter::wait(dds_duration_t timeout) {
   const dds_return_t n = check(dds_waitset_wait(waitset_, nullptr, 0, timeout), "dds_waitset_wait");
   return n > 0;
+}
+
+namespace {
+
+std::string describe(const char* name, double value) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%s = %g", name, value);
+  return text;
+}
+
+}  // namespace
+
+std::string first_non_finite(const qcar_SensorSample& s) {
+  static const char* const kState[] = {"state[0]", "state[1]", "state[2]", "state[3]"};
+  for (int i = 0; i < 4; ++i)
+    if (!std::isfinite(s.state[i])) return describe(kState[i], s.state[i]);
+  if (!std::isfinite(s.road_height)) return describe("road_height", s.road_height);
+  if (!std::isfinite(s.road_vertical_speed)) return describe("road_vertical_speed", s.road_vertical_speed);
+  return "";
+}
+
+std::string first_non_finite(const qcar_ForceSample& s) {
+  return std::isfinite(s.force_n) ? "" : describe("force_n", s.force_n);
 }
 
 int32_t publication_matched(dds_entity_t writer) {

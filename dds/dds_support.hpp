@@ -112,12 +112,24 @@ void take_all(dds_entity_t reader, F&& f) {
     samples[0] = nullptr;  // loan
     const dds_return_t n = dds_take(reader, samples, infos, kBatch, kBatch);
     check(n, "dds_take");
+    // Returned even when f throws (a rejected sample ends the run).
+    struct Loan {
+      dds_entity_t reader;
+      void** samples;
+      dds_return_t n;
+      ~Loan() {
+        if (n > 0) dds_return_loan(reader, samples, n);
+      }
+    } loan{reader, samples, n};
     for (dds_return_t i = 0; i < n; ++i)
       if (infos[i].valid_data) f(*static_cast<const T*>(samples[i]), infos[i]);
-    if (n > 0) dds_return_loan(reader, samples, n);
     if (n < kBatch) return;
   }
 }
+
+// The first non-finite value of a sample, as "state[2] = nan"; empty when all are finite.
+std::string first_non_finite(const qcar_SensorSample& s);
+std::string first_non_finite(const qcar_ForceSample& s);
 
 int32_t publication_matched(dds_entity_t writer);
 int32_t subscription_matched(dds_entity_t reader);

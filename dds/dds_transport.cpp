@@ -89,21 +89,25 @@ void DdsTransport::poll() {
     st.state = s.state;
     st.at_step = s.at_step;
     st.message = s.message;
-    st.info = {role_name(s.role), s.host, hex_guid(s.guid), s.pid,
-               s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string()};
+    st.info = {role_name(s.role),
+               s.host,
+               hex_guid(s.guid),
+               s.pid,
+               s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string(),
+               {s.rejected_wrong_run, s.rejected_duplicate, s.rejected_stale, s.rejected_unexpected}};
   });
   take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
-    if (s.run_id != run_id_) return;
+    if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
     sensors_.emplace(s.sample_step, from_wire(s));
     if (s.input_latency_ns >= 0) applied_link_ns_.push_back(s.input_latency_ns);
   });
   take_all<qcar_ForceSample>(command_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
-    if (s.run_id != run_id_) return;
+    if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
     commands_.emplace(s.sample_step, from_wire(s));
     sensor_link_ns_.push_back(s.input_latency_ns);
   });
   take_all<qcar_ForceSample>(applied_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
-    if (s.run_id != run_id_) return;
+    if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
     applied_.emplace(s.sample_step, from_wire(s));
     command_link_ns_.push_back(s.input_latency_ns);
   });
@@ -129,6 +133,22 @@ void DdsTransport::poll() {
       throw RunAborted(std::string("lost the ") + role_name(role) + " at step " + std::to_string(current_step_) +
                        " (its writer is gone: the process died or left)");
   }
+}
+
+// The orchestrator reads each output once it has granted its step: in
+// lockstep only the current step's can exist; in real time a late one for
+// an earlier step may still come and is not used.
+template <typename Wire, typename Sample>
+bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer) {
+  if (s.run_id != run_id_) return ++rejected_.wrong_run, false;
+  if (received.count(s.sample_step) > 0) return ++rejected_.duplicate, false;
+  if (s.sample_step < current_step_ && !scenario_.run.realtime) return ++rejected_.stale, false;
+  if (s.sample_step > current_step_) return ++rejected_.unexpected, false;
+  const std::string bad = first_non_finite(s);
+  if (!bad.empty())
+    throw RunAborted(std::string("a sample on the ") + role_name(producer) + "'s output topic for step " +
+                     std::to_string(s.sample_step) + " has a non-finite value: " + bad);
+  return true;
 }
 
 void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
@@ -302,6 +322,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
   r.realtime = scenario_.run.realtime;
   r.overruns = overruns_;
+  r.rejected = rejected_;
   return r;
 }
 

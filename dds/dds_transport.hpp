@@ -78,6 +78,10 @@ class DdsTransport final : public LockstepTransport {
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
   // Drains every reader, then checks for errors and lost participants.
   void poll();
+  // Whether an output sample may be recorded (else counted in rejected_);
+  // RunAborted when it holds a non-finite value.
+  template <typename Wire, typename Sample>
+  bool admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer);
   // Waits until done(), failing after timeout_s. wake_at (wall clock ns, 0:
   // none) also ends each blocking wait, for conditions that are about time.
   void wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
@@ -114,6 +118,7 @@ class DdsTransport final : public LockstepTransport {
   std::vector<std::int64_t> sensor_link_ns_, command_link_ns_, applied_link_ns_;
   std::int64_t started_ns_ = 0, finished_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
+  RejectedSamples rejected_;
 };
 
 }  // namespace qcar::dds

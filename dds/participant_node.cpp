@@ -19,6 +19,7 @@
 #include "dds/dds_support.hpp"
 #include "dds/signals.hpp"
 #include "dds/wire.hpp"
+#include "orchestrator/recorder.hpp"
 #include "plant/plant.hpp"
 
 namespace qcar::dds {
@@ -170,6 +171,26 @@ class Member {
     log("joined run '%s' (run id %llu)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
   }
 
+  // Whether an input sample of run `run_id` stamped `step` may be used:
+  // what may not is dropped and counted (docs/protocol.md, "Untrusted
+  // samples").
+  bool admit(uint64_t run_id, int64_t step, bool already_have, int64_t oldest_usable, int64_t newest_possible) {
+    if (run_id != run_id_) return ++rejected_.wrong_run, false;
+    if (already_have) return ++rejected_.duplicate, false;
+    if (step < oldest_usable) return ++rejected_.stale, false;
+    if (step > newest_possible) return ++rejected_.unexpected, false;
+    return true;
+  }
+
+  // A sample with a non-finite value ends the run with an error naming it.
+  template <typename Wire>
+  static void require_finite(const Wire& sample, const char* what) {
+    const std::string bad = first_non_finite(sample);
+    if (!bad.empty())
+      throw std::runtime_error(std::string(what) + " for step " + std::to_string(sample.sample_step) +
+                               " has a non-finite value: " + bad);
+  }
+
   // JOINED and READY are repeated until the run starts (see
   // docs/protocol.md): a lost announcement must not stall the start.
   void stop_announcing() { announcing_ = false; }
@@ -190,6 +211,10 @@ class Member {
     if (dds_get_guid(participant_.handle(), &guid) == DDS_RETCODE_OK) std::copy(guid.v, guid.v + 16, s.guid);
     copy_bounded(s.host, host_name());
     copy_bounded(s.message, message);
+    s.rejected_wrong_run = rejected_.wrong_run;
+    s.rejected_duplicate = rejected_.duplicate;
+    s.rejected_stale = rejected_.stale;
+    s.rejected_unexpected = rejected_.unexpected;
     // Best effort: a failure to report must not hide the original error.
     dds_write(status_writer_, &s);
   }
@@ -210,6 +235,7 @@ class Member {
   // The run ended normally: the last outputs are worth waiting for. After a
   // failure a dead reader would hold the wait until its lease expires.
   bool served_ = false;
+  RejectedSamples rejected_;
   static constexpr dds_duration_t kAnnouncementPeriod = DDS_MSECS(500);
   bool announcing_ = false;
   int32_t announced_state_ = 0;
@@ -312,19 +338,23 @@ class Node final : public Member {
 
   void drain_inputs() {
     const int64_t now = wall_clock_ns();
-    if (role_ == qcar_ROLE_CONTROLLER) {
-      take_all<qcar_SensorSample>(input_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
-        if (s.run_id != run_id_) return;
-        if (const auto at = arrival(now))
-          sensors_.emplace(s.sample_step, Buffered<SensorSample>{from_wire(s), now - s.send_time_ns, *at});
-      });
-    } else {
-      take_all<qcar_ForceSample>(input_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
-        if (s.run_id != run_id_) return;
-        if (const auto at = arrival(now))
-          forces_.emplace(s.sample_step, Buffered<ForceSample>{from_wire(s), now - s.send_time_ns, *at});
-      });
-    }
+    // In lockstep an input for step k exists only once this role has acted
+    // on step k - 1; in real time the producer does not wait for us.
+    const int64_t oldest = last_step_ + 1 - retention_steps_;
+    const int64_t newest = scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 1;
+    const auto take = [&](auto& buffer, const auto& s) {
+      if (!admit(s.run_id, s.sample_step, buffer.count(s.sample_step) > 0 || s.sample_step == held_step_, oldest,
+                 newest))
+        return;
+      require_finite(s, "a received sample");
+      if (const auto at = arrival(now)) buffer[s.sample_step] = {from_wire(s), now - s.send_time_ns, *at};
+    };
+    if (role_ == qcar_ROLE_CONTROLLER)
+      take_all<qcar_SensorSample>(input_reader_,
+                                  [&](const qcar_SensorSample& s, const dds_sample_info_t&) { take(sensors_, s); });
+    else
+      take_all<qcar_ForceSample>(input_reader_,
+                                 [&](const qcar_ForceSample& s, const dds_sample_info_t&) { take(forces_, s); });
   }
 
   bool input_ready(const qcar_StepGrant& g) const {
@@ -436,6 +466,7 @@ class Node final : public Member {
   template <typename Wire>
   void publish(Wire& out) {
     out.run_id = run_id_;
+    require_finite(out, "its output");
     out.seq_no = ++output_seq_;
     out.send_time_ns = wall_clock_ns();
     check(dds_write(output_writer_, &out), "dds_write");
@@ -515,7 +546,7 @@ class LinkRelay final : public Member {
       if (end) return;
       const int64_t now = wall_clock_ns();
       take_all<Wire>(input_reader_, [&](const Wire& sample, const dds_sample_info_t&) {
-        if (sample.run_id != run_id_) return;
+        if (sample.run_id != run_id_) return void(++rejected_.wrong_run);
         stop_announcing();  // samples flow: the run has started
         idle_deadline = dds_time() + seconds(options_.grant_timeout_s);
         last_step_ = sample.sample_step;

@@ -28,6 +28,10 @@ nlohmann::ordered_json scenario_json(const ScenarioValues& values) {
   return out;
 }
 
+nlohmann::ordered_json rejected_json(const RejectedSamples& r) {
+  return {{"wrong_run", r.wrong_run}, {"duplicate", r.duplicate}, {"stale", r.stale}, {"unexpected", r.unexpected}};
+}
+
 nlohmann::ordered_json link_json(const NetworkLinkConfig& config, const LinkStatistics& stats, double h,
                                  const RunConfig& run) {
   const bool realtime = run.realtime;
@@ -177,6 +181,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     for (const auto& p : d.participants) {
       participants.push_back({{"name", p.role}, {"host", p.host}, {"pid", p.pid}, {"guid", p.guid}});
       if (!p.exit_message.empty()) participants.back()["exit_message"] = p.exit_message;
+      participants.back()["rejected_samples"] = rejected_json(p.rejected);
     }
     auto& transport = j["transport"];
     transport["run_name"] = d.run_name;
@@ -187,6 +192,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     transport["wall_time_per_step_us"] = d.wall_time_per_step_us;
     transport["pacing"] = d.realtime ? "realtime" : "lockstep";
     if (d.realtime) transport["overruns"] = d.overruns;
+    transport["rejected_samples"] = rejected_json(d.rejected);
     auto& links = transport["latency_us"] = nlohmann::ordered_json::object();
     for (const auto& [name, l] : d.link_latency)
       links[name] = {{"samples", l.count}, {"median", l.median_us}, {"p99", l.p99_us}, {"max", l.max_us}};

@@ -37,10 +37,20 @@ struct LatencyStats {
 };
 LatencyStats latency_stats(std::vector<std::int64_t> samples_ns);
 
+// Input samples a receiver dropped as untrusted (docs/protocol.md, "Untrusted samples").
+struct RejectedSamples {
+  std::int64_t wrong_run = 0;   // another run's id
+  std::int64_t duplicate = 0;   // a step already received
+  std::int64_t stale = 0;       // a step too old to be used
+  std::int64_t unexpected = 0;  // a step the protocol cannot have produced yet
+  std::int64_t total() const { return wrong_run + duplicate + stale + unexpected; }
+};
+
 struct ParticipantInfo {
   std::string role, host, guid;
   std::int64_t pid = 0;
   std::string exit_message;  // what it said when it left (a relay: how many samples it relayed and dropped)
+  RejectedSamples rejected;  // as of its last status
 };
 
 // Wall-clock facts of a distributed run; kept in their own sections of
@@ -54,6 +64,7 @@ struct DistributedReport {
   double wall_time_per_step_us = 0;
   bool realtime = false;
   std::int64_t overruns = 0;  // real time: phases released more than a quarter step late
+  RejectedSamples rejected;   // by the orchestrator's own readers
 };
 
 struct RunSummary {

@@ -28,7 +28,12 @@ function(qcar_program_test target source label timeout)
 endfunction()
 
 qcar_program_test(qcar_cli_tests cli/cli_test.cpp cli 120)
+# A test-only intruder that publishes untrusted samples into a run.
+add_executable(qcar_rogue integration/rogue_publisher.cpp)
+target_link_libraries(qcar_rogue PRIVATE qcar_dds qcar_warnings)
+
 qcar_program_test(qcar_integration_tests integration/distributed_test.cpp integration 180)
+add_dependencies(qcar_integration_tests qcar_rogue)
 # Real-time pacing depends on the wall clock: run alone, never beside other tests.
 qcar_program_test(qcar_realtime_tests integration/realtime_test.cpp integration 120 RUN_SERIAL TRUE)
 

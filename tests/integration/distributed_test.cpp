@@ -259,6 +259,53 @@ INSTANTIATE_TEST_SUITE_P(Roles, DistributedKill,
                            return std::string(test.param.role).substr(5) + (test.param.attach ? "Attached" : "Spawned");
                          });
 
+// An intruder in the run's partition answers every sample with another
+// run's id, a step from the distant past, one far ahead and a duplicate:
+// every receiver drops and counts them, and the result does not change.
+TEST(Distributed, UntrustedSamplesAreDroppedCountedAndChangeNothing) {
+  const std::string run = unique_run("untrusted");
+  const std::string out = dir("untrusted");
+  qcar::ChildProcesses rogue;
+  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", "untrusted", "--seconds", "60"},
+              dir("untrusted_rogue.log"));
+  const Result r = sh(kBin + "/qcar run " + kPaper + " --run " + run + " --set run.duration=1 --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  rogue.stop_all(5.0);
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=1 --out " + dir("untrusted_sim"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("untrusted_sim") + "/timeseries.csv"));
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  for (const auto& p : summary["participants"]) {
+    if (p["name"] == "plant") continue;  // the rogue does not write applied forces
+    for (const char* reason : {"wrong_run", "duplicate", "stale", "unexpected"})
+      EXPECT_GT(p["rejected_samples"][reason].get<int>(), 0) << p["name"] << " " << reason;
+  }
+  EXPECT_GT(summary["transport"]["rejected_samples"]["wrong_run"].get<int>(), 0);
+  EXPECT_GT(summary["transport"]["rejected_samples"]["unexpected"].get<int>(), 0);
+  std::printf("rejected by the controller: %s; by the orchestrator: %s\n",
+              summary["participants"][1]["rejected_samples"].dump().c_str(),
+              summary["transport"]["rejected_samples"].dump().c_str());
+}
+
+// A NaN force command for the next step ends the run with an error that
+// names the step and the value.
+TEST(Distributed, ANonFiniteSampleAbortsTheRunNamingTheStepAndTheValue) {
+  const std::string run = unique_run("nan");
+  const std::string out = dir("nan");
+  qcar::ChildProcesses rogue;
+  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", "nan", "--seconds", "60"},
+              dir("nan_rogue.log"));
+  const Result r = sh(kBin + "/qcar run " + kPaper + " --run " + run + " --set run.duration=600 --out " + out);
+  rogue.stop_all(5.0);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  EXPECT_FALSE(summary["complete"].get<bool>());
+  const std::string error = summary["error"].get<std::string>();
+  EXPECT_NE(error.find("has a non-finite value: force_n = nan"), std::string::npos) << error;
+  EXPECT_NE(error.find("for step "), std::string::npos) << error;
+  EXPECT_LT(r.seconds, 30.0);
+}
+
 class DistributedSignal : public ::testing::TestWithParam<int> {};
 
 TEST_P(DistributedSignal, StopsEveryProcessKeepsResultsAndExitsWith128PlusSignal) {

@@ -1,0 +1,95 @@
+// qcar_rogue: a test-only intruder in a run's partition. It learns the run id
+// from the run configuration, watches the sensor and force-command topics,
+// and answers every legitimate sample with samples a receiver must not use:
+//   --mode untrusted  another run's id, a step from the distant past, a step
+//                     far ahead, and an exact duplicate (all finite, and
+//                     harmful if applied);
+//   --mode nan        a force command stamped with the next step, holding NaN.
+// It leaves when the run configuration's writer is gone or after --seconds.
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <type_traits>
+
+#include "dds/dds_support.hpp"
+#include "qcar.h"
+
+using namespace qcar::dds;
+
+int main(int argc, char** argv) {
+  std::string run, mode = "untrusted";
+  double seconds = 30;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string flag = argv[i];
+    if (flag == "--run") run = argv[i + 1];
+    else if (flag == "--mode") mode = argv[i + 1];
+    else if (flag == "--seconds") seconds = std::atof(argv[i + 1]);
+  }
+  if (run.empty() || (mode != "untrusted" && mode != "nan")) {
+    std::fprintf(stderr, "usage: qcar_rogue --run NAME [--mode untrusted|nan] [--seconds S]\n");
+    return 2;
+  }
+  Participant p(0, select_config(""), partition_for(run));
+  const dds_entity_t config = p.reader(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  const Qos lockstep = lockstep_qos();
+  const dds_entity_t sensor_topic = p.topic(&qcar_SensorSample_desc, kSensorTopic);
+  const dds_entity_t command_topic = p.topic(&qcar_ForceSample_desc, kForceCommandTopic);
+  const dds_entity_t sensor_in = p.reader(sensor_topic, lockstep.get());
+  const dds_entity_t command_in = p.reader(command_topic, lockstep.get());
+  const dds_entity_t sensor_out = p.writer(sensor_topic, lockstep.get());
+  const dds_entity_t command_out = p.writer(command_topic, lockstep.get());
+  Waiter waiter(p);
+  for (dds_entity_t r : {config, sensor_in, command_in}) waiter.attach_data(r);
+
+  // Our own samples come back to our readers: answer only the run's.
+  dds_instance_handle_t own_sensor = 0, own_command = 0;
+  dds_get_instance_handle(sensor_out, &own_sensor);
+  dds_get_instance_handle(command_out, &own_command);
+  uint64_t run_id = 0;
+  bool config_seen = false;
+  long long sent = 0;
+  const dds_time_t end = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
+  // Variants of a legitimate sample that a receiver must drop.
+  const auto answer = [&](auto sample, dds_entity_t writer) {
+    if (mode == "nan") {
+      if constexpr (std::is_same_v<decltype(sample), qcar_ForceSample>) {
+        sample.sample_step += 1;
+        sample.force_n = std::nan("");
+        dds_write(writer, &sample);
+        ++sent;
+      }
+      return;
+    }
+    auto copy = sample;
+    dds_write(writer, &copy);  // duplicate
+    copy.run_id = run_id + 1;  // another run
+    copy.sample_step = sample.sample_step + 1;
+    dds_write(writer, &copy);
+    copy.run_id = run_id;
+    copy.sample_step = -1000000;  // the distant past
+    dds_write(writer, &copy);
+    copy.sample_step = sample.sample_step + 1000;  // far ahead
+    dds_write(writer, &copy);
+    sent += 4;
+  };
+  while (dds_time() < end) {
+    waiter.wait(DDS_MSECS(100));
+    take_all<qcar_RunConfig>(config, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+      run_id = c.run_id;
+      config_seen = true;
+    });
+    if (!config_seen) continue;
+    dds_subscription_matched_status_t m;
+    dds_get_subscription_matched_status(config, &m);
+    if (m.current_count == 0) break;  // the orchestrator left: the run is over
+    take_all<qcar_SensorSample>(sensor_in, [&](const qcar_SensorSample& s, const dds_sample_info_t& info) {
+      if (s.run_id == run_id && info.publication_handle != own_sensor) answer(s, sensor_out);
+    });
+    take_all<qcar_ForceSample>(command_in, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
+      if (s.run_id == run_id && info.publication_handle != own_command) answer(s, command_out);
+    });
+  }
+  std::printf("qcar_rogue: sent %lld samples\n", sent);
+  return 0;
+}
