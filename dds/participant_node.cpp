@@ -417,6 +417,9 @@ class Node final : public Member {
 
   void act(const qcar_StepGrant& g) {
     check_grant(g);
+    // The first write checks the matches again: a stale reader (another
+    // run's process in the partition) may have counted at READY and left.
+    if (last_step_ < 0) await_matches();
     last_step_ = g.grant_step;
     const TimeNs t = g.sim_time_ns;
     switch (g.action) {

@@ -91,6 +91,12 @@ TEST(Distributed, InjectedDelayJitterAndLossEqualInProcess) {
 
 std::string unique_run(const std::string& what) { return what + "-" + std::to_string(getpid()); }
 
+// pid of the process whose command line is `program ... --run RUN ...`; 0 when none.
+pid_t find_process(const std::string& program, const std::string& run) {
+  const Result r = sh("pgrep -f -- '" + program + " .*[-]-run " + run + " ' || true");
+  return static_cast<pid_t>(std::atoi(r.output.c_str()));
+}
+
 // Starts participants of `run` by hand, as a user on other hosts would.
 void start_participants(qcar::ChildProcesses& children, const std::string& run, std::vector<std::string> roles,
                         const std::string& logs, const std::string& config_timeout, const std::string& grant_timeout) {
@@ -115,20 +121,63 @@ TEST(Distributed, AttachToParticipantsStartedSeparately) {
   EXPECT_TRUE(read(dir("attach") + "/timeseries.csv") == read(dir("attach_sim") + "/timeseries.csv"));
 }
 
-TEST(Distributed, TwoConcurrentRunsDoNotDisturbEachOther) {
-  const std::string a = kBin + "/qcar run " + kPaper + " --set controller.type=dbc --out " + dir("concurrent_a");
-  const std::string b = kBin + "/qcar run " + kPaper + " --set controller.type=passive --out " + dir("concurrent_b");
-  Result ra, rb;
-  std::thread other([&] { rb = sh(b); });
-  ra = sh(a);
-  other.join();
-  ASSERT_EQ(ra.exit_code, 0) << ra.output;
-  ASSERT_EQ(rb.exit_code, 0) << rb.output;
-  const Result sa = sh(kBin + "/qcar simulate " + kPaper + " --set controller.type=dbc --out " + dir("concurrent_sa"));
-  const Result sb =
-      sh(kBin + "/qcar simulate " + kPaper + " --set controller.type=passive --out " + dir("concurrent_sb"));
-  EXPECT_TRUE(read(dir("concurrent_a") + "/timeseries.csv") == read(dir("concurrent_sa") + "/timeseries.csv"));
-  EXPECT_TRUE(read(dir("concurrent_b") + "/timeseries.csv") == read(dir("concurrent_sb") + "/timeseries.csv"));
+// Eight runs at once in one domain, each with its own scenario: each
+// equals the same scenario run alone (in process, one after another).
+TEST(Distributed, EightConcurrentRunsEqualTheSameRunsOneByOne) {
+  const char* controllers[] = {"passive", "sfc", "dbc"};
+  std::vector<std::string> sets;
+  for (int i = 0; i < 8; ++i)
+    sets.push_back(std::string("--set run.duration=0.5 --set controller.type=") + controllers[i % 3] +
+                   " --set actuator.delay=" + std::to_string(0.030 + 0.001 * i).substr(0, 5));
+  std::vector<Result> runs(sets.size());
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < sets.size(); ++i)
+    threads.emplace_back([&, i] {
+      runs[i] = sh(kBin + "/qcar run " + kPaper + " " + sets[i] + " --out " + dir("eight_" + std::to_string(i)));
+    });
+  for (auto& t : threads) t.join();
+  for (std::size_t i = 0; i < sets.size(); ++i) {
+    ASSERT_EQ(runs[i].exit_code, 0) << sets[i] << "\n" << runs[i].output;
+    const std::string alone = dir("eight_alone_" + std::to_string(i));
+    ASSERT_EQ(sh(kBin + "/qcar simulate " + kPaper + " " + sets[i] + " --out " + alone).exit_code, 0);
+    EXPECT_TRUE(read(dir("eight_" + std::to_string(i)) + "/timeseries.csv") == read(alone + "/timeseries.csv"))
+        << "run " << i << " (" << sets[i] << ") differs from the same run alone";
+    EXPECT_EQ(deterministic(dir("eight_" + std::to_string(i))), deterministic(alone)) << sets[i];
+  }
+}
+
+// A participant left over from an earlier run of the same name (here: one
+// that hung, SIGSTOP, and wakes up while the next run starts) cannot join
+// the new run or change its result.
+TEST(Distributed, AStaleParticipantOfAnEarlierRunNeitherJoinsNorDisturbs) {
+  const std::string run = unique_run("stale");
+  qcar::ChildProcesses earlier;
+  start_participants(earlier, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, dir("stale_earlier"), "30",
+                     "30");
+  qcar::ChildProcesses first;
+  first.spawn("qcar", kBin + "/qcar",
+              {"run", kPaper, "--attach", "--run", run, "--set", "run.duration=600", "--set", "run.record_every=0",
+               "--out", dir("stale_first")},
+              dir("stale_first.log"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const pid_t stale = find_process("qcar-controller", run);
+  ASSERT_GT(stale, 0);
+  ASSERT_EQ(kill(stale, SIGSTOP), 0);
+  first.stop_all(10.0);  // the first run aborts: it lost its controller
+  EXPECT_EQ(first.exit_code("qcar"), 1);
+
+  qcar::ChildProcesses fresh;
+  start_participants(fresh, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, dir("stale_fresh"), "30", "30");
+  kill(stale, SIGCONT);  // wakes while the new run discovers its participants
+  const Result r = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --out " + dir("stale_second"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  fresh.stop_all(5.0);
+  earlier.stop_all(5.0);
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --out " + dir("stale_sim"));
+  ASSERT_EQ(sim.exit_code, 0);
+  EXPECT_TRUE(read(dir("stale_second") + "/timeseries.csv") == read(dir("stale_sim") + "/timeseries.csv"));
+  const auto summary = nlohmann::json::parse(read(dir("stale_second") + "/summary.json"));
+  for (const auto& p : summary["participants"]) EXPECT_NE(p["pid"].get<int>(), stale) << "the stale one joined";
 }
 
 // A participant that is alive but silent (it never discovered the
@@ -186,12 +235,6 @@ TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
   EXPECT_LT(seconds, 6.0) << "participants must notice the orchestrator is gone within a few seconds";
   EXPECT_THROW(participants.check_failures(), std::runtime_error) << "an orphaned participant exits with an error";
   EXPECT_NE(qcar::tail_of_file(dir("orphan_logs") + "/qcar-plant.log", 3).find("orchestrator"), std::string::npos);
-}
-
-// pid of the process whose command line is `program ... --run RUN ...`; 0 when none.
-pid_t find_process(const std::string& program, const std::string& run) {
-  const Result r = sh("pgrep -f -- '" + program + " .*[-]-run " + run + " ' || true");
-  return static_cast<pid_t>(std::atoi(r.output.c_str()));
 }
 
 struct KillCase {
