@@ -26,5 +26,15 @@
   <!-- qcar waits for acknowledgements itself where they matter. Without
        this, deleting a writer that a dead peer never acknowledged blocks
        for the default 1 s, which delays every exit after a crash. -->
-  <Internal><WriterLingerDuration>50ms</WriterLingerDuration></Internal>
+  <!-- Lab networks lose packets. Reliable samples are then recovered by
+       heartbeat and NACK; Cyclone's defaults (a 100 ms heartbeat, a 100 ms
+       NACK delay) cost a lockstep run about 400 ms per step at 20 % loss,
+       while these values cost about 5 ms (tests/integration/netns_packet_loss.sh).
+       Heartbeats are sent only while data is unacknowledged. -->
+  <Internal>
+    <WriterLingerDuration>50ms</WriterLingerDuration>
+    <HeartbeatInterval min="1ms" minsched="1ms" max="10ms">1ms</HeartbeatInterval>
+    <NackDelay>1ms</NackDelay>
+    <AutoReschedNackDelay>10ms</AutoReschedNackDelay>
+  </Internal>
 </Domain></CycloneDDS>
