@@ -349,6 +349,20 @@ TEST(Distributed, ANonFiniteSampleAbortsTheRunNamingTheStepAndTheValue) {
   EXPECT_LT(r.seconds, 30.0);
 }
 
+// CVODE fails inside the plant process: the run ends with the plant's own
+// message and the step, and what was recorded is kept.
+TEST(Distributed, AParticipantsErrorAbortsTheRunWithItsMessageAndStep) {
+  const std::string out = dir("plant_error");
+  const Result r = sh(kBin + "/qcar run " + kPaper + " --set plant.max_internal_steps=1 --out " + out);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  EXPECT_FALSE(summary["complete"].get<bool>());
+  EXPECT_NE(summary["error"].get<std::string>().find("the plant reported an error at step 0: CVode failed"),
+            std::string::npos)
+      << summary["error"];
+  EXPECT_LT(r.seconds, 10.0);
+}
+
 class DistributedSignal : public ::testing::TestWithParam<int> {};
 
 TEST_P(DistributedSignal, StopsEveryProcessKeepsResultsAndExitsWith128PlusSignal) {
