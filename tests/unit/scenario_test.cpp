@@ -111,7 +111,22 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"CellsWithoutDelay", {"actuator.delay=0", "actuator.cells=10"}, {"actuator.cells"}},
         BadInput{"CsvWithoutFile", {"road.type=csv"}, {"road.file", "needs a file"}},
         BadInput{"CsvMissing", {"road.type=csv", "road.file=/nonexistent/road.csv"}, {"road.file", "cannot open"}},
-        BadInput{"RoadClass", {"road.class=Z"}, {"road.class", "one of"}}),
+        BadInput{"RoadClass", {"road.class=Z"}, {"road.class", "one of"}},
+        BadInput{"LinkDelayNotWholeSteps", {"network.command.delay=0.0105"}, {"network.command.delay", "run.step"}},
+        BadInput{"LinkDelayBeyondBound", {"network.sensor.delay=11"}, {"network.sensor.delay", "<= 10"}},
+        BadInput{"LinkDelayBeyondMaxDelay", {"network.sensor.delay=0.5", "network.sensor.max_delay=0.2"},
+                 {"network.sensor.delay", "exceeds network.sensor.max_delay"}},
+        BadInput{"NegativeLinkDelay", {"network.command.delay=-0.001"}, {"network.command.delay", ">= 0"}},
+        BadInput{"UniformJitterBelowZero",
+                 {"network.sensor.jitter=uniform", "network.sensor.jitter_mean=0.001", "network.sensor.jitter_std=0.002"},
+                 {"network.sensor.jitter_mean", "sqrt(3)"}},
+        BadInput{"LossProbabilityAboveOne", {"network.sensor.loss_probability=1.5"},
+                 {"network.sensor.loss_probability", "<= 1"}},
+        BadInput{"UnknownLossModel", {"network.command.loss=burst"}, {"network.command.loss", "gilbert_elliott"}},
+        BadInput{"TraceMissing", {"network.sensor.trace=/nonexistent/trace.csv"},
+                 {"network.sensor.trace", "cannot open"}},
+        BadInput{"StepBeyondBound", {"run.step=2"}, {"run.step", "<= 1"}},
+        BadInput{"NegativeDamping", {"vehicle.b1=-20"}, {"vehicle.b1", ">= 0"}}),
     [](const auto& test) { return std::string(test.param.name); });
 
 TEST(Scenario, FileErrorsGiveFileAndLine) {
@@ -147,6 +162,29 @@ TEST(Scenario, CsvRoadErrorsNameFileAndLine) {
   EXPECT_NE(csv_error("one.csv", "distance,height\n0,0\n").find("at least 2 rows"), std::string::npos);
   EXPECT_NE(csv_error("text.csv", "0,0\n1,abc\n").find("text.csv:2"), std::string::npos);
   EXPECT_NE(csv_error("columns.csv", "0,0,0\n").find("expected 2"), std::string::npos);
+}
+
+// A delay trace CSV (network.<link>.trace) that cannot be used names the
+// file and the line.
+TEST(Scenario, DelayTraceErrorsNameFileAndLine) {
+  const auto trace_error = [](const std::string& name, const std::string& text, const std::string& mode) {
+    const std::string path = write_file(name, text);
+    return input_error(
+        [&] { scenario_with({"network.command.trace=" + path, "network.command.trace_mode=" + mode}); });
+  };
+  EXPECT_NE(trace_error("trace_empty.csv", "", "sequence").find("no data rows"), std::string::npos);
+  EXPECT_NE(trace_error("trace_nan.csv", "0.001\nnan\n", "sequence").find("trace_nan.csv:2"), std::string::npos);
+  EXPECT_NE(trace_error("trace_inf.csv", "0.001\ninf\n", "sequence").find("trace_inf.csv:2"), std::string::npos);
+  EXPECT_NE(trace_error("trace_negative.csv", "0.001\n-0.002\n", "sequence").find("trace_negative.csv:2: delay"),
+            std::string::npos);
+  EXPECT_NE(trace_error("trace_text.csv", "delay\nsoon\n", "sequence").find("trace_text.csv:2"), std::string::npos);
+  EXPECT_NE(trace_error("histogram_columns.csv", "0.001\n", "histogram").find("expected 2"), std::string::npos);
+  EXPECT_NE(trace_error("histogram_weight.csv", "0.001,1\n0.002,-1\n", "histogram").find("histogram_weight.csv:2"),
+            std::string::npos);
+  EXPECT_NE(trace_error("histogram_zero.csv", "0.001,0\n0.002,0\n", "histogram").find("the weights sum to zero"),
+            std::string::npos);
+  const std::string message = trace_error("trace_nan2.csv", "0.001\nnan\n", "sequence");
+  EXPECT_NE(message.find("network.command.trace"), std::string::npos) << message;
 }
 
 TEST(Scenario, CsvPathIsRelativeToTheScenarioFile) {
