@@ -7,6 +7,21 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
+option(QCAR_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(QCAR_FUZZ "Also build the libFuzzer targets of tests/fuzz (needs Clang; implies QCAR_SANITIZE)" OFF)
+if(QCAR_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "QCAR_FUZZ needs Clang (libFuzzer): configure with CC=clang CXX=clang++")
+  endif()
+  set(QCAR_SANITIZE ON)
+  # Coverage for the fuzzers in every library they call.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(QCAR_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # Every executable lands in build/bin.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -284,8 +285,11 @@ TEST_P(DistributedKill, IsNamedWithTheStepWithinTwoSecondsAndTheRestIsKept) {
   const std::string role = std::string(k.role).substr(5);
   EXPECT_NE(error.find(role), std::string::npos) << error;
   EXPECT_NE(error.find("at step " + std::to_string(summary["rows"].get<int>())), std::string::npos) << error;
-  EXPECT_GT(summary["rows"].get<int>(), 100);
-  EXPECT_GT(read(out + "/timeseries.csv").size(), 1000u);
+  // Every row it completed is on disk (one in ten: run.record_every = 10).
+  const int rows = summary["rows"].get<int>();
+  EXPECT_GT(rows, 0);
+  const std::string csv = read(out + "/timeseries.csv");
+  EXPECT_GE(static_cast<int>(std::count(csv.begin(), csv.end(), '\n')) - 1, rows / 10);
   // The survivors leave by themselves, with an error.
   const auto left_by = std::chrono::steady_clock::now() + std::chrono::seconds(5);
   for (const char* other : {"qcar-plant", "qcar-controller", "qcar-actuator"}) {

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The test suite again, built with Clang under AddressSanitizer and
+# UndefinedBehaviorSanitizer (build-sanitize/), then a bounded libFuzzer run
+# of the scenario parser, the --set parser and the CSV reader from the seed
+# corpus in tests/fuzz/corpus. .ci/run calls it after deploy/test.sh.
+#   QCAR_FUZZ_SECONDS  seconds per fuzz target (default 20)
+# A finding fails the run; its input is kept as build-sanitize/tests/fuzz/crash-*.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash deploy/install-deps.sh
+CC=clang CXX=clang++ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DQCAR_FUZZ=ON \
+  -DQCAR_FUZZ_SECONDS="${QCAR_FUZZ_SECONDS:-20}"
+cmake --build build-sanitize -j2
+# The paper test is a workload (every figure and sweep); under the
+# sanitizers it outlasts its timeout and adds no coverage the others lack.
+ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' -E '^QcarPaper\.'
+fuzz_log=build-sanitize/fuzz.log
+status=0
+ctest --test-dir build-sanitize -j2 -L fuzz -V > "$fuzz_log" 2>&1 || status=$?
+grep -E 'Done [0-9]+ runs|tests passed|Failed|ERROR: |SUMMARY: ' "$fuzz_log" || true
+[ "$status" -eq 0 ] || { echo "fuzzing found a problem: see $fuzz_log"; tail -50 "$fuzz_log"; exit 1; }
