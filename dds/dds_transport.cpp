@@ -99,17 +99,17 @@ void DdsTransport::poll() {
   take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
     if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
     sensors_.emplace(s.sample_step, from_wire(s));
-    if (s.input_latency_ns >= 0) applied_link_ns_.push_back(s.input_latency_ns);
+    if (s.input_latency_ns >= 0) applied_link_ns_.add(s.input_latency_ns);
   });
   take_all<qcar_ForceSample>(command_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
     if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
     commands_.emplace(s.sample_step, from_wire(s));
-    sensor_link_ns_.push_back(s.input_latency_ns);
+    sensor_link_ns_.add(s.input_latency_ns);
   });
   take_all<qcar_ForceSample>(applied_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
     if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
     applied_.emplace(s.sample_step, from_wire(s));
-    command_link_ns_.push_back(s.input_latency_ns);
+    command_link_ns_.add(s.input_latency_ns);
   });
   for (const auto& [role, st] : statuses_) {
     if (st.state == qcar_STATE_ERROR)
@@ -314,9 +314,9 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
     const auto it = statuses_.find(role);
     if (it != statuses_.end()) r.participants.push_back(it->second.info);
   }
-  r.link_latency = {{"sensor", latency_stats(sensor_link_ns_)},
-                    {"command", latency_stats(command_link_ns_)},
-                    {"applied", latency_stats(applied_link_ns_)}};
+  r.link_latency = {{"sensor", sensor_link_ns_.stats()},
+                    {"command", command_link_ns_.stats()},
+                    {"applied", applied_link_ns_.stats()}};
   const std::int64_t end = finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;

@@ -115,7 +115,7 @@ class DdsTransport final : public LockstepTransport {
   std::map<std::int32_t, Status> statuses_;
   std::map<std::int64_t, SensorSample> sensors_;
   std::map<std::int64_t, ForceSample> commands_, applied_;
-  std::vector<std::int64_t> sensor_link_ns_, command_link_ns_, applied_link_ns_;
+  LatencyHistogram sensor_link_ns_, command_link_ns_, applied_link_ns_;
   std::int64_t started_ns_ = 0, finished_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;

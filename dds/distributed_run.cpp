@@ -83,7 +83,9 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   }
   if (started) {
     // execute_run records its own failures; only the shutdown can still throw.
-    result.summary = execute_run(scenario, transport, recorder);
+    Progress progress(scenario.run.steps() + 1, "steps", Progress::for_stderr(request.progress_interval_s),
+                      request.progress_interval_s);
+    result.summary = execute_run(scenario, transport, recorder, &progress);
     if (result.summary.complete) {
       try {
         transport.finish();

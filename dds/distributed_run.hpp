@@ -17,6 +17,7 @@ struct RunRequest {
   DistributedOptions dds;
   bool attach = false;
   std::string out_dir;
+  double progress_interval_s = 0;  // without a terminal: a progress line this often (0: none)
 };
 
 struct DistributedResult {

@@ -5,6 +5,7 @@ add_library(qcar_orchestrator STATIC
   lockstep.cpp
   network_link.cpp
   paper.cpp
+  progress.cpp
   recorder.cpp
   simulate.cpp
   sweep.cpp

@@ -189,6 +189,11 @@ int main(int argc, char** argv) {
   runc->add_option("--step-timeout", run_request.dds.step_timeout_s, "Seconds to wait for any one reply in a step")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  runc->add_option("--progress", run_request.progress_interval_s,
+                   "Without a terminal, print a progress line (steps, rate, ETA) every SECONDS; 0: never. "
+                   "On a terminal a progress bar is always drawn")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   runc->footer(
       "Examples:\n"
       "  qcar run scenarios/paper.toml --out out/dbc\n"

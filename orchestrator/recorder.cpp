@@ -143,15 +143,38 @@ void RunRecorder::finish(const RunSummary& summary) {
   std::filesystem::rename(temp, path);
 }
 
-LatencyStats latency_stats(std::vector<std::int64_t> ns) {
+namespace {
+const double kBinRatio = std::log(1.005);
+constexpr std::size_t kLatencyBins = 5200;  // up to e^(5200 * 0.005) ns, about 190 s
+}  // namespace
+
+LatencyHistogram::LatencyHistogram() : bins_(kLatencyBins, 0) {}
+
+void LatencyHistogram::add(std::int64_t ns) {
+  const double v = static_cast<double>(std::max<std::int64_t>(ns, 1));
+  const auto bin = std::min(static_cast<std::size_t>(std::log(v) / kBinRatio), kLatencyBins - 1);
+  ++bins_[bin];
+  max_ns_ = count_ == 0 ? ns : std::max(max_ns_, ns);
+  ++count_;
+}
+
+LatencyStats LatencyHistogram::stats() const {
   LatencyStats s;
-  s.count = static_cast<std::int64_t>(ns.size());
-  if (ns.empty()) return s;
-  std::sort(ns.begin(), ns.end());
-  const auto at = [&](double q) { return static_cast<double>(ns[static_cast<std::size_t>(q * static_cast<double>(ns.size() - 1))]) / 1e3; };
+  s.count = count_;
+  if (count_ == 0) return s;
+  // The value of the sample at quantile q: the centre of its bin.
+  const auto at = [&](double q) {
+    const auto rank = static_cast<std::int64_t>(q * static_cast<double>(count_ - 1));
+    std::int64_t seen = 0;
+    for (std::size_t b = 0; b < bins_.size(); ++b) {
+      seen += bins_[b];
+      if (seen > rank) return std::exp((static_cast<double>(b) + 0.5) * kBinRatio) / 1e3;
+    }
+    return static_cast<double>(max_ns_) / 1e3;
+  };
   s.median_us = at(0.5);
-  s.p99_us = at(0.99);
-  s.max_us = static_cast<double>(ns.back()) / 1e3;
+  s.p99_us = std::min(at(0.99), static_cast<double>(max_ns_) / 1e3);
+  s.max_us = static_cast<double>(max_ns_) / 1e3;
   return s;
 }
 

@@ -35,7 +35,20 @@ struct LatencyStats {
   std::int64_t count = 0;
   double median_us = 0, p99_us = 0, max_us = 0;
 };
-LatencyStats latency_stats(std::vector<std::int64_t> samples_ns);
+
+// Latencies of a run of any length in fixed memory: logarithmic bins 0.5 %
+// wide, so the median and p99 are within 0.5 %; count and max are exact.
+// Latencies below 1 ns (clock skew between hosts) count in the first bin.
+class LatencyHistogram {
+ public:
+  LatencyHistogram();
+  void add(std::int64_t ns);
+  LatencyStats stats() const;
+
+ private:
+  std::vector<std::int64_t> bins_;
+  std::int64_t count_ = 0, max_ns_ = 0;
+};
 
 // Input samples a receiver dropped as untrusted (docs/protocol.md, "Untrusted samples").
 struct RejectedSamples {

@@ -9,16 +9,25 @@
 
 namespace qcar {
 
-RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder) {
+RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
+                       Progress* progress) {
   RunSummary summary;
   summary.stability = analyse_stability(scenario);
+  std::int64_t rows = 0;
   try {
-    run_lockstep(scenario, transport, [&](const StepRecord& row) { recorder.record(row); }, &summary.outcome);
+    run_lockstep(
+        scenario, transport,
+        [&](const StepRecord& row) {
+          recorder.record(row);
+          if (progress != nullptr) progress->update(++rows);
+        },
+        &summary.outcome);
     summary.complete = true;
   } catch (const std::exception& e) {
     summary.complete = false;
     summary.error = e.what();
   }
+  if (progress != nullptr) progress->finish(rows);
   summary.metrics = recorder.metrics();
   return summary;
 }

@@ -8,13 +8,16 @@
 
 #include "common/scenario.hpp"
 #include "orchestrator/lockstep.hpp"
+#include "orchestrator/progress.hpp"
 #include "orchestrator/recorder.hpp"
 
 namespace qcar {
 
-// The lockstep loop over any transport, each row recorded. An exception
-// from the transport ends the run as incomplete; it is not rethrown.
-RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder);
+// The lockstep loop over any transport, each row recorded (and counted in
+// `progress` when given). An exception from the transport ends the run as
+// incomplete; it is not rethrown.
+RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
+                       Progress* progress = nullptr);
 
 RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir);
 

@@ -1,5 +1,7 @@
 #include "orchestrator/sweep.hpp"
 
+#include "orchestrator/progress.hpp"
+
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -69,28 +71,6 @@ std::string result_row(const Scenario* scenario, const RunSummary* s, const std:
   row += "," + (e.count > 0 ? num(e.mean_steps() * h - to_seconds(scenario->controller.model_delay_ns)) : std::string());
   return row + "," + run_dir;
 }
-
-class ProgressBar {
- public:
-  ProgressBar(std::size_t total, bool enabled) : total_(total), enabled_(enabled), start_(clock::now()) {}
-  void update(std::size_t done) {
-    if (!enabled_) return;
-    const double elapsed = std::chrono::duration<double>(clock::now() - start_).count();
-    const double eta = done > 0 ? elapsed / static_cast<double>(done) * static_cast<double>(total_ - done) : 0.0;
-    constexpr int kWidth = 30;
-    const int filled = static_cast<int>(kWidth * done / std::max<std::size_t>(total_, 1));
-    std::fprintf(stderr, "\r[%.*s%*s] %zu/%zu  elapsed %.0f s  ETA %.0f s ", filled,
-                 "##############################", kWidth - filled, "", done, total_, elapsed, eta);
-    if (done == total_) std::fprintf(stderr, "\n");
-    std::fflush(stderr);
-  }
-
- private:
-  using clock = std::chrono::steady_clock;
-  std::size_t total_;
-  bool enabled_;
-  clock::time_point start_;
-};
 
 }  // namespace
 
@@ -165,7 +145,8 @@ SweepResult run_sweep(const SweepOptions& options, const SweepRunner& runner) {
   std::vector<int> outcome(points.size(), 0);  // 0 ok, 1 failed, 2 diverged
   std::atomic<std::size_t> next{0}, done{0};
   std::mutex progress_mutex;
-  ProgressBar bar(points.size(), options.progress);
+  Progress bar(static_cast<std::int64_t>(points.size()), "runs",
+               options.progress ? Progress::Style::kBar : Progress::Style::kNone);
   auto worker = [&] {
     for (std::size_t i = next++; i < points.size(); i = next++) {
       char name[32];
@@ -197,6 +178,7 @@ SweepResult run_sweep(const SweepOptions& options, const SweepRunner& runner) {
   std::vector<std::thread> threads;
   for (int j = 0; j < std::max(1, options.jobs); ++j) threads.emplace_back(worker);
   for (auto& t : threads) t.join();
+  bar.finish(static_cast<std::int64_t>(done));
 
   const std::string path = options.out_dir + "/sweep.csv";
   std::FILE* out = std::fopen(path.c_str(), "w");

@@ -4,6 +4,7 @@ include(GoogleTest)
 add_executable(qcar_unit_tests
   unit/actuator_test.cpp
   unit/comfort_test.cpp
+  unit/latency_test.cpp
   unit/controller_test.cpp
   unit/network_test.cpp
   unit/plant_test.cpp
@@ -57,6 +58,11 @@ add_test(NAME bench_lockstep_smoke
                  --ddsperf-seconds 2 --bin $<TARGET_FILE_DIR:qcar>)
 set_tests_properties(bench_lockstep_smoke PROPERTIES LABELS bench TIMEOUT 120 RUN_SERIAL TRUE
                      PASS_REGULAR_EXPRESSION "step / \\(hops x round trip / 2\\) \\| [0-9.]+ \\|")
+# Short smoke version of the soak test (the full one: bench/soak.sh, 1 000 000 steps).
+add_test(NAME bench_soak_smoke
+         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 20000 --interval 1 --max-slowdown 3
+                 --bin $<TARGET_FILE_DIR:qcar>)
+set_tests_properties(bench_soak_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SERIAL TRUE)
 
 add_test(NAME install_smoke
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/install_smoke.sh ${PROJECT_BINARY_DIR}
