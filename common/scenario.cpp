@@ -70,6 +70,9 @@ std::vector<KeySpec> build_base_keys() {
        kInf, false, {"lockstep", "realtime"}},
       {"run.realtime_scale", ValueType::kFloat, 1.0, "wall s per s",
        "realtime: wall-clock seconds per simulated second", 0.01, 1000},
+      {"run.security", ValueType::kString, std::string(""), "path",
+       "qcar run: DDS Security with the PKI in this directory (deploy/security/make-pki.sh), as --secure does; "
+       "relative to the scenario file; empty: off"},
       {"run.wall_clock_links", ValueType::kString, std::string("receiver"), "",
        "realtime: where the network.* models act: in the receiving participant, or in one qcar-link relay "
        "process per link that republishes each sample after its delay",
@@ -608,6 +611,7 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.record_every = r.integer("run.record_every");
   s.run.realtime = r.text("run.pacing") == "realtime";
   s.run.realtime_scale = r.number("run.realtime_scale");
+  if (!r.text("run.security").empty()) s.run.security_dir = resolved_path(values, "run.security");
   s.run.link_processes = r.text("run.wall_clock_links") == "qcar-link";
   if (s.run.link_processes && !s.run.realtime)
     fail_value(r.entry("run.wall_clock_links").origin, "run.wall_clock_links", r.entry("run.wall_clock_links").value,

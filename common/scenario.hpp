@@ -86,6 +86,7 @@ struct RunConfig {
   bool realtime;          // run.pacing = "realtime"
   double realtime_scale;  // wall seconds per simulated second
   bool link_processes;    // run.wall_clock_links = "qcar-link": relay processes apply the links
+  std::string security_dir;  // run.security, resolved; empty: off
   std::int64_t steps() const { return duration_ns / step_ns; }  // rows are 0..steps()
 };
 

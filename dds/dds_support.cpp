@@ -4,6 +4,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <cstdlib>
 
 #include "common/errors.hpp"
@@ -31,6 +34,36 @@ std::string select_config(const std::string& option) {
   if (chosen.empty()) return loopback_config_xml();
   if (chosen.front() == '<' || chosen.rfind("file://", 0) == 0) return chosen;
   return "file://" + chosen;
+}
+
+std::string secured_config(const std::string& config, const std::string& dir, const std::string& identity) {
+  if (dir.empty()) return config;
+  const std::filesystem::path base = std::filesystem::absolute(dir);
+  const auto file = [&](const std::string& name) {
+    const std::filesystem::path path = base / name;
+    if (!std::filesystem::is_regular_file(path))
+      throw InputError("DDS Security (--secure or run.security) " + dir + ": " + path.string() +
+                       " is missing (create the PKI with deploy/security/make-pki.sh " + dir + ")");
+    return "file:" + path.string();
+  };
+  const std::string security =
+      "<Security><Authentication><IdentityCertificate>" + file(identity + ".pem") +
+      "</IdentityCertificate><IdentityCA>" + file("identity_ca.pem") + "</IdentityCA><PrivateKey>" +
+      file(identity + ".key") + "</PrivateKey></Authentication><AccessControl><Governance>" +
+      file("governance.p7s") + "</Governance><PermissionsCA>" + file("permissions_ca.pem") +
+      "</PermissionsCA><Permissions>" + file("permissions_" + identity + ".p7s") +
+      "</Permissions></AccessControl></Security>";
+  std::string xml = config;
+  if (xml.rfind("file://", 0) == 0) {
+    std::ifstream in(xml.substr(7));
+    if (!in) throw InputError("cannot read the DDS configuration " + xml.substr(7));
+    std::stringstream text;
+    text << in.rdbuf();
+    xml = text.str();
+  }
+  const auto end = xml.rfind("</Domain>");
+  if (end == std::string::npos) throw InputError("the DDS configuration has no <Domain> to add Security to");
+  return xml.insert(end, security);
 }
 
 const char* step_grant_topic(int32_t role) {
@@ -84,7 +117,8 @@ Participant::Participant(dds_domainid_t domain, const std::string& config, const
   const dds_entity_t dom = dds_create_domain(domain, config.c_str());
   if (dom < 0 && dom != DDS_RETCODE_PRECONDITION_NOT_MET) {
     if (config != loopback_config_xml())
-      throw InputError("the DDS configuration " + config.substr(0, 200) +
+      throw InputError("the DDS configuration " +
+                       (config.rfind("file://", 0) == 0 ? config.substr(7) : std::string("(inline XML)")) +
                        " was refused by Cyclone DDS (its message is above): " + dds_strretcode(-dom));
     check(dom, "dds_create_domain");
   }

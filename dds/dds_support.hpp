@@ -50,6 +50,13 @@ const char* loopback_config_xml();
 // else the loopback default. A path becomes a file:// URI.
 std::string select_config(const std::string& option);
 
+// DDS Security (authentication, access control, encryption): `config`
+// (as select_config gives it) with a Security section for one identity of
+// the PKI that deploy/security/make-pki.sh writes into `dir`: "orchestrator",
+// "plant", "controller", "actuator" or "link". `dir` empty: `config`
+// unchanged. Throws InputError naming a missing file.
+std::string secured_config(const std::string& config, const std::string& dir, const std::string& identity);
+
 // Partition that isolates one run: "qcar.<run name>".
 std::string partition_for(const std::string& run_name);
 

@@ -44,7 +44,10 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       on_wake_(std::move(on_wake)),
       roles_(roles_of(scenario)),
       run_id_(fresh_run_id()),
-      participant_(options.domain, select_config(options.dds_config), partition_for(options.run_name)),
+      participant_(options.domain,
+                   secured_config(select_config(options.dds_config), options.security_dir,
+                                  identity_of(qcar_ROLE_ORCHESTRATOR)),
+                   partition_for(options.run_name)),
       waiter_(participant_),
       guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
   const Qos lockstep = lockstep_qos();

@@ -42,6 +42,7 @@ struct DistributedOptions {
   std::string dds_config;  // empty: $QCAR_DDS_CONFIG or the loopback default
   double discovery_timeout_s = 10;
   double step_timeout_s = 10;
+  std::string security_dir;  // --secure: DDS Security with this PKI; empty: off
 };
 
 class DdsTransport final : public LockstepTransport {

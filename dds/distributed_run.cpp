@@ -39,6 +39,10 @@ void start_participants(ChildProcesses& children, const RunRequest& request, boo
     args.push_back("--dds-config");
     args.push_back(request.dds.dds_config);
   }
+  if (!request.dds.security_dir.empty()) {
+    args.push_back("--secure");
+    args.push_back(std::filesystem::absolute(request.dds.security_dir).string());
+  }
   for (const char* role : {"plant", "controller", "actuator"}) {
     const std::string name = std::string("qcar-") + role;
     children.spawn(name, bin + "/" + name, args, logs + "/" + name + ".log");

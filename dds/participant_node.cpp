@@ -31,6 +31,7 @@ struct NodeOptions {
   std::string dds_config;
   double config_timeout_s = 30;
   double grant_timeout_s = 120;
+  std::string security_dir;  // --secure: DDS Security with this PKI
 };
 
 class Interrupted : public std::runtime_error {
@@ -90,7 +91,9 @@ class Member {
   Member(int32_t role, const NodeOptions& options)
       : role_(role),
         options_(options),
-        participant_(options.domain, select_config(options.dds_config), partition_for(options.run_name)),
+        participant_(options.domain,
+                     secured_config(select_config(options.dds_config), options.security_dir, identity_of(role)),
+                     partition_for(options.run_name)),
         waiter_(participant_),
         guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
     config_reader_ = participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic),
@@ -608,6 +611,10 @@ void add_common_options(CLI::App& app, NodeOptions& options) {
   app.add_option("--grant-timeout", options.grant_timeout_s, "Seconds without a step grant before giving up")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--secure", options.security_dir,
+                 "DDS Security: authenticate, access-control and encrypt with the PKI in DIR "
+                 "(deploy/security/make-pki.sh DIR)")
+      ->option_text("DIR");
 }
 
 int run_member(const std::string& name, const std::function<std::unique_ptr<Member>()>& make) {

@@ -59,6 +59,16 @@ inline const char* role_name(int32_t role) {
   return "unknown";
 }
 
+// The DDS Security identity a role runs as (deploy/security/make-pki.sh).
+inline std::string identity_of(int32_t role) {
+  switch (role) {
+    case qcar_ROLE_ORCHESTRATOR: return "orchestrator";
+    case qcar_ROLE_SENSOR_LINK:
+    case qcar_ROLE_COMMAND_LINK: return "link";
+  }
+  return role_name(role);
+}
+
 // The command line that plays a role, for messages about who is missing.
 inline std::string role_program(int32_t role) {
   switch (role) {

@@ -11,7 +11,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   iproute2 tcpdump iptables libnetfilter-queue-dev
   python3 python3-matplotlib python3-numpy
-  clang libclang-rt-dev
+  clang libclang-rt-dev openssl
 )
 
 missing=()

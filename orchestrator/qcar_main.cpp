@@ -50,6 +50,7 @@ int simulate(const ScenarioArgs& args, const std::string& out_dir) {
 
 int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
   const qcar::Scenario scenario = qcar::load_scenario(args.path, args.overrides);
+  if (request.dds.security_dir.empty()) request.dds.security_dir = scenario.run.security_dir;  // run.security
   const auto result = qcar::dds::run_distributed(scenario, request);
   std::cout << qcar::human_summary(scenario, result.summary);
   if (const auto& d = result.summary.distributed) {
@@ -189,6 +190,10 @@ int main(int argc, char** argv) {
   runc->add_option("--step-timeout", run_request.dds.step_timeout_s, "Seconds to wait for any one reply in a step")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  runc->add_option("--secure", run_request.dds.security_dir,
+                   "DDS Security: authenticate, access-control and encrypt every participant with the PKI in DIR "
+                   "(deploy/security/make-pki.sh DIR)")
+      ->option_text("DIR");
   runc->add_option("--progress", run_request.progress_interval_s,
                    "Without a terminal, print a progress line (steps, rate, ETA) every SECONDS; 0: never. "
                    "On a terminal a progress bar is always drawn")

@@ -44,7 +44,8 @@ set(QCAR_ROOT_TESTS
   netns_multihost ${PROJECT_SOURCE_DIR}/deploy/netns-multihost.sh
   loopback_only ${CMAKE_CURRENT_SOURCE_DIR}/integration/loopback_only.sh
   netns_packet_delay ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_delay.sh
-  netns_packet_loss ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_loss.sh)
+  netns_packet_loss ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_loss.sh
+  dds_security ${CMAKE_CURRENT_SOURCE_DIR}/integration/security.sh)
 while(QCAR_ROOT_TESTS)
   list(POP_FRONT QCAR_ROOT_TESTS name script)
   add_test(NAME ${name}

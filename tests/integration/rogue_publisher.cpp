@@ -6,6 +6,7 @@
 //                     harmful if applied);
 //   --mode nan        a force command stamped with the next step, holding NaN.
 // It leaves when the run configuration's writer is gone or after --seconds.
+// With --secure DIR --identity ROLE it joins with that role's credentials.
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -18,27 +19,38 @@
 using namespace qcar::dds;
 
 int main(int argc, char** argv) {
-  std::string run, mode = "untrusted";
+  std::string run, mode = "untrusted", secure, identity = "controller";
   double seconds = 30;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string flag = argv[i];
     if (flag == "--run") run = argv[i + 1];
     else if (flag == "--mode") mode = argv[i + 1];
     else if (flag == "--seconds") seconds = std::atof(argv[i + 1]);
+    else if (flag == "--secure") secure = argv[i + 1];      // a PKI directory: join with credentials
+    else if (flag == "--identity") identity = argv[i + 1];  // ... as this role
   }
   if (run.empty() || (mode != "untrusted" && mode != "nan")) {
-    std::fprintf(stderr, "usage: qcar_rogue --run NAME [--mode untrusted|nan] [--seconds S]\n");
+    std::fprintf(stderr,
+                 "usage: qcar_rogue --run NAME [--mode untrusted|nan] [--seconds S] [--secure DIR --identity ROLE]\n");
     return 2;
   }
-  Participant p(0, select_config(""), partition_for(run));
-  const dds_entity_t config = p.reader(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  Participant p(0, secured_config(select_config(""), secure, identity), partition_for(run));
   const Qos lockstep = lockstep_qos();
-  const dds_entity_t sensor_topic = p.topic(&qcar_SensorSample_desc, kSensorTopic);
-  const dds_entity_t command_topic = p.topic(&qcar_ForceSample_desc, kForceCommandTopic);
+  // The writers first: with credentials of another role, access control
+  // refuses them (exit 3, with Cyclone's reason).
+  dds_entity_t sensor_topic = 0, command_topic = 0, command_out = 0, sensor_out = 0;
+  try {
+    command_topic = p.topic(&qcar_ForceSample_desc, kForceCommandTopic);
+    command_out = p.writer(command_topic, lockstep.get());
+    sensor_topic = p.topic(&qcar_SensorSample_desc, kSensorTopic);
+    sensor_out = p.writer(sensor_topic, lockstep.get());
+  } catch (const DdsError& e) {
+    std::printf("qcar_rogue: cannot write: %s\n", e.what());
+    return 3;
+  }
+  const dds_entity_t config = p.reader(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
   const dds_entity_t sensor_in = p.reader(sensor_topic, lockstep.get());
   const dds_entity_t command_in = p.reader(command_topic, lockstep.get());
-  const dds_entity_t sensor_out = p.writer(sensor_topic, lockstep.get());
-  const dds_entity_t command_out = p.writer(command_topic, lockstep.get());
   Waiter waiter(p);
   for (dds_entity_t r : {config, sensor_in, command_in}) waiter.attach_data(r);
 

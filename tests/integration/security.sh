@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# DDS Security (Cyclone's authentication, access-control and cryptography
+# plugins), with a PKI made by deploy/security/make-pki.sh:
+#   1. a secured run gives the same result as an unsecured one;
+#   2. an intruder without credentials, writing NaN force commands into the
+#      run, changes nothing;
+#   3. a process with valid credentials of another role (the actuator's)
+#      cannot write force commands;
+#   4. the traffic is encrypted: a loopback capture of the secured run holds
+#      neither the scenario text nor a state value, which the unsecured
+#      run's capture does hold.
+# Needs openssl; the capture needs root and tcpdump (skipped without).
+set -euo pipefail
+bin=$1 source_dir=$2 work=$3
+command -v openssl >/dev/null || { echo "skip: needs openssl"; exit 77; }
+rm -rf "$work" && mkdir -p "$work"
+paper="$source_dir/scenarios/paper.toml"
+bash "$source_dir/deploy/security/make-pki.sh" "$work/pki" > /dev/null
+capture=0
+[ "$(id -u)" -eq 0 ] && command -v tcpdump >/dev/null && capture=1
+tcpdump_pid=
+stop_capture() { [ -n "$tcpdump_pid" ] && { kill "$tcpdump_pid" 2>/dev/null || true; wait "$tcpdump_pid" 2>/dev/null || true; }; tcpdump_pid=; }
+trap 'stop_capture; kill $(jobs -p) 2>/dev/null || true' EXIT
+start_capture() {
+  [ "$capture" -eq 1 ] || return 0
+  timeout 120 tcpdump -i lo -n -U -w "$1" udp portrange 7400-7700 > /dev/null 2>&1 & tcpdump_pid=$!
+  sleep 1  # tcpdump needs a moment to attach
+}
+
+"$bin/qcar" simulate "$paper" --set run.duration=0.5 --out "$work/sim" > /dev/null
+
+start_capture "$work/plain.pcap"
+timeout 60 "$bin/qcar" run "$paper" --set run.duration=0.5 --out "$work/plain" > /dev/null
+stop_capture
+
+# 1 and 2: the secured run, with an intruder lacking credentials.
+run="secure-$$"
+timeout 60 "$bin/qcar_rogue" --run "$run" --mode nan --seconds 8 > "$work/rogue.log" 2>&1 & rogue=$!
+start_capture "$work/secure.pcap"
+timeout 60 "$bin/qcar" run "$paper" --secure "$work/pki" --run "$run" --set run.duration=0.5 --out "$work/secure" \
+  > "$work/secure.log" 2>&1 || { cat "$work/secure.log"; exit 1; }
+stop_capture
+wait "$rogue"  # it gives up after its 8 s and reports what it sent
+cmp "$work/secure/timeseries.csv" "$work/sim/timeseries.csv"
+echo "1. the secured run equals the unsecured one byte for byte"
+grep -q "sent 0 samples" "$work/rogue.log" || { echo "the intruder without credentials matched the run:"; cat "$work/rogue.log"; exit 1; }
+echo "2. an intruder without credentials never matched the secured run (it sent nothing) and changed nothing"
+
+# 3: valid credentials, wrong role.
+set +e
+"$bin/qcar_rogue" --run "$run" --secure "$work/pki" --identity actuator --seconds 2 > "$work/wrong_role.log" 2>&1
+status=$?
+set -e
+[ "$status" -eq 3 ] && grep -q "dds_create_writer failed: Not Allowed By Security" "$work/wrong_role.log" ||
+  { echo "the actuator's credentials could write force commands (exit $status):"; cat "$work/wrong_role.log"; exit 1; }
+echo "3. the actuator's credentials cannot write force commands ($(cat "$work/wrong_role.log"))"
+
+# 4: encryption.
+if [ "$capture" -eq 1 ]; then
+  /usr/bin/python3 - "$work" <<'PY'
+import csv, struct, sys
+work = sys.argv[1]
+rows = list(csv.DictReader(open(f"{work}/sim/timeseries.csv")))
+row = max(rows, key=lambda r: abs(float(r["body_disp"])))  # a value no other field shares by chance
+value = float(row["body_disp"])
+needles = {"the scenario text": b"model_delay", f"a state value (body_disp = {value!r})": struct.pack("<d", value)}
+plain, secure = open(f"{work}/plain.pcap", "rb").read(), open(f"{work}/secure.pcap", "rb").read()
+if len(secure) < 10000:
+    sys.exit(f"the secured run's capture is only {len(secure)} bytes: nothing was captured")
+for what, needle in needles.items():
+    if needle not in plain:
+        sys.exit(f"the unsecured capture lacks {what}: the check could not fail")
+    if needle in secure:
+        sys.exit(f"the secured capture holds {what} in plaintext")
+print(f"4. traffic is encrypted: the scenario text and a state value are in the unsecured capture "
+      f"({len(plain)} bytes) and not in the secured one ({len(secure)} bytes)")
+PY
+else
+  echo "4. skipped: the capture needs root and tcpdump"
+fi
