@@ -98,6 +98,16 @@ pid_t find_process(const std::string& program, const std::string& run) {
   return static_cast<pid_t>(std::atoi(r.output.c_str()));
 }
 
+// A 600 s attached run of `run` in the background (stopped by the test),
+// its log in `log`.
+void spawn_long_attached_run(qcar::ChildProcesses& orchestrator, const std::string& run, const std::string& out,
+                             const std::string& log) {
+  orchestrator.spawn("qcar", kBin + "/qcar",
+                     {"run", kPaper, "--attach", "--run", run, "--set", "run.duration=600", "--set",
+                      "run.record_every=0", "--out", out},
+                     log);
+}
+
 // Starts participants of `run` by hand, as a user on other hosts would.
 void start_participants(qcar::ChildProcesses& children, const std::string& run, std::vector<std::string> roles,
                         const std::string& logs, const std::string& config_timeout, const std::string& grant_timeout) {
@@ -156,10 +166,7 @@ TEST(Distributed, AStaleParticipantOfAnEarlierRunNeitherJoinsNorDisturbs) {
   start_participants(earlier, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, dir("stale_earlier"), "30",
                      "30");
   qcar::ChildProcesses first;
-  first.spawn("qcar", kBin + "/qcar",
-              {"run", kPaper, "--attach", "--run", run, "--set", "run.duration=600", "--set", "run.record_every=0",
-               "--out", dir("stale_first")},
-              dir("stale_first.log"));
+  spawn_long_attached_run(first, run, dir("stale_first"), dir("stale_first.log"));
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   const pid_t stale = find_process("qcar-controller", run);
   ASSERT_GT(stale, 0);
@@ -223,10 +230,7 @@ TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
   start_participants(participants, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, dir("orphan_logs"), "30",
                      "60");
   qcar::ChildProcesses orchestrator;
-  orchestrator.spawn("qcar", kBin + "/qcar",
-                     {"run", kPaper, "--attach", "--run", run, "--set", "run.duration=600", "--set",
-                      "run.record_every=0", "--out", dir("orphan")},
-                     dir("orphan_logs") + "/qcar.log");
+  spawn_long_attached_run(orchestrator, run, dir("orphan"), dir("orphan_logs") + "/qcar.log");
   // Let the run get going, then kill the orchestrator without warning.
   std::this_thread::sleep_for(std::chrono::seconds(2));
   const auto killed = std::chrono::steady_clock::now();
