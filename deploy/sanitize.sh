@@ -11,9 +11,11 @@ bash deploy/install-deps.sh
 CC=clang CXX=clang++ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DQCAR_FUZZ=ON \
   -DQCAR_FUZZ_SECONDS="${QCAR_FUZZ_SECONDS:-20}"
 cmake --build build-sanitize -j2
-# The paper test is a workload (every figure and sweep); under the
-# sanitizers it outlasts its timeout and adds no coverage the others lack.
-ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' -E '^QcarPaper\.'
+# Left out: the paper test, a workload (every figure and sweep) that under
+# the sanitizers outlasts its timeout and adds no coverage the others lack;
+# and the soak smoke, whose memory bound ASan's quarantine makes meaningless.
+ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' \
+  -E '^(QcarPaper\.|bench_soak_smoke$)'
 fuzz_log=build-sanitize/fuzz.log
 status=0
 ctest --test-dir build-sanitize -j2 -L fuzz -V > "$fuzz_log" 2>&1 || status=$?
