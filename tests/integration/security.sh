@@ -7,8 +7,8 @@
 #   3. a process with valid credentials of another role (the actuator's)
 #      cannot write force commands;
 #   4. the traffic is encrypted: a loopback capture of the secured run holds
-#      neither the scenario text nor a state value, which the unsecured
-#      run's capture does hold.
+#      no state value and no scenario text; the unsecured run's capture
+#      holds most state values.
 # Needs openssl; the capture needs root and tcpdump (skipped without).
 set -euo pipefail
 bin=$1 source_dir=$2 work=$3
@@ -61,19 +61,22 @@ if [ "$capture" -eq 1 ]; then
 import csv, struct, sys
 work = sys.argv[1]
 rows = list(csv.DictReader(open(f"{work}/sim/timeseries.csv")))
-row = max(rows, key=lambda r: abs(float(r["body_disp"])))  # a value no other field shares by chance
-value = float(row["body_disp"])
-needles = {"the scenario text": b"model_delay", f"a state value (body_disp = {value!r})": struct.pack("<d", value)}
+# Many state values, so that packets tcpdump misses under load cannot decide
+# the check: each sensor sample carries body_disp as a little-endian double.
+values = sorted({float(r["body_disp"]) for r in rows if abs(float(r["body_disp"])) > 1e-4})
+states = [struct.pack("<d", v) for v in values]
 plain, secure = open(f"{work}/plain.pcap", "rb").read(), open(f"{work}/secure.pcap", "rb").read()
 if len(secure) < 10000:
     sys.exit(f"the secured run's capture is only {len(secure)} bytes: nothing was captured")
-for what, needle in needles.items():
-    if needle not in plain:
-        sys.exit(f"the unsecured capture lacks {what}: the check could not fail")
-    if needle in secure:
-        sys.exit(f"the secured capture holds {what} in plaintext")
-print(f"4. traffic is encrypted: the scenario text and a state value are in the unsecured capture "
-      f"({len(plain)} bytes) and not in the secured one ({len(secure)} bytes)")
+in_plain = sum(n in plain for n in states)
+in_secure = sum(n in secure for n in states)
+# (Topic names are no test: the intruder's own announcements are plaintext.)
+if in_plain < len(states) // 2:
+    sys.exit(f"the unsecured capture holds only {in_plain} of {len(states)} state values: the check could not fail")
+if in_secure > 0 or b"model_delay" in secure:
+    sys.exit(f"the secured capture holds plaintext: {in_secure} state values, scenario text {b'model_delay' in secure}")
+print(f"4. traffic is encrypted: the unsecured capture ({len(plain)} bytes) holds {in_plain} of {len(states)} "
+      f"state values; the secured one ({len(secure)} bytes) holds none, nor the scenario text")
 PY
 else
   echo "4. skipped: the capture needs root and tcpdump"
