@@ -155,6 +155,16 @@ void Waiter::attach_data(dds_entity_t reader) {
   check(dds_waitset_attach(waitset_, cond, cond), "dds_waitset_attach");
 }
 
+void Waiter::detach_data(dds_entity_t reader) {
+  for (auto it = conditions_.begin(); it != conditions_.end(); ++it) {
+    if (dds_get_parent(*it) != reader) continue;
+    check(dds_waitset_detach(waitset_, *it), "dds_waitset_detach");
+    dds_delete(*it);
+    conditions_.erase(it);
+    return;
+  }
+}
+
 void Waiter::attach_status(dds_entity_t entity, uint32_t mask) {
   check(dds_set_status_mask(entity, mask), "dds_set_status_mask");
   check(dds_waitset_attach(waitset_, entity, entity), "dds_waitset_attach");

@@ -98,6 +98,7 @@ class Waiter {
   Waiter& operator=(const Waiter&) = delete;
 
   void attach_data(dds_entity_t reader);                      // any sample state
+  void detach_data(dds_entity_t reader);                      // what attach_data(reader) attached
   void attach_status(dds_entity_t entity, uint32_t mask);     // e.g. DDS_SUBSCRIPTION_MATCHED_STATUS
   void attach_guard(dds_entity_t guard);
   // Blocks until something triggers or the relative timeout passes; returns

@@ -143,9 +143,6 @@ class Member {
     const dds_time_t until = announcing_ ? std::min(deadline, next_announcement_) : deadline;
     if (now < until) waiter_.wait(until - now);
     if (announcing_ && dds_time() >= next_announcement_) report(announced_state_, "");
-    // The orchestrator repeats the configuration until everyone has joined:
-    // an untaken repeat would keep the waitset triggered.
-    if (scenario_) take_all<qcar_RunConfig>(config_reader_, [](const qcar_RunConfig&, const dds_sample_info_t&) {});
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw Interrupted(terminating_signal());
@@ -171,6 +168,9 @@ class Member {
                     options_.config_timeout_s, options_.run_name.c_str());
       wait_until(deadline, what);
     }
+    // The orchestrator repeats the configuration until everyone has joined:
+    // the repeats must not wake us (keep-last 1 holds at most one of them).
+    waiter_.detach_data(config_reader_);
     ScenarioValues values;
     load_toml_text(values, *toml, "run configuration");
     scenario_ = std::make_unique<Scenario>(resolve(values));
