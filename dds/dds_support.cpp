@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <sstream>
 #include <cstdlib>
 
@@ -111,7 +113,15 @@ Qos partition_qos(const std::string& partition) {
   return q;
 }
 
-Participant::Participant(dds_domainid_t domain, const std::string& config, const std::string& partition) {
+namespace {
+
+// One domain per id and process, created with the first participant's
+// configuration and deleted when its last participant is gone.
+std::shared_ptr<dds_entity_t> acquire_domain(dds_domainid_t domain, const std::string& config) {
+  static std::mutex mutex;
+  static std::map<dds_domainid_t, std::weak_ptr<dds_entity_t>> domains;
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (auto existing = domains[domain].lock()) return existing;
   // Creating the domain with an explicit configuration, before the first
   // participant, takes precedence over CYCLONEDDS_URI.
   const dds_entity_t dom = dds_create_domain(domain, config.c_str());
@@ -122,6 +132,19 @@ Participant::Participant(dds_domainid_t domain, const std::string& config, const
                        " was refused by Cyclone DDS (its message is above): " + dds_strretcode(-dom));
     check(dom, "dds_create_domain");
   }
+  // PRECONDITION_NOT_MET: someone else created it; it is theirs to delete.
+  std::shared_ptr<dds_entity_t> handle(new dds_entity_t(dom > 0 ? dom : 0), [](dds_entity_t* h) {
+    if (*h > 0) dds_delete(*h);
+    delete h;
+  });
+  domains[domain] = handle;
+  return handle;
+}
+
+}  // namespace
+
+Participant::Participant(dds_domainid_t domain, const std::string& config, const std::string& partition)
+    : domain_(acquire_domain(domain, config)) {
   participant_ = check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant");
   const Qos part = partition_qos(partition);
   publisher_ = check(dds_create_publisher(participant_, part.get(), nullptr), "dds_create_publisher");

@@ -84,6 +84,10 @@ class Participant {
   dds_entity_t reader(dds_entity_t topic, const dds_qos_t* qos);
 
  private:
+  // The domain this process created, shared by its participants and deleted
+  // with the last: left to Cyclone's exit handler, its teardown crashed now
+  // and then in the "gc" thread.
+  std::shared_ptr<dds_entity_t> domain_;
   dds_entity_t participant_ = 0;
   dds_entity_t publisher_ = 0;
   dds_entity_t subscriber_ = 0;

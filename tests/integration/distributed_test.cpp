@@ -310,19 +310,43 @@ INSTANTIATE_TEST_SUITE_P(Roles, DistributedKill,
                            return std::string(test.param.role).substr(5) + (test.param.attach ? "Attached" : "Spawned");
                          });
 
+// Waits (bounded) until the file holds `text`.
+bool wait_for_text(const std::string& path, const std::string& text, double seconds) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < until) {
+    if (read(path).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
+// The intruder joins once the run steps (its progress lines show): its
+// readers must not count as the protocol's readers at start-up, which
+// checks matched counts, not identities (see the notes on issue #5).
+void start_intruder_once_running(qcar::ChildProcesses& orchestrator, qcar::ChildProcesses& rogue,
+                                 const std::string& run, const std::string& mode, const std::string& out,
+                                 const std::string& duration) {
+  orchestrator.spawn("qcar", kBin + "/qcar",
+                     {"run", kPaper, "--run", run, "--set", "run.duration=" + duration, "--progress", "0.05",
+                      "--out", out},
+                     out + "_qcar.log");
+  ASSERT_TRUE(wait_for_text(out + "_qcar.log", "progress:", 30)) << read(out + "_qcar.log");
+  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", mode, "--seconds", "60"},
+              out + "_rogue.log");
+}
+
 // An intruder in the run's partition answers every sample with another
 // run's id, a step from the distant past, one far ahead and a duplicate:
 // every receiver drops and counts them, and the result does not change.
 TEST(Distributed, UntrustedSamplesAreDroppedCountedAndChangeNothing) {
   const std::string run = unique_run("untrusted");
   const std::string out = dir("untrusted");
-  qcar::ChildProcesses rogue;
-  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", "untrusted", "--seconds", "60"},
-              dir("untrusted_rogue.log"));
-  const Result r = sh(kBin + "/qcar run " + kPaper + " --run " + run + " --set run.duration=1 --out " + out);
-  ASSERT_EQ(r.exit_code, 0) << r.output;
+  qcar::ChildProcesses orchestrator, rogue;
+  start_intruder_once_running(orchestrator, rogue, run, "untrusted", out, "10");
+  orchestrator.stop_all(60.0);
   rogue.stop_all(5.0);
-  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=1 --out " + dir("untrusted_sim"));
+  ASSERT_EQ(orchestrator.exit_code("qcar"), 0) << read(out + "_qcar.log");
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=10 --out " + dir("untrusted_sim"));
   ASSERT_EQ(sim.exit_code, 0) << sim.output;
   EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("untrusted_sim") + "/timeseries.csv"));
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
@@ -343,18 +367,16 @@ TEST(Distributed, UntrustedSamplesAreDroppedCountedAndChangeNothing) {
 TEST(Distributed, ANonFiniteSampleAbortsTheRunNamingTheStepAndTheValue) {
   const std::string run = unique_run("nan");
   const std::string out = dir("nan");
-  qcar::ChildProcesses rogue;
-  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", "nan", "--seconds", "60"},
-              dir("nan_rogue.log"));
-  const Result r = sh(kBin + "/qcar run " + kPaper + " --run " + run + " --set run.duration=600 --out " + out);
+  qcar::ChildProcesses orchestrator, rogue;
+  start_intruder_once_running(orchestrator, rogue, run, "nan", out, "600");
+  orchestrator.stop_all(30.0);
   rogue.stop_all(5.0);
-  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_EQ(orchestrator.exit_code("qcar"), 1) << read(out + "_qcar.log");
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
   EXPECT_FALSE(summary["complete"].get<bool>());
   const std::string error = summary["error"].get<std::string>();
   EXPECT_NE(error.find("has a non-finite value: force_n = nan"), std::string::npos) << error;
   EXPECT_NE(error.find("for step "), std::string::npos) << error;
-  EXPECT_LT(r.seconds, 30.0);
 }
 
 // CVODE fails inside the plant process: the run ends with the plant's own
