@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include "dds/signals.hpp"
@@ -143,10 +144,9 @@ void DdsTransport::poll() {
 // an earlier step may still come and is not used.
 template <typename Wire, typename Sample>
 bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer) {
-  if (s.run_id != run_id_) return ++rejected_.wrong_run, false;
-  if (received.count(s.sample_step) > 0) return ++rejected_.duplicate, false;
-  if (s.sample_step < current_step_ && !scenario_.run.realtime) return ++rejected_.stale, false;
-  if (s.sample_step > current_step_) return ++rejected_.unexpected, false;
+  const std::int64_t oldest = scenario_.run.realtime ? std::numeric_limits<std::int64_t>::min() : current_step_;
+  if (!rejected_.admit(s.run_id == run_id_, received.count(s.sample_step) > 0, s.sample_step, oldest, current_step_))
+    return false;
   const std::string bad = first_non_finite(s);
   if (!bad.empty())
     throw RunAborted(std::string("a sample on the ") + role_name(producer) + "'s output topic for step " +

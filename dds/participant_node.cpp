@@ -177,17 +177,6 @@ class Member {
     log("joined run '%s' (run id %llu)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
   }
 
-  // Whether an input sample of run `run_id` stamped `step` may be used:
-  // what may not is dropped and counted (docs/protocol.md, "Untrusted
-  // samples").
-  bool admit(uint64_t run_id, int64_t step, bool already_have, int64_t oldest_usable, int64_t newest_possible) {
-    if (run_id != run_id_) return ++rejected_.wrong_run, false;
-    if (already_have) return ++rejected_.duplicate, false;
-    if (step < oldest_usable) return ++rejected_.stale, false;
-    if (step > newest_possible) return ++rejected_.unexpected, false;
-    return true;
-  }
-
   // A sample with a non-finite value ends the run with an error naming it.
   template <typename Wire>
   static void require_finite(const Wire& sample, const char* what) {
@@ -349,8 +338,9 @@ class Node final : public Member {
     const int64_t oldest = last_step_ + 1 - retention_steps_;
     const int64_t newest = scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 1;
     const auto take = [&](auto& buffer, const auto& s) {
-      if (!admit(s.run_id, s.sample_step, buffer.count(s.sample_step) > 0 || s.sample_step == held_step_, oldest,
-                 newest))
+      // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
+      if (!rejected_.admit(s.run_id == run_id_, buffer.count(s.sample_step) > 0 || s.sample_step == held_step_,
+                           s.sample_step, oldest, newest))
         return;
       require_finite(s, "a received sample");
       if (const auto at = arrival(now)) buffer[s.sample_step] = {from_wire(s), now - s.send_time_ns, *at};
