@@ -46,6 +46,7 @@ add_subdirectory(controller)
 add_subdirectory(orchestrator)
 add_subdirectory(dds)
 add_subdirectory(deploy/netdelay)
+add_subdirectory(bench)
 
 if(QCAR_BUILD_TESTS)
   enable_testing()

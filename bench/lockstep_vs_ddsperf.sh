@@ -39,14 +39,20 @@ import json, statistics, sys
 work, repeats, rtt, duration = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
 runs = [json.load(open(f"{work}/run{r}/summary.json")) for r in range(1, repeats + 1)]
 step = statistics.median(r["transport"]["wall_time_per_step_us"] for r in runs)
-hops = 6  # critical path per step, docs/protocol.md
+step_p99 = statistics.median(r["transport"]["step_time_us"]["p99"] for r in runs)
+step_median = statistics.median(r["transport"]["step_time_us"]["median"] for r in runs)
+# Critical path per step (docs/protocol.md, "The orchestrator, per step"):
+# sensor -> controller, command -> actuator, applied force -> plant. The
+# grants travel ahead of the steps and the orchestrator's copies are off it.
+hops = 3
 print(f"lockstep step cost, paper scenario, {duration} s at 1 ms, median of {repeats} run(s)")
 print(f"| quantity | value |")
 print(f"|---|---|")
 print(f"| wall time per step | {step:.1f} us |")
+print(f"| per-step time median / p99 (plant's clock) | {step_median:.1f} / {step_p99:.1f} us |")
 print(f"| ddsperf round trip (median) | {rtt:.1f} us |")
 print(f"| step / round trip | {step / rtt:.2f} |")
-print(f"| one-way hops per step | {hops} |")
+print(f"| one-way hops per step (critical path) | {hops} |")
 print(f"| step / (hops x round trip / 2) | {step / (hops * rtt / 2):.2f} |")
 for link in ("sensor", "command", "applied"):
     l = runs[0]["transport"]["latency_us"][link]

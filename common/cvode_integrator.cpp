@@ -71,6 +71,8 @@ struct CvodeIntegrator::Impl {
   std::unique_ptr<void, CvodeDeleter> memory;
   CallbackData data;
   Eigen::Index n = 0;
+  realtype initial_step = 0;  // CVODE's own estimate for the first interval; 0: none yet
+  CvodeStatistics statistics;
 };
 
 CvodeIntegrator::CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSettings& settings)
@@ -107,9 +109,20 @@ void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t
   std::copy(x, x + m.n, y);
   check_flag(CVodeReInit(mem, t0, m.state.get()), "CVodeReInit");
   check_flag(CVodeSetStopTime(mem, t1), "CVodeSetStopTime");
+  if (m.initial_step > 0) check_flag(CVodeSetInitStep(mem, m.initial_step), "CVodeSetInitStep");
   realtype reached = t0;
   check_flag(CVode(mem, t1, m.state.get(), &reached, CV_NORMAL), "CVode");
   std::copy(y, y + m.n, x);
+  // The counters restart at every CVodeReInit.
+  long steps = 0, rhs_evals = 0;
+  CVodeGetNumSteps(mem, &steps);
+  CVodeGetNumRhsEvals(mem, &rhs_evals);
+  if (m.initial_step == 0) CVodeGetActualInitStep(mem, &m.initial_step);
+  ++m.statistics.intervals;
+  m.statistics.steps += steps;
+  m.statistics.rhs_evals += rhs_evals;
 }
+
+const CvodeStatistics& CvodeIntegrator::statistics() const { return impl_->statistics; }
 
 }  // namespace qcar

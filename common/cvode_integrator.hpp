@@ -24,6 +24,13 @@ struct CvodeSettings {
   long max_internal_steps = 100000;
 };
 
+// Work done so far, summed over integrate() calls.
+struct CvodeStatistics {
+  long intervals = 0;   // integrate() calls
+  long steps = 0;       // internal steps
+  long rhs_evals = 0;   // right-hand-side evaluations
+};
+
 class CvodeIntegrator {
  public:
   CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSettings& settings);
@@ -32,7 +39,11 @@ class CvodeIntegrator {
   CvodeIntegrator& operator=(const CvodeIntegrator&) = delete;
 
   // Advances x (in/out, length n) from t0 to t1 under rhs.
+  // The intervals are alike: every one starts with the initial step CVODE
+  // estimated for the first, which saves the estimate's RHS evaluations.
   void integrate(const OdeRightHandSide& rhs, double t0, double t1, double* x);
+
+  const CvodeStatistics& statistics() const;
 
  private:
   struct Impl;

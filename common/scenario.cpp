@@ -77,6 +77,9 @@ std::vector<KeySpec> build_base_keys() {
        "realtime: where the network.* models act: in the receiving participant, or in one qcar-link relay "
        "process per link that republishes each sample after its delay",
        -kInf, kInf, false, {"receiver", "qcar-link"}},
+      {"run.lookahead", ValueType::kInteger, std::int64_t{32}, "steps",
+       "Lockstep over DDS: how many steps ahead the orchestrator grants, so the participants pass samples straight "
+       "to each other; 0 grants each step as it starts (docs/protocol.md)", 0, 100000},
       {"run.record_every", ValueType::kInteger, std::int64_t{1}, "rows",
        "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, kInf},
 
@@ -91,6 +94,10 @@ std::vector<KeySpec> build_base_keys() {
 
       {"plant.initial_state", ValueType::kFloatArray, V{0, 0, 0, 0}, "m, m, m/s, m/s",
        "Initial [x1, x2, x1', x2']", -kInf, kInf, false, {}, 4},
+      {"plant.integrator", ValueType::kString, std::string("cvode"), "",
+       "cvode: SUNDIALS CVODE with the road continuous inside the RHS; exact: the linear plant's exact "
+       "discretisation with u held and the road sampled at the steps and interpolated linearly between them",
+       -kInf, kInf, false, {"cvode", "exact"}},
       {"plant.rtol", ValueType::kFloat, 1e-10, "", "CVODE relative tolerance", 0, 1e-2, true},
       {"plant.atol", ValueType::kFloat, 1e-12, "m, m/s", "CVODE absolute tolerance", 0, 1.0, true},
       {"plant.max_internal_steps", ValueType::kInteger, std::int64_t{100000}, "",
@@ -609,6 +616,7 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.seed = r.integer("run.seed");
   s.run.abort_above_m = r.number("run.abort_above");
   s.run.record_every = r.integer("run.record_every");
+  s.run.lookahead_steps = r.integer("run.lookahead");
   s.run.realtime = r.text("run.pacing") == "realtime";
   s.run.realtime_scale = r.number("run.realtime_scale");
   if (!r.text("run.security").empty()) s.run.security_dir = resolved_path(values, "run.security");
@@ -627,6 +635,7 @@ Scenario resolve(const ScenarioValues& values) {
   s.vehicle.speed_m_per_s = r.number("vehicle.speed");
 
   s.plant.initial_state = r.array4("plant.initial_state");
+  s.plant.integrator = r.text("plant.integrator") == "exact" ? PlantIntegrator::kExact : PlantIntegrator::kCvode;
   s.plant.rtol = r.number("plant.rtol");
   s.plant.atol = r.number("plant.atol");
   s.plant.max_internal_steps = r.integer("plant.max_internal_steps");

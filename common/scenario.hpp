@@ -83,6 +83,7 @@ struct RunConfig {
   std::int64_t seed;
   double abort_above_m;
   std::int64_t record_every;
+  std::int64_t lookahead_steps;  // lockstep: steps granted ahead of the current one
   bool realtime;          // run.pacing = "realtime"
   double realtime_scale;  // wall seconds per simulated second
   bool link_processes;    // run.wall_clock_links = "qcar-link": relay processes apply the links
@@ -99,8 +100,11 @@ struct VehicleParams {
   double speed_m_per_s;
 };
 
+enum class PlantIntegrator { kCvode, kExact };
+
 struct PlantConfig {
   std::array<double, 4> initial_state;  // x1, x2, x1', x2'
+  PlantIntegrator integrator;
   double rtol, atol;
   std::int64_t max_internal_steps;
 };

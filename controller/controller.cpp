@@ -54,15 +54,9 @@ class BacksteppingController final : public Controller {
         step_s_(to_seconds(s.run.step_ns)),
         delay_steps_(static_cast<std::size_t>(s.controller.model_delay_ns / s.run.step_ns)),
         form_(s.controller.predictor),
-        history_(delay_steps_) {
-    const ZeroOrderHold zoh = zero_order_hold(a_, b_, step_s_);
-    const Matrix4 phi = zoh.phi;
-    Matrix4 phi_power = Matrix4::Identity();
-    for (std::size_t j = 1; j <= delay_steps_; ++j) {
-      kernel_.push_back(phi_power * zoh.gamma);  // e^{A(j-1)h} Gamma
-      phi_power = phi_power * phi;
-    }
-    transition_ = phi_power;  // e^{A D} as Phi^d, consistent with the kernel
+        exact_(make_exact(a_, b_, step_s_, delay_steps_)),
+        history_(delay_steps_),
+        transition_(exact_.phi_to_d()) {  // e^{A D} as Phi^d, consistent with the kernel
     if (form_ == PredictorForm::kOde)
       integrator_ = std::make_unique<CvodeIntegrator>(
           a_, CvodeSettings{s.controller.rtol, s.controller.atol, 100000});
@@ -70,19 +64,18 @@ class BacksteppingController final : public Controller {
 
   ForceSample command(const SensorSample& x) override {
     QCAR_DEMAND(x.step == next_step_);
-    if (form_ == PredictorForm::kExact) {
-      z_.setZero();
-      for (std::size_t j = 1; j <= delay_steps_; ++j) z_ += kernel_[j - 1] * history_.at(j);
-    }
+    if (form_ == PredictorForm::kExact) z_ = exact_.value();
     last_z_ = z_;
     const double u = gain_ * (transition_ * Eigen::Map<const Vector4>(x.state.data()) + z_);
-    if (form_ == PredictorForm::kOde) {
+    if (form_ == PredictorForm::kExact) {
+      exact_.push(u);
+    } else {
       const double oldest = delay_steps_ > 0 ? history_.at(delay_steps_) : u;
       const Vector4 forcing = b_ * u - transition_ * b_ * oldest;
       const double t0 = static_cast<double>(x.step) * step_s_;
       integrator_->integrate(PredictorRightHandSide(a_, forcing), t0, t0 + step_s_, z_.data());
+      history_.push(u);
     }
-    history_.push(u);
     ++next_step_;
     return {x.step, x.time_ns, u};
   }
@@ -92,7 +85,7 @@ class BacksteppingController final : public Controller {
     const Eigen::Index d = static_cast<Eigen::Index>(delay_steps_);
     DiscreteLinearSystem sys{Eigen::MatrixXd::Zero(d, d), Eigen::MatrixXd::Zero(d, 4),
                              Eigen::MatrixXd::Zero(1, d), gain_ * transition_};
-    for (Eigen::Index j = 0; j < d; ++j) sys.h(0, j) = gain_ * kernel_[static_cast<std::size_t>(j)];
+    for (Eigen::Index j = 0; j < d; ++j) sys.h(0, j) = gain_ * exact_.kernel()[static_cast<std::size_t>(j)];
     if (d > 0) {
       sys.f.row(0) = sys.h;
       sys.g.row(0) = sys.j;
@@ -104,14 +97,19 @@ class BacksteppingController final : public Controller {
   Vector4 predictor_state() const override { return last_z_; }
 
  private:
+  static ExactPredictor make_exact(const Matrix4& a, const Vector4& b, double h, std::size_t d) {
+    const ZeroOrderHold zoh = zero_order_hold(a, b, h);
+    return ExactPredictor(zoh.phi, zoh.gamma, d);
+  }
+
   RowVector4 gain_;
   Matrix4 a_;
   Vector4 b_;
   double step_s_;
   std::size_t delay_steps_;
   PredictorForm form_;
-  CommandHistory history_;
-  std::vector<Vector4> kernel_;
+  ExactPredictor exact_;
+  CommandHistory history_;  // the ODE form's U_{k-d}
   Matrix4 transition_;
   Vector4 z_ = Vector4::Zero();       // z at the next step to command
   Vector4 last_z_ = Vector4::Zero();  // z used by the last command
@@ -120,6 +118,29 @@ class BacksteppingController final : public Controller {
 };
 
 }  // namespace
+
+ExactPredictor::ExactPredictor(const Matrix4& phi, const Vector4& gamma, std::size_t delay_steps)
+    : phi_(phi), gamma_(gamma), history_(delay_steps) {
+  Matrix4 phi_power = Matrix4::Identity();
+  for (std::size_t j = 1; j <= delay_steps; ++j) {
+    kernel_.push_back(phi_power * gamma);  // Phi^{j-1} Gamma
+    phi_power = phi_power * phi;
+  }
+  phi_to_d_ = phi_power;
+  phi_to_d_gamma_ = phi_power * gamma;
+}
+
+void ExactPredictor::push(double u) {
+  if (history_.capacity() == 0) return;  // d = 0: z stays zero
+  z_ = phi_ * z_ + gamma_ * u - phi_to_d_gamma_ * history_.at(history_.capacity());
+  history_.push(u);
+}
+
+Vector4 ExactPredictor::naive_sum() const {
+  Vector4 sum = Vector4::Zero();
+  for (std::size_t j = 1; j <= history_.capacity(); ++j) sum += kernel_[j - 1] * history_.at(j);
+  return sum;
+}
 
 std::unique_ptr<Controller> make_controller(const Scenario& s) {
   switch (s.controller.type) {

@@ -47,4 +47,30 @@ class CommandHistory {
   std::size_t newest_ = 0;
 };
 
+// The exact predictor term for piecewise-constant U,
+//   z_k = sum_{j=1..d} Phi^{j-1} Gamma U_{k-j},
+// updated in O(1) per step, whatever d:
+//   z_{k+1} = Phi z_k + Gamma U_k - Phi^d Gamma U_{k-d}.
+// Phi is the passive vehicle's (spectral radius <= 1), so rounding errors
+// do not grow; naive_sum() is the definition, for checks.
+class ExactPredictor {
+ public:
+  ExactPredictor(const Matrix4& phi, const Vector4& gamma, std::size_t delay_steps);
+  const Vector4& value() const { return z_; }  // z_k
+  void push(double u);                          // U_k: advances to z_{k+1}
+  Vector4 naive_sum() const;
+  std::size_t delay_steps() const { return history_.capacity(); }
+  const std::vector<Vector4>& kernel() const { return kernel_; }  // Phi^{j-1} Gamma, j = 1..d
+  const Matrix4& phi_to_d() const { return phi_to_d_; }          // Phi^d
+
+ private:
+  Matrix4 phi_;
+  Vector4 gamma_;
+  CommandHistory history_;
+  std::vector<Vector4> kernel_;
+  Matrix4 phi_to_d_;
+  Vector4 phi_to_d_gamma_;
+  Vector4 z_ = Vector4::Zero();
+};
+
 }  // namespace qcar

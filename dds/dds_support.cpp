@@ -128,7 +128,8 @@ std::shared_ptr<dds_entity_t> acquire_domain(dds_domainid_t domain, const std::s
   if (dom < 0 && dom != DDS_RETCODE_PRECONDITION_NOT_MET) {
     if (config != loopback_config_xml())
       throw InputError("the DDS configuration " +
-                       (config.rfind("file://", 0) == 0 ? config.substr(7) : std::string("(inline XML)")) +
+                       (config.rfind("file://", 0) == 0 ? config.substr(7, config.find(",<") - 7)
+                                                        : std::string("(inline XML)")) +
                        " was refused by Cyclone DDS (its message is above): " + dds_strretcode(-dom));
     check(dom, "dds_create_domain");
   }

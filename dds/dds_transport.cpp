@@ -32,6 +32,12 @@ std::string hex_guid(const std::uint8_t* v) {
   return hex;
 }
 
+// The orchestrator writes its grants in batches (flush_grants()): a batch
+// to one role travels in one packet.
+std::string with_write_batching(const std::string& config) {
+  return config + ",<Internal><WriteBatch>true</WriteBatch></Internal>";
+}
+
 }  // namespace
 
 RunInterrupted::RunInterrupted(int sig)
@@ -44,10 +50,11 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       options_(options),
       on_wake_(std::move(on_wake)),
       roles_(roles_of(scenario)),
+      grant_batch_(std::max<std::int64_t>(1, scenario.run.lookahead_steps / 2)),
       run_id_(fresh_run_id()),
       participant_(options.domain,
-                   secured_config(select_config(options.dds_config), options.security_dir,
-                                  identity_of(qcar_ROLE_ORCHESTRATOR)),
+                   with_write_batching(secured_config(select_config(options.dds_config), options.security_dir,
+                                  identity_of(qcar_ROLE_ORCHESTRATOR))),
                    partition_for(options.run_name)),
       waiter_(participant_),
       guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
@@ -84,6 +91,7 @@ void DdsTransport::publish_config() {
   c.last_step = scenario_.run.steps();
   c.scenario_toml = const_cast<char*>(toml.c_str());
   check(dds_write(config_writer_, &c), "dds_write(run config)");
+  dds_write_flush(config_writer_);
 }
 
 void DdsTransport::poll() {
@@ -104,6 +112,10 @@ void DdsTransport::poll() {
     if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
     sensors_.emplace(s.sample_step, from_wire(s));
     if (s.input_latency_ns >= 0) applied_link_ns_.add(s.input_latency_ns);
+    if (s.sample_step == last_sensor_step_ + 1 && last_sensor_step_ >= 0)
+      step_time_ns_.add(s.send_time_ns - last_sensor_send_ns_);
+    last_sensor_step_ = s.sample_step;
+    last_sensor_send_ns_ = s.send_time_ns;
   });
   take_all<qcar_ForceSample>(command_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
     if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
@@ -115,8 +127,16 @@ void DdsTransport::poll() {
     applied_.emplace(s.sample_step, from_wire(s));
     command_link_ns_.add(s.input_latency_ns);
   });
-  for (const auto& [role, st] : statuses_) {
-    if (st.state == qcar_STATE_ERROR)
+  for (auto& [role, st] : statuses_) {
+    if (st.state == qcar_STATE_ERROR && finishing_) {
+      // After the last row: the participant was on a step granted ahead
+      // that the run did not reach; it left, and the rows stand.
+      st.info.exit_message = "error after the run's last row: " + st.message;
+      continue;
+    }
+    // A participant runs up to run.lookahead steps ahead of the rows;
+    // its error at such a step counts once the run reaches that step.
+    if (st.state == qcar_STATE_ERROR && (st.at_step <= current_step_ || !running_))
       throw RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
                        std::to_string(st.at_step) + ": " + st.message);
     if (st.state == qcar_STATE_EXITING && !finishing_)
@@ -140,12 +160,14 @@ void DdsTransport::poll() {
 }
 
 // The orchestrator reads each output once it has granted its step: in
-// lockstep only the current step's can exist; in real time a late one for
-// an earlier step may still come and is not used.
+// lockstep the current step's or one granted ahead; in real time a late one
+// for an earlier step may still come and is not used.
 template <typename Wire, typename Sample>
 bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer) {
-  const std::int64_t oldest = scenario_.run.realtime ? std::numeric_limits<std::int64_t>::min() : current_step_;
-  if (!rejected_.admit(s.run_id == run_id_, received.count(s.sample_step) > 0, s.sample_step, oldest, current_step_))
+  const bool realtime = scenario_.run.realtime;
+  const std::int64_t oldest = realtime ? std::numeric_limits<std::int64_t>::min() : current_step_;
+  const std::int64_t newest = realtime ? current_step_ : std::max(current_step_, granted_through_);
+  if (!rejected_.admit(s.run_id == run_id_, received.count(s.sample_step) > 0, s.sample_step, oldest, newest))
     return false;
   const std::string bad = first_non_finite(s);
   if (!bad.empty())
@@ -171,11 +193,16 @@ void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t de
       throw RunAborted("timed out after " + std::string(seconds) + " s " + what);
     }
     if (wake_at > 0 && wake_at <= now) continue;  // due already: check done() again rather than block
-    waiter_.wait((wake_at > 0 ? std::min<dds_time_t>(deadline, wake_at) : deadline) - now);
+    dds_time_t until = wake_at > 0 ? std::min<dds_time_t>(deadline, wake_at) : deadline;
+    if (collecting_) until = std::min<dds_time_t>(until, now + collect_interval());
+    waiter_.wait(until - now);
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw RunInterrupted(terminating_signal());
-    if (on_wake_) {
+    // The guard is set when a child process exits; the periodic check
+    // covers one that exited before the launcher was watching.
+    if (on_wake_ && (triggered || dds_time() >= next_wake_check_)) {
+      next_wake_check_ = dds_time() + DDS_MSECS(100);
       try {
         on_wake_();
       } catch (const std::runtime_error& e) {
@@ -227,6 +254,12 @@ void DdsTransport::await_participants() {
     throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));
   }
   running_ = true;
+  if (!scenario_.run.realtime) {
+    // Lockstep: the participants run ahead on the grants; the outputs are
+    // collected on a timer rather than waking on each of them.
+    for (dds_entity_t r : {sensor_reader_, command_reader_, applied_reader_}) waiter_.detach_data(r);
+    collecting_ = true;
+  }
   // Real time: step 0 is released a little after everyone is ready.
   started_ns_ = wall_clock_ns() + (scenario_.run.realtime ? 20'000'000 : 0);
 }
@@ -266,10 +299,42 @@ void DdsTransport::await_release(int phase) {
            "waiting for the release of step " + std::to_string(current_step_), due);
 }
 
+void DdsTransport::schedule(const StepSchedule& sched) {
+  if (scenario_.run.realtime) return;  // released on the wall clock instead, step by step
+  const std::int64_t k = sched.step;
+  if (k == 0) grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, 0, -1);
+  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, k, sched.sensor_source);
+  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, k, sched.command_source);
+  granted_through_ = k;
+  if (sched.advance) {
+    grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, k, k);
+    grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, k + 1, -1);
+    granted_through_ = k + 1;
+  }
+  if (++unflushed_steps_ >= grant_batch_ || !sched.advance) flush_grants();
+}
+
+// About a third of the time the participants take for a batch of grants,
+// from the pace so far: they never run out of grants while we sleep.
+dds_duration_t DdsTransport::collect_interval() const {
+  const std::int64_t steps = std::max<std::int64_t>(current_step_, 1);
+  const double step_ns = static_cast<double>(wall_clock_ns() - started_ns_) / static_cast<double>(steps);
+  const double interval = std::clamp(step_ns * static_cast<double>(grant_batch_) / 3.0, 20e3, 2e6);
+  return current_step_ < 1 ? DDS_USECS(200) : static_cast<dds_duration_t>(interval);
+}
+
+void DdsTransport::flush_grants() {
+  for (const auto& [role, writer] : grant_writers_) dds_write_flush(writer);
+  unflushed_steps_ = 0;
+}
+
 SensorSample DdsTransport::plant_sample(std::int64_t step) {
   current_step_ = step;
-  await_release(0);
-  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, step, -1);
+  if (scenario_.run.realtime) {
+    await_release(0);
+    grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, step, -1);
+    flush_grants();
+  }
   return await_output(sensors_, "the plant's sensor sample");
 }
 
@@ -277,32 +342,41 @@ SensorSample DdsTransport::plant_sample(std::int64_t step) {
 // sample; the grant names which one (the delivery schedule), so `delivered`
 // is not sent.
 ForceSample DdsTransport::controller_command(const SensorSample&, std::int64_t source_step) {
-  await_release(1);
-  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, source_step);
+  if (scenario_.run.realtime) {
+    await_release(1);
+    grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, source_step);
+    flush_grants();
+  }
   return await_output(commands_, "the controller's command");
 }
 
 ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source_step) {
-  await_release(2);
-  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, source_step);
+  if (scenario_.run.realtime) {
+    await_release(2);
+    grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, source_step);
+    flush_grants();
+  }
   return await_output(applied_, "the actuator's applied force");
 }
 
-void DdsTransport::plant_advance(const ForceSample& applied) {
+void DdsTransport::plant_advance(const ForceSample&) {
   // Not awaited: the next sensor sample can only follow the advance.
+  if (!scenario_.run.realtime) return;
   await_release(3);
-  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, current_step_,
-        scenario_.run.realtime ? kNewestArrived : applied.step);
+  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, current_step_, kNewestArrived);
+  flush_grants();
 }
 
 void DdsTransport::finish() {
   finished_ns_ = wall_clock_ns();
   finishing_ = true;
   for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, -1);
+  flush_grants();
   const auto all_exited = [&] {
     for (std::int32_t role : roles_) {
       const auto it = statuses_.find(role);
-      if (it == statuses_.end() || it->second.state != qcar_STATE_EXITING) return false;
+      if (it == statuses_.end() || (it->second.state != qcar_STATE_EXITING && it->second.state != qcar_STATE_ERROR))
+        return false;
     }
     return true;
   };
@@ -323,6 +397,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   const std::int64_t end = finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
+  if (!scenario_.run.realtime) r.step_time = step_time_ns_.stats();
   r.realtime = scenario_.run.realtime;
   r.overruns = overruns_;
   r.rejected = rejected_;

@@ -1,8 +1,11 @@
-// The orchestrator's side of the lockstep protocol (docs/protocol.md):
-// each LockstepTransport call becomes a StepGrant to one role, answered by
-// that role's output sample, which every consumer reads directly from the
-// producer. The grant names the input sample's step (the delivery
-// schedule); receivers only buffer by step.
+// The orchestrator's side of the lockstep protocol (docs/protocol.md).
+// Lockstep: schedule() grants every action of a step before the step runs;
+// each role acts once its grant and its input sample are both there, so the
+// samples go plant -> controller -> actuator -> plant directly and the
+// orchestrator collects the outputs, off the critical path. Real-time
+// pacing: each LockstepTransport call becomes a grant released on the wall
+// clock. A grant names the input sample's step (the delivery schedule);
+// receivers only buffer by step.
 //
 // Every wait is bounded. A wait ends early, with RunAborted naming the role
 // and the step, when a participant reports STATE_ERROR, when its writer
@@ -60,6 +63,8 @@ class DdsTransport final : public LockstepTransport {
   ForceSample controller_command(const SensorSample& delivered, std::int64_t source_step) override;
   ForceSample actuator_apply(const ForceSample& delivered, std::int64_t source_step) override;
   void plant_advance(const ForceSample& applied) override;
+  // Lockstep: grants the step's actions at once, ahead of it.
+  void schedule(const StepSchedule& schedule) override;
 
   // Grants ACTION_END to every role and waits (bounded) for their EXITING.
   void finish();
@@ -76,6 +81,8 @@ class DdsTransport final : public LockstepTransport {
     ParticipantInfo info;
   };
 
+  void flush_grants();
+  dds_duration_t collect_interval() const;
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
   // Drains every reader, then checks for errors and lost participants.
   void poll();
@@ -102,6 +109,9 @@ class DdsTransport final : public LockstepTransport {
   DistributedOptions options_;
   std::function<void()> on_wake_;
   std::vector<std::int32_t> roles_;
+  // Steps of grants flushed at once: half the lookahead, so the
+  // participants hold at least another half when a batch leaves.
+  std::int64_t grant_batch_;
   std::uint64_t run_id_;
   Participant participant_;
   Waiter waiter_;
@@ -112,11 +122,17 @@ class DdsTransport final : public LockstepTransport {
   bool running_ = false;  // participants are READY; losing one is now an error
   bool finishing_ = false;
   std::int64_t current_step_ = -1;
+  std::int64_t granted_through_ = -1;  // the plant's last granted SAMPLE: outputs up to it may come
+  std::int64_t unflushed_steps_ = 0;
+  bool collecting_ = false;  // lockstep, running: outputs are polled, not waited on
+  dds_time_t next_wake_check_ = 0;
   std::uint64_t grant_seq_ = 0;
   std::map<std::int32_t, Status> statuses_;
   std::map<std::int64_t, SensorSample> sensors_;
   std::map<std::int64_t, ForceSample> commands_, applied_;
   LatencyHistogram sensor_link_ns_, command_link_ns_, applied_link_ns_;
+  LatencyHistogram step_time_ns_;
+  std::int64_t last_sensor_step_ = -1, last_sensor_send_ns_ = 0;
   std::int64_t started_ns_ = 0, finished_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;

@@ -4,7 +4,10 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <atomic>
 #include <deque>
+#include <exception>
+#include <mutex>
 #include <functional>
 #include <map>
 #include <memory>
@@ -191,6 +194,7 @@ class Member {
   void stop_announcing() { announcing_ = false; }
 
   void report(int32_t state, const std::string& message) {
+    const std::lock_guard<std::mutex> lock(state_mutex_);
     announcing_ = state == qcar_STATE_JOINED || state == qcar_STATE_READY;
     announced_state_ = state;
     next_announcement_ = dds_time() + kAnnouncementPeriod;
@@ -232,7 +236,10 @@ class Member {
   bool served_ = false;
   RejectedSamples rejected_;
   static constexpr dds_duration_t kAnnouncementPeriod = DDS_MSECS(500);
-  bool announcing_ = false;
+  // Guards what the listener thread and this one share (last_step_,
+  // rejected_ and the role's own state).
+  std::mutex state_mutex_;
+  std::atomic<bool> announcing_{false};
   int32_t announced_state_ = 0;
   dds_time_t next_announcement_ = 0;
 };
@@ -245,7 +252,12 @@ class Node final : public Member {
     const dds_entity_t output = participant_.topic(
         role == qcar_ROLE_PLANT ? &qcar_SensorSample_desc : &qcar_ForceSample_desc,
         role == qcar_ROLE_PLANT ? kSensorTopic : role == qcar_ROLE_CONTROLLER ? kForceCommandTopic : kAppliedForceTopic);
-    output_writer_ = participant_.writer(output, lockstep_qos().get());
+    // A write never blocks: it happens in the receive thread (see serve()),
+    // which must stay free to take the acknowledgements a blocked writer
+    // waits for. A write the history cannot take yet is parked instead.
+    const Qos qos = lockstep_qos();
+    dds_qset_reliability(qos.get(), DDS_RELIABILITY_RELIABLE, 0);
+    output_writer_ = participant_.writer(output, qos.get());
     watch_writer(output_writer_);
   }
 
@@ -292,31 +304,145 @@ class Node final : public Member {
 
   // Writers write only once every reader of the protocol has matched them:
   // our output has two readers (the next role and the orchestrator).
+  bool matched() const { return publication_matched(output_writer_) >= 2 && publication_matched(status_writer_) >= 1; }
   void await_matches() override {
     const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
-    while (publication_matched(output_writer_) < 2 || publication_matched(status_writer_) < 1)
-      wait_until(deadline, "waiting for the other participants to match our writers");
+    while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
   }
 
+  // The steps are taken in Cyclone's receive thread, in the data-available
+  // listeners of the grant and input readers: each hop of a step then costs
+  // one thread hand-off fewer. This thread only watches signals, the
+  // orchestrator leaving and the grant timeout, finishes what the listeners
+  // cannot do there (re-checking matches, a write that has to wait), and
+  // reports what they ended with.
   void serve() override {
-    dds_time_t deadline = dds_time() + seconds(options_.grant_timeout_s);
+    waiter_.detach_data(grant_reader_);
+    waiter_.detach_data(input_reader_);
+    {
+      const std::lock_guard<std::mutex> lock(state_mutex_);
+      last_activity_ = dds_time();
+    }
+    const ListenerScope listening(this, {grant_reader_, input_reader_});
+    on_data_available(0, this);  // what arrived before the listeners
     for (;;) {
-      take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
-        if (g.run_id == run_id_ && g.role == role_) grants_.push_back(g);
-      });
-      drain_inputs();
-      while (!grants_.empty() && input_ready(grants_.front())) {
-        const qcar_StepGrant grant = grants_.front();
-        grants_.pop_front();
-        stop_announcing();  // a grant: the orchestrator has seen us READY
-        if (grant.action == qcar_ACTION_END) return;
-        act(grant);
-        deadline = dds_time() + seconds(options_.grant_timeout_s);
+      dds_time_t deadline = 0;
+      bool recheck = false, parked = false, unparked = false;
+      int64_t last = -1;
+      {
+        const std::lock_guard<std::mutex> lock(state_mutex_);
+        if (failure_) std::rethrow_exception(failure_);
+        if (ended_) return;
+        deadline = last_activity_ + seconds(options_.grant_timeout_s);
+        recheck = recheck_matches_;
+        last = last_step_;
+        if (parked_output_) {
+          const dds_return_t rc = parked_output_();
+          if (rc != DDS_RETCODE_TIMEOUT) check(rc, "dds_write");
+          if (rc == DDS_RETCODE_OK) parked_output_ = nullptr;
+          parked = parked_output_ != nullptr;
+          unparked = !parked;
+          if (unparked) last_activity_ = dds_time();
+        }
       }
-      char what[96];
-      std::snprintf(what, sizeof what, "after %.3g s without a step grant (last step %lld)",
-                    options_.grant_timeout_s, static_cast<long long>(last_step_));
-      wait_until(deadline, what);
+      if (unparked) {  // carry on with the grants that waited behind it
+        on_data_available(0, this);
+        continue;
+      }
+      if (parked) {  // the readers have not acknowledged enough yet: retry shortly
+        if (dds_time() >= deadline) {
+          char what[160];
+          std::snprintf(what, sizeof what,
+                        "could not publish the output of step %lld for %.3g s: its readers do not acknowledge",
+                        static_cast<long long>(last), options_.grant_timeout_s);
+          throw std::runtime_error(what);
+        }
+        wake_by(std::min<dds_time_t>(deadline, dds_time() + DDS_MSECS(1)));
+        continue;
+      }
+      if (recheck) {
+        await_matches();  // here, not in the listener: matching needs the receive thread
+        {
+          const std::lock_guard<std::mutex> lock(state_mutex_);
+          recheck_matches_ = false;
+          matches_rechecked_ = true;
+        }
+        on_data_available(0, this);
+        continue;
+      }
+      if (dds_time() >= deadline) {
+        char what[96];
+        std::snprintf(what, sizeof what, "after %.3g s without a step grant (last step %lld)",
+                      options_.grant_timeout_s, static_cast<long long>(last));
+        throw std::runtime_error(what);
+      }
+      wake_by(deadline);
+    }
+  }
+
+  // Sets, and on leaving removes, the data-available listener of readers;
+  // removing one waits for a callback in progress.
+  class ListenerScope {
+   public:
+    ListenerScope(Node* node, std::vector<dds_entity_t> readers) : readers_(std::move(readers)) {
+      dds_listener_t* listener = dds_create_listener(node);
+      dds_lset_data_available(listener, &Node::on_data_available);
+      for (dds_entity_t r : readers_) check(dds_set_listener(r, listener), "dds_set_listener");
+      dds_delete_listener(listener);
+    }
+    ~ListenerScope() {
+      for (dds_entity_t r : readers_) dds_set_listener(r, nullptr);
+    }
+    ListenerScope(const ListenerScope&) = delete;
+    ListenerScope& operator=(const ListenerScope&) = delete;
+
+   private:
+    std::vector<dds_entity_t> readers_;
+  };
+
+  static void on_data_available(dds_entity_t, void* arg) {
+    Node& node = *static_cast<Node*>(arg);
+    const std::lock_guard<std::mutex> lock(node.state_mutex_);
+    if (node.failure_ || node.ended_) return;
+    try {
+      node.act_while_ready();
+    } catch (...) {
+      node.failure_ = std::current_exception();
+    }
+    if (node.failure_ || node.ended_) dds_set_guardcondition(node.guard_, true);
+  }
+
+  // Takes what has arrived and acts on every grant whose input is there, in
+  // order. Called with state_mutex_ held.
+  void act_while_ready() {
+    if (parked_output_) return;  // serve() writes it first: outputs keep their order
+    take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+      if (g.run_id == run_id_ && g.role == role_) grants_.push_back(g);
+    });
+    drain_inputs();
+    while (!grants_.empty() && input_ready(grants_.front())) {
+      const qcar_StepGrant grant = grants_.front();
+      grants_.pop_front();
+      stop_announcing();  // a grant: the orchestrator has seen us READY
+      last_activity_ = dds_time();
+      if (grant.action == qcar_ACTION_END) {
+        ended_ = true;
+        return;
+      }
+      // The first write checks the matches again: a stale reader (another
+      // run's process in the partition) may have counted at READY and left.
+      if (!matches_rechecked_ && !matched()) {
+        grants_.push_front(grant);
+        recheck_matches_ = true;
+        dds_set_guardcondition(guard_, true);
+        return;
+      }
+      matches_rechecked_ = true;
+      act(grant);
+      if (parked_output_) {
+        dds_set_guardcondition(guard_, true);
+        return;
+      }
     }
   }
 
@@ -333,10 +459,12 @@ class Node final : public Member {
 
   void drain_inputs() {
     const int64_t now = wall_clock_ns();
-    // In lockstep an input for step k exists only once this role has acted
-    // on step k - 1; in real time the producer does not wait for us.
+    // In lockstep a producer is at most run.lookahead + 1 steps ahead of the
+    // orchestrator, which is at most one step ahead of us (docs/protocol.md);
+    // in real time the producer does not wait for us.
     const int64_t oldest = last_step_ + 1 - retention_steps_;
-    const int64_t newest = scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 1;
+    const int64_t newest =
+        scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps;
     const auto take = [&](auto& buffer, const auto& s) {
       // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
       if (!rejected_.admit(s.run_id == run_id_, buffer.count(s.sample_step) > 0 || s.sample_step == held_step_,
@@ -413,9 +541,6 @@ class Node final : public Member {
 
   void act(const qcar_StepGrant& g) {
     check_grant(g);
-    // The first write checks the matches again: a stale reader (another
-    // run's process in the partition) may have counted at READY and left.
-    if (last_step_ < 0) await_matches();
     last_step_ = g.grant_step;
     const TimeNs t = g.sim_time_ns;
     switch (g.action) {
@@ -468,7 +593,11 @@ class Node final : public Member {
     require_finite(out, "its output");
     out.seq_no = ++output_seq_;
     out.send_time_ns = wall_clock_ns();
-    check(dds_write(output_writer_, &out), "dds_write");
+    const dds_return_t rc = dds_write(output_writer_, &out);
+    if (rc == DDS_RETCODE_TIMEOUT)
+      parked_output_ = [this, out] { return dds_write(output_writer_, &out); };
+    else
+      check(rc, "dds_write");
   }
 
   dds_entity_t input_reader_ = 0, output_writer_ = 0;
@@ -476,6 +605,12 @@ class Node final : public Member {
   std::unique_ptr<Controller> controller_;
   std::unique_ptr<TransportDelayActuator> actuator_;
   std::deque<qcar_StepGrant> grants_;
+  // Shared by the listeners and serve(), under state_mutex_.
+  bool ended_ = false;
+  bool recheck_matches_ = false, matches_rechecked_ = false;
+  std::function<dds_return_t()> parked_output_;  // a write the writer's history could not take yet
+  std::exception_ptr failure_;
+  dds_time_t last_activity_ = 0;
   std::map<int64_t, Buffered<SensorSample>> sensors_;
   std::map<int64_t, Buffered<ForceSample>> forces_;
   Buffered<SensorSample> held_sensor_{};

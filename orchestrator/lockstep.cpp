@@ -1,5 +1,6 @@
 #include "orchestrator/lockstep.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <deque>
 
@@ -80,7 +81,33 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
   auto& effective = outcome.effective_delay;
 
   const std::int64_t last = run.steps();
+  // The schedule of the steps announced but not yet run, with the link
+  // statistics as they stand once that step is run.
+  struct Planned {
+    StepSchedule schedule;
+    LinkStatistics sensor_link, command_link;
+  };
+  std::deque<Planned> planned;
+  std::int64_t next_to_plan = 0;
+  const auto plan_through = [&](std::int64_t through) {
+    for (; next_to_plan <= std::min(through, last); ++next_to_plan) {
+      const std::int64_t j = next_to_plan;
+      StepSchedule sched{j, kNewestArrived, kNewestArrived, j < last};
+      if (!realtime) {
+        sensor_link.send(j);
+        sched.sensor_source = sensor_link.receive(j).stamp.value_or(-1);
+        command_link.send(j);
+        sched.command_source = command_link.receive(j).stamp.value_or(-1);
+      }
+      planned.push_back({sched, sensor_link.statistics(), command_link.statistics()});
+      transport.schedule(sched);
+    }
+  };
+
   for (std::int64_t k = 0; k <= last; ++k) {
+    plan_through(k + run.lookahead_steps);
+    const Planned plan = planned.front();
+    planned.pop_front();
     const TimeNs t = k * run.step_ns;
     StepRecord row;
     row.sensor = transport.plant_sample(k);
@@ -91,13 +118,10 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
     }
     // Real-time pacing: the receivers take what has arrived on the wall clock.
     SensorSample delivered_sensor;  // zero: the equilibrium
-    std::int64_t sensor_source = kNewestArrived;
+    const std::int64_t sensor_source = plan.schedule.sensor_source;
     if (!realtime) {
       sensors.push(k, row.sensor);
-      sensor_link.send(k);
-      const Delivery to_controller = sensor_link.receive(k);
-      if (to_controller.stamp) delivered_sensor = held_sensor.take(*to_controller.stamp, sensors);
-      sensor_source = to_controller.stamp.value_or(-1);
+      if (sensor_source >= 0) delivered_sensor = held_sensor.take(sensor_source, sensors);
     }
     delivered_sensor.step = k;
     delivered_sensor.time_ns = t;
@@ -105,13 +129,10 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
 
     command_source.push(k, row.command.source_step);
     ForceSample delivered_command{k, t, 0.0};
-    std::int64_t command_source_step = kNewestArrived;
+    const std::int64_t command_source_step = plan.schedule.command_source;
     if (!realtime) {
       commands.push(k, row.command);
-      command_link.send(k);
-      const Delivery to_actuator = command_link.receive(k);
-      if (to_actuator.stamp) delivered_command.force_N = held_command.take(*to_actuator.stamp, commands).force_N;
-      command_source_step = to_actuator.stamp.value_or(-1);
+      if (command_source_step >= 0) delivered_command.force_N = held_command.take(command_source_step, commands).force_N;
     }
     row.applied = transport.actuator_apply(delivered_command, command_source_step);
     actuator_source.push(k, row.applied.source_step);
@@ -129,8 +150,8 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
 
     on_row(row);
     outcome.rows = k + 1;
-    outcome.sensor_link = sensor_link.statistics();
-    outcome.command_link = command_link.statistics();
+    outcome.sensor_link = plan.sensor_link;
+    outcome.command_link = plan.command_link;
     if (std::abs(row.sensor.state[0]) > run.abort_above_m || std::abs(row.sensor.state[1]) > run.abort_above_m) {
       outcome.diverged = true;
       outcome.diverged_at_ns = row.sensor.time_ns;

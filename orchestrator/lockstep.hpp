@@ -12,6 +12,11 @@
 // A transport carries each exchange to the component that performs it, in
 // this process or over DDS; it must not reorder, drop or delay them, so
 // every transport gives the same numbers.
+//
+// The schedule does not depend on the data, so the loop announces it up to
+// run.lookahead steps ahead (schedule()). A distributed transport sends
+// it to the participants early; they then pass samples straight to each
+// other and the orchestrator only collects, off the critical path.
 #pragma once
 
 #include <cstdint>
@@ -28,9 +33,22 @@ namespace qcar {
 // has arrived by its deadline and reports which one it took.
 inline constexpr std::int64_t kNewestArrived = -2;
 
+// What the receivers consume at one step: the stamps of the delivered
+// samples (-1: zero; kNewestArrived in real-time pacing), and whether the
+// plant advances after it (every step but the last row).
+struct StepSchedule {
+  std::int64_t step = 0;
+  std::int64_t sensor_source = -1;
+  std::int64_t command_source = -1;
+  bool advance = false;
+};
+
 class LockstepTransport {
  public:
   virtual ~LockstepTransport() = default;
+  // Step `schedule.step`, announced in step order before that step begins;
+  // the run may still end before it.
+  virtual void schedule(const StepSchedule&) {}
   virtual SensorSample plant_sample(std::int64_t step) = 0;
   virtual ForceSample controller_command(const SensorSample& delivered, std::int64_t source_step) = 0;
   virtual ForceSample actuator_apply(const ForceSample& delivered, std::int64_t source_step) = 0;

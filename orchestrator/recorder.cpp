@@ -213,6 +213,9 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     transport["run_id"] = run_id;  // hex string: 64 bits exceed a JSON double
     transport["wall_time_s"] = d.wall_time_s;
     transport["wall_time_per_step_us"] = d.wall_time_per_step_us;
+    if (d.step_time.count > 0)
+      transport["step_time_us"] = {{"samples", d.step_time.count}, {"median", d.step_time.median_us},
+                                   {"p99", d.step_time.p99_us}, {"max", d.step_time.max_us}};
     transport["pacing"] = d.realtime ? "realtime" : "lockstep";
     if (d.realtime) transport["overruns"] = d.overruns;
     transport["rejected_samples"] = rejected_json(d.rejected);

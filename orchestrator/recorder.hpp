@@ -84,6 +84,9 @@ struct DistributedReport {
   std::vector<std::pair<std::string, LatencyStats>> link_latency;  // link name, stats
   double wall_time_s = 0;
   double wall_time_per_step_us = 0;
+  // Lockstep: the plant's wall-clock time from one sensor sample to the
+  // next, per step (the orchestrator sees its outputs in bursts).
+  LatencyStats step_time;
   bool realtime = false;
   std::int64_t overruns = 0;  // real time: phases released more than a quarter step late
   RejectedSamples rejected;   // by the orchestrator's own readers

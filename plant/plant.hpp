@@ -1,11 +1,16 @@
-// The plant participant: the quarter car integrated by CVODE over each
-// lockstep interval [t_k, t_{k+1}] with the applied force u_k held constant
-// and the road x0(t), x0'(t) evaluated continuously inside the RHS.
-//   sample(k): X(t_k) and the road at t_k
-//   advance(u_k):    X(t_k) -> X(t_{k+1}), u_k stamped with step k
+// The plant participant: the quarter car advanced over each lockstep
+// interval [t_k, t_{k+1}] with the applied force u_k held constant, by
+//   cvode: CVODE, the road x0(t), x0'(t) evaluated continuously in the RHS;
+//   exact: the exact discretisation of the linear plant with u held and the
+//          road as the cubic Hermite interpolant of x0 and x0' at t_k and
+//          t_{k+1} (x0' the interpolant's derivative), so
+//            X_{k+1} = Phi X_k + Gamma u_k + sum_i R_i c_i(road samples)
+//          with R_i from one expm of an augmented matrix, once. Exact for a
+//          cubic road; for a smooth one the error is O(h^4) in the road.
 // Throws SolverError when CVODE fails; QCAR_DEMAND guards the step order.
 #pragma once
 
+#include <array>
 #include <memory>
 
 #include "common/cvode_integrator.hpp"
@@ -26,13 +31,25 @@ class QuarterCarPlant {
   std::int64_t step() const { return step_; }  // the state is X(t_step)
   const Vector4& state() const { return x_; }
   const QuarterCarModel& model() const { return model_; }
+  // CVODE's work so far; all zero for the exact integrator.
+  CvodeStatistics solver_statistics() const { return integrator_ ? integrator_->statistics() : CvodeStatistics{}; }
 
  private:
   TimeNs time_of(std::int64_t step) const { return step * step_ns_; }
 
+  void advance_exact(double force_N);
+
   QuarterCarModel model_;
   std::unique_ptr<RoadProfile> road_;
-  CvodeIntegrator integrator_;
+  std::unique_ptr<CvodeIntegrator> integrator_;  // cvode only
+  struct ExactStep {
+    Matrix4 phi;
+    Vector4 gamma_u;
+    // Response of X(h) to the road forcing W [x0; x0'] of each monomial
+    // s^i / i! (i = 0..3) over the step: R_i = int_0^h e^{A(h-s)} s^i/i! ds W.
+    std::array<Eigen::Matrix<double, 4, 2>, 4> road_response;
+  } exact_;
+  RoadSample road_at_step_;  // exact: the road at t_step, from the last advance
   TimeNs step_ns_;
   std::int64_t step_ = 0;  // the state is X(t_step)
   Vector4 x_;

@@ -61,7 +61,7 @@ set_tests_properties(bench_lockstep_smoke PROPERTIES LABELS bench TIMEOUT 120 RU
                      PASS_REGULAR_EXPRESSION "step / \\(hops x round trip / 2\\) \\| [0-9.]+ \\|")
 # Short smoke version of the soak test (the full one: bench/soak.sh, 1 000 000 steps).
 add_test(NAME bench_soak_smoke
-         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 20000 --interval 1 --max-slowdown 3
+         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 60000 --interval 1 --max-slowdown 3
                  --bin $<TARGET_FILE_DIR:qcar>)
 set_tests_properties(bench_soak_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SERIAL TRUE)
 

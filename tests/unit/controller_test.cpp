@@ -104,6 +104,33 @@ TEST(Controller, BacksteppingLinearModelReproducesTheControlLaw) {
   }
 }
 
+// The O(1) recursion equals the defining sum, for delays from none to 500
+// steps, over many steps of irregular commands (10 x the longest delay).
+class ExactPredictorDelay : public ::testing::TestWithParam<std::size_t> {};
+
+TEST_P(ExactPredictorDelay, RecursiveUpdateEqualsTheNaiveSum) {
+  const std::size_t d = GetParam();
+  const Scenario s = scenario_with({});
+  const QuarterCarModel model(s.vehicle);
+  const ZeroOrderHold zoh = zero_order_hold(model.a(), model.b(), to_seconds(s.run.step_ns));
+  ExactPredictor predictor(zoh.phi, zoh.gamma, d);
+  double worst = 0, largest = 0;
+  for (int k = 0; k < 5000; ++k) {
+    const Vector4 naive = predictor.naive_sum();
+    worst = std::max(worst, (predictor.value() - naive).cwiseAbs().maxCoeff());
+    largest = std::max(largest, naive.cwiseAbs().maxCoeff());
+    predictor.push(2000.0 * std::sin(0.37 * k) + 500.0 * std::cos(0.011 * k * k));
+  }
+  if (d == 0) {
+    EXPECT_EQ(largest, 0.0);
+  } else {
+    EXPECT_GT(largest, 1e-4);
+  }
+  EXPECT_LE(worst, 1e-12 * std::max(largest, 1.0));
+}
+
+INSTANTIATE_TEST_SUITE_P(Delays, ExactPredictorDelay, ::testing::Values(0, 1, 2, 35, 500));
+
 TEST(CommandHistory, ReturnsPastCommandsByAge) {
   CommandHistory history(3);
   EXPECT_EQ(history.at(1), 0.0);

@@ -74,6 +74,57 @@ TEST(QuarterCarPlant, RoadIsContinuousInsideTheStepNotSampled) {
   EXPECT_LT(worst, kOpenLoopTolerance_m);
 }
 
+// plant.integrator = "exact" against CVODE on the paper's bump, with forces
+// of the paper run's size: the road is the only approximation (cubic
+// between steps, O(h^4)), so what is left is mostly CVODE's tolerance.
+constexpr double kExactVsCvode_m = 1e-8;
+constexpr double kExactVsCvode_m_per_s = 1e-7;
+
+TEST(QuarterCarPlant, ExactIntegratorMatchesCvodeOnTheBumpRoad) {
+  const Scenario cvode = scenario_with({"road.type=bump", "run.duration=3"});
+  const Scenario exact = scenario_with({"road.type=bump", "run.duration=3", "plant.integrator=exact"});
+  QuarterCarPlant a(cvode), b(exact);
+  double worst_position = 0, worst_velocity = 0;
+  for (std::int64_t k = 0; k < cvode.run.steps(); ++k) {
+    const double force_N = 800.0 * std::sin(0.01 * static_cast<double>(k));
+    a.advance({k, k * cvode.run.step_ns, force_N});
+    b.advance({k, k * exact.run.step_ns, force_N});
+    const Vector4 error = (a.state() - b.state()).cwiseAbs();
+    worst_position = std::max({worst_position, error(0), error(1)});
+    worst_velocity = std::max({worst_velocity, error(2), error(3)});
+  }
+  EXPECT_LT(worst_position, kExactVsCvode_m);
+  EXPECT_LT(worst_velocity, kExactVsCvode_m_per_s);
+  EXPECT_GT(a.state().cwiseAbs().maxCoeff(), 1e-4);  // the bump did move it
+  std::printf("exact vs cvode: %.3g m, %.3g m/s\n", worst_position, worst_velocity);
+}
+
+TEST(QuarterCarPlant, ExactIntegratorIsExactWithoutRoad) {
+  const Scenario s =
+      scenario_with({"road.type=none", "plant.integrator=exact", "plant.initial_state=[0.01, -0.02, 0.3, 0.1]"});
+  QuarterCarPlant plant(s);
+  const Vector4 x0(0.01, -0.02, 0.3, 0.1);
+  constexpr double kForce_N = 1000.0;
+  for (std::int64_t k = 0; k < s.run.steps(); ++k) plant.advance({k, k * s.run.step_ns, kForce_N});
+  const ZeroOrderHold reference =
+      zero_order_hold(plant.model().a(), plant.model().b(), to_seconds(s.run.steps() * s.run.step_ns));
+  EXPECT_LT((plant.state() - (reference.phi * x0 + reference.gamma * kForce_N)).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(plant.solver_statistics().intervals, 0);
+}
+
+TEST(QuarterCarPlant, CvodeCountsItsWorkPerInterval) {
+  const Scenario s = scenario_with({"road.type=bump", "run.duration=1"});
+  QuarterCarPlant plant(s);
+  for (std::int64_t k = 0; k < s.run.steps(); ++k) plant.advance({k, k * s.run.step_ns, 0.0});
+  const CvodeStatistics stats = plant.solver_statistics();
+  EXPECT_EQ(stats.intervals, s.run.steps());
+  EXPECT_GE(stats.steps, stats.intervals);        // at least one internal step per interval
+  EXPECT_GE(stats.rhs_evals, stats.steps);        // at least one evaluation per internal step
+  std::printf("cvode: %.2f internal steps, %.2f rhs evaluations per interval\n",
+              static_cast<double>(stats.steps) / static_cast<double>(stats.intervals),
+              static_cast<double>(stats.rhs_evals) / static_cast<double>(stats.intervals));
+}
+
 TEST(QuarterCarModel, DerivedOutputsFollowTheirDefinitions) {
   const Scenario s = scenario_with({});
   const QuarterCarModel model(s.vehicle);
