@@ -31,6 +31,7 @@ TransportDelayActuator::TransportDelayActuator(const ActuatorConfig& config, Tim
     lag_mean_ = -std::expm1(-ratio) / ratio;
   }
   state_ = Eigen::VectorXd::Zero((delay_steps_ > 0 ? cells_ : 0) + (has_lag_ ? 1 : 0));
+  if (exact_shift_ && substeps_ == 1 && delay_steps_ > 0) ring_.assign(static_cast<std::size_t>(cells_), 0.0);
 }
 
 double TransportDelayActuator::step_state(Eigen::VectorXd& s, double command_N) const {
@@ -50,8 +51,10 @@ double TransportDelayActuator::step_state(Eigen::VectorXd& s, double command_N) 
     }
     delayed = substeps_ == 1 ? sum : sum / static_cast<double>(substeps_);
   }
-  if (!has_lag_) return delayed;
-  double& y = s(s.size() - 1);
+  return has_lag_ ? lag(s(s.size() - 1), delayed) : delayed;
+}
+
+double TransportDelayActuator::lag(double& y, double delayed) const {
   const double applied = delayed + (y - delayed) * lag_mean_;
   y = delayed + (y - delayed) * lag_decay_;
   return applied;
@@ -60,7 +63,17 @@ double TransportDelayActuator::step_state(Eigen::VectorXd& s, double command_N) 
 ForceSample TransportDelayActuator::apply(const ForceSample& command) {
   QCAR_DEMAND(command.step == next_step_);
   ++next_step_;
-  double force = step_state(state_, command.force_N);
+  double force = 0;
+  if (!ring_.empty()) {
+    // The default grid (one cell per step, Courant 1) is a pure shift: a
+    // ring buffer does it in O(1) with the same numbers.
+    const double delayed = ring_[ring_head_];
+    ring_[ring_head_] = command.force_N;
+    ring_head_ = (ring_head_ + 1) % ring_.size();
+    force = has_lag_ ? lag(lag_state_, delayed) : delayed;
+  } else {
+    force = step_state(state_, command.force_N);
+  }
   if (limit_N_ > 0) force = std::clamp(force, -limit_N_, limit_N_);
   return {command.step, command.time_ns, force};
 }

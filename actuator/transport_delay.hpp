@@ -13,6 +13,8 @@
 // With D = 0 the command passes straight through: u_k = U_k.
 #pragma once
 
+#include <vector>
+
 #include <Eigen/Dense>
 #include <cstdint>
 
@@ -51,6 +53,11 @@ class TransportDelayActuator {
   double lag_mean_ = 0;   // (tau/h)(1 - e^{-h/tau})
   double limit_N_;
   Eigen::VectorXd state_;
+  // The default grid's fast path: the cells as a ring (oldest at head), and the lag's state.
+  std::vector<double> ring_;
+  std::size_t ring_head_ = 0;
+  double lag_state_ = 0;
+  double lag(double& y, double delayed) const;  // first-order lag over one step
   std::int64_t next_step_ = 0;
 };
 

@@ -119,7 +119,8 @@ void Predictor_NaiveSum(benchmark::State& state) {
 BENCHMARK(Predictor_Recursive)->Arg(1)->Arg(35)->Arg(100)->Arg(500);
 BENCHMARK(Predictor_NaiveSum)->Arg(1)->Arg(35)->Arg(100)->Arg(500);
 
-// The lockstep loop, 20 s of the paper scenario per iteration.
+// The lockstep loop, 20 s of the paper scenario per iteration (SFC without
+// delay: with the paper's 35 ms it diverges).
 void Engine(benchmark::State& state, const std::string& controller, const std::string& integrator,
             std::int64_t delay_steps) {
   const std::string delay = std::to_string(static_cast<double>(delay_steps) * 1e-3);
@@ -137,10 +138,10 @@ void Engine(benchmark::State& state, const std::string& controller, const std::s
   state.SetItemsProcessed(rows);
 }
 BENCHMARK_CAPTURE(Engine, passive_exact, "passive", "exact", 35)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(Engine, sfc_exact, "sfc", "exact", 35)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(Engine, sfc_exact, "sfc", "exact", 0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, dbc_exact, "dbc", "exact", 35)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, passive_cvode, "passive", "cvode", 35)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(Engine, sfc_cvode, "sfc", "cvode", 35)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(Engine, sfc_cvode, "sfc", "cvode", 0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, dbc_cvode, "dbc", "cvode", 35)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, dbc_exact_D1, "dbc", "exact", 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, dbc_exact_D100, "dbc", "exact", 100)->Unit(benchmark::kMillisecond);

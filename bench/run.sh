@@ -97,7 +97,7 @@ rows = [("floor: 4x4 update, u = K X", "Floor_DiscreteUpdate"),
         ("plant step, plant.integrator = cvode", "Plant_Cvode")]
 for c in ("passive", "sfc", "dbc"):
     for i in ("exact", "cvode"):
-        rows.append((f"lockstep loop, {c}, {i}", f"Engine/{c}_{i}"))
+        rows.append((f"lockstep loop, {c} ({'D = 0' if c == 'sfc' else 'D = 35 ms'}), {i}", f"Engine/{c}_{i}"))
 rows += [("qcar simulate, dbc, exact (metrics, no rows)", "Simulate/dbc_exact"),
          ("qcar simulate, dbc, cvode (metrics, no rows)", "Simulate/dbc_cvode")]
 for label, name in rows:

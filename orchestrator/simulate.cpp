@@ -12,7 +12,6 @@ namespace qcar {
 RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
                        Progress* progress) {
   RunSummary summary;
-  summary.stability = analyse_stability(scenario);
   std::int64_t rows = 0;
   try {
     run_lockstep(
@@ -28,6 +27,9 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
     summary.error = e.what();
   }
   if (progress != nullptr) progress->finish(rows);
+  // After the steps: with a long delay it takes a while, and the
+  // participants of a distributed run must not wait for it.
+  summary.stability = analyse_stability(scenario);
   summary.metrics = recorder.metrics();
   return summary;
 }

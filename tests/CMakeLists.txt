@@ -53,12 +53,12 @@ while(QCAR_ROOT_TESTS)
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endwhile()
 
-# Short smoke version of the lockstep benchmark (the full one: bench/lockstep_vs_ddsperf.sh).
-add_test(NAME bench_lockstep_smoke
-         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/lockstep_vs_ddsperf.sh --duration 0.5 --repeats 1
-                 --ddsperf-seconds 2 --bin $<TARGET_FILE_DIR:qcar>)
-set_tests_properties(bench_lockstep_smoke PROPERTIES LABELS bench TIMEOUT 120 RUN_SERIAL TRUE
-                     PASS_REGULAR_EXPRESSION "step / \\(hops x round trip / 2\\) \\| [0-9.]+ \\|")
+# Every benchmark, briefly (the full run: bench/run.sh). It checks that they
+# run and print their tables, not their numbers.
+add_test(NAME bench_smoke
+         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/run.sh --smoke --bin $<TARGET_FILE_DIR:qcar>)
+set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SERIAL TRUE
+                     PASS_REGULAR_EXPRESSION "step / \\(hops x round trip / 2\\) \\| [0-9.]+ \\|.*concurrent runs")
 # Short smoke version of the soak test (the full one: bench/soak.sh, 1 000 000 steps).
 add_test(NAME bench_soak_smoke
          COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 60000 --interval 1 --max-slowdown 3

@@ -75,6 +75,14 @@ TEST(Distributed, DivergingSfcEqualsInProcess) {
 
 TEST(Distributed, DbcEqualsInProcess) { expect_distributed_equals_in_process("dbc35", "--set controller.type=dbc"); }
 
+TEST(Distributed, ExactPlantIntegratorEqualsInProcess) {
+  expect_distributed_equals_in_process("dbcexact", "--set plant.integrator=exact");
+}
+
+TEST(Distributed, StrictLockstepWithoutLookaheadEqualsInProcess) {
+  expect_distributed_equals_in_process("nolookahead", "--set run.lookahead=0 --set run.duration=1");
+}
+
 TEST(Distributed, DbcOdePredictorEqualsInProcess) {
   expect_distributed_equals_in_process("dbcode", "--set controller.predictor=ode --set run.duration=1");
 }
