@@ -96,7 +96,7 @@ std::vector<KeySpec> build_base_keys() {
        "Initial [x1, x2, x1', x2']", -kInf, kInf, false, {}, 4},
       {"plant.integrator", ValueType::kString, std::string("cvode"), "",
        "cvode: SUNDIALS CVODE with the road continuous inside the RHS; exact: the linear plant's exact "
-       "discretisation with u held and the road sampled at the steps and interpolated linearly between them",
+       "discretisation with u held and the road as the cubic through x0 and x0' at both ends of each step",
        -kInf, kInf, false, {"cvode", "exact"}},
       {"plant.rtol", ValueType::kFloat, 1e-10, "", "CVODE relative tolerance", 0, 1e-2, true},
       {"plant.atol", ValueType::kFloat, 1e-12, "m, m/s", "CVODE absolute tolerance", 0, 1.0, true},

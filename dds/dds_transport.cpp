@@ -356,7 +356,9 @@ ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source
     grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, source_step);
     flush_grants();
   }
-  return await_output(applied_, "the actuator's applied force");
+  ForceSample applied = await_output(applied_, "the actuator's applied force");
+  last_row_ns_ = wall_clock_ns();  // the row is complete
+  return applied;
 }
 
 void DdsTransport::plant_advance(const ForceSample&) {
@@ -394,7 +396,8 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   r.link_latency = {{"sensor", sensor_link_ns_.stats()},
                     {"command", command_link_ns_.stats()},
                     {"applied", applied_link_ns_.stats()}};
-  const std::int64_t end = finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
+  // The steps' time: up to the last complete row, not the analysis after it.
+  const std::int64_t end = last_row_ns_ > 0 ? last_row_ns_ : finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
   if (!scenario_.run.realtime) r.step_time = step_time_ns_.stats();

@@ -133,7 +133,7 @@ class DdsTransport final : public LockstepTransport {
   LatencyHistogram sensor_link_ns_, command_link_ns_, applied_link_ns_;
   LatencyHistogram step_time_ns_;
   std::int64_t last_sensor_step_ = -1, last_sensor_send_ns_ = 0;
-  std::int64_t started_ns_ = 0, finished_ns_ = 0;
+  std::int64_t started_ns_ = 0, finished_ns_ = 0, last_row_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;
 };
