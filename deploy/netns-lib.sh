@@ -15,6 +15,13 @@ netns_down() {
   for p in "${netns_pids[@]}"; do kill "$p" 2>/dev/null || true; done
   [ ${#netns_pids[@]} -eq 0 ] || sleep 0.3  # a moment to exit cleanly; then no mercy
   for p in "${netns_pids[@]}"; do kill -9 "$p" 2>/dev/null || true; done
+  # A tracked pid is in_host's subshell: whatever it started may outlive it
+  # (a process left in a deleted namespace keeps running), so kill every
+  # process still inside the hosts.
+  local h
+  for h in "${netns_hosts[@]}" sw; do
+    ip netns pids "${netns_tag}${h}" 2>/dev/null | xargs -r kill -9 2>/dev/null || true
+  done
   for h in "${netns_hosts[@]}" sw; do ip netns del "${netns_tag}${h}" 2>/dev/null || true; done
 }
 
