@@ -265,6 +265,12 @@ class Node final : public Member {
     if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
   }
 
+  std::string exit_message() const override {
+    if (parked_writes_ == 0) return "";
+    return "held back " + std::to_string(parked_writes_) +
+           " output(s) until their readers had acknowledged enough (the writer's history was full)";
+  }
+
  private:
   // The input reader is created only now: with qcar-link relays the
   // controller and the actuator read what the relay republishes.
@@ -594,9 +600,10 @@ class Node final : public Member {
     out.seq_no = ++output_seq_;
     out.send_time_ns = wall_clock_ns();
     const dds_return_t rc = dds_write(output_writer_, &out);
-    if (rc == DDS_RETCODE_TIMEOUT)
+    if (rc == DDS_RETCODE_TIMEOUT) {
       parked_output_ = [this, out] { return dds_write(output_writer_, &out); };
-    else
+      ++parked_writes_;
+    } else
       check(rc, "dds_write");
   }
 
@@ -609,6 +616,7 @@ class Node final : public Member {
   bool ended_ = false;
   bool recheck_matches_ = false, matches_rechecked_ = false;
   std::function<dds_return_t()> parked_output_;  // a write the writer's history could not take yet
+  int64_t parked_writes_ = 0;
   std::exception_ptr failure_;
   dds_time_t last_activity_ = 0;
   std::map<int64_t, Buffered<SensorSample>> sensors_;

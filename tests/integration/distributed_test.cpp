@@ -79,6 +79,24 @@ TEST(Distributed, ExactPlantIntegratorEqualsInProcess) {
   expect_distributed_equals_in_process("dbcexact", "--set plant.integrator=exact");
 }
 
+// The participants write from Cyclone's receive thread, so a write must not
+// block there: with a tiny writer history they hold writes back instead,
+// and the run is still the in-process one, byte for byte.
+TEST(Distributed, FullWriterHistoryHoldsWritesBackAndEqualsInProcess) {
+  const std::string sets = " --set run.duration=1 --set run.record_every=1";
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + sets + " --out " + dir("tinywhc_sim"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  const Result run = sh(kBin + "/qcar run " + kPaper + sets + " --dds-config " + std::string(QCAR_SOURCE_DIR) +
+                        "/tests/integration/cyclonedds-tiny-history.xml --out " + dir("tinywhc_dds"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(read(dir("tinywhc_sim") + "/timeseries.csv") == read(dir("tinywhc_dds") + "/timeseries.csv"));
+  const auto summary = nlohmann::json::parse(read(dir("tinywhc_dds") + "/summary.json"));
+  int holding = 0;
+  for (const auto& p : summary["participants"])
+    if (p.value("exit_message", "").find("held back") != std::string::npos) ++holding;
+  EXPECT_GT(holding, 0) << "no participant found its writer history full: the test does not test that path";
+}
+
 TEST(Distributed, StrictLockstepWithoutLookaheadEqualsInProcess) {
   expect_distributed_equals_in_process("nolookahead", "--set run.lookahead=0 --set run.duration=1");
 }
