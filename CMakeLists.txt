@@ -47,6 +47,7 @@ add_subdirectory(orchestrator)
 add_subdirectory(dds)
 add_subdirectory(deploy/netdelay)
 add_subdirectory(bench)
+add_subdirectory(examples)
 
 if(QCAR_BUILD_TESTS)
   enable_testing()

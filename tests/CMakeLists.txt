@@ -53,6 +53,12 @@ while(QCAR_ROOT_TESTS)
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endwhile()
 
+# The plain-C bring-your-own controller in an attached run (examples/c-controller).
+add_test(NAME byo_c_controller
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/byo_c_controller.sh $<TARGET_FILE_DIR:qcar>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/byo_c_controller_work)
+set_tests_properties(byo_c_controller PROPERTIES LABELS integration TIMEOUT 240)
+
 # Every benchmark, briefly (the full run: bench/run.sh). It checks that they
 # run and print their tables, not their numbers.
 add_test(NAME bench_smoke

@@ -22,6 +22,9 @@ timeout 60 "$bin/qcar" run "$source_dir/scenarios/paper.toml" --set run.duration
 # Every program: the relays too.
 timeout 60 "$bin/qcar" run "$source_dir/scenarios/paper.toml" --set run.duration=0.5 --set run.pacing=realtime \
   --set run.wall_clock_links=qcar-link --out "$work/relay_run" > /dev/null
+# The plain-C example controller has its own compiled-in loopback default:
+# a few seconds of discovery (it then gives up waiting for a run).
+timeout 3 "$bin/byo_controller" --run "loopback-probe-$$" > /dev/null 2>&1 || true
 sleep 1
 cleanup
 for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
