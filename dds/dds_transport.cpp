@@ -290,13 +290,14 @@ Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, cons
 // Within step k (wall period P = h x scale) the plant samples at 0, the
 // controller acts at P/4, the actuator at P/2 and the plant advances at 3P/4,
 // each on whatever has arrived by then.
-void DdsTransport::await_release(int phase) {
-  if (!scenario_.run.realtime) return;
+void DdsTransport::release(int phase, std::int32_t role, std::int32_t action, std::int64_t input_step) {
   const double period_ns = static_cast<double>(scenario_.run.step_ns) * scenario_.run.realtime_scale;
   const auto due = started_ns_ + static_cast<std::int64_t>((static_cast<double>(current_step_) + phase / 4.0) * period_ns);
   if (wall_clock_ns() > due + static_cast<std::int64_t>(period_ns / 4)) ++overruns_;
   wait_for([&] { return wall_clock_ns() >= due; }, static_cast<double>(due - wall_clock_ns()) / 1e9 + 1.0,
            "waiting for the release of step " + std::to_string(current_step_), due);
+  grant(role, action, current_step_, input_step);
+  flush_grants();
 }
 
 void DdsTransport::schedule(const StepSchedule& sched) {
@@ -330,11 +331,7 @@ void DdsTransport::flush_grants() {
 
 SensorSample DdsTransport::plant_sample(std::int64_t step) {
   current_step_ = step;
-  if (scenario_.run.realtime) {
-    await_release(0);
-    grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, step, -1);
-    flush_grants();
-  }
+  if (scenario_.run.realtime) release(0, qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, -1);
   return await_output(sensors_, "the plant's sensor sample");
 }
 
@@ -342,20 +339,12 @@ SensorSample DdsTransport::plant_sample(std::int64_t step) {
 // sample; the grant names which one (the delivery schedule), so `delivered`
 // is not sent.
 ForceSample DdsTransport::controller_command(const SensorSample&, std::int64_t source_step) {
-  if (scenario_.run.realtime) {
-    await_release(1);
-    grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, current_step_, source_step);
-    flush_grants();
-  }
+  if (scenario_.run.realtime) release(1, qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, source_step);
   return await_output(commands_, "the controller's command");
 }
 
 ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source_step) {
-  if (scenario_.run.realtime) {
-    await_release(2);
-    grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, current_step_, source_step);
-    flush_grants();
-  }
+  if (scenario_.run.realtime) release(2, qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, source_step);
   ForceSample applied = await_output(applied_, "the actuator's applied force");
   last_row_ns_ = wall_clock_ns();  // the row is complete
   return applied;
@@ -363,10 +352,7 @@ ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source
 
 void DdsTransport::plant_advance(const ForceSample&) {
   // Not awaited: the next sensor sample can only follow the advance.
-  if (!scenario_.run.realtime) return;
-  await_release(3);
-  grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, current_step_, kNewestArrived);
-  flush_grants();
+  if (scenario_.run.realtime) release(3, qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, kNewestArrived);
 }
 
 void DdsTransport::finish() {

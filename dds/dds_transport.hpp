@@ -99,8 +99,8 @@ class DdsTransport final : public LockstepTransport {
   void wait_until(const std::function<bool()>& done, std::int64_t deadline, double timeout_s,
                   const std::string& what, std::int64_t wake_at);
   // Real-time pacing: waits until phase (0..3) of the current step is due on
-  // the wall clock. Lockstep: returns at once.
-  void await_release(int phase);
+  // the wall clock, then grants that phase's action (sent at once).
+  void release(int phase, std::int32_t role, std::int32_t action, std::int64_t input_step);
   // Waits for the current step's output in `received` and takes it.
   template <typename Sample>
   Sample await_output(std::map<std::int64_t, Sample>& received, const std::string& what);
