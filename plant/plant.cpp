@@ -28,7 +28,8 @@ QuarterCarPlant::QuarterCarPlant(const Scenario& s)
     : model_(s.vehicle),
       road_(make_road(s.road, s.vehicle.speed_m_per_s)),
       step_ns_(s.run.step_ns),
-      x_(Eigen::Map<const Vector4>(s.plant.initial_state.data())) {
+      x_(Eigen::Map<const Vector4>(s.plant.initial_state.data())),
+      road_at_step_(road_->at(to_seconds(time_of(step_)))) {
   if (s.plant.integrator == PlantIntegrator::kCvode) {
     integrator_ = std::make_unique<CvodeIntegrator>(model_.a(), plant_settings(s.plant));
     return;
@@ -45,7 +46,6 @@ QuarterCarPlant::QuarterCarPlant(const Scenario& s)
   exact_.phi = e.topLeftCorner(n, n);
   exact_.gamma_u = e.block(0, n, n, n) * model_.b();  // int_0^h e^{A(h-s)} ds B
   for (int i = 0; i < 4; ++i) exact_.road_response[static_cast<std::size_t>(i)] = e.block(0, n * (i + 1), n, n) * model_.w();
-  road_at_step_ = road_->at(to_seconds(time_of(step_)));
 }
 
 SensorSample QuarterCarPlant::sample(std::int64_t step) const {
@@ -54,28 +54,28 @@ SensorSample QuarterCarPlant::sample(std::int64_t step) const {
   out.step = step;
   out.time_ns = time_of(step);
   Eigen::Map<Vector4>(out.state.data()) = x_;
-  const RoadSample road = road_->at(to_seconds(out.time_ns));
-  out.road_height_m = road.height_m;
-  out.road_vertical_speed = road.vertical_speed;
+  out.road_height_m = road_at_step_.height_m;
+  out.road_vertical_speed = road_at_step_.vertical_speed;
   return out;
 }
 
 void QuarterCarPlant::advance(const ForceSample& applied) {
   const std::int64_t step = applied.step;
   QCAR_DEMAND(step == step_);
+  const RoadSample next_road = road_->at(to_seconds(time_of(step + 1)));
   if (integrator_) {
     const PlantRightHandSide rhs(model_, *road_, applied.force_N);
     integrator_->integrate(rhs, to_seconds(time_of(step)), to_seconds(time_of(step + 1)), x_.data());
   } else {
-    advance_exact(applied.force_N);
+    advance_exact(applied.force_N, next_road);
   }
+  road_at_step_ = next_road;
   ++step_;
 }
 
-void QuarterCarPlant::advance_exact(double force_N) {
+void QuarterCarPlant::advance_exact(double force_N, const RoadSample& r1) {
   const double h = to_seconds(step_ns_);
-  const RoadSample r0 = road_at_step_;
-  const RoadSample r1 = road_->at(to_seconds(time_of(step_ + 1)));
+  const RoadSample& r0 = road_at_step_;
   // x0(s) = a0 + a1 s + a2 s^2 + a3 s^3 through (x0, x0') at both ends; the
   // forcing W [x0; x0'] is then sum_i s^i/i! W [i! a_i; (i+1)! a_{i+1}].
   const double dy = (r1.height_m - r0.height_m) / h;
@@ -86,6 +86,5 @@ void QuarterCarPlant::advance_exact(double force_N) {
   for (std::size_t i = 0; i < 4; ++i)
     next += exact_.road_response[i] * Eigen::Vector2d(factorial[i] * a[i], factorial[i + 1] * a[i + 1]);
   x_ = next;
-  road_at_step_ = r1;
 }
 }  // namespace qcar

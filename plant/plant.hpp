@@ -37,7 +37,7 @@ class QuarterCarPlant {
  private:
   TimeNs time_of(std::int64_t step) const { return step * step_ns_; }
 
-  void advance_exact(double force_N);
+  void advance_exact(double force_N, const RoadSample& next_road);
 
   QuarterCarModel model_;
   std::unique_ptr<RoadProfile> road_;
@@ -49,10 +49,10 @@ class QuarterCarPlant {
     // s^i / i! (i = 0..3) over the step: R_i = int_0^h e^{A(h-s)} s^i/i! ds W.
     std::array<Eigen::Matrix<double, 4, 2>, 4> road_response;
   } exact_;
-  RoadSample road_at_step_;  // exact: the road at t_step, from the last advance
   TimeNs step_ns_;
   std::int64_t step_ = 0;  // the state is X(t_step)
   Vector4 x_;
+  RoadSample road_at_step_;  // the road at t_step: each step's sample, and the exact integrator's start
 };
 
 }  // namespace qcar
