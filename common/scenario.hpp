@@ -165,6 +165,11 @@ struct NetworkLinkConfig {
   std::uint64_t seed = 0;  // derived from run.seed and the link name
   // The constant delay plus the jitter's mean, rounded to whole steps.
   TimeNs nominal_delay_ns(TimeNs step_ns) const;
+  // Delivers sample k at step k: no delay, jitter, trace or loss.
+  bool ideal() const {
+    return delay_ns == 0 && jitter == JitterType::kNone && trace_file.empty() && trace_delay_s.empty() &&
+           loss == LossType::kNone;
+  }
 };
 
 struct NetworkConfig {

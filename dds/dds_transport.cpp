@@ -108,7 +108,8 @@ void DdsTransport::poll() {
                s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string(),
                {s.rejected_wrong_run, s.rejected_duplicate, s.rejected_stale, s.rejected_unexpected}};
   });
-  take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t&) {
+  take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t& info) {
+    if (s.run_id == run_id_ && !from_producer(sensor_reader_, info.publication_handle, qcar_ROLE_PLANT)) return;
     if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
     sensors_.emplace(s.sample_step, from_wire(s));
     if (s.input_latency_ns >= 0) applied_link_ns_.add(s.input_latency_ns);
@@ -117,12 +118,14 @@ void DdsTransport::poll() {
     last_sensor_step_ = s.sample_step;
     last_sensor_send_ns_ = s.send_time_ns;
   });
-  take_all<qcar_ForceSample>(command_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
+  take_all<qcar_ForceSample>(command_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
+    if (s.run_id == run_id_ && !from_producer(command_reader_, info.publication_handle, qcar_ROLE_CONTROLLER)) return;
     if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
     commands_.emplace(s.sample_step, from_wire(s));
     sensor_link_ns_.add(s.input_latency_ns);
   });
-  take_all<qcar_ForceSample>(applied_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
+  take_all<qcar_ForceSample>(applied_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
+    if (s.run_id == run_id_ && !from_producer(applied_reader_, info.publication_handle, qcar_ROLE_ACTUATOR)) return;
     if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
     applied_.emplace(s.sample_step, from_wire(s));
     command_link_ns_.add(s.input_latency_ns);
@@ -157,6 +160,29 @@ void DdsTransport::poll() {
       throw RunAborted(std::string("lost the ") + role_name(role) + " at step " + std::to_string(current_step_) +
                        " (its writer is gone: the process died or left)");
   }
+}
+
+// An output counts only when its writer belongs to the participant that
+// reported READY in the producer's role (its status carries the GUID):
+// participants run ahead of the rows, so a stranger's sample for a coming
+// step would otherwise be taken before the real one. Others count as
+// unexpected (another run's samples are wrong_run first, as everywhere).
+// The answer is kept per writer.
+bool DdsTransport::from_producer(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t producer) {
+  const auto known = producer_writers_.find(writer);
+  if (known != producer_writers_.end()) {
+    if (!known->second) ++rejected_.unexpected;
+    return known->second;
+  }
+  const auto status = statuses_.find(producer);
+  bool ok = false;
+  if (dds_builtintopic_endpoint_t* endpoint = dds_get_matched_publication_data(reader, writer)) {
+    ok = status != statuses_.end() && hex_guid(endpoint->participant_key.v) == status->second.info.guid;
+    dds_builtintopic_free_endpoint(endpoint);
+    producer_writers_[writer] = ok;  // not cached when the writer is already gone
+  }
+  if (!ok) ++rejected_.unexpected;
+  return ok;
 }
 
 // The orchestrator reads each output once it has granted its step: in

@@ -90,6 +90,8 @@ class DdsTransport final : public LockstepTransport {
   // RunAborted when it holds a non-finite value.
   template <typename Wire, typename Sample>
   bool admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer);
+  // Whether `writer` belongs to the producer's participant (counted as unexpected if not).
+  bool from_producer(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t producer);
   // Waits until done(), failing after timeout_s. wake_at (wall clock ns, 0:
   // none) also ends each blocking wait, for conditions that are about time.
   void wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
@@ -136,6 +138,7 @@ class DdsTransport final : public LockstepTransport {
   std::int64_t started_ns_ = 0, finished_ns_ = 0, last_row_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;
+  std::map<dds_instance_handle_t, bool> producer_writers_;  // from_producer()'s answers
 };
 
 }  // namespace qcar::dds

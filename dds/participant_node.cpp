@@ -284,6 +284,7 @@ class Node final : public Member {
         lockstep_qos().get());
     waiter_.attach_data(input_reader_);
     const TimeNs step_ns = scenario_->run.step_ns;
+    ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
     switch (role_) {
       case qcar_ROLE_PLANT: plant_ = std::make_unique<QuarterCarPlant>(*scenario_); break;
       case qcar_ROLE_CONTROLLER:
@@ -465,12 +466,15 @@ class Node final : public Member {
 
   void drain_inputs() {
     const int64_t now = wall_clock_ns();
-    // In lockstep a producer is at most run.lookahead + 1 steps ahead of the
-    // orchestrator, which is at most one step ahead of us (docs/protocol.md);
-    // in real time the producer does not wait for us.
+    // In lockstep over ideal links each role waits for the one before it, so
+    // an input is at most one step ahead of us. A delayed or lossy link lets
+    // the others run on held samples, up to run.lookahead + 1 steps ahead of
+    // the orchestrator, which is at most one step ahead of us. In real time
+    // the producer does not wait for us. (docs/protocol.md)
     const int64_t oldest = last_step_ + 1 - retention_steps_;
-    const int64_t newest =
-        scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps;
+    const int64_t newest = scenario_->run.realtime ? scenario_->run.steps()
+                           : ideal_links_          ? last_step_ + 1
+                                                   : last_step_ + 2 + scenario_->run.lookahead_steps;
     const auto take = [&](auto& buffer, const auto& s) {
       // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
       if (!rejected_.admit(s.run_id == run_id_, buffer.count(s.sample_step) > 0 || s.sample_step == held_step_,
@@ -625,6 +629,7 @@ class Node final : public Member {
   Buffered<ForceSample> held_force_{};
   int64_t held_step_ = -1;
   int64_t retention_steps_ = 1;
+  bool ideal_links_ = true;
   bool hold_on_missing_ = true;
   std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)
   TimeNs wall_link_delay_ns_ = 0, wall_link_max_delay_ns_ = 0;

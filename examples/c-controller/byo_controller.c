@@ -92,6 +92,8 @@ int main(int argc, char** argv) {
   status.role = qcar_ROLE_CONTROLLER;
   status.at_step = -1;
   status.pid = getpid();
+  dds_guid_t guid; /* the orchestrator takes our commands only from this participant */
+  if (dds_get_guid(pp, &guid) == DDS_RETCODE_OK) memcpy(status.guid, guid.v, sizeof status.guid);
   snprintf(status.host, sizeof status.host, "byo");
 
   /* 1. The run configuration: the run id and the gain. */
