@@ -9,6 +9,7 @@ packages=(
   libeigen3-dev libsundials-dev
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libfastrtps-dev libfastcdr-dev
   iproute2 tcpdump iptables libnetfilter-queue-dev
   python3 python3-matplotlib python3-numpy
   clang libclang-rt-dev openssl

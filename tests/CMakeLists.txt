@@ -59,6 +59,14 @@ add_test(NAME byo_c_controller
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/byo_c_controller_work)
 set_tests_properties(byo_c_controller PROPERTIES LABELS integration TIMEOUT 240)
 
+# A Fast DDS controller and observer in runs of Cyclone participants (examples/fastdds).
+if(TARGET fastdds_controller)
+  add_test(NAME fastdds_interop
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/fastdds_interop.sh $<TARGET_FILE_DIR:qcar>
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fastdds_interop_work)
+  set_tests_properties(fastdds_interop PROPERTIES LABELS integration TIMEOUT 300)
+endif()
+
 # Every benchmark, briefly (the full run: bench/run.sh). It checks that they
 # run and print their tables, not their numbers.
 add_test(NAME bench_smoke

@@ -22,9 +22,18 @@ timeout 60 "$bin/qcar" run "$source_dir/scenarios/paper.toml" --set run.duration
 # Every program: the relays too.
 timeout 60 "$bin/qcar" run "$source_dir/scenarios/paper.toml" --set run.duration=0.5 --set run.pacing=realtime \
   --set run.wall_clock_links=qcar-link --out "$work/relay_run" > /dev/null
-# The plain-C example controller has its own compiled-in loopback default:
-# a few seconds of discovery (it then gives up waiting for a run).
-timeout 3 "$bin/byo_controller" --run "loopback-probe-$$" > /dev/null 2>&1 || true
+# The example participants have their own loopback defaults: the plain-C
+# controller (Cyclone, compiled in) and the Fast DDS controller and observer
+# (Fast DDS's transport settings). Started together they discover each
+# other for a few seconds (then give up waiting for a run).
+probe="loopback-probe-$$"
+timeout 3 "$bin/byo_controller" --run "$probe" > /dev/null 2>&1 &
+if [ -x "$bin/fastdds_controller" ]; then
+  timeout 3 "$bin/fastdds_controller" --run "$probe" > /dev/null 2>&1 &
+  timeout 3 "$bin/fastdds_observer" --run "$probe" --out "$work/observer.csv" --timeout 2 > /dev/null 2>&1 &
+fi
+wait_probes() { local j; for j in $(jobs -p); do case " ${pids[*]} " in *" $j "*) ;; *) wait "$j" || true;; esac; done; }
+wait_probes
 sleep 1
 cleanup
 for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done

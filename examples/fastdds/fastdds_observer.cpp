@@ -1,0 +1,125 @@
+// A Fast DDS observer of a qcar run: it reads the plant's sensor samples
+// during the run and writes them to a CSV file, one row per sample with the
+// state and the road at full precision, for comparison with the run's
+// timeseries.csv (tests/integration/fastdds_interop.sh).
+//   fastdds_observer --run NAME --out FILE [--timeout SECONDS]
+// It subscribes to qcar_sensor only once the plant has reported READY: an
+// extra reader at start-up could stand in for the controller in the plant's
+// match count (docs/protocol.md, "Participant life cycle"). Samples written
+// before its reader matched are not seen.
+// Exit codes: 0 samples received, 1 none or the run failed, 2 bad input.
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+
+#include "qcar_fastdds.hpp"
+
+namespace {
+
+using namespace qcar_fastdds;
+using std::chrono::milliseconds;
+
+constexpr const char* kUsage = "usage: fastdds_observer [--run NAME] [--domain N] --out FILE [--timeout SECONDS]";
+
+struct Observation {
+  std::int64_t received = 0, first_step = -1, last_step = -1;
+  bool complete = false;  // saw the run's last step
+};
+
+double parse_timeout(const Options& options) {
+  const auto it = options.extra.find("--timeout");
+  if (it == options.extra.end()) return 60;
+  char* end = nullptr;
+  const double seconds = std::strtod(it->second.c_str(), &end);
+  if (it->second.empty() || *end != '\0' || !(seconds > 0 && seconds <= 3600))
+    throw std::invalid_argument("--timeout " + it->second + ": not a number of seconds in (0, 3600]");
+  return seconds;
+}
+
+Observation observe(const Options& options, std::FILE* out, double timeout_s) {
+  Participant participant(options, "qcar-fastdds-observer");
+  fdds::DataReader* config_reader =
+      participant.reader(participant.topic<RunConfig>("qcar_run_config", 1 << 20), config_reader_qos());
+  fdds::DataReader* status_reader =
+      participant.reader(participant.topic<ParticipantStatus>("qcar_status", 1024), status_reader_qos());
+  fdds::Topic* sensor_topic = participant.topic<SensorSample>("qcar_sensor", 256);
+  fdds::DataReader* sensor_reader = nullptr;
+  DataWaiter waiter;
+  waiter.attach(config_reader);
+  waiter.attach(status_reader);
+  const std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(timeout_s * 1e9);
+
+  RunConfig config;
+  Observation seen;
+  bool plant_done = false;
+  std::int64_t quiet_since = 0;
+  std::fprintf(out, "step,wheel_disp,body_disp,wheel_vel,body_vel,road_disp,road_vel\n");
+  for (;;) {
+    if (wall_clock_ns() > deadline) return seen;
+    waiter.wait(milliseconds(100));
+    if (config.run_id == 0) {
+      if (!take_next(config_reader, config)) continue;
+      std::printf("fastdds_observer: observing run %llu, steps 0..%lld\n",
+                  static_cast<unsigned long long>(config.run_id), static_cast<long long>(config.last_step));
+    }
+    ParticipantStatus status;
+    while (take_next(status_reader, status)) {
+      if (status.run_id != config.run_id || status.role != kRolePlant) continue;
+      if (status.state == kStateError) throw std::runtime_error("the plant failed: " + status.message.value);
+      if (status.state == kStateExiting) plant_done = true;
+      if (sensor_reader == nullptr && status.state != kStateJoined) {
+        sensor_reader = participant.reader(sensor_topic, lockstep_reader_qos());
+        waiter.attach(sensor_reader);
+      }
+    }
+    if (sensor_reader == nullptr) continue;
+    SensorSample s;
+    bool got = false;
+    while (take_next(sensor_reader, s)) {
+      if (s.run_id != config.run_id) continue;
+      got = true;
+      ++seen.received;
+      if (seen.first_step < 0) seen.first_step = s.sample_step;
+      seen.last_step = s.sample_step;
+      std::fprintf(out, "%lld,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", static_cast<long long>(s.sample_step),
+                   s.state[0], s.state[1], s.state[2], s.state[3], s.road_height, s.road_vertical_speed);
+      if (s.sample_step == config.last_step) seen.complete = true;
+    }
+    if (seen.complete) return seen;
+    // The run ended early (divergence): stop once the plant has left and
+    // nothing more came for a second.
+    if (got || !plant_done) quiet_since = wall_clock_ns();
+    if (plant_done && wall_clock_ns() - quiet_since > 1'000'000'000) return seen;
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  double timeout_s = 0;
+  try {
+    options = parse_options(argc, argv, kUsage, {"--out", "--timeout"});
+    if (options.extra.count("--out") == 0) throw std::invalid_argument(std::string("--out FILE is required\n") + kUsage);
+    timeout_s = parse_timeout(options);
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "fastdds_observer: error: %s\n", e.what());
+    return 2;
+  }
+  const std::string& path = options.extra["--out"];
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> out(std::fopen(path.c_str(), "w"), &std::fclose);
+  if (!out) {
+    std::fprintf(stderr, "fastdds_observer: error: --out %s: cannot open for writing\n", path.c_str());
+    return 2;
+  }
+  try {
+    const Observation seen = observe(options, out.get(), timeout_s);
+    std::printf("fastdds_observer: %lld samples, steps %lld..%lld%s\n", static_cast<long long>(seen.received),
+                static_cast<long long>(seen.first_step), static_cast<long long>(seen.last_step),
+                seen.complete ? "" : " (the run's last step not seen)");
+    return seen.received > 0 ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fastdds_observer: error: %s\n", e.what());
+    return 1;
+  }
+}

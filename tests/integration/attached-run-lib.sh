@@ -1,0 +1,28 @@
+# Sourced by the bring-your-own-controller tests: a run attached to qcar's
+# own plant and actuator, with a controller program of the test's choosing.
+#   bin=... work=... paper=... must be set.
+#   attached_run CONTROLLER NAME OVERRIDES...   runs it; returns qcar run's status
+#   same_as_simulate NAME OVERRIDES...          qcar simulate, then cmp of timeseries.csv
+# Every process is bounded by timeout, and the caller's EXIT trap should kill $(jobs -p).
+
+attached_run() {
+  local controller=$1 name=$2; shift 2
+  local run="byo-$$-$name"
+  timeout 60 "$bin/qcar-plant" --run "$run" > "$work/$name-plant.log" 2>&1 &
+  timeout 60 "$bin/qcar-actuator" --run "$run" > "$work/$name-actuator.log" 2>&1 &
+  timeout 60 "$bin/$controller" --run "$run" > "$work/$name-controller.log" 2>&1 &
+  local status=0
+  timeout 60 "$bin/qcar" run "$paper" --attach --run "$run" --discovery-timeout 20 --step-timeout 10 "$@" \
+    --out "$work/$name" > "$work/$name.log" 2>&1 || status=$?
+  wait
+  return $status
+}
+
+# Byte for byte against the in-process run of the same overrides.
+same_as_simulate() {
+  local name=$1; shift
+  "$bin/qcar" simulate "$paper" "$@" --out "$work/$name-sim" > /dev/null
+  cmp "$work/$name-sim/timeseries.csv" "$work/$name/timeseries.csv" ||
+    { echo "FAIL: $name: timeseries.csv differs from qcar simulate"; return 1; }
+  echo "ok: $name byte-identical to in-process ($(wc -l < "$work/$name/timeseries.csv") lines)"
+}

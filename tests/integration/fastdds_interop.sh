@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Interop with another DDS implementation, over loopback:
+# 1. examples/fastdds/fastdds_controller (eProsima Fast DDS) takes
+#    qcar-controller's place next to Cyclone's qcar-plant and qcar-actuator,
+#    and the run is byte-identical to qcar simulate: passive, SFC with and
+#    without the 35 ms delay, DBC with both predictor forms, and DBC with a
+#    delayed sensor link (the grants then name older, held samples).
+# 2. examples/fastdds/fastdds_observer subscribes to the sensor topic of a
+#    qcar run and every sample it receives equals the run's timeseries.csv.
+#   fastdds_interop.sh BIN_DIR SOURCE_DIR WORK_DIR
+set -euo pipefail
+bin=$1 source_dir=$2 work=$3
+rm -rf "$work" && mkdir -p "$work"
+paper="$source_dir/scenarios/paper.toml"
+trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
+
+# shellcheck source=attached-run-lib.sh
+source "$(dirname "$0")/attached-run-lib.sh"
+
+for case in "passive:--set controller.type=passive" \
+            "sfc0:--set controller.type=sfc --set actuator.delay=0" \
+            "sfc35:--set controller.type=sfc --set run.abort_above=0.2" \
+            "dbc:" \
+            "dbc_ode:--set controller.predictor=ode" \
+            "dbc_sensor_delay:--set network.sensor.delay=0.004 --set controller.compensate=network"; do
+  name=${case%%:*} sets=${case#*:}
+  # shellcheck disable=SC2086
+  attached_run fastdds_controller "$name" --set run.duration=1.5 $sets ||
+    { echo "FAIL: $name run"; tail -n 5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
+  # shellcheck disable=SC2086
+  same_as_simulate "$name" --set run.duration=1.5 $sets
+done
+
+# The observer joins a run of qcar's own participants.
+run="fastdds-observed-$$"
+timeout 60 "$bin/fastdds_observer" --run "$run" --out "$work/observed.csv" --timeout 50 > "$work/observer.log" 2>&1 &
+observer=$!
+timeout 60 "$bin/qcar" run "$paper" --run "$run" --set run.duration=10 --out "$work/observed" > "$work/observed.log" 2>&1 ||
+  { echo "FAIL: the observed run"; tail -n 5 "$work/observed.log"; exit 1; }
+wait "$observer" || { echo "FAIL: the observer"; cat "$work/observer.log"; exit 1; }
+cat "$work/observer.log"
+python3 - "$work/observed/timeseries.csv" "$work/observed.csv" <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+seen = list(csv.DictReader(open(sys.argv[2])))
+columns = ["wheel_disp", "body_disp", "wheel_vel", "body_vel", "road_disp"]
+for s in seen:
+    k = int(s["step"])
+    for c in columns:
+        if float(s[c]) != float(rows[k][c]):
+            sys.exit(f"FAIL: step {k}: {c} is {s[c]} on the wire, {rows[k][c]} in timeseries.csv")
+steps = [int(s["step"]) for s in seen]
+if steps != list(range(steps[0], len(rows))):
+    sys.exit(f"FAIL: the observer's steps are not {steps[0]}..{len(rows) - 1} in order, each once")
+if len(seen) < len(rows) / 2:
+    sys.exit(f"FAIL: the observer saw only {len(seen)} of {len(rows)} samples")
+print(f"ok: the Fast DDS observer's {len(seen)} samples (steps {steps[0]}..{steps[-1]}) equal timeseries.csv")
+PY
