@@ -130,8 +130,11 @@ class FastDdsController {
       while (take_next(sensor_reader_, sensor)) buffer(sensor);
       while (!grants_.empty()) {
         if (grants_.front().action == kActionEnd) {
+          // Every command is recorded before END is granted; only EXITING
+          // must still arrive. The orchestrator may leave before it
+          // acknowledges, and Fast DDS notices that only at the lease's
+          // end, so the wait is bounded at 1 s.
           report(kStateExiting);
-          command_writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(1, 0));
           status_writer_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(1, 0));
           return;
         }

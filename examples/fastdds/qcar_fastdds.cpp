@@ -164,6 +164,9 @@ fdds::DataReaderQos status_reader_qos() {
 fdds::DataWriterQos status_writer_qos() {
   fdds::DataWriterQos qos = lockstep_writer_qos();
   qos.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  // EXITING is acknowledged before the orchestrator leaves, which it may
+  // do a few ms after reading it.
+  qos.reliable_writer_qos().times.heartbeatPeriod = Duration_t(0, 5'000'000);
   return qos;
 }
 
