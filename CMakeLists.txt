@@ -32,6 +32,8 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CycloneDDS REQUIRED)
 
+include(GNUInstallDirs)
+
 add_library(qcar_warnings INTERFACE)
 target_compile_options(qcar_warnings INTERFACE
   $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion>)
@@ -45,6 +47,17 @@ add_subdirectory(actuator)
 add_subdirectory(controller)
 add_subdirectory(orchestrator)
 add_subdirectory(dds)
+
+# The DDS-free component libraries and the IDL types, for other CMake
+# projects: find_package(qcar) gives qcar::common, qcar::plant,
+# qcar::actuator, qcar::controller and qcar::idl (the generated C types on
+# Cyclone DDS). The same names work inside this build.
+set(QCAR_EXPORTED_LIBRARIES common plant actuator controller idl)
+foreach(component IN LISTS QCAR_EXPORTED_LIBRARIES)
+  set_target_properties(qcar_${component} PROPERTIES EXPORT_NAME ${component})
+  add_library(qcar::${component} ALIAS qcar_${component})
+  list(APPEND QCAR_EXPORTED_TARGETS qcar_${component})
+endforeach()
 add_subdirectory(deploy/netdelay)
 add_subdirectory(bench)
 add_subdirectory(examples)
@@ -54,7 +67,20 @@ if(QCAR_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-include(GNUInstallDirs)
+install(TARGETS ${QCAR_EXPORTED_TARGETS} EXPORT qcarTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+foreach(dir common plant actuator controller)
+  install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar/${dir} FILES_MATCHING PATTERN "*.hpp")
+endforeach()
+install(FILES ${PROJECT_BINARY_DIR}/idl/qcar.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar)
+set(QCAR_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/qcar)
+install(EXPORT qcarTargets NAMESPACE qcar:: DESTINATION ${QCAR_CMAKE_DIR})
+include(CMakePackageConfigHelpers)
+configure_package_config_file(deploy/qcarConfig.cmake.in ${PROJECT_BINARY_DIR}/qcarConfig.cmake
+                              INSTALL_DESTINATION ${QCAR_CMAKE_DIR} PATH_VARS CMAKE_INSTALL_DATADIR)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/qcarConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/qcarConfig.cmake ${PROJECT_BINARY_DIR}/qcarConfigVersion.cmake
+        DESTINATION ${QCAR_CMAKE_DIR})
+
 install(TARGETS qcar qcar-plant qcar-controller qcar-actuator qcar-link RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES idl/qcar.idl DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/idl)
 install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml

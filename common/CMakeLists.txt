@@ -5,10 +5,11 @@ add_library(qcar_common STATIC
   scenario.cpp)
 target_include_directories(qcar_common PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
-  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>)
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/qcar>)
 target_compile_features(qcar_common PUBLIC cxx_std_17)
 target_link_libraries(qcar_common
   PUBLIC Eigen3::Eigen
-  PRIVATE qcar_warnings tomlplusplus::tomlplusplus
+  PRIVATE $<BUILD_INTERFACE:qcar_warnings> tomlplusplus::tomlplusplus
           SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
           SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)

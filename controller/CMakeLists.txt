@@ -1,6 +1,6 @@
 add_library(qcar_controller STATIC controller.cpp)
 # The plant model supplies A and B for the predictor.
-target_link_libraries(qcar_controller PUBLIC qcar_common PRIVATE qcar_plant qcar_warnings)
+target_link_libraries(qcar_controller PUBLIC qcar_common PRIVATE qcar_plant $<BUILD_INTERFACE:qcar_warnings>)
 
 add_executable(qcar-controller controller_node.cpp)
 target_link_libraries(qcar-controller PRIVATE qcar_dds qcar_warnings)

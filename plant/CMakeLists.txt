@@ -2,7 +2,7 @@ add_library(qcar_plant STATIC
   plant.cpp
   quarter_car.cpp
   road.cpp)
-target_link_libraries(qcar_plant PUBLIC qcar_common PRIVATE qcar_warnings)
+target_link_libraries(qcar_plant PUBLIC qcar_common PRIVATE $<BUILD_INTERFACE:qcar_warnings>)
 
 add_executable(qcar-plant plant_node.cpp)
 target_link_libraries(qcar-plant PRIVATE qcar_dds qcar_warnings)

@@ -81,8 +81,8 @@ set_tests_properties(bench_soak_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SE
 
 add_test(NAME install_smoke
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/install_smoke.sh ${PROJECT_BINARY_DIR}
-                 ${CMAKE_CURRENT_BINARY_DIR}/install_smoke_work)
-set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 120)
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install_smoke_work)
+set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 300)
 
 if(QCAR_FUZZ)
   add_subdirectory(fuzz)
