@@ -67,32 +67,44 @@ if(QCAR_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-install(TARGETS ${QCAR_EXPORTED_TARGETS} EXPORT qcarTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+# Two components, packaged as qcar and qcar-dev (deploy/packaging.cmake).
+# runtime: the programs, their data and the documentation.
+install(TARGETS qcar qcar-plant qcar-controller qcar-actuator qcar-link
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
+if(TARGET qcar-netdelay)
+  install(TARGETS qcar-netdelay RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
+endif()
+install(FILES idl/qcar.idl DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/idl COMPONENT runtime)
+install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/dds COMPONENT runtime)
+install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participant.env
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd COMPONENT runtime)
+install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios COMPONENT runtime)
+install(PROGRAMS orchestrator/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
+install(FILES README.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md deploy/netem-recipes.md
+        DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
+
+# dev: the component libraries, the IDL types, the package config and the
+# example sources.
+install(TARGETS ${QCAR_EXPORTED_TARGETS} EXPORT qcarTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev)
 foreach(dir common plant actuator controller)
-  install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar/${dir} FILES_MATCHING PATTERN "*.hpp")
+  install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar/${dir} COMPONENT dev
+          FILES_MATCHING PATTERN "*.hpp")
 endforeach()
-install(FILES ${PROJECT_BINARY_DIR}/idl/qcar.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar)
+install(FILES ${PROJECT_BINARY_DIR}/idl/qcar.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar COMPONENT dev)
 set(QCAR_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/qcar)
-install(EXPORT qcarTargets NAMESPACE qcar:: DESTINATION ${QCAR_CMAKE_DIR})
+install(EXPORT qcarTargets NAMESPACE qcar:: DESTINATION ${QCAR_CMAKE_DIR} COMPONENT dev)
 include(CMakePackageConfigHelpers)
 configure_package_config_file(deploy/qcarConfig.cmake.in ${PROJECT_BINARY_DIR}/qcarConfig.cmake
                               INSTALL_DESTINATION ${QCAR_CMAKE_DIR} PATH_VARS CMAKE_INSTALL_DATADIR)
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/qcarConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/qcarConfig.cmake ${PROJECT_BINARY_DIR}/qcarConfigVersion.cmake
-        DESTINATION ${QCAR_CMAKE_DIR})
+        DESTINATION ${QCAR_CMAKE_DIR} COMPONENT dev)
+install(DIRECTORY examples/c-controller examples/fastdds DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/examples
+        COMPONENT dev)
 
-install(TARGETS qcar qcar-plant qcar-controller qcar-actuator qcar-link RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(FILES idl/qcar.idl DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/idl)
-install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml
-        DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/dds)
-install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participant.env
-        DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd)
-install(FILES scenarios/paper.toml DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios)
-install(PROGRAMS orchestrator/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar)
-install(FILES docs/protocol.md docs/scenario-keys.md deploy/netem-recipes.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
-if(TARGET qcar-netdelay)
-  install(TARGETS qcar-netdelay RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-endif()
+include(deploy/packaging.cmake)
 
 # Regenerates docs/scenario-keys.md below its marker line from the validator's table.
 add_custom_target(scenario-keys-doc

@@ -13,9 +13,12 @@ CC=clang CXX=clang++ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebI
 cmake --build build-sanitize -j2
 # Left out: the paper test, a workload (every figure and sweep) that under
 # the sanitizers outlasts its timeout and adds no coverage the others lack;
-# and the soak smoke, whose memory bound ASan's quarantine makes meaningless.
+# the soak smoke, whose memory bound ASan's quarantine makes meaningless;
+# and install_smoke, whose consumer project would link the instrumented
+# static libraries without the sanitizer runtime (the .deb test has label
+# package and is not run here either).
 ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' \
-  -E '^(QcarPaper\.|bench_soak_smoke$)'
+  -E '^(QcarPaper\.|bench_soak_smoke$|deb_package$|install_smoke$)'
 fuzz_log=build-sanitize/fuzz.log
 status=0
 ctest --test-dir build-sanitize -j2 -L fuzz -V > "$fuzz_log" 2>&1 || status=$?

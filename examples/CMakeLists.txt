@@ -10,5 +10,3 @@ if(QCAR_WITH_FASTDDS)
   target_link_libraries(fastdds_observer PRIVATE qcar_warnings)
 endif()
 
-# Sources only: a lab builds its copy against the installed package.
-install(DIRECTORY c-controller fastdds DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/examples)

@@ -84,6 +84,12 @@ add_test(NAME install_smoke
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install_smoke_work)
 set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 300)
 
+# The .deb packages: built, resolved by apt, installed (or unpacked), run.
+add_test(NAME deb_package
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/deb_package.sh ${PROJECT_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/deb_package_work)
+set_tests_properties(deb_package PROPERTIES LABELS package TIMEOUT 300)
+
 if(QCAR_FUZZ)
   add_subdirectory(fuzz)
 endif()
