@@ -41,6 +41,7 @@ inline constexpr const char* kAppliedForceTopic = "qcar_applied_force";
 inline constexpr const char* kSensorDeliveredTopic = "qcar_sensor_delivered";
 inline constexpr const char* kForceCommandDeliveredTopic = "qcar_force_command_delivered";
 inline constexpr const char* kStatusTopic = "qcar_status";
+inline constexpr const char* kProgressTopic = "qcar_progress";
 
 // The compiled-in default: interface lo, no multicast, unicast peer
 // 127.0.0.1, automatic participant index, 1 s participant lease.

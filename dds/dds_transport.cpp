@@ -64,6 +64,8 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   for (std::int32_t role : roles_)
     grant_writers_[role] =
         participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
+  progress_writer_ =
+      participant_.writer(participant_.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get());
   status_reader_ =
       participant_.reader(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
   sensor_reader_ = participant_.reader(participant_.topic(&qcar_SensorSample_desc, kSensorTopic), lockstep.get());
@@ -80,6 +82,34 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
 }
 
 DdsTransport::~DdsTransport() = default;
+
+void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const StepRecord* last,
+                                    const RunMetrics& metrics, const std::string& message) {
+  qcar_RunProgress p{};
+  p.run_id = run_id_;
+  p.seq_no = ++progress_seq_;
+  p.send_time_ns = wall_clock_ns();
+  if (progress_start_ns_ == 0) progress_start_ns_ = p.send_time_ns;
+  p.state = state;
+  p.rows = rows;
+  p.total_rows = scenario_.run.steps() + 1;
+  p.wall_elapsed_ns = p.send_time_ns - progress_start_ns_;
+  if (last != nullptr) {
+    p.sim_time_ns = last->sensor.time_ns;
+    p.body_disp = last->sensor.state[1];
+    p.susp_travel = last->sensor.state[1] - last->sensor.state[0];
+    p.force_cmd = last->command.force_N;
+    p.force_applied = last->applied.force_N;
+  }
+  p.rms_body_acc = metrics.rms_body_acc;
+  p.peak_body_disp = metrics.peak_body_disp;
+  p.peak_susp_travel = metrics.peak_susp_travel;
+  p.rms_tire_load = metrics.rms_tire_load;
+  std::snprintf(p.message, sizeof p.message, "%s", message.c_str());
+  // A watcher is not part of the run: its absence or slowness must not stop it.
+  dds_write(progress_writer_, &p);
+  dds_write_flush(progress_writer_);
+}
 
 void DdsTransport::publish_config() {
   const std::string toml = to_toml(scenario_.values);

@@ -69,6 +69,11 @@ class DdsTransport final : public LockstepTransport {
   // Grants ACTION_END to every role and waits (bounded) for their EXITING.
   void finish();
 
+  // qcar watch's view of the run (topic qcar_progress; nobody in the
+  // lockstep reads it). last: the last recorded row, if any.
+  void publish_progress(std::int32_t state, std::int64_t rows, const StepRecord* last, const RunMetrics& metrics,
+                        const std::string& message);
+
   // rows: how many rows the run completed, for the wall time per step.
   DistributedReport report(std::int64_t rows) const;
   dds_entity_t guard() const { return guard_; }
@@ -118,7 +123,9 @@ class DdsTransport final : public LockstepTransport {
   Participant participant_;
   Waiter waiter_;
   dds_entity_t guard_;
-  dds_entity_t config_writer_, status_reader_;
+  dds_entity_t config_writer_, status_reader_, progress_writer_;
+  std::uint64_t progress_seq_ = 0;
+  std::int64_t progress_start_ns_ = 0;
   std::map<std::int32_t, dds_entity_t> grant_writers_;
   dds_entity_t sensor_reader_, command_reader_, applied_reader_;
   bool running_ = false;  // participants are READY; losing one is now an error

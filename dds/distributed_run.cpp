@@ -84,12 +84,26 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     const std::string running = children.describe_running(4);
     if (!running.empty()) result.summary.error += "\n" + running;
     result.summary.stability = analyse_stability(scenario);
+    transport.publish_progress(qcar_PROGRESS_FAILED, 0, nullptr, RunMetrics{}, result.summary.error);
   }
   if (started) {
     // execute_run records its own failures; only the shutdown can still throw.
     Progress progress(scenario.run.steps() + 1, "steps", Progress::for_stderr(request.progress_interval_s),
                       request.progress_interval_s);
-    result.summary = execute_run(scenario, transport, recorder, &progress);
+    // qcar watch: the progress about five times a second, and the end.
+    constexpr std::int64_t kProgressPeriodNs = 200'000'000;
+    std::int64_t last_progress_ns = 0;
+    StepRecord last_row;
+    const auto on_row = [&](const StepRecord& row, std::int64_t rows) {
+      last_row = row;
+      if (rows % 64 != 1) return;  // the clock is read every 64 rows
+      const std::int64_t now = wall_clock_ns();
+      if (now - last_progress_ns < kProgressPeriodNs) return;
+      last_progress_ns = now;
+      transport.publish_progress(qcar_PROGRESS_RUNNING, rows, &row, recorder.metrics(), "");
+    };
+    transport.publish_progress(qcar_PROGRESS_RUNNING, 0, nullptr, recorder.metrics(), "");
+    result.summary = execute_run(scenario, transport, recorder, &progress, on_row);
     if (result.summary.complete) {
       try {
         transport.finish();
@@ -98,6 +112,9 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
         result.summary.error = std::string("every row was recorded, but the shutdown failed: ") + e.what();
       }
     }
+    const std::int64_t rows = result.summary.outcome.rows;
+    transport.publish_progress(result.summary.complete ? qcar_PROGRESS_COMPLETE : qcar_PROGRESS_FAILED, rows,
+                               rows > 0 ? &last_row : nullptr, result.summary.metrics, result.summary.error);
   }
   result.signal = terminating_signal();
   result.summary.distributed = transport.report(result.summary.outcome.rows);

@@ -12,6 +12,7 @@
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
 #include "dds/distributed_run.hpp"
+#include "dds/watch.hpp"
 #include "dds/signals.hpp"
 #include "orchestrator/paper.hpp"
 #include "orchestrator/simulate.hpp"
@@ -151,6 +152,7 @@ int main(int argc, char** argv) {
   app.footer(
       "Examples:\n"
       "  qcar run scenarios/paper.toml --out out/dbc          # four processes over DDS\n"
+      "  qcar watch --run lab1                               # live progress of run lab1\n"
       "  qcar simulate scenarios/paper.toml --out out/dbc     # the same, in one process\n"
       "  qcar simulate scenarios/paper.toml --set controller.type=sfc --set actuator.delay=0 --out out/sfc0\n"
       "  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.001 --set controller.type=sfc --out out/sfc\n"
@@ -205,6 +207,29 @@ int main(int argc, char** argv) {
       "  qcar run scenarios/paper.toml --set controller.type=sfc --out out/sfc\n"
       "  qcar-plant --run lab1 & qcar-actuator --run lab1 & my-controller --run lab1 &\n"
       "  qcar run scenarios/paper.toml --attach --run lab1 --discovery-timeout 60 --out out/lab1");
+
+  qcar::dds::WatchRequest watch_request;
+  auto* wat = app.add_subcommand("watch", "Follow a running run over DDS: progress bar, step rate, ETA, latest metrics");
+  wat->add_option("--run", watch_request.run_name, "Run name, as given to qcar run --run")->capture_default_str();
+  wat->add_option("--domain", watch_request.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
+  wat->add_option("--dds-config", watch_request.dds_config,
+                  "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
+  wat->add_option("--timeout", watch_request.timeout_s,
+                  "Seconds to wait for the run to appear, and at most between two progress reports")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  wat->add_option("--interval", watch_request.interval_s,
+                  "Without a terminal, print a progress line every SECONDS (on a terminal the bar is redrawn)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  wat->footer(
+      "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"
+      "during it, and stop at any time. Exit codes: 0 the run completed, 1 it failed or the orchestrator\n"
+      "left or went silent (or no run appeared within --timeout), 2 bad input.\n"
+      "Examples:\n"
+      "  qcar run scenarios/paper.toml --run lab1 --set run.duration=600 --out out/long &\n"
+      "  qcar watch --run lab1\n"
+      "  qcar watch --run lab1 --interval 10 > watch.log   # one line every 10 s");
 
   ScenarioArgs sweep_args;
   qcar::SweepOptions sweep_options;
@@ -264,7 +289,7 @@ int main(int argc, char** argv) {
     bool known = false;
     for (const auto* sub : app.get_subcommands({})) known = known || sub->get_name() == argv[1];
     if (!known) {
-      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, sweep, paper, report, margin or scenario)\n", argv[1]);
+      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, watch, sweep, paper, report, margin or scenario)\n", argv[1]);
       return kExitBadInput;
     }
   }
@@ -278,6 +303,7 @@ int main(int argc, char** argv) {
   try {
     if (sim->parsed()) return simulate(sim_args, out_dir);
     if (runc->parsed()) return run(run_args, run_request);
+    if (wat->parsed()) return qcar::dds::watch_run(watch_request, stdout);
     if (pap->parsed()) return qcar::run_paper(paper_options, make_runner(paper_distributed));
     if (rep->parsed()) {
       std::string log;

@@ -10,7 +10,7 @@
 namespace qcar {
 
 RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
-                       Progress* progress) {
+                       Progress* progress, const RowObserver& on_row) {
   RunSummary summary;
   std::int64_t rows = 0;
   try {
@@ -18,7 +18,9 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
         scenario, transport,
         [&](const StepRecord& row) {
           recorder.record(row);
-          if (progress != nullptr) progress->update(++rows);
+          ++rows;
+          if (progress != nullptr) progress->update(rows);
+          if (on_row) on_row(row, rows);
         },
         &summary.outcome);
     summary.complete = true;

@@ -4,6 +4,8 @@
 // are kept.
 #pragma once
 
+#include <functional>
+
 #include <string>
 
 #include "common/scenario.hpp"
@@ -13,11 +15,14 @@
 
 namespace qcar {
 
+// Called after each recorded row with the number of rows so far.
+using RowObserver = std::function<void(const StepRecord& row, std::int64_t rows)>;
+
 // The lockstep loop over any transport, each row recorded (and counted in
-// `progress` when given). An exception from the transport ends the run as
-// incomplete; it is not rethrown.
+// `progress`, and shown to `on_row`, when given). An exception from the
+// transport ends the run as incomplete; it is not rethrown.
 RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
-                       Progress* progress = nullptr);
+                       Progress* progress = nullptr, const RowObserver& on_row = {});
 
 RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir);
 

@@ -59,6 +59,12 @@ add_test(NAME byo_c_controller
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/byo_c_controller_work)
 set_tests_properties(byo_c_controller PROPERTIES LABELS integration TIMEOUT 240)
 
+# qcar watch on a live run, a failed run and no run.
+add_test(NAME qcar_watch
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/watch.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/qcar_watch_work)
+set_tests_properties(qcar_watch PROPERTIES LABELS integration TIMEOUT 180)
+
 # A Fast DDS controller and observer in runs of Cyclone participants (examples/fastdds).
 if(TARGET fastdds_controller)
   add_test(NAME fastdds_interop

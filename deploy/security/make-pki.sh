@@ -67,7 +67,7 @@ XML
 
 # Topics each role publishes and subscribes to (docs/protocol.md).
 declare -A publishes=(
-  [orchestrator]="qcar_run_config qcar_grant_plant qcar_grant_controller qcar_grant_actuator qcar_grant_sensor_link qcar_grant_command_link"
+  [orchestrator]="qcar_run_config qcar_progress qcar_grant_plant qcar_grant_controller qcar_grant_actuator qcar_grant_sensor_link qcar_grant_command_link"
   [plant]="qcar_sensor qcar_status"
   [controller]="qcar_force_command qcar_status"
   [actuator]="qcar_applied_force qcar_status"

@@ -1,0 +1,124 @@
+#include "dds/watch.hpp"
+
+#include <unistd.h>
+
+#include <optional>
+#include <string>
+
+#include "common/scenario.hpp"
+#include "dds/dds_support.hpp"
+#include "dds/signals.hpp"
+
+namespace qcar::dds {
+
+namespace {
+
+constexpr dds_duration_t kPollNs = DDS_MSECS(200);
+
+std::string headline(const std::string& run_name, const qcar_RunConfig& config) {
+  ScenarioValues values;
+  load_toml_text(values, config.scenario_toml != nullptr ? config.scenario_toml : "", "run configuration");
+  const Scenario s = resolve(values);
+  char text[256];
+  std::snprintf(text, sizeof text, "run '%s': %s, actuator.delay %.6g s, controller.model_delay %.6g s, %lld steps of %.6g s",
+                run_name.c_str(), to_string(s.controller.type), to_seconds(s.actuator.delay_ns),
+                to_seconds(s.controller.model_delay_ns), static_cast<long long>(config.last_step + 1),
+                to_seconds(config.step_ns));
+  return text;
+}
+
+std::string progress_line(const qcar_RunProgress& p, bool bar) {
+  const double elapsed_s = static_cast<double>(p.wall_elapsed_ns) * 1e-9;
+  const double rate = elapsed_s > 0 ? static_cast<double>(p.rows) / elapsed_s : 0;
+  const double fraction = p.total_rows > 0 ? static_cast<double>(p.rows) / static_cast<double>(p.total_rows) : 0;
+  char eta[32] = "-";
+  if (rate > 0) std::snprintf(eta, sizeof eta, "%.1f s", static_cast<double>(p.total_rows - p.rows) / rate);
+  std::string meter;
+  if (bar) {
+    constexpr int kWidth = 24;
+    const int filled = static_cast<int>(fraction * kWidth);
+    meter = "[" + std::string(filled, '#') + std::string(kWidth - filled, '.') + "] ";
+  }
+  char text[512];
+  std::snprintf(text, sizeof text,
+                "%s%5.1f%%  %lld/%lld rows  t %.3f s  %.0f steps/s  ETA %s | body %+.4g m, susp %+.4g m, "
+                "U %+.5g N, u %+.5g N | rms body acc %.4g m/s^2, peak body %.4g m, rms tire load %.4g N",
+                meter.c_str(), 100 * fraction, static_cast<long long>(p.rows), static_cast<long long>(p.total_rows),
+                static_cast<double>(p.sim_time_ns) * 1e-9, rate, eta, p.body_disp, p.susp_travel, p.force_cmd,
+                p.force_applied, p.rms_body_acc, p.peak_body_disp, p.rms_tire_load);
+  return text;
+}
+
+}  // namespace
+
+int watch_run(const WatchRequest& request, std::FILE* out) {
+  Participant participant(request.domain, select_config(request.dds_config), partition_for(request.run_name));
+  const dds_entity_t config_reader =
+      participant.reader(participant.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  const dds_entity_t progress_reader =
+      participant.reader(participant.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get());
+  const dds_entity_t guard = check(dds_create_guardcondition(participant.handle()), "dds_create_guardcondition");
+  const SignalGuard signals(guard, false);
+  Waiter waiter(participant);
+  waiter.attach_data(config_reader);
+  waiter.attach_data(progress_reader);
+  waiter.attach_guard(guard);
+
+  const bool terminal = isatty(fileno(out)) != 0;
+  std::optional<std::uint64_t> run_id;
+  std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(request.timeout_s * 1e9);
+  std::int64_t next_line_ns = 0;
+  bool orchestrator_seen = false;
+  for (;;) {
+    waiter.wait(kPollNs);
+    if (terminating_signal() != 0) {
+      if (terminal) std::fputc('\n', out);
+      return 128 + terminating_signal();
+    }
+    take_all<qcar_RunConfig>(config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+      if (run_id) return;
+      run_id = c.run_id;
+      std::fprintf(out, "%s\n", headline(request.run_name, c).c_str());
+      std::fflush(out);
+    });
+    std::optional<qcar_RunProgress> latest;
+    take_all<qcar_RunProgress>(progress_reader, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
+      if (run_id && p.run_id == *run_id) latest = p;
+    });
+    const int32_t writers = subscription_matched(progress_reader);
+    orchestrator_seen = orchestrator_seen || writers > 0;
+    const std::int64_t now = wall_clock_ns();
+    if (latest) {
+      deadline = now + static_cast<std::int64_t>(request.timeout_s * 1e9);
+      const bool done = latest->state != qcar_PROGRESS_RUNNING;
+      if (terminal) {
+        std::fprintf(out, "\r\033[K%s", progress_line(*latest, true).c_str());
+      } else if (done || now >= next_line_ns) {
+        std::fprintf(out, "%s\n", progress_line(*latest, false).c_str());
+        next_line_ns = now + static_cast<std::int64_t>(request.interval_s * 1e9);
+      }
+      if (done) {
+        if (terminal) std::fputc('\n', out);
+        const bool complete = latest->state == qcar_PROGRESS_COMPLETE;
+        std::fprintf(out, complete ? "run complete: %lld of %lld rows in %.3f s\n" : "run failed after %lld of %lld rows (%.3f s): %s\n",
+                     static_cast<long long>(latest->rows), static_cast<long long>(latest->total_rows),
+                     static_cast<double>(latest->wall_elapsed_ns) * 1e-9, latest->message);
+        std::fflush(out);
+        return complete ? 0 : 1;
+      }
+      std::fflush(out);
+    }
+    if (orchestrator_seen && writers == 0) {
+      std::fprintf(out, "%sqcar watch: the orchestrator of run '%s' left without reporting the end\n",
+                   terminal ? "\n" : "", request.run_name.c_str());
+      return 1;
+    }
+    if (now > deadline) {
+      std::fprintf(out, "%sqcar watch: %s within %.3g s\n", terminal ? "\n" : "",
+                   run_id ? "no progress" : ("no run '" + request.run_name + "' appeared").c_str(), request.timeout_s);
+      return 1;
+    }
+  }
+}
+
+}  // namespace qcar::dds

@@ -1,0 +1,25 @@
+// `qcar watch`: follows a run over DDS from outside it. It reads only the
+// run configuration and the orchestrator's qcar_progress topic, which no
+// participant reads, so it can start and stop at any time without touching
+// the run. On a terminal it redraws a progress bar with the step rate, the
+// ETA and the latest metrics; elsewhere it prints a line every interval.
+#pragma once
+
+#include <cstdio>
+#include <string>
+
+namespace qcar::dds {
+
+struct WatchRequest {
+  std::string run_name = "qcar";
+  int domain = 0;
+  std::string dds_config;  // empty: $QCAR_DDS_CONFIG or the loopback default
+  double timeout_s = 30;   // for the run to appear, and between two progress samples
+  double interval_s = 1;   // without a terminal: a line this often
+};
+
+// Exit codes: 0 the run completed, 1 it failed, or the orchestrator left or
+// went silent, or no run appeared within the timeout; 128+N on signal N.
+int watch_run(const WatchRequest& request, std::FILE* out);
+
+}  // namespace qcar::dds
