@@ -283,6 +283,7 @@ class Node final : public Member {
         participant_.topic(role_ == qcar_ROLE_CONTROLLER ? &qcar_SensorSample_desc : &qcar_ForceSample_desc, input),
         lockstep_qos().get());
     waiter_.attach_data(input_reader_);
+    waiter_.attach_status(input_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
     const TimeNs step_ns = scenario_->run.step_ns;
     ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
     switch (role_) {
@@ -310,8 +311,14 @@ class Node final : public Member {
   }
 
   // Writers write only once every reader of the protocol has matched them:
-  // our output has two readers (the next role and the orchestrator).
-  bool matched() const { return publication_matched(output_writer_) >= 2 && publication_matched(status_writer_) >= 1; }
+  // our output has two readers (the next role and the orchestrator). And our
+  // input reader must know its writer: a volatile reader drops what a writer
+  // sent before the reader matched it (a Fast DDS controller's first
+  // commands were lost so, with Cyclone's actuator not yet matched).
+  bool matched() const {
+    return publication_matched(output_writer_) >= 2 && publication_matched(status_writer_) >= 1 &&
+           subscription_matched(input_reader_) >= 1;
+  }
   void await_matches() override {
     const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
     while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");

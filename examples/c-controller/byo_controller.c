@@ -116,13 +116,14 @@ int main(int argc, char** argv) {
   dds_return_loan(config_rd, &sample, 1);
   report(qcar_STATE_JOINED);
 
-  /* 2. READY once the actuator and the orchestrator read our commands. */
-  dds_publication_matched_status_t matched;
+  /* 2. READY once the actuator and the orchestrator read our commands and we know the plant's writer. */
+  dds_publication_matched_status_t matched, status_matched;
+  dds_subscription_matched_status_t sensor_matched;
   for (int tries = 0;; ++tries) {
     dds_get_publication_matched_status(command_wr, &matched);
-    dds_publication_matched_status_t status_matched;
     dds_get_publication_matched_status(status_wr, &status_matched);
-    if (matched.current_count >= 2 && status_matched.current_count >= 1) break;
+    dds_get_subscription_matched_status(sensor_rd, &sensor_matched);
+    if (matched.current_count >= 2 && status_matched.current_count >= 1 && sensor_matched.current_count >= 1) break;
     if (tries == 3000) fail("the actuator and the orchestrator did not match within 30 s");
     dds_sleepfor(DDS_MSECS(10));
   }

@@ -97,16 +97,20 @@ class FastDdsController {
     report(kStateJoined);
   }
 
-  // READY only once the actuator and the orchestrator read the commands
-  // and the orchestrator the status: volatile samples are then never lost.
+  // READY only once the actuator and the orchestrator read the commands,
+  // the orchestrator the status, and the plant's sensor writer is known:
+  // volatile samples are then never lost.
   void await_matches() {
     const std::int64_t deadline = wall_clock_ns() + kWaitNs;
     for (;;) {
       fdds::PublicationMatchedStatus commands, statuses;
+      fdds::SubscriptionMatchedStatus sensors;
       command_writer_->get_publication_matched_status(commands);
       status_writer_->get_publication_matched_status(statuses);
-      if (commands.current_count >= 2 && statuses.current_count >= 1) return;
-      if (wall_clock_ns() > deadline) throw Failure{"the actuator and the orchestrator did not match within 30 s"};
+      sensor_reader_->get_subscription_matched_status(sensors);
+      if (commands.current_count >= 2 && statuses.current_count >= 1 && sensors.current_count >= 1) return;
+      if (wall_clock_ns() > deadline)
+        throw Failure{"the plant, the actuator and the orchestrator did not match within 30 s"};
       repeat_announcement();
       usleep(10'000);
     }
