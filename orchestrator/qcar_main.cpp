@@ -266,7 +266,11 @@ int main(int argc, char** argv) {
   std::string report_dir;
   auto* rep = app.add_subcommand("report", "PNG figures of a run, sweep or paper directory");
   rep->add_option("dir", report_dir, "Output directory of qcar simulate, run, sweep or paper")->required();
-  rep->footer("Example:\n  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.002 --out out/s && qcar report out/s");
+  rep->footer(
+      "Examples:\n"
+      "  qcar report out/dbc      # a run of qcar simulate or qcar run: its time series\n"
+      "  qcar report out/paper    # a qcar paper directory: every figure\n"
+      "  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.002 --out out/s && qcar report out/s");
 
   ScenarioArgs margin_args;
   std::int64_t max_steps = 200;
@@ -283,6 +287,16 @@ int main(int argc, char** argv) {
   auto* show = scen->add_subcommand("show", "Print the resolved scenario, defaults included, as TOML");
   add_scenario_args(show, show_args, false);
   auto* keys = scen->add_subcommand("keys", "Print every scenario key: type, default, unit, allowed range, meaning");
+  scen->footer(
+      "Examples:\n"
+      "  qcar scenario show                                   # every key at its default\n"
+      "  qcar scenario show scenarios/paper.toml --set controller.type=sfc\n"
+      "  qcar scenario keys > keys.md                         # the reference table (docs/scenario-keys.md)");
+  show->footer(
+      "Examples:\n"
+      "  qcar scenario show                                   # every key at its default\n"
+      "  qcar scenario show scenarios/paper.toml --set actuator.delay=0.02 > my.toml");
+  keys->footer("Example:\n  qcar scenario keys | grep network.sensor");
 
   // CLI11 reports a mistyped subcommand only as "a subcommand is required".
   if (argc > 1 && argv[1][0] != '-') {

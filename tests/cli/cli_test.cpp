@@ -193,6 +193,18 @@ TEST(QcarHelp, HasExamples) {
   EXPECT_NE(r.output.find("simulate"), std::string::npos);
 }
 
+// Each subcommand's help has examples of its own, not the top-level list.
+TEST(QcarHelp, EverySubcommandHasItsOwnExamples) {
+  for (const std::string sub : {"simulate", "run", "watch", "sweep", "paper", "report", "margin", "scenario",
+                                "scenario show", "scenario keys"}) {
+    const Result r = qcar(sub + " --help");
+    EXPECT_EQ(r.exit_code, 0) << sub;
+    EXPECT_NE(r.output.find("Example"), std::string::npos) << sub << ":\n" << r.output;
+    EXPECT_NE(r.output.find("  qcar " + sub), std::string::npos) << sub << ":\n" << r.output;
+    EXPECT_EQ(r.output.find("Each subcommand has --help"), std::string::npos) << sub << " inherits the top-level help";
+  }
+}
+
 }  // namespace
 
 namespace {
