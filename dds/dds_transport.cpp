@@ -64,8 +64,18 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   for (std::int32_t role : roles_)
     grant_writers_[role] =
         participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
-  progress_writer_ =
-      participant_.writer(participant_.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get());
+  // Only for watchers: a run goes on without it, e.g. in secure mode with a
+  // PKI whose permissions predate the topic.
+  const dds_entity_t progress_topic =
+      dds_create_topic(participant_.handle(), &qcar_RunProgress_desc, kProgressTopic, nullptr, nullptr);
+  progress_writer_ = progress_topic < 0 ? progress_topic
+                                        : dds_create_writer(dds_get_parent(config_writer_), progress_topic,
+                                                            run_config_qos().get(), nullptr);
+  if (progress_writer_ < 0)
+    std::fprintf(stderr,
+                 "qcar: warning: cannot publish qcar_progress (%s), so qcar watch will not see this run; in secure "
+                 "mode, run deploy/security/make-pki.sh DIR again to add it to the permissions\n",
+                 dds_strretcode(progress_writer_));
   status_reader_ =
       participant_.reader(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
   sensor_reader_ = participant_.reader(participant_.topic(&qcar_SensorSample_desc, kSensorTopic), lockstep.get());
@@ -85,6 +95,7 @@ DdsTransport::~DdsTransport() = default;
 
 void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const StepRecord* last,
                                     const RunMetrics& metrics, const std::string& message) {
+  if (progress_writer_ < 0) return;
   qcar_RunProgress p{};
   p.run_id = run_id_;
   p.seq_no = ++progress_seq_;

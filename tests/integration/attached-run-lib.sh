@@ -1,20 +1,25 @@
 # Sourced by the bring-your-own-controller tests: a run attached to qcar's
 # own plant and actuator, with a controller program of the test's choosing.
 #   bin=... work=... paper=... must be set.
-#   attached_run CONTROLLER NAME OVERRIDES...   runs it; returns qcar run's status
+#   attached_run CONTROLLER NAME OVERRIDES...   runs it (CONTROLLER: a program's path); returns qcar run's status
 #   same_as_simulate NAME OVERRIDES...          qcar simulate, then cmp of timeseries.csv
 # Every process is bounded by timeout, and the caller's EXIT trap should kill $(jobs -p).
 
 attached_run() {
   local controller=$1 name=$2; shift 2
-  local run="byo-$$-$name"
-  timeout 60 "$bin/qcar-plant" --run "$run" > "$work/$name-plant.log" 2>&1 &
-  timeout 60 "$bin/qcar-actuator" --run "$run" > "$work/$name-actuator.log" 2>&1 &
-  timeout 60 "$bin/$controller" --run "$run" > "$work/$name-controller.log" 2>&1 &
+  local run="byo-$$-$name" pids=() p
+  timeout 60 "$bin/qcar-plant" --run "$run" > "$work/$name-plant.log" 2>&1 & pids+=($!)
+  timeout 60 "$bin/qcar-actuator" --run "$run" > "$work/$name-actuator.log" 2>&1 & pids+=($!)
+  timeout 60 "$controller" --run "$run" > "$work/$name-controller.log" 2>&1 & pids+=($!)
   local status=0
   timeout 60 "$bin/qcar" run "$paper" --attach --run "$run" --discovery-timeout 20 --step-timeout 10 "$@" \
     --out "$work/$name" > "$work/$name.log" 2>&1 || status=$?
-  wait
+  # After a good run every participant must also leave cleanly.
+  for p in "${pids[@]}"; do
+    if ! wait "$p" && [ "$status" -eq 0 ]; then
+      echo "FAIL: $name: a participant exited non-zero after the run:"; tail -n 5 "$work/$name"-*.log; status=1
+    fi
+  done
   return $status
 }
 

@@ -18,14 +18,14 @@ for case in "passive:--set controller.type=passive" "sfc0:--set controller.type=
             "sfc35:--set controller.type=sfc --set run.abort_above=0.2"; do
   name=${case%%:*} sets=${case#*:}
   # shellcheck disable=SC2086
-  attached_run byo_controller "$name" --set run.duration=1.5 $sets ||
+  attached_run "$bin/byo_controller" "$name" --set run.duration=1.5 $sets ||
     { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
   # shellcheck disable=SC2086
   same_as_simulate "$name" --set run.duration=1.5 $sets
 done
 
 status=0
-attached_run byo_controller dbc --set run.duration=0.5 || status=$?
+attached_run "$bin/byo_controller" dbc --set run.duration=0.5 || status=$?
 [ "$status" -ne 0 ] || { echo "FAIL: a DBC run with the C controller succeeded"; exit 1; }
 grep -q "implements controller.type passive and sfc" "$work/dbc.log" ||
   { echo "FAIL: the orchestrator did not name the controller's error"; cat "$work/dbc.log"; exit 1; }

@@ -17,6 +17,18 @@ trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 # shellcheck source=attached-run-lib.sh
 source "$(dirname "$0")/attached-run-lib.sh"
 
+# Under AddressSanitizer (deploy/sanitize.sh), Fast DDS 2.9.1 itself deletes
+# its statistics readers through the wrong type when a reader goes, so the
+# Fast DDS programs run through wrappers in WORK_DIR with that one check
+# off; nothing of qcar's is exempt.
+exempt() {
+  printf '#!/bin/sh\nASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}new_delete_type_mismatch=0" exec "%s" "$@"\n' \
+    "$bin/$1" > "$work/$1"
+  chmod +x "$work/$1"
+}
+exempt fastdds_controller
+exempt fastdds_observer
+
 for case in "passive:--set controller.type=passive" \
             "sfc0:--set controller.type=sfc --set actuator.delay=0" \
             "sfc35:--set controller.type=sfc --set run.abort_above=0.2" \
@@ -25,7 +37,7 @@ for case in "passive:--set controller.type=passive" \
             "dbc_sensor_delay:--set network.sensor.delay=0.004 --set controller.compensate=network"; do
   name=${case%%:*} sets=${case#*:}
   # shellcheck disable=SC2086
-  attached_run fastdds_controller "$name" --set run.duration=1.5 $sets ||
+  attached_run "$work/fastdds_controller" "$name" --set run.duration=1.5 $sets ||
     { echo "FAIL: $name run"; tail -n 5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
   # shellcheck disable=SC2086
   same_as_simulate "$name" --set run.duration=1.5 $sets
@@ -33,7 +45,7 @@ done
 
 # The observer joins a run of qcar's own participants.
 run="fastdds-observed-$$"
-timeout 60 "$bin/fastdds_observer" --run "$run" --out "$work/observed.csv" --timeout 50 > "$work/observer.log" 2>&1 &
+timeout 60 "$work/fastdds_observer" --run "$run" --out "$work/observed.csv" --timeout 50 > "$work/observer.log" 2>&1 &
 observer=$!
 timeout 60 "$bin/qcar" run "$paper" --run "$run" --set run.duration=10 --out "$work/observed" > "$work/observed.log" 2>&1 ||
   { echo "FAIL: the observed run"; tail -n 5 "$work/observed.log"; exit 1; }

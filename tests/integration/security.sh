@@ -81,3 +81,17 @@ PY
 else
   echo "4. skipped: the capture needs root and tcpdump"
 fi
+
+# 5: a PKI whose permissions predate qcar_progress (the watchers' topic):
+# the run goes on without it, and says so.
+cp -r "$work/pki" "$work/pki-old"
+sed -i '/<topic>qcar_progress<\/topic>/d' "$work/pki-old/permissions_orchestrator.xml"
+grep -q qcar_progress "$work/pki-old/permissions_orchestrator.xml" && { echo "could not strip qcar_progress"; exit 1; }
+(cd "$work/pki-old" && openssl smime -sign -in permissions_orchestrator.xml -text -out permissions_orchestrator.p7s \
+  -signer permissions_ca.pem -inkey permissions_ca.key)
+timeout 60 "$bin/qcar" run "$paper" --secure "$work/pki-old" --set run.duration=0.5 --out "$work/secure-old" \
+  > "$work/secure-old.log" 2>&1 || { echo "a secured run with an older PKI failed:"; cat "$work/secure-old.log"; exit 1; }
+cmp "$work/secure-old/timeseries.csv" "$work/sim/timeseries.csv"
+grep -q "cannot publish qcar_progress" "$work/secure-old.log" ||
+  { echo "no warning about qcar_progress:"; cat "$work/secure-old.log"; exit 1; }
+echo "5. with permissions that predate qcar_progress the run still equals the unsecured one, and warns"
