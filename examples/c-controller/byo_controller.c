@@ -89,6 +89,7 @@ int main(int argc, char** argv) {
   status_wr = dds_create_writer(
       pub, dds_create_topic(pp, &qcar_ParticipantStatus_desc, "qcar_status", NULL, NULL), status_qos, NULL);
   if (config_rd < 0 || grant_rd < 0 || sensor_rd < 0 || command_wr < 0 || status_wr < 0) fail("cannot create DDS entities");
+  dds_delete_qos(part), dds_delete_qos(lockstep), dds_delete_qos(config_qos), dds_delete_qos(status_qos);
   status.role = qcar_ROLE_CONTROLLER;
   status.at_step = -1;
   status.pid = getpid();
