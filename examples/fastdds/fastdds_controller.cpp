@@ -23,7 +23,6 @@ using namespace qcar_fastdds;
 using std::chrono::milliseconds;
 using ReturnCode_t = eprosima::fastrtps::types::ReturnCode_t;
 
-constexpr const char* kUsage = "usage: fastdds_controller [--run NAME] [--domain N]";
 constexpr std::int64_t kWaitNs = 30'000'000'000;        // for the configuration and the matches
 constexpr std::int64_t kGrantTimeoutNs = 120'000'000'000;
 constexpr std::int64_t kAnnouncementPeriodNs = 500'000'000;
@@ -257,13 +256,16 @@ class FastDdsController {
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{"A qcar controller participant on eProsima Fast DDS: takes qcar-controller's place in a run"};
   Options options;
-  try {
-    options = parse_options(argc, argv, kUsage);
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "fastdds_controller: error: %s\n", e.what());
-    return 2;
-  }
+  add_options(app, options);
+  app.footer(
+      "Exit codes: 0 done, 1 failure (reported to the orchestrator), 2 bad input.\n"
+      "Example:\n"
+      "  fastdds_controller --run lab1 &\n"
+      "  qcar-plant --run lab1 & qcar-actuator --run lab1 &\n"
+      "  qcar run scenarios/paper.toml --attach --run lab1 --out out/fastdds");
+  if (const int stop = parse_command_line(app, argc, argv); stop >= 0) return stop;
   std::unique_ptr<FastDdsController> controller;
   try {
     controller = std::make_unique<FastDdsController>(options);

@@ -19,22 +19,10 @@ namespace {
 using namespace qcar_fastdds;
 using std::chrono::milliseconds;
 
-constexpr const char* kUsage = "usage: fastdds_observer [--run NAME] [--domain N] --out FILE [--timeout SECONDS]";
-
 struct Observation {
   std::int64_t received = 0, first_step = -1, last_step = -1;
   bool complete = false;  // saw the run's last step
 };
-
-double parse_timeout(const Options& options) {
-  const auto it = options.extra.find("--timeout");
-  if (it == options.extra.end()) return 60;
-  char* end = nullptr;
-  const double seconds = std::strtod(it->second.c_str(), &end);
-  if (it->second.empty() || *end != '\0' || !(seconds > 0 && seconds <= 3600))
-    throw std::invalid_argument("--timeout " + it->second + ": not a number of seconds in (0, 3600]");
-  return seconds;
-}
 
 Observation observe(const Options& options, std::FILE* out, double timeout_s) {
   Participant participant(options, "qcar-fastdds-observer");
@@ -96,17 +84,22 @@ Observation observe(const Options& options, std::FILE* out, double timeout_s) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{"Records the sensor samples of a running qcar run, on eProsima Fast DDS"};
   Options options;
-  double timeout_s = 0;
-  try {
-    options = parse_options(argc, argv, kUsage, {"--out", "--timeout"});
-    if (options.extra.count("--out") == 0) throw std::invalid_argument(std::string("--out FILE is required\n") + kUsage);
-    timeout_s = parse_timeout(options);
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "fastdds_observer: error: %s\n", e.what());
-    return 2;
-  }
-  const std::string& path = options.extra["--out"];
+  add_options(app, options);
+  std::string path;
+  double timeout_s = 60;
+  app.add_option("--out", path, "CSV file to write: step, state, road")->required();
+  app.add_option("--timeout", timeout_s, "Seconds to wait for the run and its samples")
+      ->check(CLI::Range(0.001, 3600.0))
+      ->capture_default_str();
+  app.footer(
+      "It subscribes once the plant is READY, so it misses the first samples of a run.\n"
+      "Exit codes: 0 samples received, 1 none or the run failed, 2 bad input.\n"
+      "Example:\n"
+      "  fastdds_observer --run lab1 --out sensor.csv &\n"
+      "  qcar run scenarios/paper.toml --run lab1 --out out/lab1");
+  if (const int stop = parse_command_line(app, argc, argv); stop >= 0) return stop;
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> out(std::fopen(path.c_str(), "w"), &std::fclose);
   if (!out) {
     std::fprintf(stderr, "fastdds_observer: error: --out %s: cannot open for writing\n", path.c_str());

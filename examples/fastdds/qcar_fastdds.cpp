@@ -47,28 +47,20 @@ std::int64_t wall_clock_ns() {
       .count();
 }
 
-Options parse_options(int argc, char** argv, const char* usage, const std::set<std::string>& extra_flags) {
-  Options options;
-  for (int i = 1; i < argc; i += 2) {
-    const std::string flag = argv[i];
-    if (i + 1 == argc) throw std::invalid_argument(flag + " needs a value\n" + usage);
-    const std::string value = argv[i + 1];
-    if (flag == "--run") {
-      if (value.empty()) throw std::invalid_argument("--run: the run name is empty\n" + std::string(usage));
-      options.run_name = value;
-    } else if (flag == "--domain") {
-      char* end = nullptr;
-      const unsigned long domain = std::strtoul(value.c_str(), &end, 10);
-      if (value.empty() || *end != '\0' || domain > 230)
-        throw std::invalid_argument("--domain " + value + ": not a domain id in 0..230\n" + usage);
-      options.domain = static_cast<std::uint32_t>(domain);
-    } else if (extra_flags.count(flag) > 0) {
-      options.extra[flag] = value;
-    } else {
-      throw std::invalid_argument("unknown option " + flag + "\n" + usage);
-    }
+void add_options(CLI::App& app, Options& options) {
+  app.add_option("--run", options.run_name, "Run name, as given to qcar run --run (DDS partition qcar.NAME)")
+      ->check([](const std::string& name) { return name.empty() ? std::string("the run name is empty") : ""; })
+      ->capture_default_str();
+  app.add_option("--domain", options.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
+}
+
+int parse_command_line(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
-  return options;
+  return -1;
 }
 
 Participant::Participant(const Options& options, const char* name) {

@@ -14,11 +14,10 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include <CLI/CLI.hpp>
 #include <array>
 #include <chrono>
 #include <cstdint>
-#include <map>
-#include <set>
 #include <stdexcept>
 #include <string>
 
@@ -34,13 +33,14 @@ std::int64_t wall_clock_ns();
 struct Options {
   std::string run_name = "qcar";  // partition qcar.<run name>
   std::uint32_t domain = 0;
-  std::map<std::string, std::string> extra;  // the values of the program's own flags
 };
 
-// Parses --run NAME, --domain N and the flags in `extra_flags` (each with a
-// value); anything else is a usage error (std::invalid_argument, with the
-// message to print).
-Options parse_options(int argc, char** argv, const char* usage, const std::set<std::string>& extra_flags = {});
+// Adds --run NAME and --domain N to a program's command line.
+void add_options(CLI::App& app, Options& options);
+
+// Parses the command line; returns the exit code when the program should
+// stop now (0 after --help, 2 for bad input), or -1 to go on.
+int parse_command_line(CLI::App& app, int argc, char** argv);
 
 // A domain participant on 127.0.0.1 only, with one publisher and one
 // subscriber in the run's partition.

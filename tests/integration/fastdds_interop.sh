@@ -68,3 +68,14 @@ if len(seen) < len(rows) / 2:
     sys.exit(f"FAIL: the observer saw only {len(seen)} of {len(rows)} samples")
 print(f"ok: the Fast DDS observer's {len(seen)} samples (steps {steps[0]}..{steps[-1]}) equal timeseries.csv")
 PY
+
+# Bad command lines: exit 2, naming the option.
+for bad in "fastdds_controller --domain 999:--domain" "fastdds_observer --run x:--out is required" \
+           "fastdds_observer --out $work/x.csv --timeout 0:--timeout"; do
+  cmd=${bad%%:*} expected=${bad#*:} status=0
+  # shellcheck disable=SC2086
+  "$bin"/$cmd > "$work/bad.out" 2>&1 || status=$?
+  [ "$status" -eq 2 ] && grep -q -- "$expected" "$work/bad.out" ||
+    { echo "FAIL: '$cmd' exited $status:"; cat "$work/bad.out"; exit 1; }
+done
+echo "ok: bad command lines exit 2 and name the option"
