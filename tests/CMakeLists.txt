@@ -45,7 +45,8 @@ set(QCAR_ROOT_TESTS
   loopback_only ${CMAKE_CURRENT_SOURCE_DIR}/integration/loopback_only.sh
   netns_packet_delay ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_delay.sh
   netns_packet_loss ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_loss.sh
-  dds_security ${CMAKE_CURRENT_SOURCE_DIR}/integration/security.sh)
+  dds_security ${CMAKE_CURRENT_SOURCE_DIR}/integration/security.sh
+  vanished_interface ${CMAKE_CURRENT_SOURCE_DIR}/integration/vanished_interface.sh)
 while(QCAR_ROOT_TESTS)
   list(POP_FRONT QCAR_ROOT_TESTS name script)
   add_test(NAME ${name}
