@@ -3,12 +3,14 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <mutex>
 #include <sstream>
+#include <thread>
 #include <cstdlib>
 
 #include "common/errors.hpp"
@@ -240,6 +242,28 @@ std::string host_name() {
   char name[256] = {0};
   if (gethostname(name, sizeof name - 1) != 0) return "unknown";
   return name;
+}
+
+void leave_dds_within(std::chrono::seconds deadline, const std::string& program, int exit_code,
+                      const std::function<void()>& teardown) {
+  std::mutex mutex;
+  std::condition_variable finished;
+  bool done = false;
+  std::thread watchdog([&] {
+    std::unique_lock<std::mutex> lock(mutex);
+    if (finished.wait_for(lock, deadline, [&] { return done; })) return;
+    std::fprintf(stderr, "%s: leaving DDS did not finish within %lld s (has the network interface gone?); exiting\n",
+                 program.c_str(), static_cast<long long>(deadline.count()));
+    std::fflush(nullptr);
+    std::_Exit(exit_code);
+  });
+  teardown();
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    done = true;
+  }
+  finished.notify_one();
+  watchdog.join();
 }
 
 }  // namespace qcar::dds

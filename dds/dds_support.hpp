@@ -10,6 +10,7 @@
 
 #include <dds/dds.h>
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -151,5 +152,17 @@ int32_t subscription_matched(dds_entity_t reader);
 inline int64_t wall_clock_ns() { return dds_time(); }
 
 std::string host_name();
+
+// How long leaving DDS may take before leave_dds_within() gives up.
+inline constexpr std::chrono::seconds kTeardownDeadline{5};
+
+// Runs `teardown` (deleting the process's DDS entities). Cyclone stops its
+// receive threads by sending a packet to their own sockets; when the network
+// interface has gone, that packet never arrives and the deletion blocks for
+// ever. So if `teardown` has not returned within `deadline`, this says why
+// on stderr and ends the process with `exit_code`, the outcome already
+// decided and reported. `teardown` must not throw.
+void leave_dds_within(std::chrono::seconds deadline, const std::string& program, int exit_code,
+                      const std::function<void()>& teardown);
 
 }  // namespace qcar::dds

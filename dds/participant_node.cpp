@@ -5,9 +5,6 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <atomic>
-#include <chrono>
-#include <condition_variable>
-#include <cstdlib>
 #include <deque>
 #include <exception>
 #include <mutex>
@@ -15,7 +12,6 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <thread>
 
 #include "actuator/transport_delay.hpp"
 #include "common/errors.hpp"
@@ -766,13 +762,6 @@ void add_common_options(CLI::App& app, NodeOptions& options) {
       ->option_text("DIR");
 }
 
-// Cyclone stops its receive threads by sending a packet to their own
-// sockets. When the network interface has gone (a host's link removed), that
-// packet never arrives and deleting the domain blocks for ever. By then the
-// outcome is decided and reported, so the teardown gets a deadline, after
-// which the process leaves with that outcome anyway.
-constexpr std::chrono::seconds kTeardownDeadline{5};
-
 int run_member(const std::string& name, const std::function<std::unique_ptr<Member>()>& make) {
   std::unique_ptr<Member> member;
   int code = 0;
@@ -786,24 +775,7 @@ int run_member(const std::string& name, const std::function<std::unique_ptr<Memb
     std::fprintf(stderr, "%s: error: %s\n", name.c_str(), e.what());
     code = 1;
   }
-  std::mutex mutex;
-  std::condition_variable torn_down;
-  bool done = false;
-  std::thread deadline([&] {
-    std::unique_lock<std::mutex> lock(mutex);
-    if (torn_down.wait_for(lock, kTeardownDeadline, [&] { return done; })) return;
-    std::fprintf(stderr, "%s: leaving DDS did not finish within %lld s (has the network interface gone?); exiting\n",
-                 name.c_str(), static_cast<long long>(kTeardownDeadline.count()));
-    std::fflush(stderr);
-    std::_Exit(code);
-  });
-  member.reset();
-  {
-    const std::lock_guard<std::mutex> lock(mutex);
-    done = true;
-  }
-  torn_down.notify_one();
-  deadline.join();
+  leave_dds_within(kTeardownDeadline, name, code, [&] { member.reset(); });
   return code;
 }
 

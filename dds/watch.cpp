@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -49,20 +50,44 @@ std::string progress_line(const qcar_RunProgress& p, bool bar) {
   return text;
 }
 
+
+// The watcher's DDS entities, deleted together (with a deadline).
+struct WatchSession {
+  explicit WatchSession(const WatchRequest& request)
+      : participant(request.domain, select_config(request.dds_config), partition_for(request.run_name)),
+        config_reader(
+            participant.reader(participant.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get())),
+        progress_reader(
+            participant.reader(participant.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get())),
+        guard(check(dds_create_guardcondition(participant.handle()), "dds_create_guardcondition")),
+        signals(guard, false),
+        waiter(participant) {
+    waiter.attach_data(config_reader);
+    waiter.attach_data(progress_reader);
+    waiter.attach_guard(guard);
+  }
+  Participant participant;
+  dds_entity_t config_reader, progress_reader, guard;
+  SignalGuard signals;
+  Waiter waiter;
+};
+
+int follow(const WatchRequest& request, WatchSession& session, std::FILE* out);
+
 }  // namespace
 
 int watch_run(const WatchRequest& request, std::FILE* out) {
-  Participant participant(request.domain, select_config(request.dds_config), partition_for(request.run_name));
-  const dds_entity_t config_reader =
-      participant.reader(participant.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
-  const dds_entity_t progress_reader =
-      participant.reader(participant.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get());
-  const dds_entity_t guard = check(dds_create_guardcondition(participant.handle()), "dds_create_guardcondition");
-  const SignalGuard signals(guard, false);
-  Waiter waiter(participant);
-  waiter.attach_data(config_reader);
-  waiter.attach_data(progress_reader);
-  waiter.attach_guard(guard);
+  auto session = std::make_unique<WatchSession>(request);
+  const int code = follow(request, *session, out);
+  leave_dds_within(kTeardownDeadline, "qcar watch", code, [&] { session.reset(); });
+  return code;
+}
+
+namespace {
+
+int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
+  const dds_entity_t config_reader = session.config_reader, progress_reader = session.progress_reader;
+  Waiter& waiter = session.waiter;
 
   const bool terminal = isatty(fileno(out)) != 0;
   std::optional<std::uint64_t> run_id;
@@ -120,5 +145,7 @@ int watch_run(const WatchRequest& request, std::FILE* out) {
     }
   }
 }
+
+}  // namespace
 
 }  // namespace qcar::dds
