@@ -123,9 +123,20 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   // over (their grant readers unmatch), so that after an abort they exit
   // by themselves instead of waiting for a timeout or our SIGTERM.
   children.stop_watching();
-  owned_transport.reset();
+  if (request.bounded_teardown) {
+    // Should the deadline pass, the participants we started leave by
+    // themselves once our lease expires.
+    leave_dds_within(kTeardownDeadline, "qcar", exit_code(result), [&] { owned_transport.reset(); });
+  } else {
+    owned_transport.reset();
+  }
   children.stop_all(result.summary.complete ? 2.0 : 1.0);
   return result;
+}
+
+int exit_code(const DistributedResult& result) {
+  if (result.signal != 0) return 128 + result.signal;
+  return result.summary.complete ? 0 : 1;
 }
 
 }  // namespace qcar::dds

@@ -18,6 +18,10 @@ struct RunRequest {
   bool attach = false;
   std::string out_dir;
   double progress_interval_s = 0;  // without a terminal: a progress line this often (0: none)
+  // Leaving DDS may take at most kTeardownDeadline; then the process exits
+  // with the run's exit code (see leave_dds_within). Only for a process
+  // that does this one run: a sweep's other runs would end with it.
+  bool bounded_teardown = false;
 };
 
 struct DistributedResult {
@@ -26,5 +30,9 @@ struct DistributedResult {
 };
 
 DistributedResult run_distributed(const Scenario& scenario, RunRequest request);
+
+// qcar run's exit code for a result: 128+signal when stopped by one, else
+// 0 when complete, else 1.
+int exit_code(const DistributedResult& result);
 
 }  // namespace qcar::dds

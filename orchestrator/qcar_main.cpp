@@ -52,6 +52,7 @@ int simulate(const ScenarioArgs& args, const std::string& out_dir) {
 int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
   const qcar::Scenario scenario = qcar::load_scenario(args.path, args.overrides);
   if (request.dds.security_dir.empty()) request.dds.security_dir = scenario.run.security_dir;  // run.security
+  request.bounded_teardown = true;  // this process does just this run
   const auto result = qcar::dds::run_distributed(scenario, request);
   std::cout << qcar::human_summary(scenario, result.summary);
   if (const auto& d = result.summary.distributed) {
@@ -64,8 +65,7 @@ int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
   }
   std::printf("  wrote %s/summary.json%s\n", request.out_dir.c_str(),
               scenario.run.record_every > 0 ? " and timeseries.csv" : "");
-  if (result.signal != 0) return 128 + result.signal;
-  return result.summary.complete ? 0 : kExitRunFailed;
+  return qcar::dds::exit_code(result);
 }
 
 qcar::SweepRunner make_runner(bool distributed) {

@@ -5,8 +5,8 @@
 # is gone, so deleting the DDS domain would block for ever. qcar-plant runs
 # in a namespace of this test's own, on a veth with an address that exists
 # only there; the test deletes the veth, sends SIGTERM, and requires exit
-# 143 within 10 s with the teardown message; qcar watch likewise leaves
-# after its --timeout. Needs root (exit 77 without).
+# 143 within 10 s with the teardown message; qcar watch and an attached
+# qcar run likewise leave after their timeouts. Needs root (exit 77 without).
 #   vanished_interface.sh BIN_DIR SOURCE_DIR WORK_DIR
 set -euo pipefail
 bin=$1 source_dir=$2 work=$3
@@ -36,6 +36,13 @@ ip netns exec "$ns" env QCAR_DDS_INTERFACE=v0 QCAR_PEER_1=10.231.9.2 QCAR_PEER_2
   "$bin/qcar" watch --run "vanish-$$" --dds-config "$source_dir/deploy/cyclonedds-multihost.xml" --timeout 2 \
   > "$work/watch.log" 2>&1 &
 watcher=$!
+# And an attached qcar run whose participants never come: it fails after 2 s, then leaves DDS.
+ip netns exec "$ns" env QCAR_DDS_INTERFACE=v0 QCAR_PEER_1=10.231.9.2 QCAR_PEER_2=10.231.9.2 \
+  QCAR_PEER_3=10.231.9.2 QCAR_PEER_4=10.231.9.2 \
+  "$bin/qcar" run "$source_dir/scenarios/paper.toml" --attach --run "vanish-orchestrator-$$" \
+  --dds-config "$source_dir/deploy/cyclonedds-multihost.xml" --discovery-timeout 2 --out "$work/run" \
+  > "$work/run.log" 2>&1 &
+orchestrator=$!
 sleep 1  # joined the domain; there is no event to wait on from outside
 ip -n "$ns" link del v0
 start=$(date +%s%N)
@@ -61,3 +68,13 @@ grep -v "ddsi_udp_conn_write" "$work/watch.log"
 [ "$status" -eq 1 ] && grep -q "leaving DDS did not finish within 5 s" "$work/watch.log" ||
   { echo "FAIL: qcar watch exited $status without the teardown message"; exit 1; }
 echo "ok: qcar watch, too, gave up on the run and left with its interface gone, exit 1"
+
+status=0
+for _ in $(seq 150); do kill -0 "$orchestrator" 2>/dev/null || break; sleep 0.1; done
+kill -0 "$orchestrator" 2>/dev/null && { echo "FAIL: qcar run still running 15 s after it started"; exit 1; }
+wait "$orchestrator" || status=$?
+grep -v "ddsi_udp_conn_write" "$work/run.log"
+[ "$status" -eq 1 ] && grep -q "leaving DDS did not finish within 5 s" "$work/run.log" ||
+  { echo "FAIL: qcar run exited $status without the teardown message"; exit 1; }
+grep -q '"complete": false' "$work/run/summary.json" || { echo "FAIL: qcar run wrote no summary.json"; exit 1; }
+echo "ok: qcar run, too, failed its start, kept summary.json and left with its interface gone, exit 1"
