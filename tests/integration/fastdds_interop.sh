@@ -6,7 +6,8 @@
 #    without the 35 ms delay, DBC with both predictor forms, and DBC with a
 #    delayed sensor link (the grants then name older, held samples).
 # 2. examples/fastdds/fastdds_observer subscribes to the sensor topic of a
-#    qcar run and every sample it receives equals the run's timeseries.csv.
+#    qcar run and every sample it receives equals the run's timeseries.csv:
+#    contiguous steps through the last one, at least 1000 of them.
 #   fastdds_interop.sh BIN_DIR SOURCE_DIR WORK_DIR
 set -euo pipefail
 bin=$1 source_dir=$2 work=$3
@@ -47,7 +48,7 @@ done
 run="fastdds-observed-$$"
 timeout 60 "$work/fastdds_observer" --run "$run" --out "$work/observed.csv" --timeout 50 > "$work/observer.log" 2>&1 &
 observer=$!
-timeout 60 "$bin/qcar" run "$paper" --run "$run" --set run.duration=10 --out "$work/observed" > "$work/observed.log" 2>&1 ||
+timeout 60 "$bin/qcar" run "$paper" --run "$run" --set run.duration=30 --out "$work/observed" > "$work/observed.log" 2>&1 ||
   { echo "FAIL: the observed run"; tail -n 5 "$work/observed.log"; exit 1; }
 wait "$observer" || { echo "FAIL: the observer"; cat "$work/observer.log"; exit 1; }
 cat "$work/observer.log"
@@ -64,7 +65,10 @@ for s in seen:
 steps = [int(s["step"]) for s in seen]
 if steps != list(range(steps[0], len(rows))):
     sys.exit(f"FAIL: the observer's steps are not {steps[0]}..{len(rows) - 1} in order, each once")
-if len(seen) < len(rows) / 2:
+# It misses the samples written before its reader matched (it subscribes
+# once the plant is READY); 30 s of simulated time keep it well clear of
+# that, even on a loaded machine.
+if len(seen) < 1000:
     sys.exit(f"FAIL: the observer saw only {len(seen)} of {len(rows)} samples")
 print(f"ok: the Fast DDS observer's {len(seen)} samples (steps {steps[0]}..{steps[-1]}) equal timeseries.csv")
 PY
