@@ -66,16 +66,16 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
         participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
   // Only for watchers: a run goes on without it, e.g. in secure mode with a
   // PKI whose permissions predate the topic.
-  const dds_entity_t progress_topic =
-      dds_create_topic(participant_.handle(), &qcar_RunProgress_desc, kProgressTopic, nullptr, nullptr);
-  progress_writer_ = progress_topic < 0 ? progress_topic
-                                        : dds_create_writer(dds_get_parent(config_writer_), progress_topic,
-                                                            run_config_qos().get(), nullptr);
-  if (progress_writer_ < 0)
+  try {
+    progress_writer_ =
+        participant_.writer(participant_.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get());
+  } catch (const DdsError& e) {
+    progress_writer_ = -1;
     std::fprintf(stderr,
                  "qcar: warning: cannot publish qcar_progress (%s), so qcar watch will not see this run; in secure "
                  "mode, run deploy/security/make-pki.sh DIR again to add it to the permissions\n",
-                 dds_strretcode(progress_writer_));
+                 e.what());
+  }
   status_reader_ =
       participant_.reader(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
   sensor_reader_ = participant_.reader(participant_.topic(&qcar_SensorSample_desc, kSensorTopic), lockstep.get());

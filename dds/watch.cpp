@@ -50,7 +50,6 @@ std::string progress_line(const qcar_RunProgress& p, bool bar) {
   return text;
 }
 
-
 // The watcher's DDS entities, deleted together (with a deadline).
 struct WatchSession {
   explicit WatchSession(const WatchRequest& request)
@@ -71,19 +70,6 @@ struct WatchSession {
   SignalGuard signals;
   Waiter waiter;
 };
-
-int follow(const WatchRequest& request, WatchSession& session, std::FILE* out);
-
-}  // namespace
-
-int watch_run(const WatchRequest& request, std::FILE* out) {
-  auto session = std::make_unique<WatchSession>(request);
-  const int code = follow(request, *session, out);
-  leave_dds_within(kTeardownDeadline, "qcar watch", code, [&] { session.reset(); });
-  return code;
-}
-
-namespace {
 
 int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
   const dds_entity_t config_reader = session.config_reader, progress_reader = session.progress_reader;
@@ -147,5 +133,12 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
 }
 
 }  // namespace
+
+int watch_run(const WatchRequest& request, std::FILE* out) {
+  auto session = std::make_unique<WatchSession>(request);
+  const int code = follow(request, *session, out);
+  leave_dds_within(kTeardownDeadline, "qcar watch", code, [&] { session.reset(); });
+  return code;
+}
 
 }  // namespace qcar::dds
