@@ -1,5 +1,7 @@
 add_library(qcar_common STATIC
   csv.cpp
+  run_name.cpp
+  termination.cpp
   cvode_integrator.cpp
   linear.cpp
   scenario.cpp)

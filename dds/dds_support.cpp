@@ -1,5 +1,7 @@
 #include "dds/dds_support.hpp"
 
+#include "common/run_name.hpp"
+
 #include <unistd.h>
 
 #include <cmath>
@@ -81,7 +83,10 @@ const char* step_grant_topic(int32_t role) {
   throw std::invalid_argument("no grant topic for role " + std::to_string(role));
 }
 
-std::string partition_for(const std::string& run_name) { return "qcar." + run_name; }
+std::string partition_for(const std::string& run_name) {
+  check_run_name(run_name, "run name");  // also names given by environment (QCAR_RUN)
+  return "qcar." + run_name;
+}
 
 namespace {
 

@@ -40,10 +40,6 @@ std::string with_write_batching(const std::string& config) {
 
 }  // namespace
 
-RunInterrupted::RunInterrupted(int sig)
-    : std::runtime_error("interrupted by " + std::string(sig == 2 ? "SIGINT" : sig == 15 ? "SIGTERM" : "a signal")),
-      signal(sig) {}
-
 DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& options,
                            std::function<void()> on_wake)
     : scenario_(scenario),
@@ -59,8 +55,10 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       waiter_(participant_),
       guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
   const Qos lockstep = lockstep_qos();
-  config_writer_ =
-      participant_.writer(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  const dds_entity_t config_topic = participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic);
+  config_writer_ = participant_.writer(config_topic, run_config_qos().get());
+  // Sees our own configuration too, and any other orchestrator's under our run name.
+  config_reader_ = participant_.reader(config_topic, run_config_qos().get());
   for (std::int32_t role : roles_)
     grant_writers_[role] =
         participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
@@ -83,6 +81,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic), lockstep.get());
   applied_reader_ =
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
+  waiter_.attach_data(config_reader_);
   for (dds_entity_t r : {status_reader_, sensor_reader_, command_reader_, applied_reader_}) {
     waiter_.attach_data(r);
     if (r != status_reader_) waiter_.attach_status(r, DDS_SUBSCRIPTION_MATCHED_STATUS);
@@ -127,7 +126,10 @@ void DdsTransport::publish_config() {
   qcar_RunConfig c{};
   c.run_id = run_id_;
   c.seq_no = 1;
-  c.send_time_ns = wall_clock_ns();
+  // The first publication's time, kept by the repeats: of two orchestrators
+  // under one run name, the earlier one goes on.
+  if (config_first_published_ns_ == 0) config_first_published_ns_ = wall_clock_ns();
+  c.send_time_ns = config_first_published_ns_;
   c.step_ns = scenario_.run.step_ns;
   c.last_step = scenario_.run.steps();
   c.scenario_toml = const_cast<char*>(toml.c_str());
@@ -135,7 +137,29 @@ void DdsTransport::publish_config() {
   dds_write_flush(config_writer_);
 }
 
+void DdsTransport::check_name_clash() {
+  take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+    if (c.run_id == run_id_ || other_runs_.count(c.run_id) > 0) return;
+    // Decided once per other run: only before our run starts may it stop us.
+    const bool we_are_later = !running_ && c.send_time_ns <= config_first_published_ns_;
+    other_runs_[c.run_id] = we_are_later;
+    char what[320];
+    if (we_are_later) {
+      std::snprintf(what, sizeof what,
+                    "another orchestrator is already running run '%s' (run id %016llx): run names "
+                    "must be unique among the runs that share a DDS domain; choose another --run",
+                    options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id));
+      throw RunAborted(what);
+    }
+    std::fprintf(stderr,
+                 "qcar: warning: another orchestrator started a run named '%s' (run id %016llx) after this one; it "
+                 "refuses to run, and this run goes on\n",
+                 options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id));
+  });
+}
+
 void DdsTransport::poll() {
+  check_name_clash();
   take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
     if (s.run_id != run_id_) return;
     Status& st = statuses_[s.role];

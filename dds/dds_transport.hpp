@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "common/scenario.hpp"
+#include "common/termination.hpp"
 #include "dds/dds_support.hpp"
 #include "orchestrator/lockstep.hpp"
 #include "orchestrator/recorder.hpp"
@@ -33,11 +34,7 @@ class RunAborted : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-class RunInterrupted : public std::runtime_error {
- public:
-  explicit RunInterrupted(int sig);
-  int signal;
-};
+using RunInterrupted = qcar::Interrupted;
 
 struct DistributedOptions {
   std::string run_name;
@@ -77,6 +74,7 @@ class DdsTransport final : public LockstepTransport {
   // rows: how many rows the run completed, for the wall time per step.
   DistributedReport report(std::int64_t rows) const;
   dds_entity_t guard() const { return guard_; }
+  std::uint64_t run_id() const { return run_id_; }
 
  private:
   struct Status {
@@ -91,6 +89,9 @@ class DdsTransport final : public LockstepTransport {
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
   // Drains every reader, then checks for errors and lost participants.
   void poll();
+  // Another orchestrator under our run name (docs/protocol.md, "Run names"):
+  // before the run starts, the later of the two refuses (RunAborted).
+  void check_name_clash();
   // Whether an output sample may be recorded (else counted in rejected_);
   // RunAborted when it holds a non-finite value.
   template <typename Wire, typename Sample>
@@ -123,7 +124,9 @@ class DdsTransport final : public LockstepTransport {
   Participant participant_;
   Waiter waiter_;
   dds_entity_t guard_;
-  dds_entity_t config_writer_, status_reader_, progress_writer_;
+  dds_entity_t config_writer_, config_reader_, status_reader_, progress_writer_;
+  std::int64_t config_first_published_ns_ = 0;  // RunConfig.send_time_ns: decides a name clash
+  std::map<std::uint64_t, bool> other_runs_;     // run ids of other orchestrators seen under our name
   std::uint64_t progress_seq_ = 0;
   std::int64_t progress_start_ns_ = 0;
   std::map<std::int32_t, dds_entity_t> grant_writers_;

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <exception>
 #include <filesystem>
 #include <memory>
 #include <random>
@@ -26,13 +27,18 @@ std::string seconds_text(double s) {
   return text;
 }
 
-void start_participants(ChildProcesses& children, const RunRequest& request, bool link_processes) {
+void start_participants(ChildProcesses& children, const RunRequest& request, bool link_processes,
+                        std::uint64_t run_id) {
   const std::string bin = executable_directory();
   const std::string logs = request.out_dir + "/logs";
   std::filesystem::create_directories(logs);
   // The participants must outlive the orchestrator's longest wait.
   const double grant_timeout = request.dds.discovery_timeout_s + request.dds.step_timeout_s + 5;
-  std::vector<std::string> args = {"--run", request.dds.run_name, "--domain", std::to_string(request.dds.domain),
+  char run_id_hex[17];
+  std::snprintf(run_id_hex, sizeof run_id_hex, "%016llx", static_cast<unsigned long long>(run_id));
+  // --run-id: our children join our run only, whoever else uses the name.
+  std::vector<std::string> args = {"--run", request.dds.run_name, "--run-id", run_id_hex,
+                                   "--domain", std::to_string(request.dds.domain),
                                    "--config-timeout", seconds_text(request.dds.discovery_timeout_s),
                                    "--grant-timeout", seconds_text(grant_timeout)};
   if (!request.dds.dds_config.empty()) {
@@ -72,7 +78,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   try {
     transport.publish_config();
     if (!request.attach) {
-      start_participants(children, request, scenario.run.link_processes);
+      start_participants(children, request, scenario.run.link_processes, transport.run_id());
       // A child that dies wakes the orchestrator's wait at once (it then
       // checks its children), rather than when DDS notices the lost peer.
       children.notify_on_exit([guard = transport.guard()] { dds_set_guardcondition(guard, true); });
@@ -117,8 +123,16 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
                                rows > 0 ? &last_row : nullptr, result.summary.metrics, result.summary.error);
   }
   result.signal = terminating_signal();
+  result.summary.signal = result.signal;
   result.summary.distributed = transport.report(result.summary.outcome.rows);
-  recorder.finish(result.summary);
+  // A summary that cannot be written fails the run, after the teardown.
+  std::exception_ptr write_failure;
+  try {
+    recorder.finish(result.summary);
+  } catch (const OutputError&) {
+    write_failure = std::current_exception();
+    result.summary.complete = false;
+  }
   // Leaving the domain tells every participant at once that the run is
   // over (their grant readers unmatch), so that after an abort they exit
   // by themselves instead of waiting for a timeout or our SIGTERM.
@@ -131,6 +145,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     owned_transport.reset();
   }
   children.stop_all(result.summary.complete ? 2.0 : 1.0);
+  if (write_failure) std::rethrow_exception(write_failure);
   return result;
 }
 

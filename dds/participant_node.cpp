@@ -14,6 +14,7 @@
 #include <optional>
 
 #include "actuator/transport_delay.hpp"
+#include "common/cli_checks.hpp"
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
 #include "controller/controller.hpp"
@@ -35,12 +36,7 @@ struct NodeOptions {
   double config_timeout_s = 30;
   double grant_timeout_s = 120;
   std::string security_dir;  // --secure: DDS Security with this PKI
-};
-
-class Interrupted : public std::runtime_error {
- public:
-  explicit Interrupted(int sig) : std::runtime_error("interrupted by signal " + std::to_string(sig)), signal(sig) {}
-  int signal;
+  std::uint64_t run_id = 0;  // --run-id: join only this orchestrator's run; 0: the one run under the name
 };
 
 dds_duration_t seconds(double s) { return static_cast<dds_duration_t>(s * 1e9); }
@@ -156,28 +152,39 @@ class Member {
     for (dds_entity_t writer : watched_writers_) publication_matched(writer);  // resets the status trigger
   }
 
+  // The run configuration of our run name. Two different ones mean two
+  // orchestrators share the name: join neither (docs/protocol.md, "Run names").
   void await_config() {
     const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
-    std::optional<std::string> toml;
-    while (!toml) {
+    std::map<uint64_t, std::string> seen;  // run id -> scenario
+    while (seen.empty()) {
       take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
-        if (toml) return;
-        run_id_ = c.run_id;
-        toml = c.scenario_toml != nullptr ? c.scenario_toml : "";
+        if (options_.run_id != 0 && c.run_id != options_.run_id) return;
+        seen.emplace(c.run_id, c.scenario_toml != nullptr ? c.scenario_toml : "");
       });
-      if (toml) break;
+      if (!seen.empty()) break;
       char what[160];
       std::snprintf(what, sizeof what, "after %.3g s waiting for the run configuration of run '%s'",
                     options_.config_timeout_s, options_.run_name.c_str());
       wait_until(deadline, what);
     }
+    if (seen.size() > 1) {
+      char what[256];
+      std::snprintf(what, sizeof what,
+                    "two orchestrators publish a run named '%s' (run ids %016llx and %016llx): joined neither; run "
+                    "names must be unique",
+                    options_.run_name.c_str(), static_cast<unsigned long long>(seen.begin()->first),
+                    static_cast<unsigned long long>(std::next(seen.begin())->first));
+      throw std::runtime_error(what);
+    }
+    run_id_ = seen.begin()->first;
     // The orchestrator repeats the configuration until everyone has joined:
     // the repeats must not wake us (keep-last 1 holds at most one of them).
     waiter_.detach_data(config_reader_);
     ScenarioValues values;
-    load_toml_text(values, *toml, "run configuration");
+    load_toml_text(values, seen.begin()->second, "run configuration");
     scenario_ = std::make_unique<Scenario>(resolve(values));
-    log("joined run '%s' (run id %llu)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
+    log("joined run '%s' (run id %016llx)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
   }
 
   // A sample with a non-finite value ends the run with an error naming it.
@@ -741,20 +748,33 @@ class LinkRelay final : public Member {
 
 // The command line every process of a run shares.
 void add_common_options(CLI::App& app, NodeOptions& options) {
-  if (const char* env = std::getenv("QCAR_RUN")) options.run_name = env;
-  if (const char* env = std::getenv("QCAR_DOMAIN")) options.domain = std::atoi(env);
-  app.add_option("--run", options.run_name, "Run name to join (partition qcar.NAME); env QCAR_RUN")
+  // envname: a value from the environment passes the same checks as one given as an option.
+  app.add_option("--run", options.run_name,
+                 "Run name to join (partition qcar.NAME): 1-64 letters, digits, '.', '_', '-'; env QCAR_RUN")
+      ->envname("QCAR_RUN")
+      ->check(run_name_validator())
       ->capture_default_str();
   app.add_option("--domain", options.domain, "DDS domain id; env QCAR_DOMAIN")
+      ->envname("QCAR_DOMAIN")
       ->check(CLI::Range(0, 230))
       ->capture_default_str();
   app.add_option("--dds-config", options.dds_config,
                  "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
+  app.add_option_function<std::string>(
+         "--run-id",
+         [&options](const std::string& hex) {
+           char* end = nullptr;
+           options.run_id = std::strtoull(hex.c_str(), &end, 16);
+           if (hex.empty() || *end != '\0' || options.run_id == 0)
+             throw CLI::ValidationError("--run-id", "'" + hex + "' is not a non-zero hexadecimal run id");
+         },
+         "Join only the run with this id (hex, as qcar run passes it to the participants it starts)")
+      ->option_text("HEX");
   app.add_option("--config-timeout", options.config_timeout_s, "Seconds to wait for the run configuration")
-      ->check(CLI::PositiveNumber)
+      ->check(seconds_validator(0.001, kMaxTimeoutS))
       ->capture_default_str();
   app.add_option("--grant-timeout", options.grant_timeout_s, "Seconds without a step grant before giving up")
-      ->check(CLI::PositiveNumber)
+      ->check(seconds_validator(0.001, kMaxTimeoutS))
       ->capture_default_str();
   app.add_option("--secure", options.security_dir,
                  "DDS Security: authenticate, access-control and encrypt with the PKI in DIR "

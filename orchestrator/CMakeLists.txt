@@ -4,6 +4,7 @@ add_library(qcar_orchestrator STATIC
   in_process_transport.cpp
   lockstep.cpp
   network_link.cpp
+  output_dir.cpp
   paper.cpp
   progress.cpp
   recorder.cpp

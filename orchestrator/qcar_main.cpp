@@ -9,8 +9,10 @@
 #include <string>
 #include <vector>
 
+#include "common/cli_checks.hpp"
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
+#include "common/termination.hpp"
 #include "dds/distributed_run.hpp"
 #include "dds/watch.hpp"
 #include "dds/signals.hpp"
@@ -40,12 +42,14 @@ void add_scenario_args(CLI::App* cmd, ScenarioArgs& args, bool required) {
 
 int simulate(const ScenarioArgs& args, const std::string& out_dir) {
   const qcar::Scenario scenario = qcar::load_scenario(args.path, args.overrides);
+  qcar::catch_termination_signals();
   const auto start = std::chrono::steady_clock::now();
   const qcar::RunSummary summary = qcar::simulate_in_process(scenario, out_dir);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::cout << qcar::human_summary(scenario, summary);
   std::printf("  wrote %s/summary.json%s in %.3f s\n", out_dir.c_str(),
               scenario.run.record_every > 0 ? " and timeseries.csv" : "", wall);
+  if (summary.signal != 0) return 128 + summary.signal;
   return summary.complete ? 0 : kExitRunFailed;
 }
 
@@ -181,16 +185,18 @@ int main(int argc, char** argv) {
                  "Start no participants: wait for qcar-plant, qcar-controller and qcar-actuator (or your own) "
                  "started elsewhere with the same --run");
   runc->add_option("--run", run_request.dds.run_name,
-                   "Run name (DDS partition qcar.NAME); default: unique per run, or 'qcar' with --attach");
+                   "Run name (DDS partition qcar.NAME): 1-64 letters, digits, '.', '_', '-'; default: unique per "
+                   "run, or 'qcar' with --attach")
+      ->check(qcar::run_name_validator());
   runc->add_option("--domain", run_request.dds.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
   runc->add_option("--dds-config", run_request.dds.dds_config,
                    "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
   runc->add_option("--discovery-timeout", run_request.dds.discovery_timeout_s,
                    "Seconds to wait for every participant to be ready")
-      ->check(CLI::PositiveNumber)
+      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
       ->capture_default_str();
   runc->add_option("--step-timeout", run_request.dds.step_timeout_s, "Seconds to wait for any one reply in a step")
-      ->check(CLI::PositiveNumber)
+      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
       ->capture_default_str();
   runc->add_option("--secure", run_request.dds.security_dir,
                    "DDS Security: authenticate, access-control and encrypt every participant with the PKI in DIR "
@@ -199,7 +205,7 @@ int main(int argc, char** argv) {
   runc->add_option("--progress", run_request.progress_interval_s,
                    "Without a terminal, print a progress line (steps, rate, ETA) every SECONDS; 0: never. "
                    "On a terminal a progress bar is always drawn")
-      ->check(CLI::NonNegativeNumber)
+      ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS, true))
       ->capture_default_str();
   runc->footer(
       "Examples:\n"
@@ -210,17 +216,19 @@ int main(int argc, char** argv) {
 
   qcar::dds::WatchRequest watch_request;
   auto* wat = app.add_subcommand("watch", "Follow a running run over DDS: progress bar, step rate, ETA, latest metrics");
-  wat->add_option("--run", watch_request.run_name, "Run name, as given to qcar run --run")->capture_default_str();
+  wat->add_option("--run", watch_request.run_name, "Run name, as given to qcar run --run")
+      ->check(qcar::run_name_validator())
+      ->capture_default_str();
   wat->add_option("--domain", watch_request.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
   wat->add_option("--dds-config", watch_request.dds_config,
                   "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
   wat->add_option("--timeout", watch_request.timeout_s,
                   "Seconds to wait for the run to appear, and at most between two progress reports")
-      ->check(CLI::PositiveNumber)
+      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
       ->capture_default_str();
   wat->add_option("--interval", watch_request.interval_s,
                   "Without a terminal, print a progress line every SECONDS (on a terminal the bar is redrawn)")
-      ->check(CLI::PositiveNumber)
+      ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS))
       ->capture_default_str();
   wat->footer(
       "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"

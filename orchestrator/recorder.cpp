@@ -1,12 +1,17 @@
 #include "orchestrator/recorder.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "common/errors.hpp"
+#include "common/termination.hpp"
 #include "qcar_version.hpp"
 
 namespace qcar {
@@ -80,15 +85,25 @@ nlohmann::ordered_json delay_json(const Scenario& s, const LockstepOutcome& o) {
 }  // namespace
 
 RunRecorder::RunRecorder(const Scenario& scenario, const std::string& out_dir)
-    : scenario_(scenario), model_(scenario.vehicle), out_dir_(out_dir), comfort_(to_seconds(scenario.run.step_ns)) {
+    : scenario_(scenario),
+      model_(scenario.vehicle),
+      out_dir_(out_dir),
+      directory_(out_dir),
+      comfort_(to_seconds(scenario.run.step_ns)) {
+  // First: from now on the directory says that its run has not finished.
+  RunSummary unfinished;
+  unfinished.error = "not finished: the run (pid " + std::to_string(getpid()) +
+                     ") is in progress, or it ended without writing its summary (killed, or the machine stopped)";
+  write_file_atomically(out_dir_, "summary.json", summary_json(scenario_, unfinished) + "\n");
   std::error_code ec;
-  std::filesystem::create_directories(out_dir_, ec);
-  if (ec) throw InputError("--out " + out_dir_ + ": cannot create directory: " + ec.message());
+  std::filesystem::remove(out_dir_ + "/run.png", ec);  // qcar report's figure of an earlier run
   const std::string path = out_dir_ + "/timeseries.csv";
   if (scenario_.run.record_every > 0) {
     timeseries_.reset(std::fopen(path.c_str(), "w"));
-    if (!timeseries_) throw InputError("--out " + out_dir_ + ": cannot write " + path);
-    std::fprintf(timeseries_.get(), "%s\n", kTimeseriesHeader);
+    if (!timeseries_) throw_output_error(out_dir_, "cannot write timeseries.csv", errno);
+    std::setvbuf(timeseries_.get(), nullptr, _IOFBF, 1 << 16);
+    if (std::fprintf(timeseries_.get(), "%s\n", kTimeseriesHeader) < 0)
+      throw_output_error(out_dir_, "writing timeseries.csv failed", errno);
   } else {
     std::filesystem::remove(path, ec);  // a stale file from an earlier run would mislead
   }
@@ -109,10 +124,15 @@ void RunRecorder::record(const StepRecord& row) {
   peak_susp_travel_ = std::max(peak_susp_travel_, std::abs(travel));
   const std::int64_t k = rows_++;
   if (timeseries_ && k % scenario_.run.record_every == 0) {
-    std::fprintf(timeseries_.get(),
-                 "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
-                 to_seconds(row.sensor.time_ns), road.height_m, x(0), x(1), x(2), x(3), row.command.force_N,
-                 row.applied.force_N, body_acc, travel, tire);
+    const int n = std::fprintf(timeseries_.get(),
+                               "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+                               to_seconds(row.sensor.time_ns), road.height_m, x(0), x(1), x(2), x(3),
+                               row.command.force_N, row.applied.force_N, body_acc, travel, tire);
+    if (n < 0) {
+      write_error_ = std::strerror(errno);
+      throw OutputError("--out " + out_dir_ + ": writing timeseries.csv failed at row " + std::to_string(k) + ": " +
+                        write_error_);
+    }
   }
 }
 
@@ -129,18 +149,25 @@ RunMetrics RunRecorder::metrics() const {
   return m;
 }
 
-void RunRecorder::finish(const RunSummary& summary) {
+void RunRecorder::finish(RunSummary& summary) {
   if (timeseries_) {
-    if (std::fflush(timeseries_.get()) != 0) throw InputError("--out " + out_dir_ + ": writing timeseries.csv failed");
+    std::FILE* f = timeseries_.release();
+    const bool flushed = std::fflush(f) == 0;
+    const int error = errno;
+    const bool closed = std::fclose(f) == 0;
+    if ((!flushed || !closed) && write_error_.empty()) {
+      write_error_ = std::strerror(flushed ? errno : error);
+      summary.complete = false;
+      const std::string what = "--out " + out_dir_ + ": writing timeseries.csv failed: " + write_error_;
+      summary.error = summary.error.empty() ? what : summary.error + "; " + what;
+    }
   }
-  const std::string path = out_dir_ + "/summary.json";
-  const std::string temp = path + ".tmp";
-  {
-    std::ofstream out(temp);
-    out << summary_json(scenario_, summary) << "\n";
-    if (!out) throw InputError("--out " + out_dir_ + ": cannot write " + temp);
+  try {
+    write_file_atomically(out_dir_, "summary.json", summary_json(scenario_, summary) + "\n");
+  } catch (const OutputError& e) {
+    if (summary.error.empty()) throw;
+    throw OutputError(summary.error + "; and then " + e.what());  // the first failure is the one to fix
   }
-  std::filesystem::rename(temp, path);
 }
 
 namespace {
@@ -183,6 +210,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
   j["qcar_version"] = QCAR_VERSION;
   j["complete"] = s.complete;
   j["error"] = s.error.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(s.error);
+  if (s.signal != 0) j["interrupted_by"] = signal_name(s.signal);
   j["steps"] = scenario.run.steps();
   j["rows"] = s.outcome.rows;
   j["diverged"] = s.outcome.diverged;

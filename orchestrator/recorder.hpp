@@ -2,6 +2,12 @@
 // row, values round-trip exact with %.17g), accumulates the metrics over
 // every row whatever is written, and writes DIR/summary.json atomically
 // (temp file + rename), also for runs that ended in an error.
+//
+// DIR is the run's for its lifetime (orchestrator/output_dir.hpp). Before
+// the first row, summary.json says "complete": false ("not finished"), so
+// whatever ends the process, even SIGKILL, no file claims a complete run
+// and summary.json always belongs to the timeseries beside it. A write that
+// fails (disk full) ends the run at once with the system's reason.
 #pragma once
 
 #include <cstdio>
@@ -14,6 +20,7 @@
 #include "common/scenario.hpp"
 #include "orchestrator/comfort.hpp"
 #include "orchestrator/lockstep.hpp"
+#include "orchestrator/output_dir.hpp"
 #include "orchestrator/stability.hpp"
 #include "plant/quarter_car.hpp"
 
@@ -95,6 +102,7 @@ struct DistributedReport {
 struct RunSummary {
   bool complete = false;
   std::string error;  // empty when complete
+  int signal = 0;     // the terminating signal that stopped the run, or 0
   LockstepOutcome outcome;
   RunMetrics metrics;
   StabilityReport stability;
@@ -103,16 +111,21 @@ struct RunSummary {
 
 class RunRecorder {
  public:
-  // Throws InputError when DIR cannot be created or written.
+  // Takes DIR (InputError when another run holds it) and marks it as
+  // holding an unfinished run; OutputError when that cannot be written.
   RunRecorder(const Scenario& scenario, const std::string& out_dir);
   ~RunRecorder();
   RunRecorder(const RunRecorder&) = delete;
   RunRecorder& operator=(const RunRecorder&) = delete;
 
+  // OutputError when the row cannot be written.
   void record(const StepRecord& row);
   RunMetrics metrics() const;
-  // Flushes the timeseries and writes summary.json.
-  void finish(const RunSummary& summary);
+  // Flushes the timeseries and writes summary.json. A timeseries that could
+  // not be completed makes `summary` incomplete, with the reason. Throws
+  // OutputError when summary.json cannot be written (the one on disk then
+  // still says the run did not finish).
+  void finish(RunSummary& summary);
 
 
  private:
@@ -122,6 +135,8 @@ class RunRecorder {
   const Scenario& scenario_;
   QuarterCarModel model_;
   std::string out_dir_;
+  OutputDirectory directory_;
+  std::string write_error_;  // the first failed write of the timeseries
   std::unique_ptr<std::FILE, FileCloser> timeseries_;
   WkWeightedRms comfort_;
   std::int64_t rows_ = 0;

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "common/errors.hpp"
+#include "common/termination.hpp"
 
 #include "orchestrator/in_process_transport.hpp"
 #include "orchestrator/lockstep.hpp"
@@ -17,6 +18,7 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
     run_lockstep(
         scenario, transport,
         [&](const StepRecord& row) {
+          if (terminating_signal() != 0) throw Interrupted(terminating_signal());
           recorder.record(row);
           ++rows;
           if (progress != nullptr) progress->update(rows);
@@ -24,6 +26,10 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
         },
         &summary.outcome);
     summary.complete = true;
+  } catch (const Interrupted& e) {
+    summary.complete = false;
+    summary.error = e.what();
+    summary.signal = e.signal;
   } catch (const std::exception& e) {
     summary.complete = false;
     summary.error = e.what();

@@ -1,7 +1,8 @@
 // `qcar simulate`: the lockstep loop over the in-process transport,
 // recorded to a directory. Errors during the run are caught and recorded
 // (summary.json "complete": false with the reason); rows already recorded
-// are kept.
+// are kept. A terminating signal (common/termination.hpp, once the program
+// catches them) ends the run after the current row in the same way.
 #pragma once
 
 #include <functional>

@@ -65,8 +65,16 @@ static const char* controller_key(const char* toml, const char* key) {
 
 int main(int argc, char** argv) {
   char partition[160] = "qcar.qcar";
-  if (argc == 3 && strcmp(argv[1], "--run") == 0) snprintf(partition, sizeof partition, "qcar.%s", argv[2]);
-  else if (argc != 1) { fprintf(stderr, "usage: byo_controller [--run NAME]\n"); return 2; }
+  if (argc == 3 && strcmp(argv[1], "--run") == 0) {
+    /* A partition name: '*' or '?' would be wildcards that join other runs (docs/protocol.md, "Run names"). */
+    const size_t n = strlen(argv[2]);
+    if (n == 0 || n > 64 || strspn(argv[2], "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-") != n) {
+      fprintf(stderr, "byo_controller: error: --run '%s': a run name is 1 to 64 letters, digits, '.', '_' or '-'\n",
+              argv[2]);
+      return 2;
+    }
+    snprintf(partition, sizeof partition, "qcar.%s", argv[2]);
+  } else if (argc != 1) { fprintf(stderr, "usage: byo_controller [--run NAME]\n"); return 2; }
   const char* config = getenv("QCAR_DDS_CONFIG");
   char uri[1024];
   snprintf(uri, sizeof uri, "%s%s", config ? "file://" : "", config ? config : kLoopback);

@@ -7,6 +7,8 @@
 #include <cstring>
 #include <memory>
 
+#include "common/run_name.hpp"
+
 namespace qcar_fastdds {
 
 namespace {
@@ -49,7 +51,10 @@ std::int64_t wall_clock_ns() {
 
 void add_options(CLI::App& app, Options& options) {
   app.add_option("--run", options.run_name, "Run name, as given to qcar run --run (DDS partition qcar.NAME)")
-      ->check([](const std::string& name) { return name.empty() ? std::string("the run name is empty") : ""; })
+      ->check([](const std::string& name) {
+        const std::string problem = qcar::run_name_problem(name);
+        return problem.empty() ? problem : "the run name " + problem;
+      })
       ->capture_default_str();
   app.add_option("--domain", options.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
 }

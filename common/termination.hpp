@@ -1,0 +1,36 @@
+// SIGINT, SIGTERM, SIGHUP and SIGQUIT end a run cleanly: the handler only
+// records the first signal and runs the registered wake hooks (e.g. a DDS
+// guard condition, so that a blocked wait reacts at once). Loops check
+// terminating_signal() and stop with what they have recorded.
+#pragma once
+
+#include <stdexcept>
+#include <string>
+
+namespace qcar {
+
+// A run stopped by a terminating signal: "interrupted by SIGINT".
+class Interrupted : public std::runtime_error {
+ public:
+  explicit Interrupted(int sig);
+  int signal;
+};
+
+// Installs the handlers (idempotent, thread-safe).
+void catch_termination_signals();
+
+// The first terminating signal received, or 0.
+int terminating_signal();
+
+// "SIGINT", "SIGTERM", ...; "signal N" for others.
+std::string signal_name(int sig);
+
+// Async-signal-safe hooks run by the handler; at most 64 at once. Returns
+// the slot for remove_termination_hook.
+using TerminationHook = void (*)(long arg);
+int add_termination_hook(TerminationHook hook, long arg);
+void remove_termination_hook(int slot);
+// Runs every hook (for other handlers that must wake the same waits, e.g. SIGCHLD).
+void run_termination_hooks();
+
+}  // namespace qcar
