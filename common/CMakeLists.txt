@@ -2,6 +2,7 @@ add_library(qcar_common STATIC
   csv.cpp
   run_name.cpp
   termination.cpp
+  text_file.cpp
   cvode_integrator.cpp
   linear.cpp
   scenario.cpp)

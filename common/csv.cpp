@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "common/errors.hpp"
+#include "common/text_file.hpp"
 
 namespace qcar {
 namespace {
@@ -38,8 +39,7 @@ bool parse_number(const std::string& text, double& out) {
 }  // namespace
 
 NumericTable read_numeric_csv(const std::string& path, std::size_t expected_columns) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open file");
+  std::istringstream in(read_text_file(path, "CSV file"));
   NumericTable table;
   table.columns.resize(expected_columns);
   std::string line;

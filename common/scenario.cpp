@@ -10,6 +10,7 @@
 
 #include "common/csv.hpp"
 #include "common/errors.hpp"
+#include "common/text_file.hpp"
 
 namespace qcar {
 namespace {
@@ -499,13 +500,10 @@ void ScenarioValues::set(const std::string& key, Value value, std::string origin
 }
 
 void load_toml_file(ScenarioValues& values, const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open scenario file");
-  std::stringstream text;
-  text << in.rdbuf();
+  const std::string text = read_text_file(path, "scenario file");
   values.base_directory = std::filesystem::path(path).parent_path().string();
   if (values.base_directory.empty()) values.base_directory = ".";
-  overlay_parsed(values, text.str(), path);
+  overlay_parsed(values, text, path);
 }
 
 void load_toml_text(ScenarioValues& values, const std::string& text, const std::string& source_name) {

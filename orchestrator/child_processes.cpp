@@ -143,6 +143,12 @@ void ChildProcesses::kill_all(int signal) {
     if (!reap(child, false)) kill(child.pid, signal);
 }
 
+pid_t ChildProcesses::pid(const std::string& name) const {
+  for (const Child& c : children_)
+    if (c.name == name) return c.pid;
+  return -1;
+}
+
 int ChildProcesses::exit_code(const std::string& name) const {
   for (const auto& child : children_)
     if (child.name == name && child.reaped && WIFEXITED(child.status)) return WEXITSTATUS(child.status);

@@ -48,6 +48,9 @@ class ChildProcesses {
   // The exit code of a reaped child that exited normally; -1 otherwise.
   int exit_code(const std::string& name) const;
 
+  // The pid of the child started under `name`; -1 if there is none.
+  pid_t pid(const std::string& name) const;
+
   bool empty() const { return children_.empty(); }
 
  private:

@@ -86,7 +86,7 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
     o.axes = std::move(axes);
     o.out_dir = out + "/" + name;
     o.jobs = options.jobs;
-    const auto r = run_sweep(o, runner);
+    const auto r = run_sweep(std::move(o), runner);
     std::printf("sweep %-9s %zu runs, %zu diverged, %zu failed\n", name.c_str(), r.runs, r.diverged, r.failed);
   };
   std::vector<std::vector<std::string>> delays, mismatch_delays, seeds;

@@ -82,17 +82,33 @@ qcar::SweepRunner make_runner(bool distributed) {
   };
 }
 
-int sweep(qcar::SweepOptions options, const std::vector<std::string>& varies, bool distributed) {
-  for (const auto& v : varies) options.axes.push_back(qcar::parse_vary(v));
+// Exit code: 128+N when a signal stopped it, 1 when a run failed (for a
+// reason other than its scenario: a diverged or invalid run is a result) or
+// did not run, else 0.
+int report_sweep(const qcar::SweepResult& result, const std::string& out_dir, double wall_s, bool distributed) {
+  std::printf("sweep: %zu runs (%zu diverged, %zu invalid, %zu failed, %zu not done", result.runs, result.diverged,
+              result.invalid, result.failed, result.not_done);
+  if (result.resumed > 0) std::printf(", %zu kept from before", result.resumed);
+  std::printf(") in %.2f s, %s\n  wrote %s/sweep.csv\n", wall_s, distributed ? "distributed" : "in-process",
+              out_dir.c_str());
+  if (result.signal != 0 || result.not_done > 0)
+    std::printf("  interrupted: complete it with  qcar sweep --resume %s\n", out_dir.c_str());
+  if (result.failed > 0)
+    std::fprintf(stderr, "qcar: %zu run(s) failed; sweep.csv has the reason of each, runs/NNNN/summary.json the rest\n",
+                 result.failed);
+  if (result.signal != 0) return 128 + result.signal;
+  return result.failed > 0 || result.not_done > 0 ? kExitRunFailed : 0;
+}
+
+int sweep(qcar::SweepOptions options, const std::string& resume_dir, bool distributed) {
+  qcar::catch_termination_signals();
   options.progress = isatty(STDERR_FILENO) != 0;
   const qcar::SweepRunner runner = make_runner(distributed);
   const auto start = std::chrono::steady_clock::now();
-  const auto result = qcar::run_sweep(options, runner);
+  const auto result = resume_dir.empty() ? qcar::run_sweep(options, runner)
+                                         : qcar::resume_sweep(resume_dir, options.jobs, options.progress, runner);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("sweep: %zu runs (%zu diverged, %zu failed or invalid) in %.2f s, %s\n  wrote %s/sweep.csv\n",
-              result.runs, result.diverged, result.failed, wall, distributed ? "distributed" : "in-process",
-              options.out_dir.c_str());
-  return qcar::dds::terminating_signal() != 0 ? 128 + qcar::dds::terminating_signal() : 0;
+  return report_sweep(result, resume_dir.empty() ? options.out_dir : resume_dir, wall, distributed);
 }
 
 int margin(const ScenarioArgs& args, std::int64_t max_steps) {
@@ -241,23 +257,32 @@ int main(int argc, char** argv) {
 
   ScenarioArgs sweep_args;
   qcar::SweepOptions sweep_options;
-  std::vector<std::string> varies;
+  std::string sweep_resume;
   bool sweep_distributed = false;
   auto* swp = app.add_subcommand("sweep", "Run the cross product of varied keys, several runs at a time");
-  add_scenario_args(swp, sweep_args, true);
-  swp->add_option("--vary", varies,
-                  "KEY=START:STOP:STEP (inclusive), KEY=V1,V2,... or KEY1,KEY2=... (varied together); repeatable")
-      ->required()
-      ->allow_extra_args(false);
-  swp->add_option("--out", sweep_options.out_dir, "Output directory: sweep.csv and runs/NNNN/")->required();
+  add_scenario_args(swp, sweep_args, false);
+  auto* vary = swp->add_option(
+                      "--vary", sweep_options.varies,
+                      "KEY=START:STOP:STEP (inclusive), KEY=V1,V2,... or KEY1,KEY2=... (varied together); repeatable")
+                   ->allow_extra_args(false);
+  auto* sweep_out = swp->add_option("--out", sweep_options.out_dir, "Output directory: sweep.json, sweep.csv and runs/NNNN/");
+  swp->add_option("--resume", sweep_resume,
+                  "Complete the interrupted sweep in DIR: run only its runs not ok, diverged or invalid")
+      ->option_text("DIR")
+      ->excludes(vary)
+      ->excludes(sweep_out);
   swp->add_option("--jobs", sweep_options.jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
   swp->add_flag("--distributed", sweep_distributed, "Each run as processes over DDS (qcar run) instead of in-process");
   swp->footer(
+      "sweep.csv always has one row per planned run (pending, ok, diverged, invalid, failed or interrupted).\n"
+      "Exit codes: 0 every run done (diverged and invalid runs are results), 1 a run failed or did not\n"
+      "run, 2 bad input, 128+N stopped by signal N (then: qcar sweep --resume DIR).\n"
       "Examples:\n"
       "  qcar sweep scenarios/paper.toml --vary actuator.delay,controller.model_delay=0:0.049:0.001 \\\n"
       "      --vary controller.type=sfc,dbc --set run.record_every=0 --out out/fig9\n"
       "  qcar sweep scenarios/paper.toml --vary network.command.delay=0:0.08:0.005 \\\n"
-      "      --vary controller.compensate=none,network --out out/mismatch");
+      "      --vary controller.compensate=none,network --out out/mismatch\n"
+      "  qcar sweep --resume out/fig9                      # after Ctrl-C: only the runs not done");
 
   qcar::PaperOptions paper_options;
   bool paper_distributed = false;
@@ -326,7 +351,10 @@ int main(int argc, char** argv) {
     if (sim->parsed()) return simulate(sim_args, out_dir);
     if (runc->parsed()) return run(run_args, run_request);
     if (wat->parsed()) return qcar::dds::watch_run(watch_request, stdout);
-    if (pap->parsed()) return qcar::run_paper(paper_options, make_runner(paper_distributed));
+    if (pap->parsed()) {
+      qcar::catch_termination_signals();
+      return qcar::run_paper(paper_options, make_runner(paper_distributed));
+    }
     if (rep->parsed()) {
       std::string log;
       const int rc = qcar::run_report(report_dir, log);
@@ -334,9 +362,13 @@ int main(int argc, char** argv) {
       return rc == 0 ? 0 : rc == 2 ? kExitBadInput : kExitRunFailed;
     }
     if (swp->parsed()) {
+      if (sweep_resume.empty() && (sweep_args.path.empty() || sweep_options.varies.empty() || sweep_options.out_dir.empty()))
+        throw qcar::InputError("qcar sweep needs SCENARIO, --vary and --out, or --resume DIR alone");
+      if (!sweep_resume.empty() && (!sweep_args.path.empty() || !sweep_args.overrides.empty()))
+        throw qcar::InputError("--resume DIR takes the scenario, --set and --vary from DIR/sweep.json: give none of them");
       sweep_options.scenario_path = sweep_args.path;
       sweep_options.base_overrides = sweep_args.overrides;
-      return sweep(sweep_options, varies, sweep_distributed);
+      return sweep(sweep_options, sweep_resume, sweep_distributed);
     }
     if (mar->parsed()) return margin(margin_args, max_steps);
     if (show->parsed()) return show_scenario(show_args);

@@ -12,6 +12,12 @@
 #include <thread>
 
 #include "common/errors.hpp"
+#include "common/termination.hpp"
+#include "common/text_file.hpp"
+#include "orchestrator/output_dir.hpp"
+
+#include <algorithm>
+#include <nlohmann/json.hpp>
 
 namespace qcar {
 namespace {
@@ -133,22 +139,85 @@ std::vector<SweepPoint> cross_product(const std::vector<SweepAxis>& axes) {
   return points;
 }
 
-SweepResult run_sweep(const SweepOptions& options, const SweepRunner& runner) {
-  // The base must be valid on its own: a broken file is an input error, not a row.
-  load_scenario(options.scenario_path, options.base_overrides);
+namespace {
+
+constexpr const char* kPlanFile = "sweep.json";
+
+// The fields of one CSV line as csv_field() writes them (quotes doubled).
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted && c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+      fields.back() += '"';
+      ++i;
+    } else if (c == '"') {
+      quoted = !quoted;
+    } else if (c == ',' && !quoted) {
+      fields.emplace_back();
+    } else {
+      fields.back() += c;
+    }
+  }
+  return fields;
+}
+
+// A row that --resume keeps: its run is done and would come out the same.
+bool is_done(const std::string& status) {
+  return status == "ok" || status == "diverged" || status.rfind("invalid: ", 0) == 0;
+}
+
+std::string plan_json(const SweepOptions& o, const std::string& base_toml) {
+  nlohmann::ordered_json j;
+  j["qcar_sweep_plan"] = 1;
+  j["scenario"] = o.scenario_path;
+  j["set"] = o.base_overrides;
+  j["vary"] = o.varies;  // as given; the axes below are what runs
+  auto& axes = j["axes"] = nlohmann::ordered_json::array();
+  for (const auto& a : o.axes) axes.push_back({{"keys", a.keys}, {"values", a.tuples}});
+  j["base_scenario_toml"] = base_toml;  // the resolved base: a changed scenario file is refused on resume
+  return j.dump(2) + "\n";
+}
+
+// One row per planned run, in combination order; an empty row is pending.
+std::string sweep_csv(const SweepOptions& options, const std::vector<SweepPoint>& points,
+                      const std::vector<std::string>& rows) {
+  std::string text;
+  for (const auto& axis : options.axes)
+    for (const auto& key : axis.keys) text += key + ",";
+  text += std::string(kResultColumns) + "\n";
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    for (const auto& o : points[i].overrides) text += csv_field(o.substr(o.find('=') + 1)) + ",";
+    char name[32];
+    std::snprintf(name, sizeof name, "runs/%04zu", i);
+    text += (rows[i].empty() ? result_row(nullptr, nullptr, "pending", name) : rows[i]) + "\n";
+  }
+  return text;
+}
+
+// Runs every point whose row is empty; `kept` rows stay as they are.
+SweepResult execute_sweep(const SweepOptions& options, const SweepRunner& runner,
+                          std::vector<std::string> rows, std::size_t kept) {
   const auto points = cross_product(options.axes);
+  QCAR_DEMAND(rows.size() == points.size());
   std::error_code ec;
   std::filesystem::create_directories(options.out_dir + "/runs", ec);
-  if (ec) throw InputError("--out " + options.out_dir + ": cannot create directory: " + ec.message());
+  if (ec) throw OutputError("--out " + options.out_dir + ": cannot create runs/: " + ec.message());
+  // The plan and every row, pending, before the first run.
+  write_file_atomically(options.out_dir, "sweep.csv", sweep_csv(options, points, rows));
 
-  std::vector<std::string> rows(points.size());
-  std::vector<int> outcome(points.size(), 0);  // 0 ok, 1 failed, 2 diverged
+  std::vector<int> outcome(points.size(), -1);  // 0 ok, 1 failed, 2 diverged, 3 invalid, 4 not done; -1 kept
+  std::vector<std::size_t> todo;
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (rows[i].empty()) todo.push_back(i);
   std::atomic<std::size_t> next{0}, done{0};
   std::mutex progress_mutex;
-  Progress bar(static_cast<std::int64_t>(points.size()), "runs",
+  Progress bar(static_cast<std::int64_t>(todo.size()), "runs",
                options.progress ? Progress::Style::kBar : Progress::Style::kNone);
   auto worker = [&] {
-    for (std::size_t i = next++; i < points.size(); i = next++) {
+    for (std::size_t t = next++; t < todo.size() && terminating_signal() == 0; t = next++) {
+      const std::size_t i = todo[t];
       char name[32];
       std::snprintf(name, sizeof name, "%04zu", i);
       const std::string run_dir = "runs/" + std::string(name);
@@ -159,13 +228,14 @@ SweepResult run_sweep(const SweepOptions& options, const SweepRunner& runner) {
         const RunSummary summary = runner(scenario, options.out_dir + "/" + run_dir);
         // One line per row: the full error, with logs, is in the run's summary.json.
         const std::string first_line = summary.error.substr(0, summary.error.find('\n'));
-        const std::string status = !summary.complete ? "failed: " + first_line
+        const std::string status = summary.signal != 0      ? "interrupted"
+                                   : !summary.complete       ? "failed: " + first_line
                                    : summary.outcome.diverged ? "diverged"
                                                               : "ok";
-        outcome[i] = !summary.complete ? 1 : summary.outcome.diverged ? 2 : 0;
+        outcome[i] = summary.signal != 0 ? 4 : !summary.complete ? 1 : summary.outcome.diverged ? 2 : 0;
         rows[i] = result_row(&scenario, &summary, status, run_dir);
       } catch (const InputError& e) {
-        outcome[i] = 1;
+        outcome[i] = 3;
         rows[i] = result_row(nullptr, nullptr, std::string("invalid: ") + e.what(), run_dir);
       } catch (const std::exception& e) {
         outcome[i] = 1;
@@ -180,24 +250,91 @@ SweepResult run_sweep(const SweepOptions& options, const SweepRunner& runner) {
   for (auto& t : threads) t.join();
   bar.finish(static_cast<std::int64_t>(done));
 
-  const std::string path = options.out_dir + "/sweep.csv";
-  std::FILE* out = std::fopen(path.c_str(), "w");
-  if (out == nullptr) throw InputError("--out " + options.out_dir + ": cannot write " + path);
-  std::string header;
-  for (const auto& axis : options.axes)
-    for (const auto& key : axis.keys) header += key + ",";
-  std::fprintf(out, "%s%s\n", header.c_str(), kResultColumns);
   SweepResult result;
   result.runs = points.size();
+  result.resumed = kept;
+  result.signal = terminating_signal();
   for (std::size_t i = 0; i < points.size(); ++i) {
-    std::string values;
-    for (const auto& o : points[i].overrides) values += csv_field(o.substr(o.find('=') + 1)) + ",";
-    std::fprintf(out, "%s%s\n", values.c_str(), rows[i].c_str());
+    if (rows[i].empty()) {
+      outcome[i] = 4;  // never started
+    } else if (outcome[i] < 0) {  // kept from before the resume
+      const std::string status = csv_fields(rows[i]).front();
+      outcome[i] = status == "diverged" ? 2 : status.rfind("invalid: ", 0) == 0 ? 3 : 0;
+    }
     result.failed += outcome[i] == 1;
     result.diverged += outcome[i] == 2;
+    result.invalid += outcome[i] == 3;
+    result.not_done += outcome[i] == 4;
   }
-  std::fclose(out);
+  write_file_atomically(options.out_dir, "sweep.csv", sweep_csv(options, points, rows));
   return result;
+}
+
+}  // namespace
+
+SweepResult run_sweep(SweepOptions options, const SweepRunner& runner) {
+  if (options.axes.empty())
+    for (const auto& v : options.varies) options.axes.push_back(parse_vary(v));
+  // The base must be valid on its own: a broken file is an input error, not a row.
+  const Scenario base = load_scenario(options.scenario_path, options.base_overrides);
+  const OutputDirectory directory(options.out_dir);
+  write_file_atomically(options.out_dir, kPlanFile, plan_json(options, to_toml(base.values)));
+  const std::size_t count = cross_product(options.axes).size();
+  return execute_sweep(options, runner, std::vector<std::string>(count), 0);
+}
+
+SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, const SweepRunner& runner) {
+  const std::string plan_path = out_dir + "/" + kPlanFile;
+  if (!std::filesystem::is_regular_file(plan_path))
+    throw InputError("--resume " + out_dir + ": no " + kPlanFile + " (not a sweep directory of this qcar version)");
+  const OutputDirectory directory(out_dir);
+  SweepOptions options;
+  std::string base_toml;
+  try {
+    const auto j = nlohmann::json::parse(read_text_file(plan_path, "--resume"));
+    options.scenario_path = j.at("scenario").get<std::string>();
+    options.base_overrides = j.at("set").get<std::vector<std::string>>();
+    options.varies = j.at("vary").get<std::vector<std::string>>();
+    for (const auto& a : j.at("axes"))
+      options.axes.push_back({a.at("keys").get<std::vector<std::string>>(),
+                              a.at("values").get<std::vector<std::vector<std::string>>>()});
+    base_toml = j.at("base_scenario_toml").get<std::string>();
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError("--resume " + out_dir + ": " + kPlanFile + " is unreadable: " + e.what());
+  }
+  options.out_dir = out_dir;
+  options.jobs = jobs;
+  options.progress = progress;
+  const Scenario base = load_scenario(options.scenario_path, options.base_overrides);
+  if (to_toml(base.values) != base_toml)
+    throw InputError("--resume " + out_dir + ": the scenario " + options.scenario_path +
+                     " has changed since the sweep started; its runs would not belong together");
+  const auto points = cross_product(options.axes);
+  std::vector<std::string> rows(points.size());
+  std::size_t kept = 0;
+  // The rows already done, from the last sweep.csv (header, then one line per run).
+  std::istringstream csv(std::filesystem::exists(out_dir + "/sweep.csv")
+                             ? read_text_file(out_dir + "/sweep.csv", "--resume")
+                             : std::string());
+  std::string line;
+  std::size_t varied = 0;
+  for (const auto& axis : options.axes) varied += axis.keys.size();
+  std::getline(csv, line);
+  for (std::size_t i = 0; i < points.size() && std::getline(csv, line); ++i) {
+    const auto fields = csv_fields(line);
+    if (fields.size() <= varied || !is_done(fields[varied])) continue;
+    // The kept row without the varied values: execute_sweep writes those itself.
+    std::size_t at = 0;
+    for (std::size_t f = 0; f < varied; ++f) {
+      bool quoted = false;
+      for (; at < line.size() && (quoted || line[at] != ','); ++at)
+        if (line[at] == '"') quoted = !quoted;
+      ++at;
+    }
+    rows[i] = line.substr(at);
+    ++kept;
+  }
+  return execute_sweep(options, runner, std::move(rows), kept);
 }
 
 }  // namespace qcar

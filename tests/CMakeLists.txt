@@ -29,6 +29,11 @@ function(qcar_program_test target source label timeout)
 endfunction()
 
 qcar_program_test(qcar_cli_tests cli/cli_test.cpp cli 120)
+target_sources(qcar_cli_tests PRIVATE cli/reliability_test.cpp)
+add_dependencies(qcar_cli_tests byo_controller)
+if(TARGET fastdds_controller)
+  add_dependencies(qcar_cli_tests fastdds_controller fastdds_observer)
+endif()
 # A test-only intruder that publishes untrusted samples into a run.
 add_executable(qcar_rogue integration/rogue_publisher.cpp)
 target_link_libraries(qcar_rogue PRIVATE qcar_dds qcar_warnings)

@@ -69,7 +69,7 @@ int main(int argc, char** argv) {
     /* A partition name: '*' or '?' would be wildcards that join other runs (docs/protocol.md, "Run names"). */
     const size_t n = strlen(argv[2]);
     if (n == 0 || n > 64 || strspn(argv[2], "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-") != n) {
-      fprintf(stderr, "byo_controller: error: --run '%s': a run name is 1 to 64 letters, digits, '.', '_' or '-'\n",
+      fprintf(stderr, "byo_controller: error: --run '%s': the run name must be 1 to 64 letters, digits, '.', '_' or '-'\n",
               argv[2]);
       return 2;
     }
