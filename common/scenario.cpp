@@ -395,6 +395,13 @@ void load_road_csv(RoadConfig& road, const ScenarioValues& values) {
                        format_double(table.columns[0][i]) + " does not increase (previous " +
                        format_double(table.columns[0][i - 1]) + ")");
   }
+  // A road beyond a kilometre up or down is a unit mistake, and the
+  // integrator would only fail on it later with a solver error.
+  constexpr double kMaxRoadHeightM = 1000;
+  for (std::size_t i = 0; i < table.rows(); ++i)
+    if (std::abs(table.columns[1][i]) > kMaxRoadHeightM)
+      throw InputError(road.file + ":" + std::to_string(table.line_of_row[i]) + ": height " +
+                       format_double(table.columns[1][i]) + " m is out of range [-1000, 1000] m");
   road.csv_distance_m = table.columns[0];
   road.csv_height_m = table.columns[1];
 }
@@ -514,8 +521,13 @@ void apply_override(ScenarioValues& values, const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)
     throw InputError("--set " + assignment + ": expected key=value");
-  const std::string key = assignment.substr(0, eq);
-  const std::string text = assignment.substr(eq + 1);
+  // "vehicle.m1 = 50" as well as "vehicle.m1=50".
+  const auto trimmed = [](const std::string& t) {
+    const auto first = t.find_first_not_of(" \t");
+    return first == std::string::npos ? std::string() : t.substr(first, t.find_last_not_of(" \t") - first + 1);
+  };
+  const std::string key = trimmed(assignment.substr(0, eq));
+  const std::string text = trimmed(assignment.substr(eq + 1));
   const KeySpec* spec = find_key(key);
   if (spec == nullptr) fail_unknown_key("--set", key);
   toml::table parsed;

@@ -1,7 +1,8 @@
 // SIGINT, SIGTERM, SIGHUP and SIGQUIT end a run cleanly: the handler only
-// records the first signal and runs the registered wake hooks (e.g. a DDS
-// guard condition, so that a blocked wait reacts at once). Loops check
-// terminating_signal() and stop with what they have recorded.
+// records the first signal and wakes a watcher thread, which runs the
+// registered hooks (e.g. setting a DDS guard condition, so that a blocked
+// wait reacts at once). Loops check terminating_signal() and stop with what
+// they have recorded.
 #pragma once
 
 #include <stdexcept>
@@ -25,12 +26,14 @@ int terminating_signal();
 // "SIGINT", "SIGTERM", ...; "signal N" for others.
 std::string signal_name(int sig);
 
-// Async-signal-safe hooks run by the handler; at most 64 at once. Returns
-// the slot for remove_termination_hook.
+// Hooks the watcher thread runs after a signal (not in the handler, so they
+// may take locks); at most 64 at once. Returns the slot for
+// remove_termination_hook, after which the hook is no longer running.
 using TerminationHook = void (*)(long arg);
 int add_termination_hook(TerminationHook hook, long arg);
 void remove_termination_hook(int slot);
-// Runs every hook (for other handlers that must wake the same waits, e.g. SIGCHLD).
+// Has the watcher run every hook; async-signal-safe (for other handlers
+// that must wake the same waits, e.g. SIGCHLD). Needs catch_termination_signals().
 void run_termination_hooks();
 
 }  // namespace qcar

@@ -103,7 +103,7 @@ class Member {
         participant_.reader(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role_)), lockstep_qos().get());
     waiter_.attach_data(config_reader_);
     waiter_.attach_data(grant_reader_);
-    waiter_.attach_status(grant_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    watch_reader(grant_reader_);
     watch_writer(status_writer_);
     waiter_.attach_guard(guard_);
   }
@@ -116,10 +116,18 @@ class Member {
   virtual void serve() = 0;
   virtual std::string exit_message() const { return ""; }
 
-  // A writer whose matched-status change should wake the waits.
+  // A writer or reader whose matched-status change should wake the waits.
+  // wake_by() reads (and so resets) each one's status: a status left
+  // triggered makes every later wait return at once, and the main thread
+  // then spun against the listeners (a stranger's writer matching our input
+  // reader slowed a run five-fold, issue #12).
   void watch_writer(dds_entity_t writer) {
     waiter_.attach_status(writer, DDS_PUBLICATION_MATCHED_STATUS);
     watched_writers_.push_back(writer);
+  }
+  void watch_reader(dds_entity_t reader) {
+    waiter_.attach_status(reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    watched_readers_.push_back(reader);
   }
 
   template <typename... Args>
@@ -150,6 +158,7 @@ class Member {
     if (orchestrator_seen_ && grant_writers == 0)
       throw std::runtime_error("the orchestrator disappeared (its grant writer is gone)");
     for (dds_entity_t writer : watched_writers_) publication_matched(writer);  // resets the status trigger
+    for (dds_entity_t reader : watched_readers_) subscription_matched(reader);
   }
 
   // The run configuration of our run name. Two different ones mean two
@@ -232,7 +241,7 @@ class Member {
   dds_entity_t guard_;
   SignalGuard signal_guard_{guard_, false};
   dds_entity_t config_reader_ = 0, status_writer_ = 0, grant_reader_ = 0;
-  std::vector<dds_entity_t> watched_writers_;
+  std::vector<dds_entity_t> watched_writers_, watched_readers_;
   uint64_t run_id_ = 0;
   bool orchestrator_seen_ = false;
   std::unique_ptr<Scenario> scenario_;
@@ -290,7 +299,7 @@ class Node final : public Member {
         participant_.topic(role_ == qcar_ROLE_CONTROLLER ? &qcar_SensorSample_desc : &qcar_ForceSample_desc, input),
         lockstep_qos().get());
     waiter_.attach_data(input_reader_);
-    waiter_.attach_status(input_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    watch_reader(input_reader_);
     const TimeNs step_ns = scenario_->run.step_ns;
     ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
     switch (role_) {
@@ -667,7 +676,7 @@ class LinkRelay final : public Member {
     output_writer_ = participant_.writer(
         participant_.topic(type, sensor ? kSensorDeliveredTopic : kForceCommandDeliveredTopic), lockstep_qos().get());
     waiter_.attach_data(input_reader_);
-    waiter_.attach_status(input_reader_, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    watch_reader(input_reader_);
     watch_writer(output_writer_);
   }
 

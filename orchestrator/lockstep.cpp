@@ -1,5 +1,8 @@
 #include "orchestrator/lockstep.hpp"
 
+#include <cstdio>
+#include <stdexcept>
+
 #include <algorithm>
 #include <cmath>
 #include <deque>
@@ -55,6 +58,20 @@ bool finite(const SensorSample& s) {
   bool ok = std::isfinite(s.road_height_m) && std::isfinite(s.road_vertical_speed);
   for (double v : s.state) ok = ok && std::isfinite(v);
   return ok;
+}
+
+// A component's output that is not a number ends the run, in words that
+// match what a participant reports over DDS ("the controller reported an
+// error at step 252: its output for step 252 has a non-finite value:
+// force_n = -inf"), so that qcar simulate and qcar run stop alike and no
+// NaN is ever recorded.
+void require_finite_force(const char* role, std::int64_t step, double force) {
+  if (std::isfinite(force)) return;
+  char text[200];
+  std::snprintf(text, sizeof text,
+                "the %s reported an error at step %lld: its output for step %lld has a non-finite value: force_n = %g",
+                role, static_cast<long long>(step), static_cast<long long>(step), force);
+  throw std::runtime_error(text);
 }
 
 }  // namespace
@@ -126,6 +143,7 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
     delivered_sensor.step = k;
     delivered_sensor.time_ns = t;
     row.command = transport.controller_command(delivered_sensor, sensor_source);
+    require_finite_force("controller", k, row.command.force_N);
 
     command_source.push(k, row.command.source_step);
     ForceSample delivered_command{k, t, 0.0};
@@ -135,6 +153,7 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
       if (command_source_step >= 0) delivered_command.force_N = held_command.take(command_source_step, commands).force_N;
     }
     row.applied = transport.actuator_apply(delivered_command, command_source_step);
+    require_finite_force("actuator", k, row.applied.force_N);
     actuator_source.push(k, row.applied.source_step);
 
     // u_k is the command the actuator took d_a steps ago.

@@ -133,6 +133,11 @@ int margin(const ScenarioArgs& args, std::int64_t max_steps) {
     std::printf("stable around the scenario's delay: %lld..%lld steps = %.6g..%.6g s\n",
                 static_cast<long long>(i.first_steps), static_cast<long long>(i.last_steps),
                 static_cast<double>(i.first_steps) * h, static_cast<double>(i.last_steps) * h);
+  } else if (report.scenario_delay_steps > max_steps) {
+    std::printf("the scenario's actuator delay (%lld steps) lies beyond the scan (0..%lld steps): raise "
+                "--max-delay-steps to %lld or more to analyse it\n",
+                static_cast<long long>(report.scenario_delay_steps), static_cast<long long>(max_steps),
+                static_cast<long long>(report.scenario_delay_steps));
   } else {
     std::printf("the scenario's actuator delay (%lld steps) is unstable\n",
                 static_cast<long long>(report.scenario_delay_steps));

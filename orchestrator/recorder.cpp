@@ -182,6 +182,7 @@ void LatencyHistogram::add(std::int64_t ns) {
   const auto bin = std::min(static_cast<std::size_t>(std::log(v) / kBinRatio), kLatencyBins - 1);
   ++bins_[bin];
   max_ns_ = count_ == 0 ? ns : std::max(max_ns_, ns);
+  min_ns_ = count_ == 0 ? ns : std::min(min_ns_, ns);
   ++count_;
 }
 
@@ -199,8 +200,13 @@ LatencyStats LatencyHistogram::stats() const {
     }
     return static_cast<double>(max_ns_) / 1e3;
   };
-  s.median_us = at(0.5);
-  s.p99_us = std::min(at(0.99), static_cast<double>(max_ns_) / 1e3);
+  // A bin's centre may lie outside the samples in it: an order statistic
+  // stays within [min, max] (one sample has median = p99 = max).
+  const auto within = [&](double us) {
+    return std::clamp(us, static_cast<double>(min_ns_) / 1e3, static_cast<double>(max_ns_) / 1e3);
+  };
+  s.median_us = within(at(0.5));
+  s.p99_us = within(at(0.99));
   s.max_us = static_cast<double>(max_ns_) / 1e3;
   return s;
 }

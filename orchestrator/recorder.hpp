@@ -54,7 +54,7 @@ class LatencyHistogram {
 
  private:
   std::vector<std::int64_t> bins_;
-  std::int64_t count_ = 0, max_ns_ = 0;
+  std::int64_t count_ = 0, max_ns_ = 0, min_ns_ = 0;
 };
 
 // Input samples a receiver dropped as untrusted (docs/protocol.md, "Untrusted samples").

@@ -392,3 +392,54 @@ TEST_F(SmallDisk, ASweepThatFillsTheDiskFailsAndKeepsEveryPlannedRow) {
 }
 
 }  // namespace
+
+namespace {
+
+// ---- C11. Inputs that are not files, or too large --------------------------
+
+TEST(ScenarioInput, ADirectoryOrADeviceIsRefusedAtOnce) {
+  for (const std::string& path : {std::string(QCAR_SOURCE_DIR) + "/scenarios", std::string("/dev/zero")}) {
+    const Result r = qcar("simulate " + path + " --out " + dir("not_a_file"));
+    EXPECT_EQ(r.exit_code, 2) << path << "\n" << r.output;
+    EXPECT_NE(r.output.find(path + ": scenario file: is"), std::string::npos) << r.output;
+    EXPECT_LT(r.seconds, 5.0) << path;
+  }
+  const std::string big = dir("big") + ".toml";
+  {
+    std::ofstream out(big);
+    const std::string comment(1 << 20, '#');
+    for (int i = 0; i < 70; ++i) out << comment << "\n";  // 70 MiB of comments
+  }
+  const Result r = qcar("simulate " + big + " --out " + dir("big_out"));
+  std::filesystem::remove(big);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("more than the limit"), std::string::npos) << r.output;
+}
+
+TEST(ScenarioInput, RoadCsvHeightsAreRangeChecked) {
+  const std::string csv = dir("tall_road") + ".csv";
+  std::ofstream(csv) << "distance,height\n0,0\n1,1e300\n";
+  const Result r = qcar("simulate " + kPaper + " --set road.type=csv --set road.file=" + csv + " --out " + dir("tall"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("qcar_rel_tall_road.csv:3: height 1e+300 m is out of range"), std::string::npos) << r.output;
+}
+
+// ---- D14, D17. What is printed ----------------------------------------------
+
+TEST(Margin, ADelayBeyondTheScanIsNotCalledUnstable) {
+  const Result r = qcar("margin " + kPaper + " --max-delay-steps 20");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(r.output.find("is unstable"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("the scenario's actuator delay (35 steps) lies beyond the scan (0..20 steps)"),
+            std::string::npos)
+      << r.output;
+}
+
+TEST(SetOption, SpacesAroundTheEqualsSignAreAllowed) {
+  const Result r = qcar("scenario show " + kPaper + " --set 'vehicle.m1 = 50' --set ' controller.type= sfc'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("m1 = 50.0"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("type = \"sfc\""), std::string::npos) << r.output;
+}
+
+}  // namespace

@@ -445,6 +445,88 @@ TEST_P(DistributedSignal, StopsEveryProcessKeepsResultsAndExitsWith128PlusSignal
   EXPECT_EQ(left.output, "") << "participants still running";
 }
 
-INSTANTIATE_TEST_SUITE_P(Signals, DistributedSignal, ::testing::Values(SIGINT, SIGTERM));
+INSTANTIATE_TEST_SUITE_P(Signals, DistributedSignal, ::testing::Values(SIGINT, SIGTERM, SIGHUP, SIGQUIT));
+
+// Issue #12 D13: a command that is not a number stops qcar simulate as it
+// stops qcar run: the same rows, the same message, and no NaN recorded.
+TEST(Distributed, SimulateAndRunStopAlikeOnANonFiniteCommand) {
+  const std::string gain = " --set 'controller.gain=[-1e308,-1e308,-1e308,-1e308]' --out ";
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + gain + dir("nan_sim"));
+  const Result run = sh(kBin + "/qcar run " + kPaper + gain + dir("nan_dds"));
+  EXPECT_EQ(sim.exit_code, 1) << sim.output;
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  const auto error = [](const std::string& out) {
+    return nlohmann::json::parse(read(out + "/summary.json"))["error"].get<std::string>();
+  };
+  EXPECT_NE(error(dir("nan_sim")).find("the controller reported an error at step 252: its output for step 252 has a "
+                                       "non-finite value: force_n = "),
+            std::string::npos)
+      << error(dir("nan_sim"));
+  EXPECT_EQ(error(dir("nan_sim")), error(dir("nan_dds")));
+  const std::string rows = read(dir("nan_sim") + "/timeseries.csv");
+  EXPECT_TRUE(rows == read(dir("nan_dds") + "/timeseries.csv"));
+  EXPECT_EQ(rows.find("nan"), std::string::npos);
+  EXPECT_EQ(rows.find("inf"), std::string::npos);
+}
+
+// Issue #12 A2: a second orchestrator under a run name already in use
+// refuses within about a second, naming the clash; the first run is
+// untouched and equals the same run in process.
+TEST(RunNameClash, TheLaterOrchestratorRefusesAtOnceAndTheEarlierRunIsUntouched) {
+  const std::string run = unique_run("clash");
+  qcar::ChildProcesses first;
+  const std::string out = dir("clash_first");
+  std::system(("mkdir -p " + out).c_str());
+  // About 7 s of wall time (60000 steps).
+  first.spawn("qcar", kBin + "/qcar",
+              {"run", kPaper, "--run", run, "--set", "run.duration=60", "--set", "run.record_every=10", "--out", out},
+              out + ".log");
+  // Until it runs: its progress shows in summary.json only at the end, so wait for its participants.
+  for (int i = 0; i < 300 && find_process("qcar-actuator", run) == 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  for (const std::string mode : {"spawned", "attach"}) {
+    const Result second = sh(kBin + "/qcar run " + kPaper + " --run " + run + (mode == "attach" ? " --attach" : "") +
+                             " --set controller.type=sfc --out " + dir("clash_second_" + mode));
+    EXPECT_EQ(second.exit_code, 1) << mode << "\n" << second.output;
+    EXPECT_NE(second.output.find("another orchestrator is already running run '" + run + "'"), std::string::npos)
+        << mode << "\n" << second.output;
+    EXPECT_LT(second.seconds, 3.0) << mode;
+  }
+  EXPECT_GT(find_process("qcar-actuator", run), 0) << "the first run must still be going";
+  first.stop_all(40.0);
+  EXPECT_EQ(first.exit_code("qcar"), 0) << qcar::tail_of_file(out + ".log", 20);
+  const std::string alone = dir("clash_alone");
+  ASSERT_EQ(
+      sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=60 --set run.record_every=10 --out " + alone).exit_code,
+      0);
+  EXPECT_TRUE(read(out + "/timeseries.csv") == read(alone + "/timeseries.csv"));
+}
+
+// Six orchestrators under one name at once: at most one runs; the others
+// fail within a few seconds, and each says why.
+TEST(RunNameClash, OfSixConcurrentSameNameRunsAtMostOneRuns) {
+  const std::string run = unique_run("same");
+  std::vector<Result> runs(6);
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < runs.size(); ++i)
+    threads.emplace_back([&, i] {
+      runs[i] = sh(kBin + "/qcar run " + kPaper + " --run " + run + " --set run.duration=1 --out " +
+                   dir("same_" + std::to_string(i)));
+    });
+  for (auto& t : threads) t.join();
+  int succeeded = 0;
+  for (const auto& r : runs) {
+    if (r.exit_code == 0) {
+      ++succeeded;
+      continue;
+    }
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("another orchestrator is already running run"), std::string::npos) << r.output;
+    EXPECT_LT(r.seconds, 5.0) << r.output;
+  }
+  EXPECT_LE(succeeded, 1);
+  EXPECT_EQ(sh("pgrep -f -- '[-]-run " + run + " ' || true").output, "") << "participants left behind";
+}
 
 }  // namespace

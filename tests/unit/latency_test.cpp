@@ -30,6 +30,24 @@ TEST(LatencyHistogram, QuantilesAreWithinHalfAPercentAndMaxIsExact) {
   EXPECT_DOUBLE_EQ(s.max_us, static_cast<double>(exact.back()) / 1e3);
 }
 
+// Issue #12 D15: one sample of 511.28 us printed "median 511.28, p99 510.49, max 510.49".
+TEST(LatencyHistogram, OrderStatisticsStayWithinTheSamples) {
+  for (const std::int64_t ns : {511'280, 510'490, 1, 7'777'777}) {
+    qcar::LatencyHistogram one;
+    one.add(ns);
+    const qcar::LatencyStats s = one.stats();
+    EXPECT_DOUBLE_EQ(s.median_us, static_cast<double>(ns) / 1e3) << ns;
+    EXPECT_DOUBLE_EQ(s.p99_us, s.max_us) << ns;
+  }
+  qcar::LatencyHistogram two;
+  two.add(100'000);
+  two.add(100'100);
+  const qcar::LatencyStats s = two.stats();
+  EXPECT_GE(s.median_us, 100.0);
+  EXPECT_LE(s.median_us, s.p99_us);
+  EXPECT_LE(s.p99_us, s.max_us);
+}
+
 TEST(LatencyHistogram, EmptyAndNegativeLatencies) {
   qcar::LatencyHistogram histogram;
   EXPECT_EQ(histogram.stats().count, 0);
