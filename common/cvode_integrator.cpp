@@ -7,6 +7,7 @@
 #include <sunmatrix/sunmatrix_dense.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <string>
 
 #include "common/errors.hpp"
@@ -73,7 +74,14 @@ struct CvodeIntegrator::Impl {
   Eigen::Index n = 0;
   realtype initial_step = 0;  // CVODE's own estimate for the first interval; 0: none yet
   CvodeStatistics statistics;
+  std::string last_message;  // CVODE's own words for its last error, instead of its print to stderr
 };
+
+namespace {
+void keep_message(int, const char*, const char*, char* message, void* user_data) {
+  static_cast<std::string*>(user_data)->assign(message != nullptr ? message : "");
+}
+}  // namespace
 
 CvodeIntegrator::CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSettings& settings)
     : impl_(std::make_unique<Impl>()) {
@@ -97,6 +105,7 @@ CvodeIntegrator::CvodeIntegrator(const Eigen::MatrixXd& jacobian, const CvodeSet
   check_flag(CVodeSetLinearSolver(mem, m.solver.get(), m.matrix.get()), "CVodeSetLinearSolver");
   check_flag(CVodeSetJacFn(mem, jacobian_callback), "CVodeSetJacFn");
   check_flag(CVodeSetMaxNumSteps(mem, settings.max_internal_steps), "CVodeSetMaxNumSteps");
+  check_flag(CVodeSetErrHandlerFn(mem, keep_message, &m.last_message), "CVodeSetErrHandlerFn");
 }
 
 CvodeIntegrator::~CvodeIntegrator() = default;
@@ -111,7 +120,15 @@ void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t
   check_flag(CVodeSetStopTime(mem, t1), "CVodeSetStopTime");
   if (m.initial_step > 0) check_flag(CVodeSetInitStep(mem, m.initial_step), "CVodeSetInitStep");
   realtype reached = t0;
-  check_flag(CVode(mem, t1, m.state.get(), &reached, CV_NORMAL), "CVode");
+  m.last_message.clear();
+  const int flag = CVode(mem, t1, m.state.get(), &reached, CV_NORMAL);
+  if (flag < 0) {
+    char interval[96];
+    std::snprintf(interval, sizeof interval, " integrating t = %.9g s to %.9g s", t0, t1);
+    throw SolverError("CVode", flag,
+                      std::string(CVodeGetReturnFlagName(flag)) +
+                          (m.last_message.empty() ? "" : ": " + m.last_message) + interval);
+  }
   std::copy(y, y + m.n, x);
   // The counters restart at every CVodeReInit.
   long steps = 0, rhs_evals = 0;

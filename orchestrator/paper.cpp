@@ -6,6 +6,10 @@
 #include <fstream>
 
 #include "common/errors.hpp"
+#include "common/termination.hpp"
+#include "orchestrator/output_dir.hpp"
+
+#include <sstream>
 #include "orchestrator/child_processes.hpp"
 #include "orchestrator/stability.hpp"
 
@@ -52,6 +56,9 @@ std::string report_script_path() {
 }
 
 int run_report(const std::string& dir, std::string& log) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    throw InputError(dir + ": " + (std::filesystem::exists(dir, ec) ? "not a directory" : "no such directory"));
   const std::string log_path = dir + "/report.log";
   const char* python = std::getenv("QCAR_PYTHON");
   ChildProcesses report;
@@ -64,9 +71,10 @@ int run_report(const std::string& dir, std::string& log) {
 
 int run_paper(const PaperOptions& options, const SweepRunner& runner) {
   const std::string& out = options.out_dir;
-  std::error_code ec;
-  std::filesystem::create_directories(out + "/cases", ec);
-  if (ec) throw InputError("--out " + out + ": cannot create directory: " + ec.message());
+  const OutputDirectory directory(out);
+  // Each case and sweep fails on its own; the paper then says so everywhere
+  // and exits non-zero (its figures leave the failed runs out and say so).
+  std::vector<std::string> failures;
 
   std::vector<std::pair<const Case*, RunSummary>> results;
   for (const auto& c : paper_cases()) {
@@ -74,8 +82,11 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
     overrides.insert(overrides.end(), c.overrides.begin(), c.overrides.end());
     const Scenario s = load_scenario(options.scenario_path, overrides);
     results.emplace_back(&c, runner(s, out + "/cases/" + c.name));
-    std::printf("case %-13s rms body acc %.4g m/s^2%s\n", c.name, results.back().second.metrics.rms_body_acc,
-                results.back().second.complete ? "" : "  FAILED");
+    const RunSummary& r = results.back().second;
+    std::printf("case %-13s rms body acc %.4g m/s^2%s\n", c.name, r.metrics.rms_body_acc,
+                r.complete ? "" : ("  FAILED: " + r.error.substr(0, r.error.find('\n'))).c_str());
+    if (!r.complete) failures.push_back(std::string("case ") + c.name + ": " + r.error.substr(0, r.error.find('\n')));
+    if (terminating_signal() != 0) return 128 + terminating_signal();
   }
 
   auto sweep = [&](const std::string& name, std::vector<SweepAxis> axes, std::vector<std::string> extra) {
@@ -87,7 +98,11 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
     o.out_dir = out + "/" + name;
     o.jobs = options.jobs;
     const auto r = run_sweep(std::move(o), runner);
-    std::printf("sweep %-9s %zu runs, %zu diverged, %zu failed\n", name.c_str(), r.runs, r.diverged, r.failed);
+    std::printf("sweep %-9s %zu runs, %zu diverged, %zu failed, %zu not done\n", name.c_str(), r.runs, r.diverged,
+                r.failed, r.not_done);
+    if (r.failed + r.not_done > 0)
+      failures.push_back("sweep " + name + ": " + std::to_string(r.failed) + " of " + std::to_string(r.runs) +
+                         " runs failed, " + std::to_string(r.not_done) + " not done (" + name + "/sweep.csv)");
   };
   std::vector<std::vector<std::string>> delays, mismatch_delays, seeds;
   for (int ms = 0; ms < 50; ++ms) delays.push_back(std::vector<std::string>(2, fmt("%g", ms * 1e-3)));
@@ -107,6 +122,7 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
               {{"none", "0"}, {"exponential", "0.002"}, {"exponential", "0.005"}, {"exponential", "0.01"}}),
          axis({"run.seed"}, seeds)},
         {"run.record_every=0", "controller.type=dbc"});
+  if (terminating_signal() != 0) return 128 + terminating_signal();
 
   // Margins for the summary.
   auto sfc = options.overrides, dbc = options.overrides;
@@ -121,13 +137,25 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
   const std::int64_t dbc_sensor = extra_link_delay_tolerated(dbc_s, "sensor", 200);
   const std::int64_t dbc_command = extra_link_delay_tolerated(dbc_s, "command", 200);
 
-  std::ofstream md(out + "/summary.md");
-  md << "# qcar paper: quarter car with actuator delay\n\n"
+  std::ostringstream md;
+  md << "# qcar paper: quarter car with actuator delay\n\n";
+  if (!failures.empty()) {
+    md << "**FAILED: " << failures.size() << " part(s) of this reproduction did not complete; their numbers are "
+          "missing below and their figures leave them out.**\n\n";
+    for (const auto& f : failures) md << "- " << f << "\n";
+    md << "\n";
+  }
+  md
      << "Metrics over the run; in parentheses, the ratio to passive.\n\n"
      << "| case | rms body acc (m/s²) | Wk-weighted rms (m/s²) | peak body disp (m) | peak susp travel (m) | "
         "rms tire load (N) | stable | spectral radius |\n|---|---|---|---|---|---|---|---|\n";
-  const RunMetrics& p = results.front().second.metrics;
+  // Ratios only to a passive run that completed.
+  const RunMetrics p = results.front().second.complete ? results.front().second.metrics : RunMetrics{};
   for (const auto& [c, r] : results) {
+    if (!r.complete) {
+      md << "| " << c->label << " | **FAILED**: " << r.error.substr(0, r.error.find('\n')) << " | | | | | | |\n";
+      continue;
+    }
     const RunMetrics& m = r.metrics;
     md << "| " << c->label << " | " << with_ratio(m.rms_body_acc, p.rms_body_acc) << " | "
        << with_ratio(m.rms_body_acc_wk, p.rms_body_acc_wk) << " | " << with_ratio(m.peak_body_disp, p.peak_body_disp)
@@ -154,16 +182,20 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
   md << "\n## Figures\n\n"
      << "fig2_road.png, fig3_body_disp.png, fig4_body_disp_dbc.png, fig5_body_acc.png, fig6_control.png, "
         "fig7_tire_load.png, fig8_susp_travel.png, fig9_rms_vs_delay.png, mismatch.png, jitter.png\n";
-  md.close();
+  write_file_atomically(out, "summary.md", md.str());
 
   std::string log;
   const int rc = run_report(out, log);
-  if (rc != 0) {
+  if (rc != 0)
     std::fprintf(stderr, "qcar paper: the report script failed (exit %d):\n%s", rc, log.c_str());
-    return 1;
+  else
+    std::printf("wrote %s/summary.md and the figures:\n%s", out.c_str(), log.c_str());
+  if (!failures.empty()) {
+    std::fprintf(stderr, "qcar paper: FAILED: %zu part(s) did not complete (see %s/summary.md):\n", failures.size(),
+                 out.c_str());
+    for (const auto& f : failures) std::fprintf(stderr, "  %s\n", f.c_str());
   }
-  std::printf("wrote %s/summary.md and the figures:\n%s", out.c_str(), log.c_str());
-  return 0;
+  return failures.empty() && rc == 0 ? 0 : 1;
 }
 
 }  // namespace qcar

@@ -12,6 +12,7 @@ DIR may be:
 Figures are written into DIR; the names written are printed.
 """
 import csv
+import json
 import os
 import sys
 from collections import OrderedDict, defaultdict
@@ -36,10 +37,36 @@ def fail(message):
 
 
 def read_timeseries(path):
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    if data.size == 0:
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        if f.tell() > 0:
+            f.seek(-1, os.SEEK_END)
+            if f.read(1) != b"\n":
+                fail(f"{path}: not a complete qcar timeseries (its last line is cut short: a torn write)")
+    try:
+        data = np.genfromtxt(path, delimiter=",", names=True, invalid_raise=True)
+    except ValueError as e:
+        # e.g. a line torn by a full disk: name the first bad line, not a traceback.
+        first = str(e).strip().splitlines()
+        fail(f"{path}: not a complete qcar timeseries ({first[-1].strip() if first else e})")
+    if data.size == 0 or data.dtype.names is None or "t" not in data.dtype.names:
         fail(f"{path}: no rows")
-    return np.atleast_1d(data)
+    data = np.atleast_1d(data)
+    if not np.all(np.isfinite(data["t"])):
+        fail(f"{path}: not a complete qcar timeseries (a row has no time)")
+    return data
+
+
+def run_state(run_dir):
+    """None when the run in run_dir completed; else why not (from its summary.json)."""
+    try:
+        with open(os.path.join(run_dir, "summary.json")) as f:
+            summary = json.load(f)
+    except (OSError, ValueError):
+        return "no readable summary.json"
+    if summary.get("complete"):
+        return None
+    return (summary.get("error") or "incomplete").splitlines()[0]
 
 
 def read_sweep(path):
@@ -48,6 +75,8 @@ def read_sweep(path):
     if not rows:
         fail(f"{path}: no rows")
     header = list(rows[0].keys())
+    if "status" not in header:
+        fail(f"{path}: not a qcar sweep.csv (no status column)")
     varied = header[: header.index("status")]
     return rows, varied
 
@@ -68,17 +97,22 @@ def stable_limits(series, margin=1.3):
 
 def plot_cases(case_dir, out_dir, written):
     cases = OrderedDict()
+    missing = []  # drawn from no failed run: each figure says what is left out
     for name in CASE_LABELS:
         path = os.path.join(case_dir, name, "timeseries.csv")
-        if os.path.exists(path):
+        state = run_state(os.path.join(case_dir, name))
+        if state is not None:
+            missing.append(f"{CASE_LABELS[name]} ({state[:60]})")
+        elif os.path.exists(path):
             cases[name] = read_timeseries(path)
     if not cases:
-        return
+        fail(f"{case_dir}: no case completed, so there is nothing to draw: " + "; ".join(missing))
+    missing_note = ("\nnot drawn, failed: " + "; ".join(missing)) if missing else ""
     any_case = next(iter(cases.values()))
 
     fig, ax = plt.subplots(figsize=(7, 3))
     ax.plot(any_case["t"], any_case["road_disp"] * 100, color="k")
-    ax.set(xlabel="t (s)", ylabel="road height x0 (cm)", title="Fig. 2: road profile")
+    ax.set(xlabel="t (s)", ylabel="road height x0 (cm)", title="Fig. 2: road profile" + missing_note)
     save(fig, out_dir, "fig2_road.png", written)
 
     def overlay(names, column, scale, ylabel, title, filename):
@@ -94,7 +128,7 @@ def plot_cases(case_dir, out_dir, written):
         if bounded:
             ax.set_ylim(*stable_limits(bounded))
         note = " (SFC at 35 ms grows off the axes)" if "sfc-35ms" in names and "sfc-35ms" in cases else ""
-        ax.set(xlabel="t (s)", ylabel=ylabel, title=title + note)
+        ax.set(xlabel="t (s)", ylabel=ylabel, title=title + note + missing_note)
         ax.legend(fontsize=8)
         save(fig, out_dir, filename, written)
 
@@ -112,7 +146,7 @@ def plot_cases(case_dir, out_dir, written):
         fig, ax = plt.subplots(figsize=(7, 3.5))
         ax.plot(d["t"], d["force_cmd"], label="U(t), commanded")
         ax.plot(d["t"], d["force_applied"], "--", label="U(t - D), applied")
-        ax.set(xlabel="t (s)", ylabel="force (N)", title="Fig. 6: DBC control signal and its delayed application")
+        ax.set(xlabel="t (s)", ylabel="force (N)", title="Fig. 6: DBC control signal and its delayed application" + missing_note)
         ax.legend(fontsize=8)
         save(fig, out_dir, "fig6_control.png", written)
 
@@ -138,6 +172,14 @@ def plot_sweep(sweep_dir, out_dir, written, name, title, metric="rms_body_acc", 
                x_label=None, log_y=True):
     rows, varied = read_sweep(os.path.join(sweep_dir, "sweep.csv"))
     x_key = varied[0]
+    # Only results: a failed, interrupted or pending run has no metrics to draw.
+    drawn = [r for r in rows if r["status"] in ("ok", "diverged")]
+    left_out = len(rows) - len(drawn)
+    if not drawn:
+        fail(f"{sweep_dir}/sweep.csv: no run is done (ok or diverged), so there is nothing to draw")
+    rows = drawn
+    if left_out:
+        title += f"\n{left_out} of {left_out + len(rows)} runs not drawn (failed, invalid, interrupted or pending)"
     groups = group_rows(rows, x_key, [k for k in varied[1:] if k != "controller.model_delay"])
     fig, ax = plt.subplots(figsize=(7, 3.8))
     for label, members in groups.items():
@@ -156,6 +198,9 @@ def plot_sweep(sweep_dir, out_dir, written, name, title, metric="rms_body_acc", 
 
 def plot_jitter(sweep_dir, out_dir, written):
     rows, varied = read_sweep(os.path.join(sweep_dir, "sweep.csv"))
+    rows = [r for r in rows if r["status"] in ("ok", "diverged")]
+    if not rows:
+        fail(f"{sweep_dir}/sweep.csv: no run is done, so there is nothing to draw")
     level_key = next(k for k in varied if k.endswith("jitter_mean"))
     by_level = defaultdict(list)
     for r in rows:
@@ -170,6 +215,7 @@ def plot_jitter(sweep_dir, out_dir, written):
 
 def plot_run(run_dir, out_dir, written):
     d = read_timeseries(os.path.join(run_dir, "timeseries.csv"))
+    state = run_state(run_dir)
     panels = [("road_disp", "road (m)"), ("body_disp", "body x2 (m)"), ("body_acc", "body acc (m/s²)"),
               ("force_cmd", "force (N)"), ("tire_load", "tire load (N)"), ("susp_travel", "susp travel (m)")]
     fig, axes = plt.subplots(len(panels), 1, figsize=(7, 10), sharex=True)
@@ -180,6 +226,8 @@ def plot_run(run_dir, out_dir, written):
             ax.legend(fontsize=7)
         ax.set_ylabel(label, fontsize=8)
     axes[-1].set_xlabel("t (s)")
+    if state is not None:
+        axes[0].set_title(f"incomplete run, {len(d)} rows: {state[:90]}", fontsize=8, color="darkred")
     save(fig, out_dir, "run.png", written)
 
 
@@ -214,4 +262,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except (OSError, ValueError, KeyError, IndexError, csv.Error) as e:
+        fail(f"{sys.argv[-1]}: cannot read what is there: {type(e).__name__}: {e}")

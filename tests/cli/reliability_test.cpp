@@ -443,3 +443,72 @@ TEST(SetOption, SpacesAroundTheEqualsSignAreAllowed) {
 }
 
 }  // namespace
+
+namespace {
+
+// ---- B8. qcar paper whose runs fail ----------------------------------------
+
+TEST(Paper, EveryRunFailingIsAFailureEverywhere) {
+  const std::string out = dir("paper_failing");
+  const Result r = qcar("paper --set plant.max_internal_steps=1 --set plant.rtol=1e-12 --out " + out);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("qcar paper: FAILED"), std::string::npos) << r.output;
+  const std::string md = read_file(out + "/summary.md");
+  EXPECT_NE(md.find("**FAILED: 7 part(s)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| passive | **FAILED**: the plant reported an error at step 0: CVode failed"), std::string::npos)
+      << md;
+  EXPECT_EQ(md.find("| passive | 0 "), std::string::npos) << "a failed case must not show zeros as metrics";
+  EXPECT_FALSE(std::filesystem::exists(out + "/fig4_body_disp_dbc.png")) << "no figure from failed runs";
+  EXPECT_FALSE(std::filesystem::exists(out + "/fig9_rms_vs_delay.png"));
+}
+
+// ---- B9. qcar report ---------------------------------------------------------
+
+TEST(Report, ABadDirectoryOrATornTimeseriesIsAClearErrorNotATraceback) {
+  const Result missing = qcar("report /nonexistent/qcar");
+  EXPECT_EQ(missing.exit_code, 2) << missing.output;
+  EXPECT_NE(missing.output.find("/nonexistent/qcar: no such directory"), std::string::npos) << missing.output;
+
+  const std::string run = dir("report_torn");
+  ASSERT_EQ(qcar("simulate " + kPaper + " --set run.duration=0.5 --out " + run).exit_code, 0);
+  const std::string csv = read_file(run + "/timeseries.csv");
+  std::ofstream(run + "/timeseries.csv") << csv.substr(0, csv.size() / 2);  // a line torn in the middle
+  const Result torn = qcar("report " + run);
+  EXPECT_EQ(torn.exit_code, 2) << torn.output;
+  EXPECT_NE(torn.output.find("timeseries.csv: not a complete qcar timeseries"), std::string::npos) << torn.output;
+  EXPECT_EQ(torn.output.find("Traceback"), std::string::npos) << torn.output;
+}
+
+TEST(Report, AnInterruptedSweepIsDrawnFromItsDoneRunsAndSaysWhatIsLeftOut) {
+  const std::string out = dir("report_sweep");
+  ASSERT_EQ(qcar("sweep " + kPaper + " --set run.duration=0.2 --set run.record_every=0 "
+                 "--vary actuator.delay=0:0.004:0.001 --out " + out)
+                .exit_code,
+            0);
+  // As an interrupted sweep leaves it: the last two runs pending.
+  std::string text = read_file(out + "/sweep.csv");
+  for (int i = 0; i < 2; ++i) {
+    const auto line = text.rfind('\n', text.size() - 2);
+    text = text.substr(0, line + 1);
+  }
+  text += "0.003,pending,,,,,,,,,,,,,,,,,,runs/0003\n0.004,pending,,,,,,,,,,,,,,,,,,runs/0004\n";
+  std::ofstream(out + "/sweep.csv") << text;
+  const Result r = qcar("report " + out);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_GT(read_file(out + "/sweep.png").size(), 10000u);
+}
+
+// ---- D17. A solver's failure names where it happened ------------------------
+
+TEST(SolverFailure, NamesTheRoleTheStepAndTheTimes) {
+  const std::string out = dir("cvode_fails");
+  const Result r = qcar("simulate " + kPaper + " --set plant.max_internal_steps=1 --set plant.rtol=1e-12 --out " + out);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("the plant reported an error at step 0: CVode failed with code -1 (CV_TOO_MUCH_WORK: "),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("integrating t = 0 s to 0.001 s"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("[CVODE ERROR]"), std::string::npos) << "CVODE's own print is replaced by the message";
+}
+
+}  // namespace
