@@ -472,7 +472,9 @@ TEST(Report, ABadDirectoryOrATornTimeseriesIsAClearErrorNotATraceback) {
   const std::string run = dir("report_torn");
   ASSERT_EQ(qcar("simulate " + kPaper + " --set run.duration=0.5 --out " + run).exit_code, 0);
   const std::string csv = read_file(run + "/timeseries.csv");
-  std::ofstream(run + "/timeseries.csv") << csv.substr(0, csv.size() / 2);  // a line torn in the middle
+  std::string torn_text = csv.substr(0, csv.size() / 2);  // a line torn in the middle
+  if (torn_text.back() == '\n') torn_text.pop_back();
+  std::ofstream(run + "/timeseries.csv") << torn_text;
   const Result torn = qcar("report " + run);
   EXPECT_EQ(torn.exit_code, 2) << torn.output;
   EXPECT_NE(torn.output.find("timeseries.csv: not a complete qcar timeseries"), std::string::npos) << torn.output;
