@@ -31,6 +31,7 @@ find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CycloneDDS REQUIRED)
+find_package(spectra 1.0 REQUIRED)  # sparse eigenvalues for the stability analysis (libspectra-dev)
 
 include(GNUInstallDirs)
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "common/errors.hpp"
 
@@ -80,16 +81,32 @@ ForceSample TransportDelayActuator::apply(const ForceSample& command) {
 
 DiscreteLinearSystem TransportDelayActuator::linear_model() const {
   const Eigen::Index n = state_.size();
-  DiscreteLinearSystem sys{Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd::Zero(n, 1), Eigen::MatrixXd::Zero(1, n),
-                           Eigen::MatrixXd::Zero(1, 1)};
-  for (Eigen::Index i = 0; i < n; ++i) {
-    Eigen::VectorXd s = Eigen::VectorXd::Unit(n, i);
-    sys.h(0, i) = step_state(s, 0.0);
-    sys.f.col(i) = s;
+  DiscreteLinearSystem sys{SparseMatrix(n, n), SparseMatrix(n, 1), SparseMatrix(1, n), SparseMatrix(1, 1)};
+  std::vector<Eigen::Triplet<double>> f, g, h, j;
+  if (exact_shift_ && substeps_ == 1 && !has_lag_ && n > 0) {
+    // The default grid: u_k = s_0, then the register shifts and U_k enters at the end.
+    for (Eigen::Index i = 0; i + 1 < n; ++i) f.emplace_back(i, i + 1, 1.0);
+    g.emplace_back(n - 1, 0, 1.0);
+    h.emplace_back(0, 0, 1.0);
+  } else {
+    // Any other grid: the step map of each unit state, column by column
+    // (O(n^2) time, which the finer grids' sizes keep small).
+    for (Eigen::Index i = 0; i < n; ++i) {
+      Eigen::VectorXd s = Eigen::VectorXd::Unit(n, i);
+      const double out = step_state(s, 0.0);
+      if (out != 0.0) h.emplace_back(0, i, out);
+      for (Eigen::Index r = 0; r < n; ++r)
+        if (s(r) != 0.0) f.emplace_back(r, i, s(r));
+    }
+    Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
+    j.emplace_back(0, 0, step_state(s, 1.0));
+    for (Eigen::Index r = 0; r < n; ++r)
+      if (s(r) != 0.0) g.emplace_back(r, 0, s(r));
   }
-  Eigen::VectorXd s = Eigen::VectorXd::Zero(n);
-  sys.j(0, 0) = step_state(s, 1.0);
-  sys.g.col(0) = s;
+  sys.f.setFromTriplets(f.begin(), f.end());
+  sys.g.setFromTriplets(g.begin(), g.end());
+  sys.h.setFromTriplets(h.begin(), h.end());
+  sys.j.setFromTriplets(j.begin(), j.end());
   return sys;
 }
 

@@ -1,6 +1,7 @@
 #include "common/linear.hpp"
 
 #include <unsupported/Eigen/MatrixFunctions>
+#include <vector>
 
 namespace qcar {
 
@@ -16,26 +17,70 @@ ZeroOrderHold zero_order_hold(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b
   return {e.topLeftCorner(n, n), e.topRightCorner(n, m)};
 }
 
+DiscreteLinearSystem memoryless(const Eigen::MatrixXd& j) {
+  return {SparseMatrix(0, 0), SparseMatrix(0, j.cols()), SparseMatrix(j.rows(), 0), j.sparseView(0.0, 0.0)};
+}
+
 DiscreteLinearSystem delay_line(Eigen::Index m, Eigen::Index n) {
-  using Eigen::MatrixXd;
-  if (n == 0) return {MatrixXd::Zero(0, 0), MatrixXd::Zero(0, m), MatrixXd::Zero(m, 0), MatrixXd::Identity(m, m)};
-  DiscreteLinearSystem d{MatrixXd::Zero(m * n, m * n), MatrixXd::Zero(m * n, m), MatrixXd::Zero(m, m * n),
-                         MatrixXd::Zero(m, m)};
-  d.g.topRows(m) = MatrixXd::Identity(m, m);
-  for (Eigen::Index i = 1; i < n; ++i) d.f.block(i * m, (i - 1) * m, m, m) = MatrixXd::Identity(m, m);
-  d.h.rightCols(m) = MatrixXd::Identity(m, m);
+  if (n == 0) return memoryless(Eigen::MatrixXd::Identity(m, m));
+  DiscreteLinearSystem d{SparseMatrix(m * n, m * n), SparseMatrix(m * n, m), SparseMatrix(m, m * n),
+                         SparseMatrix(m, m)};
+  std::vector<Eigen::Triplet<double>> shift, in, out;
+  for (Eigen::Index c = 0; c < m; ++c) {
+    in.emplace_back(c, c, 1.0);
+    out.emplace_back(c, (n - 1) * m + c, 1.0);
+    for (Eigen::Index i = 1; i < n; ++i) shift.emplace_back(i * m + c, (i - 1) * m + c, 1.0);
+  }
+  d.f.setFromTriplets(shift.begin(), shift.end());
+  d.g.setFromTriplets(in.begin(), in.end());
+  d.h.setFromTriplets(out.begin(), out.end());
   return d;
+}
+
+namespace {
+
+// [top; bottom] and [left, right] of sparse blocks.
+SparseMatrix stacked(const SparseMatrix& top, const SparseMatrix& bottom) {
+  SparseMatrix out(top.rows() + bottom.rows(), top.cols());
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(static_cast<std::size_t>(top.nonZeros() + bottom.nonZeros()));
+  for (int pass = 0; pass < 2; ++pass) {
+    const SparseMatrix& m = pass == 0 ? top : bottom;
+    const Eigen::Index offset = pass == 0 ? 0 : top.rows();
+    for (Eigen::Index k = 0; k < m.outerSize(); ++k)
+      for (SparseMatrix::InnerIterator it(m, k); it; ++it) t.emplace_back(it.row() + offset, it.col(), it.value());
+  }
+  out.setFromTriplets(t.begin(), t.end());
+  return out;
+}
+
+SparseMatrix side_by_side(const SparseMatrix& left, const SparseMatrix& right) {
+  SparseMatrix out(left.rows(), left.cols() + right.cols());
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(static_cast<std::size_t>(left.nonZeros() + right.nonZeros()));
+  for (int pass = 0; pass < 2; ++pass) {
+    const SparseMatrix& m = pass == 0 ? left : right;
+    const Eigen::Index offset = pass == 0 ? 0 : left.cols();
+    for (Eigen::Index k = 0; k < m.outerSize(); ++k)
+      for (SparseMatrix::InnerIterator it(m, k); it; ++it) t.emplace_back(it.row(), it.col() + offset, it.value());
+  }
+  out.setFromTriplets(t.begin(), t.end());
+  return out;
+}
+
+}  // namespace
+
+SparseMatrix block_matrix(const SparseMatrix& a, const SparseMatrix& b, const SparseMatrix& c, const SparseMatrix& d) {
+  return stacked(side_by_side(a, b), side_by_side(c, d));
 }
 
 DiscreteLinearSystem series(const DiscreteLinearSystem& a, const DiscreteLinearSystem& b) {
   const Eigen::Index na = a.states(), nb = b.states();
-  DiscreteLinearSystem s{Eigen::MatrixXd::Zero(na + nb, na + nb), Eigen::MatrixXd(na + nb, a.g.cols()),
-                         Eigen::MatrixXd(b.h.rows(), na + nb), b.j * a.j};
-  s.f.topLeftCorner(na, na) = a.f;
-  s.f.bottomLeftCorner(nb, na) = b.g * a.h;
-  s.f.bottomRightCorner(nb, nb) = b.f;
-  s.g << a.g, b.g * a.j;
-  s.h << b.j * a.h, b.h;
+  DiscreteLinearSystem s;
+  s.f = block_matrix(a.f, SparseMatrix(na, nb), b.g * a.h, b.f);
+  s.g = stacked(a.g, b.g * a.j);
+  s.h = side_by_side(b.j * a.h, b.h);
+  s.j = b.j * a.j;
   return s;
 }
 

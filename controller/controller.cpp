@@ -1,5 +1,7 @@
 #include "controller/controller.hpp"
 
+#include <vector>
+
 #include "common/cvode_integrator.hpp"
 #include "common/errors.hpp"
 #include "plant/quarter_car.hpp"
@@ -9,9 +11,6 @@ namespace {
 
 using RowVector4 = Eigen::Matrix<double, 1, 4>;
 
-DiscreteLinearSystem memoryless(const RowVector4& gain) {
-  return {Eigen::MatrixXd::Zero(0, 0), Eigen::MatrixXd::Zero(0, 4), Eigen::MatrixXd::Zero(1, 0), gain};
-}
 
 class PassiveController final : public Controller {
  public:
@@ -82,14 +81,19 @@ class BacksteppingController final : public Controller {
 
   // State: [U_{k-1}, ..., U_{k-d}]; the ODE form is the same map (to tolerance).
   DiscreteLinearSystem linear_model() const override {
+    // States: U_{k-1}, ..., U_{k-d} (a shift register); U_k = h c + j X.
     const Eigen::Index d = static_cast<Eigen::Index>(delay_steps_);
-    DiscreteLinearSystem sys{Eigen::MatrixXd::Zero(d, d), Eigen::MatrixXd::Zero(d, 4),
-                             Eigen::MatrixXd::Zero(1, d), gain_ * transition_};
-    for (Eigen::Index j = 0; j < d; ++j) sys.h(0, j) = gain_ * exact_.kernel()[static_cast<std::size_t>(j)];
+    const RowVector4 j = gain_ * transition_;
+    Eigen::RowVectorXd h(d);
+    for (Eigen::Index i = 0; i < d; ++i) h(i) = gain_ * exact_.kernel()[static_cast<std::size_t>(i)];
+    DiscreteLinearSystem sys{SparseMatrix(d, d), SparseMatrix(d, 4), h.sparseView(0.0, 0.0), j.sparseView(0.0, 0.0)};
     if (d > 0) {
-      sys.f.row(0) = sys.h;
-      sys.g.row(0) = sys.j;
-      for (Eigen::Index i = 1; i < d; ++i) sys.f(i, i - 1) = 1.0;
+      std::vector<Eigen::Triplet<double>> f, g;
+      for (Eigen::Index i = 0; i < d; ++i) f.emplace_back(0, i, h(i));
+      for (Eigen::Index i = 1; i < d; ++i) f.emplace_back(i, i - 1, 1.0);
+      for (Eigen::Index c = 0; c < 4; ++c) g.emplace_back(0, c, j(c));
+      sys.f.setFromTriplets(f.begin(), f.end());
+      sys.g.setFromTriplets(g.begin(), g.end());
     }
     return sys;
   }

@@ -118,6 +118,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
         result.summary.error = std::string("every row was recorded, but the shutdown failed: ") + e.what();
       }
     }
+    result.summary.stability = analyse_stability(scenario);  // the participants have left
     const std::int64_t rows = result.summary.outcome.rows;
     transport.publish_progress(result.summary.complete ? qcar_PROGRESS_COMPLETE : qcar_PROGRESS_FAILED, rows,
                                rows > 0 ? &last_row : nullptr, result.summary.metrics, result.summary.error);

@@ -13,7 +13,7 @@ add_library(qcar_orchestrator STATIC
   stability.cpp)
 target_link_libraries(qcar_orchestrator
   PUBLIC qcar_plant qcar_actuator qcar_controller
-  PRIVATE qcar_warnings nlohmann_json::nlohmann_json)
+  PRIVATE qcar_warnings nlohmann_json::nlohmann_json Spectra::Spectra)
 
 target_compile_definitions(qcar_orchestrator PRIVATE
   QCAR_REPORT_SCRIPT_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}/qcar_report.py")

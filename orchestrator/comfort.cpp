@@ -24,12 +24,12 @@ Biquad wk_stage(int i) {
 
 // Controllable canonical form of one stage, as a continuous-time system.
 DiscreteLinearSystem state_space(const Biquad& q) {
-  DiscreteLinearSystem s{Eigen::MatrixXd(2, 2), Eigen::MatrixXd(2, 1), Eigen::MatrixXd(1, 2), Eigen::MatrixXd(1, 1)};
-  s.f << 0, 1, -q.a0, -q.a1;
-  s.g << 0, 1;
-  s.h << q.b0 - q.b2 * q.a0, q.b1 - q.b2 * q.a1;
-  s.j << q.b2;
-  return s;
+  Eigen::MatrixXd f(2, 2), g(2, 1), h(1, 2), j(1, 1);
+  f << 0, 1, -q.a0, -q.a1;
+  g << 0, 1;
+  h << q.b0 - q.b2 * q.a0, q.b1 - q.b2 * q.a1;
+  j << q.b2;
+  return {f.sparseView(), g.sparseView(), h.sparseView(), j.sparseView()};
 }
 
 }  // namespace
@@ -48,14 +48,18 @@ WkWeightedRms::WkWeightedRms(double step_s) {
   // series() composes continuous-time systems by the same formulas.
   DiscreteLinearSystem c = state_space(wk_stage(0));
   for (int i = 1; i < 4; ++i) c = series(c, state_space(wk_stage(i)));
-  const ZeroOrderHold zoh = zero_order_hold(c.f, c.g, step_s);
-  filter_ = {zoh.phi, zoh.gamma, c.h, c.j};
-  state_ = Eigen::VectorXd::Zero(filter_.states());
+  const ZeroOrderHold zoh = zero_order_hold(Eigen::MatrixXd(c.f), Eigen::MatrixXd(c.g), step_s);
+  // Dense from here: eight states, and push() runs for every recorded row.
+  phi_ = zoh.phi;
+  gamma_ = zoh.gamma.col(0);
+  h_ = Eigen::MatrixXd(c.h).row(0);
+  j_ = c.j.coeff(0, 0);
+  state_ = Eigen::VectorXd::Zero(phi_.rows());
 }
 
 void WkWeightedRms::push(double a) {
-  const double y = (filter_.h * state_)(0) + filter_.j(0, 0) * a;
-  state_ = filter_.f * state_ + filter_.g * a;
+  const double y = h_.dot(state_) + j_ * a;
+  state_ = phi_ * state_ + gamma_ * a;
   sum_sq_ += y * y;
   ++count_;
 }

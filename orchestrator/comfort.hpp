@@ -31,8 +31,10 @@ class WkWeightedRms {
   }
 
  private:
-  DiscreteLinearSystem filter_;
-  Eigen::VectorXd state_;
+  Eigen::MatrixXd phi_;
+  Eigen::VectorXd gamma_, state_;
+  Eigen::RowVectorXd h_;
+  double j_ = 0;
   double sum_sq_ = 0;
   long count_ = 0;
 };

@@ -227,9 +227,11 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
                   {"peak_body_disp", s.metrics.peak_body_disp},
                   {"peak_susp_travel", s.metrics.peak_susp_travel},
                   {"rms_tire_load", s.metrics.rms_tire_load}};
-  j["stability"] = {{"spectral_radius", s.stability.spectral_radius},
-                    {"stable", s.stability.stable},
+  const bool analysed = s.stability.analysed;
+  j["stability"] = {{"spectral_radius", analysed ? nlohmann::ordered_json(s.stability.spectral_radius) : nullptr},
+                    {"stable", analysed ? nlohmann::ordered_json(s.stability.stable) : nullptr},
                     {"lifted_states", s.stability.lifted_states}};
+  if (!s.stability.note.empty()) j["stability"]["note"] = s.stability.note;
   j["delay"] = delay_json(scenario, s.outcome);
   j["scenario"] = scenario_json(scenario.values);
   if (s.distributed) {

@@ -35,9 +35,6 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
     summary.error = e.what();
   }
   if (progress != nullptr) progress->finish(rows);
-  // After the steps: with a long delay it takes a while, and the
-  // participants of a distributed run must not wait for it.
-  summary.stability = analyse_stability(scenario);
   summary.metrics = recorder.metrics();
   return summary;
 }
@@ -49,9 +46,19 @@ RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_
   RunRecorder recorder(scenario, out_dir);
   InProcessTransport transport(scenario);
   RunSummary summary = execute_run(scenario, transport, recorder);
+  summary.stability = analyse_stability(scenario);
   recorder.finish(summary);
   return summary;
 }
+
+namespace {
+std::string stability_text(const StabilityReport& s) {
+  if (!s.analysed) return s.note.empty() ? std::string("not analysed") : s.note;
+  char text[64];
+  std::snprintf(text, sizeof text, "%.9f (%s)", s.spectral_radius, s.stable ? "stable" : "unstable");
+  return text;
+}
+}  // namespace
 
 std::string human_summary(const Scenario& s, const RunSummary& r) {
   char buffer[2048];
@@ -69,12 +76,12 @@ std::string human_summary(const Scenario& s, const RunSummary& r) {
                 "  peak body disp    %.6g m\n"
                 "  peak susp travel  %.6g m\n"
                 "  rms tire load     %.6g N\n"
-                "  spectral radius   %.9f (%s)\n",
+                "  spectral radius   %s\n",
                 to_string(s.controller.type), to_string(s.controller.predictor), to_seconds(s.actuator.delay_ns),
                 to_seconds(s.controller.model_delay_ns), to_string(s.road.type),
                 static_cast<long long>(r.outcome.rows), static_cast<long long>(s.run.steps() + 1), status,
                 diverged.c_str(), r.metrics.rms_body_acc, r.metrics.rms_body_acc_wk, r.metrics.peak_body_disp, r.metrics.peak_susp_travel,
-                r.metrics.rms_tire_load, r.stability.spectral_radius, r.stability.stable ? "stable" : "unstable");
+                r.metrics.rms_tire_load, stability_text(r.stability).c_str());
   std::string out = buffer;
   const auto& e = r.outcome.effective_delay;
   const double h = to_seconds(s.run.step_ns);

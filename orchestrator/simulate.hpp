@@ -21,7 +21,9 @@ using RowObserver = std::function<void(const StepRecord& row, std::int64_t rows)
 
 // The lockstep loop over any transport, each row recorded (and counted in
 // `progress`, and shown to `on_row`, when given). An exception from the
-// transport ends the run as incomplete; it is not rethrown.
+// transport ends the run as incomplete; it is not rethrown. The stability
+// analysis is the caller's, after its transport is done: participants must
+// not wait for it (they gave up after 25 s on a long one).
 RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
                        Progress* progress = nullptr, const RowObserver& on_row = {});
 

@@ -2,6 +2,10 @@
 
 #include <cmath>
 #include <complex>
+#include <cstdio>
+
+#include <Spectra/GenEigsSolver.h>
+#include <Spectra/MatOp/SparseGenMatProd.h>
 
 #include "actuator/transport_delay.hpp"
 #include "common/linear.hpp"
@@ -10,28 +14,91 @@
 
 namespace qcar {
 
-Eigen::MatrixXd lifted_closed_loop(const Scenario& s) {
+SparseMatrix lifted_closed_loop(const Scenario& s) {
   const QuarterCarModel model(s.vehicle);
   const ZeroOrderHold zoh = zero_order_hold(model.a(), model.b(), to_seconds(s.run.step_ns));
   // X_k -> sensor link -> controller -> command link -> actuator -> u_k; the
-  // links at their constant delays (jitter and loss are not linear).
-  const DiscreteLinearSystem sensor_link = delay_line(4, s.network.sensor.delay_ns / s.run.step_ns);
-  const DiscreteLinearSystem command_link = delay_line(1, s.network.command.delay_ns / s.run.step_ns);
-  const DiscreteLinearSystem chain =
-      series(series(series(sensor_link, make_controller(s)->linear_model()), command_link),
-             TransportDelayActuator(s.actuator, s.run.step_ns).linear_model());
+  // links at their constant delays (jitter and loss are not linear). The
+  // controller is linear and time-invariant, so delaying its input X by n
+  // steps equals delaying its output U by n: both links are one delay line
+  // after it, with n instead of 4n states and the same trajectory of X from
+  // zero registers (a four-channel line also crowds the spectrum, which
+  // stalled the sparse eigenvalue iteration).
+  const DiscreteLinearSystem links =
+      delay_line(1, (s.network.sensor.delay_ns + s.network.command.delay_ns) / s.run.step_ns);
+  const DiscreteLinearSystem chain = series(series(make_controller(s)->linear_model(), links),
+                                            TransportDelayActuator(s.actuator, s.run.step_ns).linear_model());
   // With u_k = H c_k + J X_k:  X' = (Phi + Gamma J) X + Gamma H c,  c' = F c + G X.
-  const Eigen::Index nc = chain.states();
-  Eigen::MatrixXd m(4 + nc, 4 + nc);
-  m << zoh.phi + zoh.gamma * chain.j, zoh.gamma * chain.h, chain.g, chain.f;
-  return m;
+  const SparseMatrix gamma = zoh.gamma.sparseView(0.0, 0.0);
+  const Eigen::MatrixXd plant = zoh.phi + zoh.gamma * Eigen::MatrixXd(chain.j);
+  return block_matrix(plant.sparseView(0.0, 0.0), gamma * chain.h, chain.g, chain.f);
 }
 
+namespace {
+
+// Up to kDenseUpTo states the dense QR algorithm (all eigenvalues); above
+// it implicitly restarted Arnoldi (Spectra) for the one of largest
+// magnitude, which on these shift-register systems agrees with the dense
+// answer to about 1e-11 and is more accurate for long delays (the dense
+// eigenvalues of a long nilpotent shift are ill-conditioned). Arnoldi may
+// not converge when the largest eigenvalues crowd a circle (SFC with a
+// long delay): then dense if still affordable, else a note.
+constexpr Eigen::Index kDenseUpTo = 150;
+constexpr Eigen::Index kDenseFallbackUpTo = 800;
+
+double dense_spectral_radius(const SparseMatrix& m) {
+  return Eigen::EigenSolver<Eigen::MatrixXd>(Eigen::MatrixXd(m), false).eigenvalues().cwiseAbs().maxCoeff();
+}
+
+std::optional<double> sparse_spectral_radius(const SparseMatrix& m) {
+  Spectra::SparseGenMatProd<double> op(m);
+  const Eigen::Index n = m.rows();
+  const Eigen::Index ncv = std::min<Eigen::Index>(30, n);
+  // Bounded work: about 3000 restarts up to 30000 states, fewer above.
+  const Eigen::Index iterations = std::max<Eigen::Index>(200, std::min<Eigen::Index>(3000, 9e7 / n));
+  Spectra::GenEigsSolver<Spectra::SparseGenMatProd<double>> eigs(op, 1, ncv);
+  eigs.init();
+  eigs.compute(Spectra::SortRule::LargestMagn, iterations, 1e-10);
+  if (eigs.info() != Spectra::CompInfo::Successful) return std::nullopt;
+  return eigs.eigenvalues().cwiseAbs().maxCoeff();
+}
+
+}  // namespace
+
 StabilityReport analyse_stability(const Scenario& s) {
-  const Eigen::MatrixXd m = lifted_closed_loop(s);
   StabilityReport r;
+  // Rough lifted size first: beyond kMaxLiftedStates the analysis would
+  // take minutes and gigabytes; say so instead.
+  const std::int64_t h = s.run.step_ns;
+  const std::int64_t estimate = 4 + 4 * (s.network.sensor.delay_ns / h) + s.network.command.delay_ns / h +
+                                s.controller.model_delay_ns / h +
+                                (s.actuator.cells > 0 ? s.actuator.cells : s.actuator.delay_ns / h) + 1;
+  if (estimate > kMaxLiftedStates) {
+    r.lifted_states = estimate;
+    char note[200];
+    std::snprintf(note, sizeof note,
+                  "not analysed: the lifted loop has about %lld states, more than the %lld this analysis handles",
+                  static_cast<long long>(estimate), static_cast<long long>(kMaxLiftedStates));
+    r.note = note;
+    return r;
+  }
+  const SparseMatrix m = lifted_closed_loop(s);
   r.lifted_states = m.rows();
-  r.spectral_radius = Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues().cwiseAbs().maxCoeff();
+  std::optional<double> radius;
+  if (m.rows() <= kDenseUpTo) {
+    radius = dense_spectral_radius(m);
+  } else {
+    radius = sparse_spectral_radius(m);
+    if (!radius && m.rows() <= kDenseFallbackUpTo) radius = dense_spectral_radius(m);
+  }
+  if (!radius) {
+    r.note = "not analysed: with " + std::to_string(m.rows()) +
+             " states, the eigenvalues of largest magnitude crowd one circle and the sparse eigenvalue iteration "
+             "did not converge within its budget";
+    return r;
+  }
+  r.analysed = true;
+  r.spectral_radius = *radius;
   r.stable = r.spectral_radius < 1.0;
   return r;
 }

@@ -1,5 +1,5 @@
 // Linear stability of the sampled closed loop with constant delays.
-// The lifted state is  xi_k = [X_k; actuator state; controller memory],
+// The lifted state is  xi_k = [X_k; controller memory; link delays; actuator state],
 // each block taken from its component's own linear_model(), plant by ZOH:
 //   U_k = Hc c_k + Jc X_k,  u_k = Ha a_k + Ja U_k,  X_{k+1} = Phi X_k + Gamma u_k.
 // The loop is stable iff the spectral radius of xi_{k+1} = M xi_k is below 1.
@@ -8,19 +8,30 @@
 
 #include <Eigen/Dense>
 #include <optional>
+#include <string>
 #include <vector>
+
+#include "common/linear.hpp"
 
 #include "common/scenario.hpp"
 
 namespace qcar {
 
 struct StabilityReport {
+  bool analysed = false;  // false: too large or not converged, and `note` says which
   double spectral_radius = 0;
   bool stable = false;
   Eigen::Index lifted_states = 0;
+  std::string note;
 };
 
-Eigen::MatrixXd lifted_closed_loop(const Scenario& scenario);
+// Beyond this the analysis is skipped with a note (memory and time).
+inline constexpr std::int64_t kMaxLiftedStates = 400'000;
+
+// Sparse: delay lines are shift registers.
+SparseMatrix lifted_closed_loop(const Scenario& scenario);
+// Dense eigenvalues up to a few hundred states, sparse Arnoldi (Spectra)
+// for the few of largest magnitude above.
 StabilityReport analyse_stability(const Scenario& scenario);
 
 struct DelayInterval {

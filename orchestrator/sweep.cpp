@@ -69,7 +69,10 @@ std::string result_row(const Scenario* scenario, const RunSummary* s, const std:
   row += "," + num(s->metrics.rms_body_acc) + "," + num(s->metrics.rms_body_acc_wk) + "," +
          num(s->metrics.peak_body_disp) + "," +
          num(s->metrics.peak_susp_travel) + "," + num(s->metrics.rms_tire_load);
-  row += std::string(",") + (s->stability.stable ? "true" : "false") + "," + num(s->stability.spectral_radius);
+  if (s->stability.analysed)
+    row += std::string(",") + (s->stability.stable ? "true" : "false") + "," + num(s->stability.spectral_radius);
+  else
+    row += ",,";  // not analysed (its summary.json says why)
   row += "," + num(to_seconds(scenario->controller.model_delay_ns)) + "," + num(to_seconds(scenario->actuator.delay_ns));
   row += "," + num(o.sensor_link.mean_delay_steps() * h) + "," + num(o.command_link.mean_delay_steps() * h);
   row += "," + std::to_string(o.sensor_link.lost) + "," + std::to_string(o.command_link.lost);

@@ -258,7 +258,8 @@ TEST(SimulateKill, NoFileClaimsACompleteRunAfterSigkill) {
 class SmallDisk : public ::testing::Test {
  protected:
   void SetUp() override {
-    mount_point_ = dir("disk");
+    // Each test its own mount point: CTest runs them in parallel.
+    mount_point_ = dir(std::string("disk_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::create_directories(mount_point_);
     if (geteuid() != 0 || ::mount("tmpfs", mount_point_.c_str(), "tmpfs", 0, "size=256k") != 0)
       GTEST_SKIP() << "needs root to mount a tmpfs";

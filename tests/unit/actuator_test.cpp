@@ -105,8 +105,8 @@ TEST(TransportDelayActuator, LinearModelReproducesTheStepMap) {
     Eigen::VectorXd s = Eigen::VectorXd::Zero(sys.states());
     const auto u = random_commands(120);
     for (std::size_t k = 0; k < u.size(); ++k) {
-      const double expected = (sys.h * s + sys.j * u[k])(0);
-      s = sys.f * s + sys.g * u[k];
+      const double expected = (sys.h * s)(0) + sys.j.coeff(0, 0) * u[k];
+      s = sys.f * s + Eigen::VectorXd(sys.g * Eigen::VectorXd::Constant(1, u[k]));
       EXPECT_NEAR(act.apply({static_cast<std::int64_t>(k), 0, u[k]}).force_N, expected, kLinearModelTolerance_N);
     }
   }

@@ -118,3 +118,62 @@ TEST(Stability, DbcToleratesItsModelledDelay) {
 
 }  // namespace
 }  // namespace qcar
+
+namespace qcar {
+namespace {
+
+constexpr double kSparseAgreement = 1e-7;  // Arnoldi vs dense QR; dense itself errs by ~1e-8 on long shifts
+
+double dense_radius(const Scenario& s) {
+  return Eigen::EigenSolver<Eigen::MatrixXd>(Eigen::MatrixXd(lifted_closed_loop(s)), false)
+      .eigenvalues()
+      .cwiseAbs()
+      .maxCoeff();
+}
+
+// Above a few hundred states the analysis is sparse (issue #12 C10): it must
+// give the dense answer, stable and unstable, on every kind of block.
+TEST(Stability, SparseAnalysisAgreesWithTheDenseEigenvalues) {
+  for (const std::vector<std::string>& sets :
+       {std::vector<std::string>{"controller.type=sfc", "actuator.delay=0.2"},
+        std::vector<std::string>{"controller.type=sfc", "actuator.delay=0.4"},
+        std::vector<std::string>{"controller.type=dbc", "actuator.delay=0.3", "controller.model_delay=0.25"},
+        std::vector<std::string>{"controller.type=dbc", "actuator.delay=0.2", "controller.model_delay=0.2",
+                                 "network.sensor.delay=0.05", "network.sensor.max_delay=0.05",
+                                 "network.command.delay=0.04", "network.command.max_delay=0.04"},
+        std::vector<std::string>{"controller.type=dbc", "actuator.delay=0.15", "controller.model_delay=0.15",
+                                 "actuator.cells=200", "actuator.courant=0.9", "actuator.lag=0.004"}}) {
+    const Scenario s = testing::scenario_with(sets);
+    const StabilityReport r = analyse_stability(s);
+    ASSERT_TRUE(r.analysed) << r.note;
+    ASSERT_GT(r.lifted_states, 150) << "the sparse path must be the one tested";
+    const double dense = dense_radius(s);
+    EXPECT_NEAR(r.spectral_radius, dense, kSparseAgreement) << sets.back();
+    EXPECT_EQ(r.stable, dense < 1.0) << sets.back();
+  }
+}
+
+// A 5 s delay modelled exactly: the lifted loop has 10004 states, far past
+// what dense eigenvalues allow (it used 5.3 GB at 10 s); the exact predictor
+// makes it the delay-free SFC loop, so their spectral radii agree.
+TEST(Stability, ALongDelayIsAnalysedSparselyAndEqualsTheDelayFreeLoop) {
+  const StabilityReport r = analyse_stability(
+      testing::scenario_with({"controller.type=dbc", "actuator.delay=5", "controller.model_delay=5"}));
+  ASSERT_TRUE(r.analysed) << r.note;
+  EXPECT_EQ(r.lifted_states, 10004);
+  const StabilityReport free = analyse_stability(testing::scenario_with({"controller.type=sfc", "actuator.delay=0"}));
+  EXPECT_NEAR(r.spectral_radius, free.spectral_radius, 1e-9);
+  EXPECT_TRUE(r.stable);
+}
+
+TEST(Stability, BeyondWhatCanBeAnalysedIsSkippedWithANote) {
+  const Scenario s = testing::scenario_with(
+      {"run.step=1e-5", "actuator.delay=10", "controller.model_delay=10", "run.duration=0.001"});
+  const StabilityReport r = analyse_stability(s);
+  EXPECT_FALSE(r.analysed);
+  EXPECT_GT(r.lifted_states, kMaxLiftedStates);
+  EXPECT_NE(r.note.find("not analysed"), std::string::npos) << r.note;
+}
+
+}  // namespace
+}  // namespace qcar
