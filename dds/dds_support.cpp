@@ -2,7 +2,10 @@
 
 #include "common/run_name.hpp"
 
+#include <signal.h>
 #include <unistd.h>
+
+#include <iterator>
 
 #include <cmath>
 #include <condition_variable>
@@ -81,6 +84,31 @@ const char* step_grant_topic(int32_t role) {
     case qcar_ROLE_COMMAND_LINK: return "qcar_grant_command_link";
   }
   throw std::invalid_argument("no grant topic for role " + std::to_string(role));
+}
+
+std::string with_lease(const std::string& config, double lease_s) {
+  if (lease_s <= 0) return config;
+  char fragment[128];
+  std::snprintf(fragment, sizeof fragment, ",<Discovery><LeaseDuration>%lldms</LeaseDuration></Discovery>",
+                static_cast<long long>(std::llround(lease_s * 1e3)));
+  return config + fragment;
+}
+
+std::string describe_if_alive(const std::string& host, std::int64_t pid) {
+  if (pid <= 0 || host != host_name() || ::kill(static_cast<pid_t>(pid), 0) != 0) return "";
+  // /proc/PID/stat: "pid (comm) S ...": the state letter after the name.
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+  const auto close = text.rfind(')');
+  const char state = close != std::string::npos && close + 2 < text.size() ? text[close + 2] : '?';
+  return "alive, pid " + std::to_string(pid) +
+         (state == 'T' || state == 't' ? ", stopped (SIGSTOP or a debugger)" : ", running but silent");
+}
+
+std::string hex_guid(const std::uint8_t* v) {
+  char hex[33];
+  for (int i = 0; i < 16; ++i) std::snprintf(hex + 2 * i, 3, "%02x", v[i]);
+  return hex;
 }
 
 std::string partition_for(const std::string& run_name) {

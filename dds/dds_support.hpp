@@ -52,12 +52,26 @@ const char* loopback_config_xml();
 // else the loopback default. A path becomes a file:// URI.
 std::string select_config(const std::string& option);
 
+// `config` with its participant lease set to lease_s (> 0); 0: unchanged (the
+// compiled-in default is 1 s). How long a silent participant still counts
+// as alive: docs/protocol.md, "Lease".
+std::string with_lease(const std::string& config, double lease_s);
+
+// What a lost participant on this host is doing: "alive, pid N, stopped"
+// or "alive, pid N, running"; empty when it is gone or on another host.
+std::string describe_if_alive(const std::string& host, std::int64_t pid);
+
 // DDS Security (authentication, access control, encryption): `config`
 // (as select_config gives it) with a Security section for one identity of
 // the PKI that deploy/security/make-pki.sh writes into `dir`: "orchestrator",
 // "plant", "controller", "actuator" or "link". `dir` empty: `config`
 // unchanged. Throws InputError naming a missing file.
 std::string secured_config(const std::string& config, const std::string& dir, const std::string& identity);
+
+// A participant's 16-byte GUID as 32 hex digits, as ParticipantStatus.guid
+// and summary.json give it; a matched endpoint's participant_key compares
+// equal to its participant's status GUID.
+std::string hex_guid(const std::uint8_t* v);
 
 // Partition that isolates one run: "qcar.<run name>".
 std::string partition_for(const std::string& run_name);

@@ -26,12 +26,6 @@ std::uint64_t fresh_run_id() {
   return id;
 }
 
-std::string hex_guid(const std::uint8_t* v) {
-  char hex[33];
-  for (int i = 0; i < 16; ++i) std::snprintf(hex + 2 * i, 3, "%02x", v[i]);
-  return hex;
-}
-
 // The orchestrator writes its grants in batches (flush_grants()): a batch
 // to one role travels in one packet.
 std::string with_write_batching(const std::string& config) {
@@ -49,7 +43,8 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       grant_batch_(std::max<std::int64_t>(1, scenario.run.lookahead_steps / 2)),
       run_id_(fresh_run_id()),
       participant_(options.domain,
-                   with_write_batching(secured_config(select_config(options.dds_config), options.security_dir,
+                   with_write_batching(secured_config(with_lease(select_config(options.dds_config), options.lease_s),
+                                                      options.security_dir,
                                   identity_of(qcar_ROLE_ORCHESTRATOR))),
                    partition_for(options.run_name)),
       waiter_(participant_),
@@ -221,9 +216,15 @@ void DdsTransport::poll() {
   const std::pair<dds_entity_t, std::int32_t> producers[] = {
       {sensor_reader_, qcar_ROLE_PLANT}, {command_reader_, qcar_ROLE_CONTROLLER}, {applied_reader_, qcar_ROLE_ACTUATOR}};
   for (const auto& [reader, role] : producers) {
-    if (subscription_matched(reader) < 1 && running_ && !finishing_)
+    if (subscription_matched(reader) < 1 && running_ && !finishing_) {
+      // Gone, or alive but silent past its lease (stopped, or starved on a loaded machine).
+      const auto st = statuses_.find(role);
+      const std::string alive = st == statuses_.end() ? "" : describe_if_alive(st->second.info.host, st->second.info.pid);
       throw RunAborted(std::string("lost the ") + role_name(role) + " at step " + std::to_string(current_step_) +
-                       " (its writer is gone: the process died or left)");
+                       (alive.empty() ? " (its writer is gone: the process died or left)"
+                                      : " (not responding: " + alive +
+                                            "; its DDS lease ran out; on a loaded machine a longer --lease helps)"));
+    }
   }
 }
 

@@ -43,6 +43,7 @@ struct DistributedOptions {
   double discovery_timeout_s = 10;
   double step_timeout_s = 10;
   std::string security_dir;  // --secure: DDS Security with this PKI; empty: off
+  double lease_s = 0;        // --lease: participant lease; 0: the configuration's (1 s compiled in)
 };
 
 class DdsTransport final : public LockstepTransport {

@@ -41,6 +41,10 @@ void start_participants(ChildProcesses& children, const RunRequest& request, boo
                                    "--domain", std::to_string(request.dds.domain),
                                    "--config-timeout", seconds_text(request.dds.discovery_timeout_s),
                                    "--grant-timeout", seconds_text(grant_timeout)};
+  if (request.dds.lease_s > 0) {
+    args.push_back("--lease");
+    args.push_back(seconds_text(request.dds.lease_s));
+  }
   if (!request.dds.dds_config.empty()) {
     args.push_back("--dds-config");
     args.push_back(request.dds.dds_config);

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <atomic>
 #include <deque>
@@ -37,6 +38,7 @@ struct NodeOptions {
   double grant_timeout_s = 120;
   std::string security_dir;  // --secure: DDS Security with this PKI
   std::uint64_t run_id = 0;  // --run-id: join only this orchestrator's run; 0: the one run under the name
+  double lease_s = 0;        // --lease; 0: the configuration's
 };
 
 dds_duration_t seconds(double s) { return static_cast<dds_duration_t>(s * 1e9); }
@@ -91,20 +93,25 @@ class Member {
       : role_(role),
         options_(options),
         participant_(options.domain,
-                     secured_config(select_config(options.dds_config), options.security_dir, identity_of(role)),
+                     secured_config(with_lease(select_config(options.dds_config), options.lease_s),
+                                    options.security_dir, identity_of(role)),
                      partition_for(options.run_name)),
         waiter_(participant_),
         guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
     config_reader_ = participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic),
                                          run_config_qos().get());
-    status_writer_ = participant_.writer(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic),
-                                         status_qos().get());
+    const dds_entity_t status_topic = participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic);
+    status_writer_ = participant_.writer(status_topic, status_qos().get());
+    // The other participants' statuses carry their GUIDs: matching is by
+    // identity, not by count (docs/protocol.md, "Identity").
+    status_reader_ = participant_.reader(status_topic, status_qos().get());
     grant_reader_ =
         participant_.reader(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role_)), lockstep_qos().get());
     waiter_.attach_data(config_reader_);
     waiter_.attach_data(grant_reader_);
     watch_reader(grant_reader_);
     watch_writer(status_writer_);
+    waiter_.attach_data(status_reader_);
     waiter_.attach_guard(guard_);
   }
 
@@ -159,6 +166,7 @@ class Member {
       throw std::runtime_error("the orchestrator disappeared (its grant writer is gone)");
     for (dds_entity_t writer : watched_writers_) publication_matched(writer);  // resets the status trigger
     for (dds_entity_t reader : watched_readers_) subscription_matched(reader);
+    refresh_peers();
   }
 
   // The run configuration of our run name. Two different ones mean two
@@ -167,9 +175,10 @@ class Member {
     const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
     std::map<uint64_t, std::string> seen;  // run id -> scenario
     while (seen.empty()) {
-      take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+      take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t& info) {
         if (options_.run_id != 0 && c.run_id != options_.run_id) return;
         seen.emplace(c.run_id, c.scenario_toml != nullptr ? c.scenario_toml : "");
+        orchestrator_keys_[c.run_id] = writer_participant(config_reader_, info.publication_handle);
       });
       if (!seen.empty()) break;
       char what[160];
@@ -187,6 +196,8 @@ class Member {
       throw std::runtime_error(what);
     }
     run_id_ = seen.begin()->first;
+    orchestrator_key_ = orchestrator_keys_[run_id_];
+    if (orchestrator_key_.empty()) throw std::runtime_error("cannot identify the orchestrator's participant");
     // The orchestrator repeats the configuration until everyone has joined:
     // the repeats must not wake us (keep-last 1 holds at most one of them).
     waiter_.detach_data(config_reader_);
@@ -234,13 +245,72 @@ class Member {
     dds_write(status_writer_, &s);
   }
 
+  // The GUID (as statuses carry it) of the participant that wrote a sample
+  // `reader` received; empty when that writer is gone.
+  static std::string writer_participant(dds_entity_t reader, dds_instance_handle_t writer) {
+    std::string key;
+    if (dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, writer)) {
+      key = hex_guid(e->participant_key.v);
+      dds_builtintopic_free_endpoint(e);
+    }
+    return key;
+  }
+
+  // Takes the statuses that have arrived (each wake-up does: a sample left
+  // unread would keep the waitset triggered) and notes each role's GUID.
+  void refresh_peers() {
+    const std::lock_guard<std::mutex> lock(peers_mutex_);
+    take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& st, const dds_sample_info_t&) {
+      // Kept by run (ours may not be known yet). The first GUID a role
+      // reports stands: a later claim to the role cannot replace it.
+      if (st.role != role_ && peers_.size() < 1024) peers_.emplace(std::make_pair(st.run_id, st.role), hex_guid(st.guid));
+    });
+  }
+
+  // The GUID each role of our run reported; empty until it has.
+  std::string peer(int32_t role) {
+    refresh_peers();
+    const std::lock_guard<std::mutex> lock(peers_mutex_);
+    const auto it = peers_.find({run_id_, role});
+    return it == peers_.end() ? std::string() : it->second;
+  }
+
+  // Whether `writer` has matched a reader of every participant in `keys`.
+  static bool reaches(dds_entity_t writer, const std::vector<std::string>& keys) {
+    dds_instance_handle_t handles[64];
+    const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
+    std::vector<std::string> matched;
+    for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
+      if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
+        matched.push_back(hex_guid(e->participant_key.v));
+        dds_builtintopic_free_endpoint(e);
+      }
+    for (const auto& key : keys)
+      if (key.empty() || std::find(matched.begin(), matched.end(), key) == matched.end()) return false;
+    return true;
+  }
+
+  // Whether `reader` has matched a writer of participant `key`.
+  static bool hears(dds_entity_t reader, const std::string& key) {
+    if (key.empty()) return false;
+    dds_instance_handle_t handles[64];
+    const dds_return_t n = dds_get_matched_publications(reader, handles, 64);
+    for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
+      if (writer_participant(reader, handles[i]) == key) return true;
+    return false;
+  }
+
   int32_t role_;
   NodeOptions options_;
   Participant participant_;
   Waiter waiter_;
   dds_entity_t guard_;
   SignalGuard signal_guard_{guard_, false};
-  dds_entity_t config_reader_ = 0, status_writer_ = 0, grant_reader_ = 0;
+  dds_entity_t config_reader_ = 0, status_writer_ = 0, status_reader_ = 0, grant_reader_ = 0;
+  std::map<uint64_t, std::string> orchestrator_keys_;  // run id -> GUID of the config's writer
+  std::string orchestrator_key_;
+  std::mutex peers_mutex_;  // peers_ and status_reader_: the listeners check matches too
+  std::map<std::pair<uint64_t, int32_t>, std::string> peers_;  // (run id, role) -> GUID
   std::vector<dds_entity_t> watched_writers_, watched_readers_;
   uint64_t run_id_ = 0;
   bool orchestrator_seen_ = false;
@@ -326,14 +396,31 @@ class Node final : public Member {
     }
   }
 
-  // Writers write only once every reader of the protocol has matched them:
-  // our output has two readers (the next role and the orchestrator). And our
-  // input reader must know its writer: a volatile reader drops what a writer
-  // sent before the reader matched it (a Fast DDS controller's first
-  // commands were lost so, with Cyclone's actuator not yet matched).
-  bool matched() const {
-    return publication_matched(output_writer_) >= 2 && publication_matched(status_writer_) >= 1 &&
-           subscription_matched(input_reader_) >= 1;
+  // Whose samples we take, and who takes ours (with qcar-link relays, the
+  // relay of the link in between).
+  int32_t producer_role() const {
+    const bool relayed = scenario_->run.link_processes;
+    return role_ == qcar_ROLE_PLANT        ? qcar_ROLE_ACTUATOR
+           : role_ == qcar_ROLE_CONTROLLER ? (relayed ? qcar_ROLE_SENSOR_LINK : qcar_ROLE_PLANT)
+                                           : (relayed ? qcar_ROLE_COMMAND_LINK : qcar_ROLE_CONTROLLER);
+  }
+  int32_t consumer_role() const {
+    const bool relayed = scenario_->run.link_processes;
+    return role_ == qcar_ROLE_PLANT        ? (relayed ? qcar_ROLE_SENSOR_LINK : qcar_ROLE_CONTROLLER)
+           : role_ == qcar_ROLE_CONTROLLER ? (relayed ? qcar_ROLE_COMMAND_LINK : qcar_ROLE_ACTUATOR)
+                                           : qcar_ROLE_PLANT;
+  }
+
+  // Writers write only once the readers of the protocol's participants have
+  // matched them, by identity: our output reaches the consumer and the
+  // orchestrator, our status reaches the orchestrator, and our input reader
+  // knows the producer's writer (a volatile reader drops what a writer sent
+  // before the reader matched it). Any number of other readers (an observer,
+  // a stranger) neither counts nor is needed (docs/protocol.md, "Identity").
+  bool matched() {
+    const std::string consumer = peer(consumer_role()), producer = peer(producer_role());
+    return reaches(output_writer_, {consumer, orchestrator_key_}) && reaches(status_writer_, {orchestrator_key_}) &&
+           hears(input_reader_, producer);
   }
   void await_matches() override {
     const dds_time_t deadline = dds_time() + seconds(options_.config_timeout_s);
@@ -498,7 +585,10 @@ class Node final : public Member {
     const int64_t newest = scenario_->run.realtime ? scenario_->run.steps()
                            : ideal_links_          ? last_step_ + 1
                                                    : last_step_ + 2 + scenario_->run.lookahead_steps;
-    const auto take = [&](auto& buffer, const auto& s) {
+    const auto take = [&](auto& buffer, const auto& s, const dds_sample_info_t& info) {
+      // Only the producer's writer is heard (docs/protocol.md, "Identity"):
+      // a stranger's well-formed sample within the window would be used.
+      if (s.run_id == run_id_ && !from_producer(info.publication_handle)) return void(++rejected_.unexpected);
       // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
       if (!rejected_.admit(s.run_id == run_id_, buffer.count(s.sample_step) > 0 || s.sample_step == held_step_,
                            s.sample_step, oldest, newest))
@@ -507,11 +597,23 @@ class Node final : public Member {
       if (const auto at = arrival(now)) buffer[s.sample_step] = {from_wire(s), now - s.send_time_ns, *at};
     };
     if (role_ == qcar_ROLE_CONTROLLER)
-      take_all<qcar_SensorSample>(input_reader_,
-                                  [&](const qcar_SensorSample& s, const dds_sample_info_t&) { take(sensors_, s); });
+      take_all<qcar_SensorSample>(input_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t& info) {
+        take(sensors_, s, info);
+      });
     else
-      take_all<qcar_ForceSample>(input_reader_,
-                                 [&](const qcar_ForceSample& s, const dds_sample_info_t&) { take(forces_, s); });
+      take_all<qcar_ForceSample>(input_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
+        take(forces_, s, info);
+      });
+  }
+
+  // Whether a writer belongs to our producer's participant; kept per writer.
+  bool from_producer(dds_instance_handle_t writer) {
+    const auto known = input_writers_.find(writer);
+    if (known != input_writers_.end()) return known->second;
+    const std::string key = writer_participant(input_reader_, writer);
+    const bool ok = !key.empty() && key == peer(producer_role());
+    if (!key.empty()) input_writers_[writer] = ok;  // not cached when the writer is already gone
+    return ok;
   }
 
   bool input_ready(const qcar_StepGrant& g) const {
@@ -659,6 +761,7 @@ class Node final : public Member {
   int64_t last_input_step_ = -1;
   int64_t last_input_latency_ns_ = -1;
   uint64_t output_seq_ = 0;
+  std::map<dds_instance_handle_t, bool> input_writers_;  // from_producer()'s answers
 };
 
 // qcar-link: relays one link's samples after a wall-clock delay drawn from
@@ -779,6 +882,10 @@ void add_common_options(CLI::App& app, NodeOptions& options) {
          },
          "Join only the run with this id (hex, as qcar run passes it to the participants it starts)")
       ->option_text("HEX");
+  app.add_option("--lease", options.lease_s,
+                 "DDS participant lease in seconds: how long this process may be silent before the others count "
+                 "it lost (default: the configuration's, 1 s compiled in)")
+      ->check(seconds_validator(0.1, 3600));
   app.add_option("--config-timeout", options.config_timeout_s, "Seconds to wait for the run configuration")
       ->check(seconds_validator(0.001, kMaxTimeoutS))
       ->capture_default_str();

@@ -219,6 +219,11 @@ int main(int argc, char** argv) {
   runc->add_option("--step-timeout", run_request.dds.step_timeout_s, "Seconds to wait for any one reply in a step")
       ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
       ->capture_default_str();
+  runc->add_option("--lease", run_request.dds.lease_s,
+                   "DDS participant lease in seconds for this process and the participants it starts: a process "
+                   "silent for longer counts as lost (default: the configuration's, 1 s compiled in; longer on a "
+                   "loaded machine)")
+      ->check(qcar::seconds_validator(0.1, 3600));
   runc->add_option("--secure", run_request.dds.security_dir,
                    "DDS Security: authenticate, access-control and encrypt every participant with the PKI in DIR "
                    "(deploy/security/make-pki.sh DIR)")

@@ -378,7 +378,9 @@ TEST(Distributed, UntrustedSamplesAreDroppedCountedAndChangeNothing) {
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
   for (const auto& p : summary["participants"]) {
     if (p["name"] == "plant") continue;  // the rogue does not write applied forces
-    for (const char* reason : {"wrong_run", "duplicate", "stale", "unexpected"})
+    // Inputs are pinned to the producer's writer (issue #12 A3): the
+    // rogue's samples of this run are unexpected whatever their step.
+    for (const char* reason : {"wrong_run", "unexpected"})
       EXPECT_GT(p["rejected_samples"][reason].get<int>(), 0) << p["name"] << " " << reason;
   }
   EXPECT_GT(summary["transport"]["rejected_samples"]["wrong_run"].get<int>(), 0);
@@ -388,21 +390,25 @@ TEST(Distributed, UntrustedSamplesAreDroppedCountedAndChangeNothing) {
               summary["transport"]["rejected_samples"].dump().c_str());
 }
 
-// A NaN force command for the next step ends the run with an error that
-// names the step and the value.
-TEST(Distributed, ANonFiniteSampleAbortsTheRunNamingTheStepAndTheValue) {
+// A stranger's NaN force command for the next step, inside the lookahead
+// window: the actuator takes inputs only from the controller's writer
+// (issue #12 A3), so it is dropped and counted and the run is exact. (A
+// non-finite value from a real producer ends the run naming it:
+// SimulateAndRunStopAlikeOnANonFiniteCommand.)
+TEST(Distributed, AStrangersNonFiniteSampleIsDroppedAndTheRunIsExact) {
   const std::string run = unique_run("nan");
   const std::string out = dir("nan");
   qcar::ChildProcesses orchestrator, rogue;
-  start_intruder_once_running(orchestrator, rogue, run, "nan", out, "600");
-  orchestrator.stop_all(30.0);
+  start_intruder_once_running(orchestrator, rogue, run, "nan", out, "10");
+  orchestrator.stop_all(60.0);
   rogue.stop_all(5.0);
-  EXPECT_EQ(orchestrator.exit_code("qcar"), 1) << read(out + "_qcar.log");
+  ASSERT_EQ(orchestrator.exit_code("qcar"), 0) << read(out + "_qcar.log");
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=10 --out " + dir("nan_sim"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("nan_sim") + "/timeseries.csv"));
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
-  EXPECT_FALSE(summary["complete"].get<bool>());
-  const std::string error = summary["error"].get<std::string>();
-  EXPECT_NE(error.find("has a non-finite value: force_n = nan"), std::string::npos) << error;
-  EXPECT_NE(error.find("for step "), std::string::npos) << error;
+  for (const auto& p : summary["participants"])
+    if (p["name"] == "actuator") EXPECT_GT(p["rejected_samples"]["unexpected"].get<int>(), 0);
 }
 
 // CVODE fails inside the plant process: the run ends with the plant's own
@@ -467,6 +473,62 @@ TEST(Distributed, SimulateAndRunStopAlikeOnANonFiniteCommand) {
   EXPECT_TRUE(rows == read(dir("nan_dds") + "/timeseries.csv"));
   EXPECT_EQ(rows.find("nan"), std::string::npos);
   EXPECT_EQ(rows.find("inf"), std::string::npos);
+}
+
+// Issue #12 D16: a participant that is alive but frozen (SIGSTOP) is named
+// as such, with its pid, once its lease (here --lease 0.5, passed on to the
+// participants qcar run starts) runs out; not as "died or left".
+TEST(Lease, AFrozenParticipantIsNamedAliveAndStoppedWithItsPid) {
+  const std::string run = unique_run("frozen");
+  const std::string out = dir("frozen");
+  qcar::ChildProcesses orchestrator;
+  std::system(("mkdir -p " + out).c_str());
+  orchestrator.spawn("qcar", kBin + "/qcar",
+                     {"run", kPaper, "--run", run, "--lease", "0.5", "--set", "run.duration=600", "--set",
+                      "run.record_every=0", "--progress", "0.05", "--out", out},
+                     out + ".log");
+  ASSERT_TRUE(wait_for_text(out + ".log", "progress:", 30)) << read(out + ".log");
+  const pid_t controller = find_process("qcar-controller", run);
+  ASSERT_GT(controller, 0);
+  ASSERT_EQ(kill(controller, SIGSTOP), 0);
+  orchestrator.stop_all(20.0);
+  kill(controller, SIGCONT);
+  kill(controller, SIGKILL);
+  EXPECT_EQ(orchestrator.exit_code("qcar"), 1) << read(out + ".log");
+  const std::string error = nlohmann::json::parse(read(out + "/summary.json"))["error"].get<std::string>();
+  EXPECT_NE(error.find("lost the controller at step "), std::string::npos) << error;
+  EXPECT_NE(error.find("not responding: alive, pid " + std::to_string(controller) + ", stopped"), std::string::npos)
+      << error;
+}
+
+// Issue #12 A3: a reader and writer present before the run (here a silent
+// observer) must not stand in for the plant's real consumer and producer:
+// matching is by identity, so the plant is not READY until the controller
+// and the actuator themselves have matched; with them, the run is exact.
+TEST(Identity, AnObserverPresentBeforeTheRunNeitherCountsNorStallsIt) {
+  const std::string run = unique_run("observed");
+  qcar::ChildProcesses observer, plant_only;
+  observer.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", "observe", "--seconds", "30"},
+                 dir("observed_rogue.log"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  start_participants(plant_only, run, {"qcar-plant"}, dir("observed_plant_logs"), "20", "20");
+  const Result alone = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --discovery-timeout 3 --out " +
+                          dir("observed_alone"));
+  EXPECT_EQ(alone.exit_code, 1) << alone.output;
+  EXPECT_NE(alone.output.find("qcar-plant (joined, waiting for its peers)"), std::string::npos)
+      << "the observer must not make the plant READY:\n" << alone.output;
+  plant_only.stop_all(8.0);
+
+  qcar::ChildProcesses all;
+  start_participants(all, run, {"qcar-plant", "qcar-controller", "qcar-actuator"}, dir("observed_logs"), "30", "30");
+  const Result r = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --out " + dir("observed"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  all.stop_all(5.0);
+  EXPECT_NO_THROW(all.check_failures());
+  observer.stop_all(0.1);
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --out " + dir("observed_sim"));
+  ASSERT_EQ(sim.exit_code, 0);
+  EXPECT_TRUE(read(dir("observed") + "/timeseries.csv") == read(dir("observed_sim") + "/timeseries.csv"));
 }
 
 // Issue #12 A2: a second orchestrator under a run name already in use

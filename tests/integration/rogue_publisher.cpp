@@ -4,7 +4,11 @@
 //   --mode untrusted  another run's id, a step from the distant past, a step
 //                     far ahead, and an exact duplicate (all finite, and
 //                     harmful if applied);
-//   --mode nan        a force command stamped with the next step, holding NaN.
+//   --mode nan        a force command stamped with the next step, holding NaN;
+//   --mode observe    writes nothing: readers of the sensor and command
+//                     topics and a silent applied-force writer, present
+//                     before the run, that a count of matches would take
+//                     for the plant's consumer and producer.
 // It leaves when the run configuration's writer is gone or after --seconds.
 // With --secure DIR --identity ROLE it joins with that role's credentials.
 #include <cmath>
@@ -29,9 +33,10 @@ int main(int argc, char** argv) {
     else if (flag == "--secure") secure = argv[i + 1];      // a PKI directory: join with credentials
     else if (flag == "--identity") identity = argv[i + 1];  // ... as this role
   }
-  if (run.empty() || (mode != "untrusted" && mode != "nan")) {
+  if (run.empty() || (mode != "untrusted" && mode != "nan" && mode != "observe")) {
     std::fprintf(stderr,
-                 "usage: qcar_rogue --run NAME [--mode untrusted|nan] [--seconds S] [--secure DIR --identity ROLE]\n");
+                 "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe] [--seconds S] [--secure DIR --identity "
+                 "ROLE]\n");
     return 2;
   }
   Participant p(0, secured_config(select_config(""), secure, identity), partition_for(run));
@@ -49,6 +54,20 @@ int main(int argc, char** argv) {
     return 3;
   }
   const dds_entity_t config = p.reader(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  if (mode == "observe") {
+    p.writer(p.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
+    const dds_entity_t sensors = p.reader(sensor_topic, lockstep.get());
+    p.reader(command_topic, lockstep.get());
+    std::printf("qcar_rogue: observing\n");
+    std::fflush(stdout);
+    // Reads nothing on purpose until the end (its history holds what comes).
+    const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
+    while (dds_time() < until) dds_sleepfor(DDS_MSECS(50));
+    long long seen = 0;
+    take_all<qcar_SensorSample>(sensors, [&](const qcar_SensorSample&, const dds_sample_info_t&) { ++seen; });
+    std::printf("qcar_rogue: observed %lld sensor samples\n", seen);
+    return 0;
+  }
   const dds_entity_t sensor_in = p.reader(sensor_topic, lockstep.get());
   const dds_entity_t command_in = p.reader(command_topic, lockstep.get());
   Waiter waiter(p);
