@@ -52,8 +52,18 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   const Qos lockstep = lockstep_qos();
   const dds_entity_t config_topic = participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic);
   config_writer_ = participant_.writer(config_topic, run_config_qos().get());
-  // Sees our own configuration too, and any other orchestrator's under our run name.
-  config_reader_ = participant_.reader(config_topic, run_config_qos().get());
+  // Sees our own configuration too, and any other orchestrator's under our
+  // run name. Optional like the progress writer: a secure run whose PKI
+  // predates it goes on without the check (its permissions keep strangers out).
+  try {
+    config_reader_ = participant_.reader(config_topic, run_config_qos().get());
+  } catch (const DdsError& e) {
+    config_reader_ = -1;
+    std::fprintf(stderr,
+                 "qcar: warning: cannot read qcar_run_config (%s), so another orchestrator under this run name "
+                 "goes unnoticed; in secure mode, run deploy/security/make-pki.sh DIR again\n",
+                 e.what());
+  }
   for (std::int32_t role : roles_)
     grant_writers_[role] =
         participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
@@ -76,7 +86,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic), lockstep.get());
   applied_reader_ =
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
-  waiter_.attach_data(config_reader_);
+  if (config_reader_ > 0) waiter_.attach_data(config_reader_);
   for (dds_entity_t r : {status_reader_, sensor_reader_, command_reader_, applied_reader_}) {
     waiter_.attach_data(r);
     if (r != status_reader_) waiter_.attach_status(r, DDS_SUBSCRIPTION_MATCHED_STATUS);
@@ -133,6 +143,7 @@ void DdsTransport::publish_config() {
 }
 
 void DdsTransport::check_name_clash() {
+  if (config_reader_ < 0) return;
   take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
     if (c.run_id == run_id_ || other_runs_.count(c.run_id) > 0) return;
     // Decided once per other run: only before our run starts may it stop us.

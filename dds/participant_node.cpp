@@ -104,14 +104,22 @@ class Member {
     status_writer_ = participant_.writer(status_topic, status_qos().get());
     // The other participants' statuses carry their GUIDs: matching is by
     // identity, not by count (docs/protocol.md, "Identity").
-    status_reader_ = participant_.reader(status_topic, status_qos().get());
+    try {
+      status_reader_ = participant_.reader(status_topic, status_qos().get());
+    } catch (const DdsError& e) {
+      // A secure run whose PKI predates identity matching: permissions keep
+      // strangers out, so counting the matches is safe there.
+      status_reader_ = -1;
+      log("warning: cannot read qcar_status (%s): matching by count; run deploy/security/make-pki.sh DIR again",
+          e.what());
+    }
     grant_reader_ =
         participant_.reader(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role_)), lockstep_qos().get());
     waiter_.attach_data(config_reader_);
     waiter_.attach_data(grant_reader_);
     watch_reader(grant_reader_);
     watch_writer(status_writer_);
-    waiter_.attach_data(status_reader_);
+    if (status_reader_ > 0) waiter_.attach_data(status_reader_);
     waiter_.attach_guard(guard_);
   }
 
@@ -259,6 +267,7 @@ class Member {
   // Takes the statuses that have arrived (each wake-up does: a sample left
   // unread would keep the waitset triggered) and notes each role's GUID.
   void refresh_peers() {
+    if (status_reader_ < 0) return;
     const std::lock_guard<std::mutex> lock(peers_mutex_);
     take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& st, const dds_sample_info_t&) {
       // Kept by run (ours may not be known yet). The first GUID a role
@@ -418,6 +427,9 @@ class Node final : public Member {
   // before the reader matched it). Any number of other readers (an observer,
   // a stranger) neither counts nor is needed (docs/protocol.md, "Identity").
   bool matched() {
+    if (status_reader_ < 0)  // no statuses to learn identities from (an old secure PKI)
+      return publication_matched(output_writer_) >= 2 && publication_matched(status_writer_) >= 1 &&
+             subscription_matched(input_reader_) >= 1;
     const std::string consumer = peer(consumer_role()), producer = peer(producer_role());
     return reaches(output_writer_, {consumer, orchestrator_key_}) && reaches(status_writer_, {orchestrator_key_}) &&
            hears(input_reader_, producer);
@@ -610,6 +622,7 @@ class Node final : public Member {
   bool from_producer(dds_instance_handle_t writer) {
     const auto known = input_writers_.find(writer);
     if (known != input_writers_.end()) return known->second;
+    if (status_reader_ < 0) return true;  // as matched(): permissions decide who writes
     const std::string key = writer_participant(input_reader_, writer);
     const bool ok = !key.empty() && key == peer(producer_role());
     if (!key.empty()) input_writers_[writer] = ok;  // not cached when the writer is already gone

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <iostream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "common/cli_checks.hpp"
@@ -102,6 +103,17 @@ int report_sweep(const qcar::SweepResult& result, const std::string& out_dir, do
 
 int sweep(qcar::SweepOptions options, const std::string& resume_dir, bool distributed) {
   qcar::catch_termination_signals();
+  // A distributed run is four processes that must each answer within their
+  // timeouts: more runs at once than cores only starves them (16 runs on 2
+  // cores all failed with discovery timeouts).
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (distributed && options.jobs > cores) {
+    std::fprintf(stderr,
+                 "qcar sweep: --jobs %d with --distributed: running %d at a time (each run is four processes, and "
+                 "this machine has %d cores)\n",
+                 options.jobs, cores, cores);
+    options.jobs = cores;
+  }
   options.progress = isatty(STDERR_FILENO) != 0;
   const qcar::SweepRunner runner = make_runner(distributed);
   const auto start = std::chrono::steady_clock::now();

@@ -85,10 +85,20 @@ std::string human_summary(const Scenario& s, const RunSummary& r) {
   std::string out = buffer;
   const auto& e = r.outcome.effective_delay;
   const double h = to_seconds(s.run.step_ns);
-  std::snprintf(buffer, sizeof buffer,
-                "  delay (s)         modelled %.6g, actuator %.6g, sensor link %.6g, command link %.6g\n",
-                to_seconds(s.controller.model_delay_ns), to_seconds(s.actuator.delay_ns),
-                r.outcome.sensor_link.mean_delay_steps() * h, r.outcome.command_link.mean_delay_steps() * h);
+  if (s.run.realtime) {
+    // Applied on the wall clock by the receivers or relays: the loop sees none of it.
+    std::snprintf(buffer, sizeof buffer,
+                  "  delay (s)         modelled %.6g, actuator %.6g, sensor link %.6g, command link %.6g (nominal, "
+                  "applied on the wall clock)\n",
+                  to_seconds(s.controller.model_delay_ns), to_seconds(s.actuator.delay_ns),
+                  to_seconds(s.network.sensor.nominal_delay_ns(s.run.step_ns)),
+                  to_seconds(s.network.command.nominal_delay_ns(s.run.step_ns)));
+  } else {
+    std::snprintf(buffer, sizeof buffer,
+                  "  delay (s)         modelled %.6g, actuator %.6g, sensor link %.6g, command link %.6g\n",
+                  to_seconds(s.controller.model_delay_ns), to_seconds(s.actuator.delay_ns),
+                  r.outcome.sensor_link.mean_delay_steps() * h, r.outcome.command_link.mean_delay_steps() * h);
+  }
   out += buffer;
   if (e.count > 0) {
     std::snprintf(buffer, sizeof buffer, "  effective delay   mean %.6g s [%.6g, %.6g], mismatch %+.6g s\n",

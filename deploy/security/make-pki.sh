@@ -73,11 +73,14 @@ declare -A publishes=(
   [actuator]="qcar_applied_force qcar_status"
   [link]="qcar_sensor_delivered qcar_force_command_delivered qcar_status")
 declare -A subscribes=(
-  [orchestrator]="qcar_status qcar_sensor qcar_force_command qcar_applied_force"
-  [plant]="qcar_run_config qcar_grant_plant qcar_applied_force"
-  [controller]="qcar_run_config qcar_grant_controller qcar_sensor qcar_sensor_delivered"
-  [actuator]="qcar_run_config qcar_grant_actuator qcar_force_command qcar_force_command_delivered"
-  [link]="qcar_run_config qcar_grant_sensor_link qcar_grant_command_link qcar_sensor qcar_force_command")
+  [orchestrator]="qcar_run_config qcar_status qcar_sensor qcar_force_command qcar_applied_force"
+  [plant]="qcar_run_config qcar_status qcar_grant_plant qcar_applied_force"
+  [controller]="qcar_run_config qcar_status qcar_grant_controller qcar_sensor qcar_sensor_delivered"
+  [actuator]="qcar_run_config qcar_status qcar_grant_actuator qcar_force_command qcar_force_command_delivered"
+  [link]="qcar_run_config qcar_status qcar_grant_sensor_link qcar_grant_command_link qcar_sensor qcar_force_command")
+# (qcar_run_config for the orchestrator: it looks for another run under its
+# name; qcar_status for every role: participants match each other by the
+# GUIDs in the statuses.)
 topics() { for t in $1; do printf '            <topic>%s</topic>\n' "$t"; done; }
 not_before=$(date -u +%Y-%m-%dT%H:%M:%S)
 not_after=$(date -u -d "+$days days" +%Y-%m-%dT%H:%M:%S)

@@ -515,3 +515,21 @@ TEST(SolverFailure, NamesTheRoleTheStepAndTheTimes) {
 }
 
 }  // namespace
+
+namespace {
+
+// ---- D17. Distributed sweeps within what the machine can hold ---------------
+
+TEST(Sweep, DistributedJobsAreBoundedToTheCoresAndSaySo) {
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  const std::string out = dir("sweep_jobs");
+  const Result r = qcar("sweep " + kPaper + " --distributed --jobs 16 --set run.duration=0.2 --set run.record_every=0 "
+                        "--vary controller.type=passive,sfc,dbc --out " + out);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("--jobs 16 with --distributed: running " + std::to_string(cores) + " at a time"),
+            std::string::npos)
+      << r.output;
+  EXPECT_EQ(statuses(out + "/sweep.csv"), (std::vector<std::string>{"ok", "ok", "ok"}));
+}
+
+}  // namespace

@@ -72,3 +72,27 @@ TEST(Realtime, QcarLinkLosesWhatTheLockstepLinkLoses) {
 }
 
 }  // namespace
+
+namespace {
+
+// Issue #12 D17: the printed summary of a real-time run showed "command
+// link 0" while summary.json had the nominal 0.007 s: it must say what the
+// run applied, and where.
+TEST(Realtime, ThePrintedSummaryShowsTheNominalWallClockDelays) {
+  const std::string out = ::testing::TempDir() + "/qcar_rt_printed";
+  const auto r = qcar::testing::run_command(
+      kBin + "/qcar run " + kPaper +
+          " --set run.pacing=realtime --set run.duration=0.3 --set network.command.delay=0.005"
+          " --set network.command.jitter=exponential --set network.command.jitter_mean=0.002"
+          " --set network.command.max_delay=0.05 --out " + out,
+      60);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto s = nlohmann::json::parse(qcar::testing::read_file(out + "/summary.json"));
+  char expected[64];
+  std::snprintf(expected, sizeof expected, "command link %.6g (nominal, applied on the wall clock)",
+                s["delay"]["network"]["command"]["nominal"].get<double>());
+  EXPECT_NE(r.output.find(expected), std::string::npos) << expected << "\n" << r.output;
+  EXPECT_EQ(r.output.find("command link 0,"), std::string::npos) << r.output;
+}
+
+}  // namespace

@@ -82,16 +82,36 @@ else
   echo "4. skipped: the capture needs root and tcpdump"
 fi
 
-# 5: a PKI whose permissions predate qcar_progress (the watchers' topic):
-# the run goes on without it, and says so.
+# 5: a PKI whose permissions predate qcar_progress (the watchers' topic),
+# the orchestrator's qcar_run_config reader (the name-clash check) and the
+# participants' qcar_status readers (matching by identity): the run goes
+# on without them, equal to the unsecured one, and says so.
 cp -r "$work/pki" "$work/pki-old"
-sed -i '/<topic>qcar_progress<\/topic>/d' "$work/pki-old/permissions_orchestrator.xml"
+for role in orchestrator plant controller actuator link; do
+  permissions="$work/pki-old/permissions_$role.xml"
+  python3 - "$permissions" "$role" <<'PY'
+import re, sys
+path, role = sys.argv[1], sys.argv[2]
+text = open(path).read()
+text = text.replace("<topic>qcar_progress</topic>", "")
+# Drop the subscribe grants this version added, keep the publish ones.
+head, sub, tail = text.partition("<subscribe>")
+sub_body, end, rest = tail.partition("</subscribe>")
+sub_body = sub_body.replace("<topic>qcar_status</topic>", "") if role != "orchestrator" else \
+    sub_body.replace("<topic>qcar_run_config</topic>", "")
+open(path, "w").write(head + sub + sub_body + end + rest)
+PY
+  (cd "$work/pki-old" && openssl smime -sign -in "permissions_$role.xml" -text -out "permissions_$role.p7s" \
+    -signer permissions_ca.pem -inkey permissions_ca.key)
+done
 grep -q qcar_progress "$work/pki-old/permissions_orchestrator.xml" && { echo "could not strip qcar_progress"; exit 1; }
-(cd "$work/pki-old" && openssl smime -sign -in permissions_orchestrator.xml -text -out permissions_orchestrator.p7s \
-  -signer permissions_ca.pem -inkey permissions_ca.key)
 timeout 60 "$bin/qcar" run "$paper" --secure "$work/pki-old" --set run.duration=0.5 --out "$work/secure-old" \
   > "$work/secure-old.log" 2>&1 || { echo "a secured run with an older PKI failed:"; cat "$work/secure-old.log"; exit 1; }
 cmp "$work/secure-old/timeseries.csv" "$work/sim/timeseries.csv"
-grep -q "cannot publish qcar_progress" "$work/secure-old.log" ||
-  { echo "no warning about qcar_progress:"; cat "$work/secure-old.log"; exit 1; }
-echo "5. with permissions that predate qcar_progress the run still equals the unsecured one, and warns"
+for warning in "cannot publish qcar_progress" "cannot read qcar_run_config"; do
+  grep -q "$warning" "$work/secure-old.log" || { echo "no warning '$warning':"; cat "$work/secure-old.log"; exit 1; }
+done
+grep -q "cannot read qcar_status" "$work/secure-old/logs/qcar-plant.log" ||
+  { echo "no warning about qcar_status:"; cat "$work/secure-old/logs/qcar-plant.log"; exit 1; }
+echo "5. with permissions that predate qcar_progress, the clash check and identity matching, the run still equals"
+echo "   the unsecured one, and warns"
