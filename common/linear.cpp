@@ -39,31 +39,28 @@ DiscreteLinearSystem delay_line(Eigen::Index m, Eigen::Index n) {
 
 namespace {
 
+using Triplets = std::vector<Eigen::Triplet<double>>;
+
+void add_block(Triplets& t, const SparseMatrix& m, Eigen::Index row, Eigen::Index col) {
+  for (Eigen::Index k = 0; k < m.outerSize(); ++k)
+    for (SparseMatrix::InnerIterator it(m, k); it; ++it) t.emplace_back(it.row() + row, it.col() + col, it.value());
+}
+
 // [top; bottom] and [left, right] of sparse blocks.
 SparseMatrix stacked(const SparseMatrix& top, const SparseMatrix& bottom) {
+  Triplets t;
+  add_block(t, top, 0, 0);
+  add_block(t, bottom, top.rows(), 0);
   SparseMatrix out(top.rows() + bottom.rows(), top.cols());
-  std::vector<Eigen::Triplet<double>> t;
-  t.reserve(static_cast<std::size_t>(top.nonZeros() + bottom.nonZeros()));
-  for (int pass = 0; pass < 2; ++pass) {
-    const SparseMatrix& m = pass == 0 ? top : bottom;
-    const Eigen::Index offset = pass == 0 ? 0 : top.rows();
-    for (Eigen::Index k = 0; k < m.outerSize(); ++k)
-      for (SparseMatrix::InnerIterator it(m, k); it; ++it) t.emplace_back(it.row() + offset, it.col(), it.value());
-  }
   out.setFromTriplets(t.begin(), t.end());
   return out;
 }
 
 SparseMatrix side_by_side(const SparseMatrix& left, const SparseMatrix& right) {
+  Triplets t;
+  add_block(t, left, 0, 0);
+  add_block(t, right, 0, left.cols());
   SparseMatrix out(left.rows(), left.cols() + right.cols());
-  std::vector<Eigen::Triplet<double>> t;
-  t.reserve(static_cast<std::size_t>(left.nonZeros() + right.nonZeros()));
-  for (int pass = 0; pass < 2; ++pass) {
-    const SparseMatrix& m = pass == 0 ? left : right;
-    const Eigen::Index offset = pass == 0 ? 0 : left.cols();
-    for (Eigen::Index k = 0; k < m.outerSize(); ++k)
-      for (SparseMatrix::InnerIterator it(m, k); it; ++it) t.emplace_back(it.row(), it.col() + offset, it.value());
-  }
   out.setFromTriplets(t.begin(), t.end());
   return out;
 }
