@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "common/errors.hpp"
@@ -15,8 +16,16 @@
 namespace qcar {
 namespace {
 
+// CVodeGetReturnFlagName returns a string the caller must free (LeakSanitizer found it).
+std::string flag_name(int flag) {
+  char* name = CVodeGetReturnFlagName(flag);
+  std::string text = name != nullptr ? name : "unknown";
+  std::free(name);
+  return text;
+}
+
 void check_flag(int flag, const char* call) {
-  if (flag < 0) throw SolverError(call, flag, CVodeGetReturnFlagName(flag));
+  if (flag < 0) throw SolverError(call, flag, flag_name(flag));
 }
 
 template <typename T>
@@ -126,7 +135,7 @@ void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t
     char interval[96];
     std::snprintf(interval, sizeof interval, " integrating t = %.9g s to %.9g s", t0, t1);
     throw SolverError("CVode", flag,
-                      std::string(CVodeGetReturnFlagName(flag)) +
+                      flag_name(flag) +
                           (m.last_message.empty() ? "" : ": " + m.last_message) + interval);
   }
   std::copy(y, y + m.n, x);

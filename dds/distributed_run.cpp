@@ -149,7 +149,9 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   } else {
     owned_transport.reset();
   }
-  children.stop_all(result.summary.complete ? 2.0 : 1.0);
+  // Before the start (e.g. a name clash) our children, pinned to our run id,
+  // have nothing to finish: no grace.
+  children.stop_all(!started ? 0.1 : result.summary.complete ? 2.0 : 1.0);
   if (write_failure) std::rethrow_exception(write_failure);
   return result;
 }

@@ -11,14 +11,18 @@ bash deploy/install-deps.sh
 CC=clang CXX=clang++ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DQCAR_FUZZ=ON \
   -DQCAR_FUZZ_SECONDS="${QCAR_FUZZ_SECONDS:-20}"
 cmake --build build-sanitize -j2
-# Left out: the paper test, a workload (every figure and sweep) that under
+# Left out: the paper tests (QcarPaper., and Paper. whose runs all fail), a
+# workload (every figure, sweep and margin) that under
 # the sanitizers outlasts its timeout and adds no coverage the others lack;
 # the soak smoke, whose memory bound ASan's quarantine makes meaningless;
 # and install_smoke, whose consumer project would link the instrumented
 # static libraries without the sanitizer runtime (the .deb test has label
 # package and is not run here either).
+# The instrumented programs are several times slower: the few tests that
+# bound a reaction time scale their bound (tests/command_helpers.hpp).
+export QCAR_TEST_TIME_SCALE=4
 ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' \
-  -E '^(QcarPaper\.|bench_soak_smoke$|deb_package$|install_smoke$)'
+  -E '^(QcarPaper\.|Paper\.|bench_soak_smoke$|deb_package$|install_smoke$)'
 fuzz_log=build-sanitize/fuzz.log
 status=0
 ctest --test-dir build-sanitize -j2 -L fuzz -V > "$fuzz_log" 2>&1 || status=$?

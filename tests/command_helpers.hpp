@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -28,6 +29,15 @@ inline CommandResult run_command(const std::string& command, int timeout_s = 120
   const int status = pipe != nullptr ? pclose(pipe) : -1;
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output, seconds};
+}
+
+// How much slower than a plain Release build the programs run: the
+// sanitizer build sets QCAR_TEST_TIME_SCALE (deploy/sanitize.sh), and the
+// few tests that bound a reaction time multiply their bound by it.
+inline double time_scale() {
+  const char* text = std::getenv("QCAR_TEST_TIME_SCALE");
+  const double scale = text != nullptr ? std::atof(text) : 1.0;
+  return scale >= 1.0 ? scale : 1.0;
 }
 
 inline std::string read_file(const std::string& path) {

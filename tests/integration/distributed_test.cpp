@@ -403,9 +403,9 @@ TEST(Distributed, AStrangersNonFiniteSampleIsDroppedAndTheRunIsExact) {
   orchestrator.stop_all(60.0);
   rogue.stop_all(5.0);
   ASSERT_EQ(orchestrator.exit_code("qcar"), 0) << read(out + "_qcar.log");
-  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=10 --out " + dir("nan_sim"));
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=10 --out " + dir("stranger_nan_sim"));
   ASSERT_EQ(sim.exit_code, 0) << sim.output;
-  EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("nan_sim") + "/timeseries.csv"));
+  EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("stranger_nan_sim") + "/timeseries.csv"));
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
   for (const auto& p : summary["participants"])
     if (p["name"] == "actuator") EXPECT_GT(p["rejected_samples"]["unexpected"].get<int>(), 0);
@@ -457,20 +457,20 @@ INSTANTIATE_TEST_SUITE_P(Signals, DistributedSignal, ::testing::Values(SIGINT, S
 // stops qcar run: the same rows, the same message, and no NaN recorded.
 TEST(Distributed, SimulateAndRunStopAlikeOnANonFiniteCommand) {
   const std::string gain = " --set 'controller.gain=[-1e308,-1e308,-1e308,-1e308]' --out ";
-  const Result sim = sh(kBin + "/qcar simulate " + kPaper + gain + dir("nan_sim"));
-  const Result run = sh(kBin + "/qcar run " + kPaper + gain + dir("nan_dds"));
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + gain + dir("nonfinite_sim"));
+  const Result run = sh(kBin + "/qcar run " + kPaper + gain + dir("nonfinite_dds"));
   EXPECT_EQ(sim.exit_code, 1) << sim.output;
   EXPECT_EQ(run.exit_code, 1) << run.output;
   const auto error = [](const std::string& out) {
     return nlohmann::json::parse(read(out + "/summary.json"))["error"].get<std::string>();
   };
-  EXPECT_NE(error(dir("nan_sim")).find("the controller reported an error at step 252: its output for step 252 has a "
+  EXPECT_NE(error(dir("nonfinite_sim")).find("the controller reported an error at step 252: its output for step 252 has a "
                                        "non-finite value: force_n = "),
             std::string::npos)
-      << error(dir("nan_sim"));
-  EXPECT_EQ(error(dir("nan_sim")), error(dir("nan_dds")));
-  const std::string rows = read(dir("nan_sim") + "/timeseries.csv");
-  EXPECT_TRUE(rows == read(dir("nan_dds") + "/timeseries.csv"));
+      << error(dir("nonfinite_sim"));
+  EXPECT_EQ(error(dir("nonfinite_sim")), error(dir("nonfinite_dds")));
+  const std::string rows = read(dir("nonfinite_sim") + "/timeseries.csv");
+  EXPECT_TRUE(rows == read(dir("nonfinite_dds") + "/timeseries.csv"));
   EXPECT_EQ(rows.find("nan"), std::string::npos);
   EXPECT_EQ(rows.find("inf"), std::string::npos);
 }
@@ -553,7 +553,7 @@ TEST(RunNameClash, TheLaterOrchestratorRefusesAtOnceAndTheEarlierRunIsUntouched)
     EXPECT_EQ(second.exit_code, 1) << mode << "\n" << second.output;
     EXPECT_NE(second.output.find("another orchestrator is already running run '" + run + "'"), std::string::npos)
         << mode << "\n" << second.output;
-    EXPECT_LT(second.seconds, 3.0) << mode;
+    EXPECT_LT(second.seconds, 3.0 * qcar::testing::time_scale()) << mode;
   }
   EXPECT_GT(find_process("qcar-actuator", run), 0) << "the first run must still be going";
   first.stop_all(40.0);
@@ -585,7 +585,7 @@ TEST(RunNameClash, OfSixConcurrentSameNameRunsAtMostOneRuns) {
     }
     EXPECT_EQ(r.exit_code, 1) << r.output;
     EXPECT_NE(r.output.find("another orchestrator is already running run"), std::string::npos) << r.output;
-    EXPECT_LT(r.seconds, 5.0) << r.output;
+    EXPECT_LT(r.seconds, 5.0 * qcar::testing::time_scale()) << r.output;
   }
   EXPECT_LE(succeeded, 1);
   EXPECT_EQ(sh("pgrep -f -- '[-]-run " + run + " ' || true").output, "") << "participants left behind";
