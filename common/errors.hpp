@@ -23,9 +23,6 @@ class SolverError : public std::runtime_error {
       : std::runtime_error(call + " failed with code " + std::to_string(code) +
                            (detail.empty() ? "" : " (" + detail + ")")),
         code_(code) {}
-  // The same failure, with where it happened in front: "the plant's step 12: CVode failed ...".
-  SolverError(const std::string& context, const SolverError& cause)
-      : std::runtime_error(context + ": " + cause.what()), code_(cause.code()) {}
   int code() const { return code_; }
 
  private:

@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <toml++/toml.h>
 
@@ -522,12 +521,8 @@ void apply_override(ScenarioValues& values, const std::string& assignment) {
   if (eq == std::string::npos || eq == 0)
     throw InputError("--set " + assignment + ": expected key=value");
   // "vehicle.m1 = 50" as well as "vehicle.m1=50".
-  const auto trimmed = [](const std::string& t) {
-    const auto first = t.find_first_not_of(" \t");
-    return first == std::string::npos ? std::string() : t.substr(first, t.find_last_not_of(" \t") - first + 1);
-  };
-  const std::string key = trimmed(assignment.substr(0, eq));
-  const std::string text = trimmed(assignment.substr(eq + 1));
+  const std::string key = trim(assignment.substr(0, eq));
+  const std::string text = trim(assignment.substr(eq + 1));
   const KeySpec* spec = find_key(key);
   if (spec == nullptr) fail_unknown_key("--set", key);
   toml::table parsed;

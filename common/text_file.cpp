@@ -10,6 +10,12 @@
 
 namespace qcar {
 
+std::string trim(const std::string& text) {
+  const auto first = text.find_first_not_of(" \t\r");
+  if (first == std::string::npos) return "";
+  return text.substr(first, text.find_last_not_of(" \t\r") - first + 1);
+}
+
 std::string read_text_file(const std::string& path, const std::string& what, std::size_t max_bytes) {
   const std::string where = path + ": " + what;
   struct stat info {};

@@ -10,6 +10,9 @@ namespace qcar {
 
 inline constexpr std::size_t kMaxInputFileBytes = 64u << 20;  // 64 MiB
 
+// `text` without leading and trailing blanks (space, tab, CR).
+std::string trim(const std::string& text);
+
 // Throws InputError naming `path` (prefixed by `what`, e.g. "scenario file")
 // and the problem.
 std::string read_text_file(const std::string& path, const std::string& what,

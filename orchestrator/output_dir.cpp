@@ -86,15 +86,18 @@ void write_file_atomically(const std::string& dir, const std::string& name, cons
   const std::string temp = path + ".tmp." + std::to_string(getpid());
   const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw_output_error(dir, "cannot write " + name, errno);
-  const bool written = write_all(fd, text);
-  int error = errno;
-  const bool closed = ::close(fd) == 0;
-  if (written && !closed) error = errno;
-  if (!written || !closed || std::rename(temp.c_str(), path.c_str()) != 0) {
-    if (written && closed) error = errno;
+  // On any failure the temp file goes, and an older file stays.
+  const auto fail = [&](int error) {
     ::unlink(temp.c_str());
     throw_output_error(dir, "cannot write " + name, error);
+  };
+  if (!write_all(fd, text)) {
+    const int error = errno;
+    ::close(fd);
+    fail(error);
   }
+  if (::close(fd) != 0) fail(errno);
+  if (std::rename(temp.c_str(), path.c_str()) != 0) fail(errno);
 }
 
 }  // namespace qcar

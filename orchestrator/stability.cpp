@@ -55,7 +55,7 @@ std::optional<double> sparse_spectral_radius(const SparseMatrix& m) {
   const Eigen::Index n = m.rows();
   const Eigen::Index ncv = std::min<Eigen::Index>(30, n);
   // Bounded work: about 3000 restarts up to 30000 states, fewer above.
-  const Eigen::Index iterations = std::max<Eigen::Index>(200, std::min<Eigen::Index>(3000, 9e7 / n));
+  const Eigen::Index iterations = std::max<Eigen::Index>(200, std::min<Eigen::Index>(3000, Eigen::Index{90000000} / n));
   Spectra::GenEigsSolver<Spectra::SparseGenMatProd<double>> eigs(op, 1, ncv);
   eigs.init();
   eigs.compute(Spectra::SortRule::LargestMagn, iterations, 1e-10);
@@ -70,7 +70,7 @@ StabilityReport analyse_stability(const Scenario& s) {
   // Rough lifted size first: beyond kMaxLiftedStates the analysis would
   // take minutes and gigabytes; say so instead.
   const std::int64_t h = s.run.step_ns;
-  const std::int64_t estimate = 4 + 4 * (s.network.sensor.delay_ns / h) + s.network.command.delay_ns / h +
+  const std::int64_t estimate = 4 + (s.network.sensor.delay_ns + s.network.command.delay_ns) / h +
                                 s.controller.model_delay_ns / h +
                                 (s.actuator.cells > 0 ? s.actuator.cells : s.actuator.delay_ns / h) + 1;
   if (estimate > kMaxLiftedStates) {

@@ -2,6 +2,7 @@
 
 #include "orchestrator/progress.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -11,13 +12,12 @@
 #include <sstream>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "common/errors.hpp"
 #include "common/termination.hpp"
 #include "common/text_file.hpp"
 #include "orchestrator/output_dir.hpp"
-
-#include <algorithm>
-#include <nlohmann/json.hpp>
 
 namespace qcar {
 namespace {
@@ -166,9 +166,21 @@ std::vector<std::string> csv_fields(const std::string& line) {
   return fields;
 }
 
+// What a row's status says of its run.
+enum class Outcome { kOk, kFailed, kDiverged, kInvalid, kNotDone };
+
+Outcome outcome_of(const std::string& status) {
+  if (status == "ok") return Outcome::kOk;
+  if (status == "diverged") return Outcome::kDiverged;
+  if (status.rfind("invalid: ", 0) == 0) return Outcome::kInvalid;
+  if (status.rfind("failed: ", 0) == 0) return Outcome::kFailed;
+  return Outcome::kNotDone;  // pending or interrupted
+}
+
 // A row that --resume keeps: its run is done and would come out the same.
 bool is_done(const std::string& status) {
-  return status == "ok" || status == "diverged" || status.rfind("invalid: ", 0) == 0;
+  const Outcome o = outcome_of(status);
+  return o == Outcome::kOk || o == Outcome::kDiverged || o == Outcome::kInvalid;
 }
 
 std::string plan_json(const SweepOptions& o, const std::string& base_toml) {
@@ -199,10 +211,10 @@ std::string sweep_csv(const SweepOptions& options, const std::vector<SweepPoint>
   return text;
 }
 
-// Runs every point whose row is empty; `kept` rows stay as they are.
-SweepResult execute_sweep(const SweepOptions& options, const SweepRunner& runner,
-                          std::vector<std::string> rows, std::size_t kept) {
-  const auto points = cross_product(options.axes);
+// Runs every point whose row is empty; `kept` rows stay as they are. A row
+// is its status and results, without the varied values (sweep_csv() adds them).
+SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPoint>& points,
+                          const SweepRunner& runner, std::vector<std::string> rows, std::size_t kept) {
   QCAR_DEMAND(rows.size() == points.size());
   std::error_code ec;
   std::filesystem::create_directories(options.out_dir + "/runs", ec);
@@ -210,7 +222,6 @@ SweepResult execute_sweep(const SweepOptions& options, const SweepRunner& runner
   // The plan and every row, pending, before the first run.
   write_file_atomically(options.out_dir, "sweep.csv", sweep_csv(options, points, rows));
 
-  std::vector<int> outcome(points.size(), -1);  // 0 ok, 1 failed, 2 diverged, 3 invalid, 4 not done; -1 kept
   std::vector<std::size_t> todo;
   for (std::size_t i = 0; i < points.size(); ++i)
     if (rows[i].empty()) todo.push_back(i);
@@ -235,13 +246,10 @@ SweepResult execute_sweep(const SweepOptions& options, const SweepRunner& runner
                                    : !summary.complete       ? "failed: " + first_line
                                    : summary.outcome.diverged ? "diverged"
                                                               : "ok";
-        outcome[i] = summary.signal != 0 ? 4 : !summary.complete ? 1 : summary.outcome.diverged ? 2 : 0;
         rows[i] = result_row(&scenario, &summary, status, run_dir);
       } catch (const InputError& e) {
-        outcome[i] = 3;
         rows[i] = result_row(nullptr, nullptr, std::string("invalid: ") + e.what(), run_dir);
       } catch (const std::exception& e) {
-        outcome[i] = 1;
         rows[i] = result_row(nullptr, nullptr, std::string("failed: ") + e.what(), run_dir);
       }
       std::lock_guard<std::mutex> lock(progress_mutex);
@@ -257,17 +265,13 @@ SweepResult execute_sweep(const SweepOptions& options, const SweepRunner& runner
   result.runs = points.size();
   result.resumed = kept;
   result.signal = terminating_signal();
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    if (rows[i].empty()) {
-      outcome[i] = 4;  // never started
-    } else if (outcome[i] < 0) {  // kept from before the resume
-      const std::string status = csv_fields(rows[i]).front();
-      outcome[i] = status == "diverged" ? 2 : status.rfind("invalid: ", 0) == 0 ? 3 : 0;
-    }
-    result.failed += outcome[i] == 1;
-    result.diverged += outcome[i] == 2;
-    result.invalid += outcome[i] == 3;
-    result.not_done += outcome[i] == 4;
+  for (const std::string& row : rows) {
+    // An empty row never started; the others, run now or kept, say in their status.
+    const Outcome o = row.empty() ? Outcome::kNotDone : outcome_of(csv_fields(row).front());
+    result.failed += o == Outcome::kFailed;
+    result.diverged += o == Outcome::kDiverged;
+    result.invalid += o == Outcome::kInvalid;
+    result.not_done += o == Outcome::kNotDone;
   }
   write_file_atomically(options.out_dir, "sweep.csv", sweep_csv(options, points, rows));
   return result;
@@ -282,8 +286,8 @@ SweepResult run_sweep(SweepOptions options, const SweepRunner& runner) {
   const Scenario base = load_scenario(options.scenario_path, options.base_overrides);
   const OutputDirectory directory(options.out_dir);
   write_file_atomically(options.out_dir, kPlanFile, plan_json(options, to_toml(base.values)));
-  const std::size_t count = cross_product(options.axes).size();
-  return execute_sweep(options, runner, std::vector<std::string>(count), 0);
+  const auto points = cross_product(options.axes);
+  return execute_sweep(options, points, runner, std::vector<std::string>(points.size()), 0);
 }
 
 SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, const SweepRunner& runner) {
@@ -326,18 +330,11 @@ SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, co
   for (std::size_t i = 0; i < points.size() && std::getline(csv, line); ++i) {
     const auto fields = csv_fields(line);
     if (fields.size() <= varied || !is_done(fields[varied])) continue;
-    // The kept row without the varied values: execute_sweep writes those itself.
-    std::size_t at = 0;
-    for (std::size_t f = 0; f < varied; ++f) {
-      bool quoted = false;
-      for (; at < line.size() && (quoted || line[at] != ','); ++at)
-        if (line[at] == '"') quoted = !quoted;
-      ++at;
-    }
-    rows[i] = line.substr(at);
+    // The kept row without the varied values, written again as csv_field() wrote it.
+    for (std::size_t f = varied; f < fields.size(); ++f) rows[i] += (f > varied ? "," : "") + csv_field(fields[f]);
     ++kept;
   }
-  return execute_sweep(options, runner, std::move(rows), kept);
+  return execute_sweep(options, points, runner, std::move(rows), kept);
 }
 
 }  // namespace qcar
