@@ -43,11 +43,11 @@ configure_file(common/qcar_version.hpp.in ${PROJECT_BINARY_DIR}/generated/qcar_v
 
 add_subdirectory(common)
 add_subdirectory(idl)
+add_subdirectory(dds)
 add_subdirectory(plant)
 add_subdirectory(actuator)
 add_subdirectory(controller)
 add_subdirectory(orchestrator)
-add_subdirectory(dds)
 
 # The DDS-free component libraries and the IDL types, for other CMake
 # projects: find_package(qcar) gives qcar::common, qcar::plant,
@@ -82,7 +82,7 @@ install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participan
         DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd COMPONENT runtime)
 install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios COMPONENT runtime)
 install(PROGRAMS orchestrator/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
-install(FILES README.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md deploy/netem-recipes.md
+install(FILES README.md docs/architecture.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md deploy/netem-recipes.md
         DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
 
 # dev: the component libraries, the IDL types, the package config and the

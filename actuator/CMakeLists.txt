@@ -2,4 +2,4 @@ add_library(qcar_actuator STATIC transport_delay.cpp)
 target_link_libraries(qcar_actuator PUBLIC qcar_common PRIVATE $<BUILD_INTERFACE:qcar_warnings>)
 
 add_executable(qcar-actuator actuator_node.cpp)
-target_link_libraries(qcar-actuator PRIVATE qcar_dds qcar_warnings)
+target_link_libraries(qcar-actuator PRIVATE qcar_actuator qcar_dds qcar_warnings)

@@ -32,6 +32,12 @@ class TransportDelayActuator {
   ForceSample apply(const ForceSample& command);
 
   std::int64_t delay_steps() const { return delay_steps_; }
+  // Its lead: u_k depends on the commands up to U_{k - lead} only. The exact
+  // shift has lead d; on the upwind grid a command crosses at most one cell
+  // per sub-step, so it first reaches the outlet floor(N / m) steps later
+  // (N cells, m sub-steps per step); 0 when D = 0. The lag and the limit
+  // keep it (the lag's mean takes the delayed force at once).
+  std::int64_t lead_steps() const { return delay_steps_ > 0 ? cells_ / substeps_ : 0; }
   std::int64_t substeps() const { return substeps_; }
   double courant() const { return courant_; }
 

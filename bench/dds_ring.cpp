@@ -18,7 +18,9 @@
 #include <thread>
 #include <vector>
 
-#include "dds/dds_support.hpp"
+#include "dds/config.hpp"
+#include "dds/entities.hpp"
+#include "dds/roles.hpp"
 #include "dds/wire.hpp"
 
 using namespace qcar::dds;

@@ -5,7 +5,10 @@ add_library(qcar_common STATIC
   text_file.cpp
   cvode_integrator.cpp
   linear.cpp
-  scenario.cpp)
+  network_link.cpp
+  scenario.cpp
+  scenario_keys.cpp
+  scenario_text.cpp)
 target_include_directories(qcar_common PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>

@@ -141,9 +141,9 @@ void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t
   std::copy(y, y + m.n, x);
   // The counters restart at every CVodeReInit.
   long steps = 0, rhs_evals = 0;
-  CVodeGetNumSteps(mem, &steps);
-  CVodeGetNumRhsEvals(mem, &rhs_evals);
-  if (m.initial_step == 0) CVodeGetActualInitStep(mem, &m.initial_step);
+  check_flag(CVodeGetNumSteps(mem, &steps), "CVodeGetNumSteps");
+  check_flag(CVodeGetNumRhsEvals(mem, &rhs_evals), "CVodeGetNumRhsEvals");
+  if (m.initial_step == 0) check_flag(CVodeGetActualInitStep(mem, &m.initial_step), "CVodeGetActualInitStep");
   ++m.statistics.intervals;
   m.statistics.steps += steps;
   m.statistics.rhs_evals += rhs_evals;

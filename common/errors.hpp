@@ -1,8 +1,15 @@
-// The three error tiers of the project:
-//  1. InputError: bad user input (scenario, command line, CSV). Exit code 2.
-//  2. QCAR_DEMAND: a broken internal invariant; aborts loudly.
-//  3. SolverError: a failing call into a C library, with the call's name
-//     and its return code.
+// Every error qcar raises on purpose derives from qcar::Error, and its type
+// decides the exit code (README, "Exit codes"):
+//   InputError    bad user input (scenario, command line, CSV, a request): 2;
+//   Interrupted   a terminating signal stopped the work: 128 + the signal;
+//   any other     the run or the process failed: 1. They are
+//     SolverError   a failing call into a C library, named, with its code;
+//     RunAborted    the run cannot go on: a peer failed, left or went silent,
+//                   or a component's output is not a number;
+//     ProtocolError a peer's grant or sample breaks docs/protocol.md;
+//     DdsError      (dds/) a failing Cyclone DDS call;
+//     OutputError   (orchestrator/) a result that cannot be written.
+// QCAR_DEMAND is not an error but a broken internal invariant: it aborts.
 #pragma once
 
 #include <cstdio>
@@ -12,21 +19,42 @@
 
 namespace qcar {
 
-class InputError : public std::runtime_error {
+class Error : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
 
-class SolverError : public std::runtime_error {
+class InputError : public Error {
+ public:
+  using Error::Error;
+};
+
+class SolverError : public Error {
  public:
   SolverError(const std::string& call, int code, const std::string& detail = "")
-      : std::runtime_error(call + " failed with code " + std::to_string(code) +
-                           (detail.empty() ? "" : " (" + detail + ")")),
+      : Error(call + " failed with code " + std::to_string(code) + (detail.empty() ? "" : " (" + detail + ")")),
         code_(code) {}
   int code() const { return code_; }
 
  private:
   int code_;
+};
+
+class RunAborted : public Error {
+ public:
+  using Error::Error;
+};
+
+class ProtocolError : public RunAborted {
+ public:
+  using RunAborted::RunAborted;
+};
+
+// "interrupted by SIGINT" (common/termination.hpp catches the signals).
+class Interrupted : public Error {
+ public:
+  explicit Interrupted(int sig);
+  int signal;
 };
 
 [[noreturn]] inline void demand_failed(const char* condition, const char* file, int line) {

@@ -9,6 +9,10 @@
 
 namespace qcar {
 
+// A delivery schedule's source step in real-time pacing: the receiver takes
+// the newest sample that has arrived by its deadline and reports which one.
+inline constexpr std::int64_t kNewestArrived = -2;
+
 // Plant -> controller: X(t_k) and the road at t_k.
 struct SensorSample {
   std::int64_t step = 0;

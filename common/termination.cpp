@@ -47,12 +47,12 @@ void watch() {
 
 }  // namespace
 
-Interrupted::Interrupted(int sig) : std::runtime_error("interrupted by " + signal_name(sig)), signal(sig) {}
+Interrupted::Interrupted(int sig) : Error("interrupted by " + signal_name(sig)), signal(sig) {}
 
 void catch_termination_signals() {
   const std::lock_guard<std::mutex> lock(g_mutex);
   if (g_installed) return;
-  if (::pipe2(g_wake_pipe, O_CLOEXEC | O_NONBLOCK) != 0) throw std::runtime_error("pipe2 failed");
+  if (::pipe2(g_wake_pipe, O_CLOEXEC | O_NONBLOCK) != 0) throw Error("pipe2 failed");
   // The watcher blocks; only the handler's end stays non-blocking (a full
   // pipe already holds a wake-up).
   ::fcntl(g_wake_pipe[0], F_SETFL, 0);
@@ -83,7 +83,7 @@ int add_termination_hook(TerminationHook hook, long arg) {
     g_slots[i] = {hook, arg};
     return i;
   }
-  throw std::runtime_error("more than 64 concurrent runs in one process");
+  throw Error("more than 64 concurrent runs in one process");
 }
 
 void remove_termination_hook(int slot) {

@@ -5,17 +5,11 @@
 // they have recorded.
 #pragma once
 
-#include <stdexcept>
 #include <string>
 
-namespace qcar {
+#include "common/errors.hpp"  // Interrupted
 
-// A run stopped by a terminating signal: "interrupted by SIGINT".
-class Interrupted : public std::runtime_error {
- public:
-  explicit Interrupted(int sig);
-  int signal;
-};
+namespace qcar {
 
 // Installs the handlers (idempotent, thread-safe).
 void catch_termination_signals();

@@ -3,4 +3,4 @@ add_library(qcar_controller STATIC controller.cpp)
 target_link_libraries(qcar_controller PUBLIC qcar_common PRIVATE qcar_plant $<BUILD_INTERFACE:qcar_warnings>)
 
 add_executable(qcar-controller controller_node.cpp)
-target_link_libraries(qcar-controller PRIVATE qcar_dds qcar_warnings)
+target_link_libraries(qcar-controller PRIVATE qcar_controller qcar_dds qcar_warnings)

@@ -22,6 +22,8 @@ class Controller {
  public:
   virtual ~Controller() = default;
   virtual ForceSample command(const SensorSample& sensor) = 0;
+  // Its lead: U_k depends on X_k itself (direct feedthrough), so 0.
+  std::int64_t lead_steps() const { return 0; }
   // The control law as a discrete linear system from X_k to U_k.
   virtual DiscreteLinearSystem linear_model() const = 0;
   // z_k used by the last command (zero for laws without a predictor).

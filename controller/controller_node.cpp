@@ -1,5 +1,55 @@
-// qcar-controller: the passive/SFC/DBC controller as a DDS participant.
-#include "dds/participant_node.hpp"
-#include "qcar.h"
+// qcar-controller: the control law as a DDS participant. Its binding:
+// sensor sample X_j in (the one its grant names), force command U_k out.
+#include <memory>
+#include <optional>
 
-int main(int argc, char** argv) { return qcar::dds::participant_main(qcar_ROLE_CONTROLLER, argc, argv); }
+#include "controller/controller.hpp"
+#include "dds/component_node.hpp"
+
+namespace qcar {
+namespace {
+
+class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_ForceSample> {
+ public:
+  std::int32_t role() const override { return qcar_ROLE_CONTROLLER; }
+  const char* output_topic() const override { return dds::kForceCommandTopic; }
+  void prepare(const Scenario& scenario) override {
+    controller_ = make_controller(scenario);
+    relayed_ = scenario.run.link_processes;
+    link_ = &scenario.network.sensor;
+  }
+  // With qcar-link relays the sensor link's relay republishes the plant's samples.
+  dds::InputPort input() const override {
+    return relayed_ ? dds::InputPort{dds::kSensorDeliveredTopic, qcar_ROLE_SENSOR_LINK, link_}
+                    : dds::InputPort{dds::kSensorTopic, qcar_ROLE_PLANT, link_};
+  }
+  dds::OutputPort output() const override { return {relayed_ ? qcar_ROLE_COMMAND_LINK : qcar_ROLE_ACTUATOR, true}; }
+  std::int64_t lead_steps() const override { return controller_->lead_steps(); }
+
+  bool performs(std::int32_t action) const override { return action == qcar_ACTION_CONTROLLER_COMMAND; }
+  bool consumes(std::int32_t) const override { return true; }
+
+  std::optional<qcar_ForceSample> act(const qcar_StepGrant& g, const dds::Delivered<qcar_SensorSample>& in) override {
+    SensorSample state = dds::from_wire(in.sample);
+    state.step = g.grant_step;  // the state of in.step, used at this step
+    state.time_ns = g.sim_time_ns;
+    qcar_ForceSample out{};
+    dds::to_wire(controller_->command(state), out);
+    out.input_step = in.step;
+    out.input_latency_ns = in.latency_ns;
+    return out;
+  }
+
+ private:
+  std::unique_ptr<Controller> controller_;
+  bool relayed_ = false;
+  const NetworkLinkConfig* link_ = nullptr;
+};
+
+}  // namespace
+}  // namespace qcar
+
+int main(int argc, char** argv) {
+  return qcar::dds::participant_main<qcar_SensorSample, qcar_ForceSample>(
+      qcar_ROLE_CONTROLLER, argc, argv, [] { return std::make_unique<qcar::ControllerBinding>(); });
+}

@@ -10,7 +10,10 @@
 namespace qcar::dds {
 
 // While it lives, the terminating signals (and SIGCHLD if asked) trigger
-// `guard`. Several may live at once (parallel runs in one process).
+// `guard`. Several may live at once (parallel runs in one process); when
+// the last that watches children goes, SIGCHLD gets back the handler it
+// had before. The terminating signals stay caught (common/termination.hpp):
+// a signal that arrives between two runs must still stop the program.
 class SignalGuard {
  public:
   SignalGuard(dds_entity_t guard, bool watch_children);
@@ -20,6 +23,7 @@ class SignalGuard {
 
  private:
   int slot_;
+  bool watch_children_;
 };
 
 using qcar::terminating_signal;

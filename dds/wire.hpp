@@ -1,8 +1,11 @@
 // Conversions between the DDS-free lockstep samples (common/samples.hpp)
-// and the IDL wire types. Values are copied bit for bit.
+// and the IDL wire types, bit for bit, and the checks a received sample
+// must pass.
 #pragma once
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <string>
 
@@ -39,6 +42,18 @@ inline void to_wire(const ForceSample& s, qcar_ForceSample& w) {
   w.force_n = s.force_N;
 }
 
+// The topic descriptor idlc generates for a wire type.
+template <typename Wire>
+struct WireType;
+template <>
+struct WireType<qcar_SensorSample> {
+  static const dds_topic_descriptor_t* descriptor() { return &qcar_SensorSample_desc; }
+};
+template <>
+struct WireType<qcar_ForceSample> {
+  static const dds_topic_descriptor_t* descriptor() { return &qcar_ForceSample_desc; }
+};
+
 // Copies into a bounded IDL string (char[N]), truncating and terminating.
 template <std::size_t N>
 void copy_bounded(char (&dest)[N], const std::string& text) {
@@ -47,35 +62,28 @@ void copy_bounded(char (&dest)[N], const std::string& text) {
   dest[n] = '\0';
 }
 
-inline const char* role_name(int32_t role) {
-  switch (role) {
-    case qcar_ROLE_ORCHESTRATOR: return "orchestrator";
-    case qcar_ROLE_PLANT: return "plant";
-    case qcar_ROLE_CONTROLLER: return "controller";
-    case qcar_ROLE_ACTUATOR: return "actuator";
-    case qcar_ROLE_SENSOR_LINK: return "sensor link";
-    case qcar_ROLE_COMMAND_LINK: return "command link";
-  }
-  return "unknown";
+namespace detail {
+
+inline std::string describe(const char* name, double value) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%s = %g", name, value);
+  return text;
 }
 
-// The DDS Security identity a role runs as (deploy/security/make-pki.sh).
-inline std::string identity_of(int32_t role) {
-  switch (role) {
-    case qcar_ROLE_ORCHESTRATOR: return "orchestrator";
-    case qcar_ROLE_SENSOR_LINK:
-    case qcar_ROLE_COMMAND_LINK: return "link";
-  }
-  return role_name(role);
+}  // namespace detail
+
+// The first non-finite value of a sample, as "state[2] = nan"; empty when all are finite.
+inline std::string first_non_finite(const qcar_SensorSample& s) {
+  static const char* const kState[] = {"state[0]", "state[1]", "state[2]", "state[3]"};
+  for (int i = 0; i < 4; ++i)
+    if (!std::isfinite(s.state[i])) return detail::describe(kState[i], s.state[i]);
+  if (!std::isfinite(s.road_height)) return detail::describe("road_height", s.road_height);
+  if (!std::isfinite(s.road_vertical_speed)) return detail::describe("road_vertical_speed", s.road_vertical_speed);
+  return "";
 }
 
-// The command line that plays a role, for messages about who is missing.
-inline std::string role_program(int32_t role) {
-  switch (role) {
-    case qcar_ROLE_SENSOR_LINK: return "qcar-link --link sensor";
-    case qcar_ROLE_COMMAND_LINK: return "qcar-link --link command";
-  }
-  return std::string("qcar-") + role_name(role);
+inline std::string first_non_finite(const qcar_ForceSample& s) {
+  return std::isfinite(s.force_n) ? "" : detail::describe("force_n", s.force_n);
 }
 
 }  // namespace qcar::dds

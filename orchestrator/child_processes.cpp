@@ -1,5 +1,7 @@
 #include "orchestrator/child_processes.hpp"
 
+#include "common/errors.hpp"
+
 #include <fcntl.h>
 #include <poll.h>
 #include <sys/eventfd.h>
@@ -71,7 +73,7 @@ void ChildProcesses::spawn(const std::string& name, const std::string& program,
   pid_t pid = 0;
   const int rc = posix_spawn(&pid, program.c_str(), &actions, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
-  if (rc != 0) throw std::runtime_error("cannot start " + name + " (" + program + "): " + std::strerror(rc));
+  if (rc != 0) throw Error("cannot start " + name + " (" + program + "): " + std::strerror(rc));
   // A pidfd becomes readable when the child exits: shutdown waits on it
   // with poll() instead of sleeping.
   const int pidfd = static_cast<int>(syscall(SYS_pidfd_open, pid, 0));
@@ -98,7 +100,7 @@ void ChildProcesses::check_failures() {
     if (WIFEXITED(s) && WEXITSTATUS(s) == 0) continue;
     const std::string how = WIFEXITED(s) ? "exited with code " + std::to_string(WEXITSTATUS(s))
                                          : "was killed by signal " + std::to_string(WTERMSIG(s));
-    throw std::runtime_error(child.name + " " + how + "; its log " + child.log_path + " ends:\n" +
+    throw RunAborted(child.name + " " + how + "; its log " + child.log_path + " ends:\n" +
                              tail_of_file(child.log_path, 8));
   }
 }

@@ -19,7 +19,7 @@ class ChildProcesses {
   ChildProcesses(const ChildProcesses&) = delete;
   ChildProcesses& operator=(const ChildProcesses&) = delete;
 
-  // Throws std::runtime_error when the program cannot be started.
+  // Throws Error when the program cannot be started.
   void spawn(const std::string& name, const std::string& program, const std::vector<std::string>& args,
              const std::string& log_path);
 
@@ -30,7 +30,7 @@ class ChildProcesses {
   void notify_on_exit(std::function<void()> notify);
   void stop_watching();
 
-  // Reaps exited children; throws std::runtime_error naming the first one
+  // Reaps exited children; throws RunAborted naming the first one
   // that failed (non-zero exit or killed by a signal), with its log's tail.
   void check_failures();
 
@@ -50,8 +50,6 @@ class ChildProcesses {
 
   // The pid of the child started under `name`; -1 if there is none.
   pid_t pid(const std::string& name) const;
-
-  bool empty() const { return children_.empty(); }
 
  private:
   struct Child {

@@ -5,33 +5,38 @@
 //   3. the command link delivers a command U_i to the actuator, which
 //      outputs u_k                                         (actuator_apply)
 //   4. the plant integrates t_k -> t_{k+1}, u_k held        (plant_advance; not after the last row)
-// Rows are k = 0..N, N = T/h. The network links (orchestrator/network_link.hpp)
+// Rows are k = 0..N, N = T/h. The network links (common/network_link.hpp)
 // are the delivery schedule; without network settings they deliver j = k
-// and i = k, so the loop adds no delay. A delivered sample is restamped
-// with step k; `source_step` names the original (-1: zero, the equilibrium).
-// A transport carries each exchange to the component that performs it, in
-// this process or over DDS; it must not reorder, drop or delay them, so
-// every transport gives the same numbers.
+// and i = k, so the loop adds no delay. The schedule names each delivered
+// sample by its step stamp (-1: zero, the equilibrium); the transport
+// delivers it, restamped with step k: in process from the outputs it has
+// kept, over DDS from the receiver's own buffer. A transport must not
+// reorder, drop or delay an exchange, so every transport gives the same
+// numbers.
 //
 // The schedule does not depend on the data, so the loop announces it up to
 // run.lookahead steps ahead (schedule()). A distributed transport sends
 // it to the participants early; they then pass samples straight to each
 // other and the orchestrator only collects, off the critical path.
+//
+// What watches the loop (the effective delay, recording, progress, qcar
+// watch's progress topic) is a LockstepObserver, as in libcosim's
+// observer/algorithm split. Real-time pacing is not in the loop: it is the
+// DDS transport's (orchestrator/dds_transport.cpp, release()), which turns
+// each of the calls above into a grant released on the wall clock.
 #pragma once
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
+#include <vector>
 
+#include "common/network_link.hpp"
 #include "common/samples.hpp"
 #include "common/scenario.hpp"
-#include "orchestrator/network_link.hpp"
 
 namespace qcar {
-
-// source_step in real-time pacing: the receiver takes the newest sample that
-// has arrived by its deadline and reports which one it took.
-inline constexpr std::int64_t kNewestArrived = -2;
 
 // What the receivers consume at one step: the stamps of the delivered
 // samples (-1: zero; kNewestArrived in real-time pacing), and whether the
@@ -50,8 +55,11 @@ class LockstepTransport {
   // the run may still end before it.
   virtual void schedule(const StepSchedule&) {}
   virtual SensorSample plant_sample(std::int64_t step) = 0;
-  virtual ForceSample controller_command(const SensorSample& delivered, std::int64_t source_step) = 0;
-  virtual ForceSample actuator_apply(const ForceSample& delivered, std::int64_t source_step) = 0;
+  // U_k from the sensor sample stamped `step.sensor_source`; the command's
+  // source_step says which one the controller used.
+  virtual ForceSample controller_command(const StepSchedule& step) = 0;
+  // u_k from the command stamped `step.command_source`.
+  virtual ForceSample actuator_apply(const StepSchedule& step) = 0;
   virtual void plant_advance(const ForceSample& applied) = 0;
 };
 
@@ -61,6 +69,14 @@ struct StepRecord {
   ForceSample applied;
 };
 
+// Watches the rows of a run, in order. An exception ends the run.
+class LockstepObserver {
+ public:
+  virtual ~LockstepObserver() = default;
+  // `rows`: how many rows the run has now, this one included.
+  virtual void on_row(const StepRecord& row, std::int64_t rows) = 0;
+};
+
 struct EffectiveDelay {
   std::int64_t count = 0;  // steps where the applied force traces back to a sensor sample
   std::int64_t min_steps = 0, max_steps = 0;
@@ -68,22 +84,39 @@ struct EffectiveDelay {
   double mean_steps() const { return count > 0 ? sum_steps / static_cast<double>(count) : 0.0; }
 };
 
+// Age of the state behind u_k: k - (step of the sensor sample that produced
+// the command the actuator took d_a steps earlier), from the source steps
+// the receivers report they used.
+class EffectiveDelayObserver final : public LockstepObserver {
+ public:
+  EffectiveDelayObserver(const Scenario& scenario, EffectiveDelay& into);
+  ~EffectiveDelayObserver() override;
+  void on_row(const StepRecord& row, std::int64_t rows) override;
+
+ private:
+  struct Windows;
+  std::int64_t actuator_steps_;
+  EffectiveDelay& delay_;
+  std::unique_ptr<Windows> windows_;
+};
+
 struct LockstepOutcome {
   std::int64_t rows = 0;  // rows completed, k = 0..rows-1
   bool diverged = false;
   std::optional<TimeNs> diverged_at_ns;
   LinkStatistics sensor_link, command_link;
-  // Age of the state behind u_k: k - (step of the sensor sample that produced
-  // the command the actuator took d_a steps earlier), from the source steps
-  // the receivers report they used.
-  EffectiveDelay effective_delay;
+  EffectiveDelay effective_delay;  // EffectiveDelayObserver's, when one watched the run
 };
 
-// Runs rows 0..N. Stops early, cleanly, when |x1| or |x2| exceeds
-// run.abort_above (that row is still recorded) or the state is not finite
-// (it is not). Exceptions from the transport propagate; rows already
-// passed to on_row stay delivered, and `outcome` (if given) holds the
-// statistics so far.
+// Runs rows 0..N, each shown to `observers` in order. Stops early,
+// cleanly, when |x1| or |x2| exceeds run.abort_above (that row is still
+// recorded) or the state is not finite (it is not). Exceptions from the
+// transport or an observer propagate; rows already observed stay so, and
+// `outcome` (if given) holds the statistics so far.
+LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transport,
+                             const std::vector<LockstepObserver*>& observers, LockstepOutcome* outcome = nullptr);
+
+// The same with the effective delay kept in the outcome and `on_row` for each row.
 LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transport,
                              const std::function<void(const StepRecord&)>& on_row,
                              LockstepOutcome* outcome = nullptr);

@@ -10,13 +10,15 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/errors.hpp"
+
 namespace qcar {
 
 // A result could not be written (disk full, read-only, ...): the run failed
 // (exit code 1). The message names the file and the system's reason.
-class OutputError : public std::runtime_error {
+class OutputError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  using Error::Error;
 };
 
 // "--out DIR: <what>: <strerror(errno)>"

@@ -4,6 +4,8 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <functional>
+#include <memory>
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -14,9 +16,8 @@
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
 #include "common/termination.hpp"
-#include "dds/distributed_run.hpp"
-#include "dds/watch.hpp"
-#include "dds/signals.hpp"
+#include "orchestrator/distributed_run.hpp"
+#include "orchestrator/watch.hpp"
 #include "orchestrator/paper.hpp"
 #include "orchestrator/simulate.hpp"
 #include "orchestrator/sweep.hpp"
@@ -180,6 +181,198 @@ int show_scenario(const ScenarioArgs& args) {
   return 0;
 }
 
+// One subcommand: its options are declared on `sub`; `run` does it once parsed.
+struct Subcommand {
+  CLI::App* sub;
+  std::function<int()> run;
+};
+
+Subcommand add_simulate(CLI::App& app) {
+  auto args = std::make_shared<ScenarioArgs>();
+  auto out_dir = std::make_shared<std::string>();
+  auto* sim = app.add_subcommand("simulate", "Run plant, actuator and controller in this process");
+  add_scenario_args(sim, *args, true);
+  sim->add_option("--out", *out_dir, "Output directory for timeseries.csv and summary.json")->required();
+  sim->footer("Example:\n  qcar simulate scenarios/paper.toml --set controller.predictor=ode --out out/dbc-ode");
+  return {sim, [=] { return simulate(*args, *out_dir); }};
+}
+
+Subcommand add_run(CLI::App& app) {
+  auto args = std::make_shared<ScenarioArgs>();
+  auto request = std::make_shared<qcar::dds::RunRequest>();
+  auto* runc = app.add_subcommand("run", "Run plant, actuator and controller as separate processes over DDS");
+  add_scenario_args(runc, *args, true);
+  runc->add_option("--out", request->out_dir, "Output directory for timeseries.csv, summary.json and logs/")
+      ->required();
+  runc->add_flag("--attach", request->attach,
+                 "Start no participants: wait for qcar-plant, qcar-controller and qcar-actuator (or your own) "
+                 "started elsewhere with the same --run");
+  runc->add_option("--run", request->dds.run_name,
+                   "Run name (DDS partition qcar.NAME): 1-64 letters, digits, '.', '_', '-'; default: unique per "
+                   "run, or 'qcar' with --attach")
+      ->check(qcar::run_name_validator());
+  // The participants' own DDS options: qcar run passes them on to those it starts.
+  qcar::dds::add_dds_options(*runc, request->dds);
+  runc->add_option("--discovery-timeout", request->dds.discovery_timeout_s,
+                   "Seconds to wait for every participant to be ready")
+      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
+      ->capture_default_str();
+  runc->add_option("--step-timeout", request->dds.step_timeout_s, "Seconds to wait for any one reply in a step")
+      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
+      ->capture_default_str();
+  runc->add_option("--progress", request->progress_interval_s,
+                   "Without a terminal, print a progress line (steps, rate, ETA) every SECONDS; 0: never. "
+                   "On a terminal a progress bar is always drawn")
+      ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS, true))
+      ->capture_default_str();
+  runc->footer(
+      "Examples:\n"
+      "  qcar run scenarios/paper.toml --out out/dbc\n"
+      "  qcar run scenarios/paper.toml --set controller.type=sfc --out out/sfc\n"
+      "  qcar-plant --run lab1 & qcar-actuator --run lab1 & my-controller --run lab1 &\n"
+      "  qcar run scenarios/paper.toml --attach --run lab1 --discovery-timeout 60 --out out/lab1");
+  return {runc, [=] { return run(*args, *request); }};
+}
+
+Subcommand add_watch(CLI::App& app) {
+  auto request = std::make_shared<qcar::dds::WatchRequest>();
+  auto* wat = app.add_subcommand("watch", "Follow a running run over DDS: progress bar, step rate, ETA, latest metrics");
+  wat->add_option("--run", request->run_name, "Run name, as given to qcar run --run")
+      ->check(qcar::run_name_validator())
+      ->capture_default_str();
+  qcar::dds::add_domain_options(*wat, *request);
+  wat->add_option("--timeout", request->timeout_s,
+                  "Seconds to wait for the run to appear, and at most between two progress reports")
+      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
+      ->capture_default_str();
+  wat->add_option("--interval", request->interval_s,
+                  "Without a terminal, print a progress line every SECONDS (on a terminal the bar is redrawn)")
+      ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS))
+      ->capture_default_str();
+  wat->footer(
+      "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"
+      "during it, and stop at any time. Exit codes: 0 the run completed, 1 it failed or the orchestrator\n"
+      "left or went silent (or no run appeared within --timeout), 2 bad input.\n"
+      "Examples:\n"
+      "  qcar run scenarios/paper.toml --run lab1 --set run.duration=600 --out out/long &\n"
+      "  qcar watch --run lab1\n"
+      "  qcar watch --run lab1 --interval 10 > watch.log   # one line every 10 s");
+  return {wat, [=] { return qcar::dds::watch_run(*request, stdout); }};
+}
+
+Subcommand add_sweep(CLI::App& app) {
+  auto args = std::make_shared<ScenarioArgs>();
+  auto options = std::make_shared<qcar::SweepOptions>();
+  auto resume = std::make_shared<std::string>();
+  auto distributed = std::make_shared<bool>(false);
+  auto* swp = app.add_subcommand("sweep", "Run the cross product of varied keys, several runs at a time");
+  add_scenario_args(swp, *args, false);
+  auto* vary = swp->add_option(
+                      "--vary", options->varies,
+                      "KEY=START:STOP:STEP (inclusive), KEY=V1,V2,... or KEY1,KEY2=... (varied together); repeatable")
+                   ->allow_extra_args(false);
+  auto* sweep_out = swp->add_option("--out", options->out_dir, "Output directory: sweep.json, sweep.csv and runs/NNNN/");
+  swp->add_option("--resume", *resume,
+                  "Complete the interrupted sweep in DIR: run only its runs not ok, diverged or invalid")
+      ->option_text("DIR")
+      ->excludes(vary)
+      ->excludes(sweep_out);
+  swp->add_option("--jobs", options->jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
+  swp->add_flag("--distributed", *distributed, "Each run as processes over DDS (qcar run) instead of in-process");
+  swp->footer(
+      "sweep.csv always has one row per planned run (pending, ok, diverged, invalid, failed or interrupted).\n"
+      "Exit codes: 0 every run done (diverged and invalid runs are results), 1 a run failed or did not\n"
+      "run, 2 bad input, 128+N stopped by signal N (then: qcar sweep --resume DIR).\n"
+      "Examples:\n"
+      "  qcar sweep scenarios/paper.toml --vary actuator.delay,controller.model_delay=0:0.049:0.001 \\\n"
+      "      --vary controller.type=sfc,dbc --set run.record_every=0 --out out/fig9\n"
+      "  qcar sweep scenarios/paper.toml --vary network.command.delay=0:0.08:0.005 \\\n"
+      "      --vary controller.compensate=none,network --out out/mismatch\n"
+      "  qcar sweep --resume out/fig9                      # after Ctrl-C: only the runs not done");
+  return {swp, [=] {
+            if (resume->empty() && (args->path.empty() || options->varies.empty() || options->out_dir.empty()))
+              throw qcar::InputError("qcar sweep needs SCENARIO, --vary and --out, or --resume DIR alone");
+            if (!resume->empty() && (!args->path.empty() || !args->overrides.empty()))
+              throw qcar::InputError(
+                  "--resume DIR takes the scenario, --set and --vary from DIR/sweep.json: give none of them");
+            options->scenario_path = args->path;
+            options->base_overrides = args->overrides;
+            return sweep(*options, *resume, *distributed);
+          }};
+}
+
+Subcommand add_paper(CLI::App& app) {
+  auto options = std::make_shared<qcar::PaperOptions>();
+  auto distributed = std::make_shared<bool>(false);
+  auto* pap = app.add_subcommand("paper", "Reproduce the paper: cases, Figure 9 sweep, margins, every figure");
+  pap->add_option("scenario", options->scenario_path, "Base scenario (default: the built-in paper setup)");
+  pap->add_option("--set", options->overrides, "Override one key of the base, KEY=VALUE; repeatable")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+  pap->add_option("--out", options->out_dir, "Output directory")->required();
+  pap->add_option("--jobs", options->jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
+  pap->add_flag("--distributed", *distributed, "Every run as processes over DDS");
+  pap->footer("Example:\n  qcar paper --out out/paper   # then open out/paper/summary.md and *.png");
+  return {pap, [=] {
+            qcar::catch_termination_signals();
+            return qcar::run_paper(*options, make_runner(*distributed));
+          }};
+}
+
+Subcommand add_report(CLI::App& app) {
+  auto dir = std::make_shared<std::string>();
+  auto* rep = app.add_subcommand("report", "PNG figures of a run, sweep or paper directory");
+  rep->add_option("dir", *dir, "Output directory of qcar simulate, run, sweep or paper")->required();
+  rep->footer(
+      "Examples:\n"
+      "  qcar report out/dbc      # a run of qcar simulate or qcar run: its time series\n"
+      "  qcar report out/paper    # a qcar paper directory: every figure\n"
+      "  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.002 --out out/s && qcar report out/s");
+  return {rep, [=] {
+            std::string log;
+            const int rc = qcar::run_report(*dir, log);
+            std::fputs(log.c_str(), rc == 0 ? stdout : stderr);
+            return rc == 0 ? 0 : rc == 2 ? kExitBadInput : kExitRunFailed;
+          }};
+}
+
+Subcommand add_margin(CLI::App& app) {
+  auto args = std::make_shared<ScenarioArgs>();
+  auto max_steps = std::make_shared<std::int64_t>(200);
+  auto* mar = app.add_subcommand("margin", "Delay margins of the scenario's controller (linear analysis)");
+  add_scenario_args(mar, *args, true);
+  mar->add_option("--max-delay-steps", *max_steps, "Largest actuator delay to scan, in steps")
+      ->check(CLI::Range(0, 100000))
+      ->capture_default_str();
+  mar->footer("Example:\n  qcar margin scenarios/paper.toml --set controller.type=dbc");
+  return {mar, [=] { return margin(*args, *max_steps); }};
+}
+
+// `qcar scenario show` and `qcar scenario keys`.
+std::vector<Subcommand> add_scenario(CLI::App& app) {
+  auto args = std::make_shared<ScenarioArgs>();
+  auto* scen = app.add_subcommand("scenario", "Inspect scenarios");
+  scen->require_subcommand(1);
+  auto* show = scen->add_subcommand("show", "Print the resolved scenario, defaults included, as TOML");
+  add_scenario_args(show, *args, false);
+  auto* keys = scen->add_subcommand("keys", "Print every scenario key: type, default, unit, allowed range, meaning");
+  scen->footer(
+      "Examples:\n"
+      "  qcar scenario show                                   # every key at its default\n"
+      "  qcar scenario show scenarios/paper.toml --set controller.type=sfc\n"
+      "  qcar scenario keys > keys.md                         # the reference table (docs/scenario-keys.md)");
+  show->footer(
+      "Examples:\n"
+      "  qcar scenario show                                   # every key at its default\n"
+      "  qcar scenario show scenarios/paper.toml --set actuator.delay=0.02 > my.toml");
+  keys->footer("Example:\n  qcar scenario keys | grep network.sensor");
+  const auto print_keys = [] {
+    std::cout << qcar::key_reference_markdown();
+    return 0;
+  };
+  return {{show, [=] { return show_scenario(*args); }}, {keys, print_keys}};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -200,204 +393,31 @@ int main(int argc, char** argv) {
       "  qcar scenario keys                                  # every key, default, unit and range\n"
       "Exit codes: 0 success (a diverged run is a result), 1 the run failed, 2 bad input,\n"
       "128+N stopped by signal N. Each subcommand has --help with examples.");
-
-  ScenarioArgs sim_args;
-  std::string out_dir;
-  auto* sim = app.add_subcommand("simulate", "Run plant, actuator and controller in this process");
-  add_scenario_args(sim, sim_args, true);
-  sim->add_option("--out", out_dir, "Output directory for timeseries.csv and summary.json")->required();
-  sim->footer("Example:\n  qcar simulate scenarios/paper.toml --set controller.predictor=ode --out out/dbc-ode");
-
-  ScenarioArgs run_args;
-  qcar::dds::RunRequest run_request;
-  auto* runc = app.add_subcommand("run", "Run plant, actuator and controller as separate processes over DDS");
-  add_scenario_args(runc, run_args, true);
-  runc->add_option("--out", run_request.out_dir, "Output directory for timeseries.csv, summary.json and logs/")
-      ->required();
-  runc->add_flag("--attach", run_request.attach,
-                 "Start no participants: wait for qcar-plant, qcar-controller and qcar-actuator (or your own) "
-                 "started elsewhere with the same --run");
-  runc->add_option("--run", run_request.dds.run_name,
-                   "Run name (DDS partition qcar.NAME): 1-64 letters, digits, '.', '_', '-'; default: unique per "
-                   "run, or 'qcar' with --attach")
-      ->check(qcar::run_name_validator());
-  runc->add_option("--domain", run_request.dds.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
-  runc->add_option("--dds-config", run_request.dds.dds_config,
-                   "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
-  runc->add_option("--discovery-timeout", run_request.dds.discovery_timeout_s,
-                   "Seconds to wait for every participant to be ready")
-      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
-      ->capture_default_str();
-  runc->add_option("--step-timeout", run_request.dds.step_timeout_s, "Seconds to wait for any one reply in a step")
-      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
-      ->capture_default_str();
-  runc->add_option("--lease", run_request.dds.lease_s,
-                   "DDS participant lease in seconds for this process and the participants it starts: a process "
-                   "silent for longer counts as lost (default: the configuration's, 1 s compiled in; longer on a "
-                   "loaded machine)")
-      ->check(qcar::seconds_validator(0.1, 3600));
-  runc->add_option("--secure", run_request.dds.security_dir,
-                   "DDS Security: authenticate, access-control and encrypt every participant with the PKI in DIR "
-                   "(deploy/security/make-pki.sh DIR)")
-      ->option_text("DIR");
-  runc->add_option("--progress", run_request.progress_interval_s,
-                   "Without a terminal, print a progress line (steps, rate, ETA) every SECONDS; 0: never. "
-                   "On a terminal a progress bar is always drawn")
-      ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS, true))
-      ->capture_default_str();
-  runc->footer(
-      "Examples:\n"
-      "  qcar run scenarios/paper.toml --out out/dbc\n"
-      "  qcar run scenarios/paper.toml --set controller.type=sfc --out out/sfc\n"
-      "  qcar-plant --run lab1 & qcar-actuator --run lab1 & my-controller --run lab1 &\n"
-      "  qcar run scenarios/paper.toml --attach --run lab1 --discovery-timeout 60 --out out/lab1");
-
-  qcar::dds::WatchRequest watch_request;
-  auto* wat = app.add_subcommand("watch", "Follow a running run over DDS: progress bar, step rate, ETA, latest metrics");
-  wat->add_option("--run", watch_request.run_name, "Run name, as given to qcar run --run")
-      ->check(qcar::run_name_validator())
-      ->capture_default_str();
-  wat->add_option("--domain", watch_request.domain, "DDS domain id")->check(CLI::Range(0, 230))->capture_default_str();
-  wat->add_option("--dds-config", watch_request.dds_config,
-                  "Cyclone DDS XML file; env QCAR_DDS_CONFIG; default: the compiled-in loopback configuration");
-  wat->add_option("--timeout", watch_request.timeout_s,
-                  "Seconds to wait for the run to appear, and at most between two progress reports")
-      ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))
-      ->capture_default_str();
-  wat->add_option("--interval", watch_request.interval_s,
-                  "Without a terminal, print a progress line every SECONDS (on a terminal the bar is redrawn)")
-      ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS))
-      ->capture_default_str();
-  wat->footer(
-      "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"
-      "during it, and stop at any time. Exit codes: 0 the run completed, 1 it failed or the orchestrator\n"
-      "left or went silent (or no run appeared within --timeout), 2 bad input.\n"
-      "Examples:\n"
-      "  qcar run scenarios/paper.toml --run lab1 --set run.duration=600 --out out/long &\n"
-      "  qcar watch --run lab1\n"
-      "  qcar watch --run lab1 --interval 10 > watch.log   # one line every 10 s");
-
-  ScenarioArgs sweep_args;
-  qcar::SweepOptions sweep_options;
-  std::string sweep_resume;
-  bool sweep_distributed = false;
-  auto* swp = app.add_subcommand("sweep", "Run the cross product of varied keys, several runs at a time");
-  add_scenario_args(swp, sweep_args, false);
-  auto* vary = swp->add_option(
-                      "--vary", sweep_options.varies,
-                      "KEY=START:STOP:STEP (inclusive), KEY=V1,V2,... or KEY1,KEY2=... (varied together); repeatable")
-                   ->allow_extra_args(false);
-  auto* sweep_out = swp->add_option("--out", sweep_options.out_dir, "Output directory: sweep.json, sweep.csv and runs/NNNN/");
-  swp->add_option("--resume", sweep_resume,
-                  "Complete the interrupted sweep in DIR: run only its runs not ok, diverged or invalid")
-      ->option_text("DIR")
-      ->excludes(vary)
-      ->excludes(sweep_out);
-  swp->add_option("--jobs", sweep_options.jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
-  swp->add_flag("--distributed", sweep_distributed, "Each run as processes over DDS (qcar run) instead of in-process");
-  swp->footer(
-      "sweep.csv always has one row per planned run (pending, ok, diverged, invalid, failed or interrupted).\n"
-      "Exit codes: 0 every run done (diverged and invalid runs are results), 1 a run failed or did not\n"
-      "run, 2 bad input, 128+N stopped by signal N (then: qcar sweep --resume DIR).\n"
-      "Examples:\n"
-      "  qcar sweep scenarios/paper.toml --vary actuator.delay,controller.model_delay=0:0.049:0.001 \\\n"
-      "      --vary controller.type=sfc,dbc --set run.record_every=0 --out out/fig9\n"
-      "  qcar sweep scenarios/paper.toml --vary network.command.delay=0:0.08:0.005 \\\n"
-      "      --vary controller.compensate=none,network --out out/mismatch\n"
-      "  qcar sweep --resume out/fig9                      # after Ctrl-C: only the runs not done");
-
-  qcar::PaperOptions paper_options;
-  bool paper_distributed = false;
-  auto* pap = app.add_subcommand("paper", "Reproduce the paper: cases, Figure 9 sweep, margins, every figure");
-  pap->add_option("scenario", paper_options.scenario_path, "Base scenario (default: the built-in paper setup)");
-  pap->add_option("--set", paper_options.overrides, "Override one key of the base, KEY=VALUE; repeatable")
-      ->type_name("KEY=VALUE")
-      ->allow_extra_args(false);
-  pap->add_option("--out", paper_options.out_dir, "Output directory")->required();
-  pap->add_option("--jobs", paper_options.jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
-  pap->add_flag("--distributed", paper_distributed, "Every run as processes over DDS");
-  pap->footer("Example:\n  qcar paper --out out/paper   # then open out/paper/summary.md and *.png");
-
-  std::string report_dir;
-  auto* rep = app.add_subcommand("report", "PNG figures of a run, sweep or paper directory");
-  rep->add_option("dir", report_dir, "Output directory of qcar simulate, run, sweep or paper")->required();
-  rep->footer(
-      "Examples:\n"
-      "  qcar report out/dbc      # a run of qcar simulate or qcar run: its time series\n"
-      "  qcar report out/paper    # a qcar paper directory: every figure\n"
-      "  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.002 --out out/s && qcar report out/s");
-
-  ScenarioArgs margin_args;
-  std::int64_t max_steps = 200;
-  auto* mar = app.add_subcommand("margin", "Delay margins of the scenario's controller (linear analysis)");
-  add_scenario_args(mar, margin_args, true);
-  mar->add_option("--max-delay-steps", max_steps, "Largest actuator delay to scan, in steps")
-      ->check(CLI::Range(0, 100000))
-      ->capture_default_str();
-  mar->footer("Example:\n  qcar margin scenarios/paper.toml --set controller.type=dbc");
-
-  ScenarioArgs show_args;
-  auto* scen = app.add_subcommand("scenario", "Inspect scenarios");
-  scen->require_subcommand(1);
-  auto* show = scen->add_subcommand("show", "Print the resolved scenario, defaults included, as TOML");
-  add_scenario_args(show, show_args, false);
-  auto* keys = scen->add_subcommand("keys", "Print every scenario key: type, default, unit, allowed range, meaning");
-  scen->footer(
-      "Examples:\n"
-      "  qcar scenario show                                   # every key at its default\n"
-      "  qcar scenario show scenarios/paper.toml --set controller.type=sfc\n"
-      "  qcar scenario keys > keys.md                         # the reference table (docs/scenario-keys.md)");
-  show->footer(
-      "Examples:\n"
-      "  qcar scenario show                                   # every key at its default\n"
-      "  qcar scenario show scenarios/paper.toml --set actuator.delay=0.02 > my.toml");
-  keys->footer("Example:\n  qcar scenario keys | grep network.sensor");
+  std::vector<Subcommand> subcommands = {add_simulate(app), add_run(app),    add_watch(app), add_sweep(app),
+                                         add_paper(app),    add_report(app), add_margin(app)};
+  for (Subcommand& s : add_scenario(app)) subcommands.push_back(std::move(s));
 
   // CLI11 reports a mistyped subcommand only as "a subcommand is required".
   if (argc > 1 && argv[1][0] != '-') {
     bool known = false;
     for (const auto* sub : app.get_subcommands({})) known = known || sub->get_name() == argv[1];
     if (!known) {
-      std::fprintf(stderr, "qcar: error: unknown subcommand '%s' (expected simulate, run, watch, sweep, paper, report, margin or scenario)\n", argv[1]);
+      std::fprintf(stderr,
+                   "qcar: error: unknown subcommand '%s' (expected simulate, run, watch, sweep, paper, report, margin "
+                   "or scenario)\n",
+                   argv[1]);
       return kExitBadInput;
     }
   }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : kExitBadInput;
+    return app.exit(e) == 0 ? 0 : kExitBadInput;
   }
 
   try {
-    if (sim->parsed()) return simulate(sim_args, out_dir);
-    if (runc->parsed()) return run(run_args, run_request);
-    if (wat->parsed()) return qcar::dds::watch_run(watch_request, stdout);
-    if (pap->parsed()) {
-      qcar::catch_termination_signals();
-      return qcar::run_paper(paper_options, make_runner(paper_distributed));
-    }
-    if (rep->parsed()) {
-      std::string log;
-      const int rc = qcar::run_report(report_dir, log);
-      std::fputs(log.c_str(), rc == 0 ? stdout : stderr);
-      return rc == 0 ? 0 : rc == 2 ? kExitBadInput : kExitRunFailed;
-    }
-    if (swp->parsed()) {
-      if (sweep_resume.empty() && (sweep_args.path.empty() || sweep_options.varies.empty() || sweep_options.out_dir.empty()))
-        throw qcar::InputError("qcar sweep needs SCENARIO, --vary and --out, or --resume DIR alone");
-      if (!sweep_resume.empty() && (!sweep_args.path.empty() || !sweep_args.overrides.empty()))
-        throw qcar::InputError("--resume DIR takes the scenario, --set and --vary from DIR/sweep.json: give none of them");
-      sweep_options.scenario_path = sweep_args.path;
-      sweep_options.base_overrides = sweep_args.overrides;
-      return sweep(sweep_options, sweep_resume, sweep_distributed);
-    }
-    if (mar->parsed()) return margin(margin_args, max_steps);
-    if (show->parsed()) return show_scenario(show_args);
-    if (keys->parsed()) {
-      std::cout << qcar::key_reference_markdown();
-      return 0;
-    }
+    for (const Subcommand& s : subcommands)
+      if (s.sub->parsed()) return s.run();
   } catch (const qcar::InputError& e) {
     std::fprintf(stderr, "qcar: error: %s\n", e.what());
     return kExitBadInput;

@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/rejected_samples.hpp"
 #include "common/scenario.hpp"
 #include "orchestrator/comfort.hpp"
 #include "orchestrator/lockstep.hpp"
@@ -57,24 +58,6 @@ class LatencyHistogram {
   std::int64_t count_ = 0, max_ns_ = 0, min_ns_ = 0;
 };
 
-// Input samples a receiver dropped as untrusted (docs/protocol.md, "Untrusted samples").
-struct RejectedSamples {
-  std::int64_t wrong_run = 0;   // another run's id
-  std::int64_t duplicate = 0;   // a step already received
-  std::int64_t stale = 0;       // a step too old to be used
-  std::int64_t unexpected = 0;  // a step the protocol cannot have produced yet
-  // Whether a received sample may be used; if not, counts why. Its step
-  // must lie in [oldest_usable, newest_possible].
-  bool admit(bool same_run, bool already_have, std::int64_t step, std::int64_t oldest_usable,
-             std::int64_t newest_possible) {
-    if (!same_run) return ++wrong_run, false;
-    if (already_have) return ++duplicate, false;
-    if (step < oldest_usable) return ++stale, false;
-    if (step > newest_possible) return ++unexpected, false;
-    return true;
-  }
-};
-
 struct ParticipantInfo {
   std::string role, host, guid;
   std::int64_t pid = 0;
@@ -109,17 +92,19 @@ struct RunSummary {
   std::optional<DistributedReport> distributed;
 };
 
-class RunRecorder {
+// Watches the loop (LockstepObserver): each row is recorded.
+class RunRecorder final : public LockstepObserver {
  public:
   // Takes DIR (InputError when another run holds it) and marks it as
   // holding an unfinished run; OutputError when that cannot be written.
   RunRecorder(const Scenario& scenario, const std::string& out_dir);
-  ~RunRecorder();
+  ~RunRecorder() override;
   RunRecorder(const RunRecorder&) = delete;
   RunRecorder& operator=(const RunRecorder&) = delete;
 
   // OutputError when the row cannot be written.
   void record(const StepRecord& row);
+  void on_row(const StepRecord& row, std::int64_t) override { record(row); }
   RunMetrics metrics() const;
   // Flushes the timeseries and writes summary.json. A timeseries that could
   // not be completed makes `summary` incomplete, with the reason. Throws

@@ -1,6 +1,7 @@
 #include "orchestrator/simulate.hpp"
 
 #include <cstdio>
+#include <optional>
 
 #include "common/errors.hpp"
 #include "common/termination.hpp"
@@ -10,21 +11,38 @@
 
 namespace qcar {
 
+namespace {
+
+// Ends the run after the current row once a terminating signal has come.
+class StopOnSignal final : public LockstepObserver {
+ public:
+  void on_row(const StepRecord&, std::int64_t) override {
+    if (terminating_signal() != 0) throw Interrupted(terminating_signal());
+  }
+};
+
+class CountRows final : public LockstepObserver {
+ public:
+  explicit CountRows(Progress& progress) : progress_(progress) {}
+  void on_row(const StepRecord&, std::int64_t rows) override { progress_.update(rows); }
+
+ private:
+  Progress& progress_;
+};
+
+}  // namespace
+
 RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
-                       Progress* progress, const RowObserver& on_row) {
+                       Progress* progress, const std::vector<LockstepObserver*>& observers) {
   RunSummary summary;
-  std::int64_t rows = 0;
+  EffectiveDelayObserver effective(scenario, summary.outcome.effective_delay);
+  StopOnSignal stop;
+  std::optional<CountRows> counting;
+  std::vector<LockstepObserver*> watching = {&effective, &stop, &recorder};
+  if (progress != nullptr) watching.push_back(&counting.emplace(*progress));
+  watching.insert(watching.end(), observers.begin(), observers.end());
   try {
-    run_lockstep(
-        scenario, transport,
-        [&](const StepRecord& row) {
-          if (terminating_signal() != 0) throw Interrupted(terminating_signal());
-          recorder.record(row);
-          ++rows;
-          if (progress != nullptr) progress->update(rows);
-          if (on_row) on_row(row, rows);
-        },
-        &summary.outcome);
+    run_lockstep(scenario, transport, watching, &summary.outcome);
     summary.complete = true;
   } catch (const Interrupted& e) {
     summary.complete = false;
@@ -34,7 +52,7 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
     summary.complete = false;
     summary.error = e.what();
   }
-  if (progress != nullptr) progress->finish(rows);
+  if (progress != nullptr) progress->finish(summary.outcome.rows);
   summary.metrics = recorder.metrics();
   return summary;
 }

@@ -8,6 +8,7 @@
 #include <functional>
 
 #include <string>
+#include <vector>
 
 #include "common/scenario.hpp"
 #include "orchestrator/lockstep.hpp"
@@ -16,16 +17,14 @@
 
 namespace qcar {
 
-// Called after each recorded row with the number of rows so far.
-using RowObserver = std::function<void(const StepRecord& row, std::int64_t rows)>;
-
-// The lockstep loop over any transport, each row recorded (and counted in
-// `progress`, and shown to `on_row`, when given). An exception from the
-// transport ends the run as incomplete; it is not rethrown. The stability
+// The lockstep loop over any transport, watched in this order by the
+// effective delay, the check for a terminating signal, `recorder`,
+// `progress` (if given) and `observers`. An exception from the transport or
+// an observer ends the run as incomplete; it is not rethrown. The stability
 // analysis is the caller's, after its transport is done: participants must
 // not wait for it (they gave up after 25 s on a long one).
 RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
-                       Progress* progress = nullptr, const RowObserver& on_row = {});
+                       Progress* progress = nullptr, const std::vector<LockstepObserver*>& observers = {});
 
 RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir);
 

@@ -106,7 +106,6 @@ StabilityReport analyse_stability(const Scenario& s) {
 DelayMarginReport discrete_delay_margin(const Scenario& s, std::int64_t max_steps) {
   DelayMarginReport r;
   r.scenario_delay_steps = s.actuator.delay_ns / s.run.step_ns;
-  r.scanned_up_to_steps = max_steps;
   Scenario varied = s;
   varied.actuator.cells = 0;
   for (std::int64_t d = 0; d <= max_steps; ++d) {

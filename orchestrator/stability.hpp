@@ -40,7 +40,6 @@ struct DelayInterval {
 
 struct DelayMarginReport {
   std::int64_t scenario_delay_steps = 0;
-  std::int64_t scanned_up_to_steps = 0;
   std::vector<DelayInterval> stable_intervals;  // actuator delays (whole steps) with a stable loop
   // The stable interval containing the scenario's actuator delay, if any.
   std::optional<DelayInterval> around_scenario;

@@ -29,6 +29,10 @@ class QuarterCarPlant {
   void advance(const ForceSample& applied);
 
   std::int64_t step() const { return step_; }  // the state is X(t_step)
+  // Its lead: X_k depends on the applied forces up to u_{k-1} only (no
+  // direct feedthrough), so 1. The loop's cycle plant -> controller ->
+  // actuator -> plant thus spans 1 + 0 + the actuator's lead steps.
+  std::int64_t lead_steps() const { return 1; }
   const Vector4& state() const { return x_; }
   const QuarterCarModel& model() const { return model_; }
   // CVODE's work so far; all zero for the exact integrator.

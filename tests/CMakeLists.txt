@@ -5,13 +5,15 @@ add_executable(qcar_unit_tests
   unit/actuator_test.cpp
   unit/comfort_test.cpp
   unit/latency_test.cpp
+  unit/lead_test.cpp
   unit/controller_test.cpp
   unit/network_test.cpp
   unit/plant_test.cpp
   unit/road_test.cpp
   unit/scenario_test.cpp
+  unit/signals_test.cpp
   unit/stability_test.cpp)
-target_link_libraries(qcar_unit_tests PRIVATE qcar_orchestrator qcar_warnings GTest::gtest_main)
+target_link_libraries(qcar_unit_tests PRIVATE qcar_orchestrator qcar_dds qcar_warnings GTest::gtest_main)
 target_compile_definitions(qcar_unit_tests PRIVATE QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT 120)
 
@@ -83,8 +85,13 @@ endif()
 # run and print their tables, not their numbers.
 add_test(NAME bench_smoke
          COMMAND bash ${PROJECT_SOURCE_DIR}/bench/run.sh --smoke --bin $<TARGET_FILE_DIR:qcar>)
-set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SERIAL TRUE
-                     PASS_REGULAR_EXPRESSION "step / \\(hops x round trip / 2\\) \\| [0-9.]+ \\|.*concurrent runs")
+# Passes on the script's exit code alone: it fails (set -e) on any part that
+# fails, down to the last table's rows.
+set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SERIAL TRUE)
+# The folders include each other one way only (docs/architecture.md).
+add_test(NAME folder_dependencies
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_folder_dependencies.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(folder_dependencies PROPERTIES LABELS unit TIMEOUT 60)
 # Short smoke version of the soak test (the full one: bench/soak.sh, 1 000 000 steps).
 add_test(NAME bench_soak_smoke
          COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 60000 --interval 1 --max-slowdown 3

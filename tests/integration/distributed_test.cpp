@@ -295,7 +295,8 @@ TEST_P(DistributedKill, IsNamedWithTheStepWithinTwoSecondsAndTheRestIsKept) {
                                    "run.record_every=10", "--out", out};
   if (k.attach) args.push_back("--attach");
   orchestrator.spawn("qcar", kBin + "/qcar", args, out + "_qcar.log");
-  // A random moment once the loop runs (the run reports a step on stdout).
+  // A random moment 0.8-2.0 s after the start: the discovery takes well
+  // under 0.8 s here, and the 600 s run is still going at 2 s.
   std::random_device device;
   const int after_ms = 800 + static_cast<int>(device() % 1200);
   std::this_thread::sleep_for(std::chrono::milliseconds(after_ms));

@@ -17,7 +17,9 @@
 #include <string>
 #include <type_traits>
 
-#include "dds/dds_support.hpp"
+#include "dds/config.hpp"
+#include "dds/entities.hpp"
+#include "dds/roles.hpp"
 #include "qcar.h"
 
 using namespace qcar::dds;

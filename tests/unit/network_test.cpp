@@ -5,7 +5,7 @@
 
 #include "orchestrator/in_process_transport.hpp"
 #include "orchestrator/lockstep.hpp"
-#include "orchestrator/network_link.hpp"
+#include "common/network_link.hpp"
 #include "test_support.hpp"
 
 namespace qcar {

@@ -1,4 +1,4 @@
-#include "orchestrator/network_link.hpp"
+#include "common/network_link.hpp"
 
 #include <algorithm>
 #include <cmath>

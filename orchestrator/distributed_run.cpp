@@ -1,4 +1,4 @@
-#include "dds/distributed_run.hpp"
+#include "orchestrator/distributed_run.hpp"
 
 #include <unistd.h>
 
@@ -7,6 +7,7 @@
 #include <memory>
 #include <random>
 
+#include "dds/process.hpp"
 #include "dds/signals.hpp"
 #include "orchestrator/child_processes.hpp"
 #include "orchestrator/simulate.hpp"
@@ -66,6 +67,29 @@ void start_participants(ChildProcesses& children, const RunRequest& request, boo
   }
 }
 
+// qcar watch's view (topic qcar_progress): the progress about five times a
+// second; the run's end is published by run_distributed.
+class WatchProgress final : public LockstepObserver {
+ public:
+  WatchProgress(DdsTransport& transport, const RunRecorder& recorder) : transport_(transport), recorder_(recorder) {}
+  void on_row(const StepRecord& row, std::int64_t rows) override {
+    last_row_ = row;
+    if (rows % 64 != 1) return;  // the clock is read every 64 rows
+    const std::int64_t now = wall_clock_ns();
+    if (now - last_published_ns_ < kPeriodNs) return;
+    last_published_ns_ = now;
+    transport_.publish_progress(qcar_PROGRESS_RUNNING, rows, &row, recorder_.metrics(), "");
+  }
+  const StepRecord& last_row() const { return last_row_; }
+
+ private:
+  static constexpr std::int64_t kPeriodNs = 200'000'000;
+  DdsTransport& transport_;
+  const RunRecorder& recorder_;
+  std::int64_t last_published_ns_ = 0;
+  StepRecord last_row_;
+};
+
 }  // namespace
 
 DistributedResult run_distributed(const Scenario& scenario, RunRequest request) {
@@ -100,20 +124,9 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     // execute_run records its own failures; only the shutdown can still throw.
     Progress progress(scenario.run.steps() + 1, "steps", Progress::for_stderr(request.progress_interval_s),
                       request.progress_interval_s);
-    // qcar watch: the progress about five times a second, and the end.
-    constexpr std::int64_t kProgressPeriodNs = 200'000'000;
-    std::int64_t last_progress_ns = 0;
-    StepRecord last_row;
-    const auto on_row = [&](const StepRecord& row, std::int64_t rows) {
-      last_row = row;
-      if (rows % 64 != 1) return;  // the clock is read every 64 rows
-      const std::int64_t now = wall_clock_ns();
-      if (now - last_progress_ns < kProgressPeriodNs) return;
-      last_progress_ns = now;
-      transport.publish_progress(qcar_PROGRESS_RUNNING, rows, &row, recorder.metrics(), "");
-    };
+    WatchProgress watch_progress(transport, recorder);
     transport.publish_progress(qcar_PROGRESS_RUNNING, 0, nullptr, recorder.metrics(), "");
-    result.summary = execute_run(scenario, transport, recorder, &progress, on_row);
+    result.summary = execute_run(scenario, transport, recorder, &progress, {&watch_progress});
     if (result.summary.complete) {
       try {
         transport.finish();
@@ -125,7 +138,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     result.summary.stability = analyse_stability(scenario);  // the participants have left
     const std::int64_t rows = result.summary.outcome.rows;
     transport.publish_progress(result.summary.complete ? qcar_PROGRESS_COMPLETE : qcar_PROGRESS_FAILED, rows,
-                               rows > 0 ? &last_row : nullptr, result.summary.metrics, result.summary.error);
+                               rows > 0 ? &watch_progress.last_row() : nullptr, result.summary.metrics, result.summary.error);
   }
   result.signal = terminating_signal();
   result.summary.signal = result.signal;

@@ -8,12 +8,12 @@
 #include <cstdio>
 #include <string>
 
+#include "dds/node_options.hpp"
+
 namespace qcar::dds {
 
-struct WatchRequest {
+struct WatchRequest : DdsOptions {  // the domain and configuration; no security, no lease of its own
   std::string run_name = "qcar";
-  int domain = 0;
-  std::string dds_config;  // empty: $QCAR_DDS_CONFIG or the loopback default
   double timeout_s = 30;   // for the run to appear, and between two progress samples
   double interval_s = 1;   // without a terminal: a line this often
 };

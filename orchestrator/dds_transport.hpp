@@ -21,29 +21,21 @@
 #include <string>
 #include <vector>
 
+#include "common/errors.hpp"
 #include "common/scenario.hpp"
-#include "common/termination.hpp"
-#include "dds/dds_support.hpp"
+#include "dds/entities.hpp"
+#include "dds/node_options.hpp"
+#include "qcar.h"
 #include "orchestrator/lockstep.hpp"
 #include "orchestrator/recorder.hpp"
 
 namespace qcar::dds {
 
-class RunAborted : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-using RunInterrupted = qcar::Interrupted;
-
-struct DistributedOptions {
+// The DDS options every process of the run shares, and the orchestrator's own.
+struct DistributedOptions : DdsOptions {
   std::string run_name;
-  int domain = 0;
-  std::string dds_config;  // empty: $QCAR_DDS_CONFIG or the loopback default
   double discovery_timeout_s = 10;
   double step_timeout_s = 10;
-  std::string security_dir;  // --secure: DDS Security with this PKI; empty: off
-  double lease_s = 0;        // --lease: participant lease; 0: the configuration's (1 s compiled in)
 };
 
 class DdsTransport final : public LockstepTransport {
@@ -58,8 +50,10 @@ class DdsTransport final : public LockstepTransport {
   void await_participants();
 
   SensorSample plant_sample(std::int64_t step) override;
-  ForceSample controller_command(const SensorSample& delivered, std::int64_t source_step) override;
-  ForceSample actuator_apply(const ForceSample& delivered, std::int64_t source_step) override;
+  // The participants hold their own copies of every input sample; their
+  // grants name which one (the schedule), so no sample is sent here.
+  ForceSample controller_command(const StepSchedule& step) override;
+  ForceSample actuator_apply(const StepSchedule& step) override;
   void plant_advance(const ForceSample& applied) override;
   // Lockstep: grants the step's actions at once, ahead of it.
   void schedule(const StepSchedule& schedule) override;

@@ -1,4 +1,4 @@
-#include "dds/watch.hpp"
+#include "orchestrator/watch.hpp"
 
 #include <unistd.h>
 
@@ -7,7 +7,11 @@
 #include <string>
 
 #include "common/scenario.hpp"
-#include "dds/dds_support.hpp"
+#include "dds/config.hpp"
+#include "dds/entities.hpp"
+#include "dds/process.hpp"
+#include "dds/roles.hpp"
+#include "qcar.h"
 #include "dds/signals.hpp"
 
 namespace qcar::dds {

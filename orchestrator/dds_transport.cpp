@@ -1,10 +1,13 @@
-#include "dds/dds_transport.hpp"
+#include "orchestrator/dds_transport.hpp"
 
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <random>
 
+#include "dds/config.hpp"
+#include "dds/process.hpp"
+#include "dds/roles.hpp"
 #include "dds/signals.hpp"
 #include "dds/wire.hpp"
 
@@ -45,7 +48,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       participant_(options.domain,
                    with_write_batching(secured_config(with_lease(select_config(options.dds_config), options.lease_s),
                                                       options.security_dir,
-                                  identity_of(qcar_ROLE_ORCHESTRATOR))),
+                                  role_info(qcar_ROLE_ORCHESTRATOR).identity)),
                    partition_for(options.run_name)),
       waiter_(participant_),
       guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
@@ -55,30 +58,24 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   // Sees our own configuration too, and any other orchestrator's under our
   // run name. Optional like the progress writer: a secure run whose PKI
   // predates it goes on without the check (its permissions keep strangers out).
-  try {
-    config_reader_ = participant_.reader(config_topic, run_config_qos().get());
-  } catch (const DdsError& e) {
-    config_reader_ = -1;
+  config_reader_ = participant_.optional_reader(config_topic, run_config_qos().get(), [](const char* why) {
     std::fprintf(stderr,
                  "qcar: warning: cannot read qcar_run_config (%s), so another orchestrator under this run name "
                  "goes unnoticed; in secure mode, run deploy/security/make-pki.sh DIR again\n",
-                 e.what());
-  }
+                 why);
+  });
   for (std::int32_t role : roles_)
     grant_writers_[role] =
-        participant_.writer(participant_.topic(&qcar_StepGrant_desc, step_grant_topic(role)), lockstep.get());
+        participant_.writer(participant_.topic(&qcar_StepGrant_desc, role_info(role).grant_topic), lockstep.get());
   // Only for watchers: a run goes on without it, e.g. in secure mode with a
   // PKI whose permissions predate the topic.
-  try {
-    progress_writer_ =
-        participant_.writer(participant_.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get());
-  } catch (const DdsError& e) {
-    progress_writer_ = -1;
-    std::fprintf(stderr,
-                 "qcar: warning: cannot publish qcar_progress (%s), so qcar watch will not see this run; in secure "
-                 "mode, run deploy/security/make-pki.sh DIR again to add it to the permissions\n",
-                 e.what());
-  }
+  progress_writer_ = participant_.optional_writer(
+      participant_.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get(), [](const char* why) {
+        std::fprintf(stderr,
+                     "qcar: warning: cannot publish qcar_progress (%s), so qcar watch will not see this run; in "
+                     "secure mode, run deploy/security/make-pki.sh DIR again to add it to the permissions\n",
+                     why);
+      });
   status_reader_ =
       participant_.reader(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
   sensor_reader_ = participant_.reader(participant_.topic(&qcar_SensorSample_desc, kSensorTopic), lockstep.get());
@@ -221,7 +218,7 @@ void DdsTransport::poll() {
     // A relay has no writer the orchestrator reads: its grant reader tells it is gone.
     const bool relay = role == qcar_ROLE_SENSOR_LINK || role == qcar_ROLE_COMMAND_LINK;
     if (publication_matched(writer) < 1 && relay && running_ && !finishing_)  // also resets the status trigger
-      throw RunAborted(std::string("lost the ") + role_name(role) + " relay (" + role_program(role) +
+      throw RunAborted(std::string("lost the ") + role_name(role) + " relay (" + role_info(role).program +
                        ") at step " + std::to_string(current_step_) + ": the process died or left");
   }
   const std::pair<dds_entity_t, std::int32_t> producers[] = {
@@ -274,7 +271,7 @@ bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& re
     return false;
   const std::string bad = first_non_finite(s);
   if (!bad.empty())
-    throw RunAborted(std::string("a sample on the ") + role_name(producer) + "'s output topic for step " +
+    throw ProtocolError(std::string("a sample on the ") + role_name(producer) + "'s output topic for step " +
                      std::to_string(s.sample_step) + " has a non-finite value: " + bad);
   return true;
 }
@@ -301,14 +298,14 @@ void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t de
     waiter_.wait(until - now);
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
-    if (terminating_signal() != 0) throw RunInterrupted(terminating_signal());
+    if (terminating_signal() != 0) throw Interrupted(terminating_signal());
     // The guard is set when a child process exits; the periodic check
     // covers one that exited before the launcher was watching.
     if (on_wake_ && (triggered || dds_time() >= next_wake_check_)) {
       next_wake_check_ = dds_time() + DDS_MSECS(100);
       try {
         on_wake_();
-      } catch (const std::runtime_error& e) {
+      } catch (const Error& e) {
         throw RunAborted("at step " + std::to_string(current_step_) + ": " + e.what());
       }
     }
@@ -321,7 +318,7 @@ void DdsTransport::await_participants() {
     for (std::int32_t role : roles_) {
       const auto it = statuses_.find(role);
       if (it != statuses_.end() && it->second.state == qcar_STATE_READY) continue;
-      names += std::string(names.empty() ? "" : ", ") + role_program(role) +
+      names += std::string(names.empty() ? "" : ", ") + role_info(role).program +
                (it == statuses_.end() ? " (never seen)" : " (joined, waiting for its peers)");
     }
     return names;
@@ -438,16 +435,13 @@ SensorSample DdsTransport::plant_sample(std::int64_t step) {
   return await_output(sensors_, "the plant's sensor sample");
 }
 
-// The controller and the actuator hold their own copies of every input
-// sample; the grant names which one (the delivery schedule), so `delivered`
-// is not sent.
-ForceSample DdsTransport::controller_command(const SensorSample&, std::int64_t source_step) {
-  if (scenario_.run.realtime) release(1, qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, source_step);
+ForceSample DdsTransport::controller_command(const StepSchedule& step) {
+  if (scenario_.run.realtime) release(1, qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, step.sensor_source);
   return await_output(commands_, "the controller's command");
 }
 
-ForceSample DdsTransport::actuator_apply(const ForceSample&, std::int64_t source_step) {
-  if (scenario_.run.realtime) release(2, qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, source_step);
+ForceSample DdsTransport::actuator_apply(const StepSchedule& step) {
+  if (scenario_.run.realtime) release(2, qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, step.command_source);
   ForceSample applied = await_output(applied_, "the actuator's applied force");
   last_row_ns_ = wall_clock_ns();  // the row is complete
   return applied;

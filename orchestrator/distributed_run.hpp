@@ -8,7 +8,7 @@
 #include <string>
 
 #include "common/scenario.hpp"
-#include "dds/dds_transport.hpp"
+#include "orchestrator/dds_transport.hpp"
 #include "orchestrator/recorder.hpp"
 
 namespace qcar::dds {

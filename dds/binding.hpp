@@ -1,0 +1,83 @@
+// What a role declares to be served over DDS by the generic node
+// (dds/component_node.hpp), in the manner of Drake's port declarations: the
+// wire type and topic of its input and of its output, whose samples it
+// hears and who must hear it, its lead, and its step. A component's own
+// folder holds its binding next to its main (plant/plant_node.cpp, ...).
+//
+// A binding either acts on step grants (a component: each grant names the
+// input it consumes, and the step may produce an output) or forwards every
+// input sample on the wall clock (a relay, qcar-link).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "common/network_link.hpp"
+#include "common/scenario.hpp"
+#include "qcar.h"
+
+namespace qcar::dds {
+
+// Where a role's input comes from, once the run configuration is known.
+struct InputPort {
+  const char* topic = "";
+  std::int32_t producer = 0;  // the role whose writer alone is heard (docs/protocol.md, "Identity")
+  // The network link it arrives over: how long samples stay usable, whether
+  // a missing one is held, and in real-time pacing the wall-clock delay the
+  // receiver applies. nullptr: ideal, kept one step.
+  const NetworkLinkConfig* link = nullptr;
+};
+
+// Where its output goes.
+struct OutputPort {
+  std::int32_t consumer = 0;         // whose reader must have matched before the first write
+  bool read_by_orchestrator = true;  // the orchestrator records it
+};
+
+// An input sample as a grant delivers it.
+template <typename Wire>
+struct Delivered {
+  Wire sample{};                 // zeros for none (the equilibrium)
+  std::int64_t step = -1;        // the step stamp taken; -1: none
+  std::int64_t latency_ns = -1;  // its send-to-receive wall time; -1: none
+};
+
+template <typename InputWire, typename OutputWire>
+class Binding {
+ public:
+  using Input = InputWire;
+  using Output = OutputWire;
+  virtual ~Binding() = default;
+
+  virtual std::int32_t role() const = 0;
+  // Known before the run configuration: the writer exists from the start.
+  virtual const char* output_topic() const = 0;
+  // Builds the component from the run configuration (InputError: this role
+  // cannot take part in such a run). The ports below may depend on it.
+  virtual void prepare(const Scenario& scenario) = 0;
+  virtual InputPort input() const = 0;
+  virtual OutputPort output() const = 0;
+  // How many steps past its last consumed input its output is already
+  // determined (the component's own lead_steps()). Declared for pipelining;
+  // the node does not use it yet.
+  virtual std::int64_t lead_steps() const { return 0; }
+
+  // A component: whether it performs grant `action` (ACTION_END is always
+  // served), and whether that action consumes the input the grant names.
+  virtual bool performs(std::int32_t action) const = 0;
+  virtual bool consumes(std::int32_t action) const = 0;
+  // The step its next grant must be for; by default the one after the last.
+  virtual std::int64_t next_grant_step(std::int64_t last_grant_step) const { return last_grant_step + 1; }
+  // One step: the output to publish, if the action has one. The node adds
+  // run_id, seq_no and send_time_ns.
+  virtual std::optional<OutputWire> act(const qcar_StepGrant& grant, const Delivered<InputWire>& input) = 0;
+
+  // A relay: forwards instead of acting on grants.
+  virtual bool forwards() const { return false; }
+  // The wall-clock delay (ns) after which a received sample is republished
+  // unchanged; nullopt: it is lost.
+  virtual std::optional<std::int64_t> forward_delay_ns(const InputWire&) { return std::nullopt; }
+};
+
+}  // namespace qcar::dds

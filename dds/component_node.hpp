@@ -1,0 +1,482 @@
+// The one DDS node that serves every role's binding (dds/binding.hpp): the
+// life cycle (dds/member.hpp), the grant queue, the input buffers by step,
+// the listeners, parked writes, the untrusted-sample checks and the
+// teardown. It knows no role: what differs between roles is the binding's.
+//
+// A component acts on step grants, each on the input sample the grant names
+// (the delivery schedule), until ACTION_END. A relay republishes each input
+// sample after the wall-clock delay its binding draws. Either exits by
+// itself with an error when the orchestrator disappears (its grant writer
+// unmatches) or nothing arrives within --grant-timeout.
+#pragma once
+
+#include <algorithm>
+#include <cstdio>
+#include <deque>
+#include <exception>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/errors.hpp"
+#include "common/samples.hpp"
+#include "dds/binding.hpp"
+#include "dds/member.hpp"
+#include "dds/wire.hpp"
+
+namespace qcar::dds {
+
+template <typename InputWire, typename OutputWire>
+class ComponentNode final : public Member {
+ public:
+  using Served = Binding<InputWire, OutputWire>;
+
+  ComponentNode(std::unique_ptr<Served> binding, const NodeOptions& options)
+      : Member(binding->role(), options), binding_(std::move(binding)) {
+    const dds_entity_t output = participant_.topic(WireType<OutputWire>::descriptor(), binding_->output_topic());
+    const Qos qos = lockstep_qos();
+    // A component's write never blocks: it happens in the receive thread
+    // (see serve()), which must stay free to take the acknowledgements a
+    // blocked writer waits for. A write the history cannot take yet is
+    // parked instead. A relay writes from its own thread.
+    if (!binding_->forwards()) dds_qset_reliability(qos.get(), DDS_RELIABILITY_RELIABLE, 0);
+    output_writer_ = participant_.writer(output, qos.get());
+    watch_writer(output_writer_);
+  }
+
+  ~ComponentNode() override {
+    if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
+  }
+
+  std::string exit_message() const override {
+    if (binding_->forwards())
+      return "relayed " + std::to_string(relayed_) + " samples, dropped " + std::to_string(dropped_) +
+             (pending_.empty() ? "" : ", " + std::to_string(pending_.size()) + " still in flight at the end");
+    if (parked_writes_ == 0) return "";
+    return "held back " + std::to_string(parked_writes_) +
+           " output(s) until their readers had acknowledged enough (the writer's history was full)";
+  }
+
+ private:
+  // The input reader is created only now: with qcar-link relays the
+  // controller and the actuator read what the relay republishes.
+  void prepare() override {
+    binding_->prepare(*scenario_);
+    input_ = binding_->input();
+    output_port_ = binding_->output();
+    input_reader_ = participant_.reader(participant_.topic(WireType<InputWire>::descriptor(), input_.topic),
+                                        lockstep_qos().get());
+    waiter_.attach_data(input_reader_);
+    watch_reader(input_reader_);
+    ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
+    if (input_.link != nullptr) {
+      const NetworkLinkConfig& link = *input_.link;
+      const TimeNs step_ns = scenario_->run.step_ns;
+      retention_steps_ = link.max_delay_ns / step_ns + 1;
+      hold_on_missing_ = link.hold_on_missing;
+      if (scenario_->run.realtime && !scenario_->run.link_processes && !binding_->forwards()) {
+        wall_link_.emplace(link, step_ns);
+        wall_link_delay_ns_ = link.delay_ns;
+        wall_link_max_delay_ns_ = link.max_delay_ns;
+      }
+    }
+  }
+
+  // Writers write only once the readers of the protocol's participants have
+  // matched them, by identity: our output reaches the consumer (and the
+  // orchestrator, which records it), our status reaches the orchestrator,
+  // and our input reader knows the producer's writer (a volatile reader
+  // drops what a writer sent before the reader matched it). Any number of
+  // other readers (an observer, a stranger) neither counts nor is needed
+  // (docs/protocol.md, "Identity").
+  bool matched() {
+    const int32_t output_readers = output_port_.read_by_orchestrator ? 2 : 1;
+    if (!knows_identities())  // an old secure PKI: permissions decide who may match
+      return publication_matched(output_writer_) >= output_readers && publication_matched(status_writer_) >= 1 &&
+             subscription_matched(input_reader_) >= 1;
+    std::vector<std::string> readers = {peer(output_port_.consumer)};
+    if (output_port_.read_by_orchestrator) readers.push_back(orchestrator_key_);
+    return reaches(output_writer_, readers) && reaches(status_writer_, {orchestrator_key_}) &&
+           hears(input_reader_, peer(input_.producer));
+  }
+
+  void await_matches() override {
+    const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
+    while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
+  }
+
+  void serve() override {
+    if (binding_->forwards())
+      forward();
+    else
+      act_on_grants();
+  }
+
+  // ---- A component ------------------------------------------------------
+
+  // The steps are taken in Cyclone's receive thread, in the data-available
+  // listeners of the grant and input readers: each hop of a step then costs
+  // one thread hand-off fewer. This thread only watches signals, the
+  // orchestrator leaving and the grant timeout, finishes what the listeners
+  // cannot do there (re-checking matches, a write that has to wait), and
+  // reports what they ended with.
+  void act_on_grants() {
+    waiter_.detach_data(grant_reader_);
+    waiter_.detach_data(input_reader_);
+    {
+      const std::lock_guard<std::mutex> lock(state_mutex_);
+      last_activity_ = dds_time();
+    }
+    const ListenerScope listening(this, {grant_reader_, input_reader_});
+    on_data_available(0, this);  // what arrived before the listeners
+    for (;;) {
+      dds_time_t deadline = 0;
+      bool recheck = false, parked = false, unparked = false;
+      int64_t last = -1;
+      {
+        const std::lock_guard<std::mutex> lock(state_mutex_);
+        if (failure_) std::rethrow_exception(failure_);
+        if (ended_) return;
+        deadline = last_activity_ + grant_timeout();
+        recheck = recheck_matches_;
+        last = last_step_;
+        if (parked_output_) {
+          const dds_return_t rc = parked_output_();
+          if (rc != DDS_RETCODE_TIMEOUT) check(rc, "dds_write");
+          if (rc == DDS_RETCODE_OK) parked_output_ = nullptr;
+          parked = parked_output_ != nullptr;
+          unparked = !parked;
+          if (unparked) last_activity_ = dds_time();
+        }
+      }
+      if (unparked) {  // carry on with the grants that waited behind it
+        on_data_available(0, this);
+        continue;
+      }
+      if (parked) {  // the readers have not acknowledged enough yet: retry shortly
+        if (dds_time() >= deadline) {
+          char what[160];
+          std::snprintf(what, sizeof what,
+                        "could not publish the output of step %lld for %.3g s: its readers do not acknowledge",
+                        static_cast<long long>(last), options_.grant_timeout_s);
+          throw RunAborted(what);
+        }
+        wake_by(std::min<dds_time_t>(deadline, dds_time() + DDS_MSECS(1)));
+        continue;
+      }
+      if (recheck) {
+        await_matches();  // here, not in the listener: matching needs the receive thread
+        {
+          const std::lock_guard<std::mutex> lock(state_mutex_);
+          recheck_matches_ = false;
+          matches_rechecked_ = true;
+        }
+        on_data_available(0, this);
+        continue;
+      }
+      if (dds_time() >= deadline) {
+        char what[96];
+        std::snprintf(what, sizeof what, "after %.3g s without a step grant (last step %lld)",
+                      options_.grant_timeout_s, static_cast<long long>(last));
+        throw RunAborted(what);
+      }
+      wake_by(deadline);
+    }
+  }
+
+  dds_duration_t grant_timeout() const { return static_cast<dds_duration_t>(options_.grant_timeout_s * 1e9); }
+
+  // Sets, and on leaving removes, the data-available listener of readers;
+  // removing one waits for a callback in progress.
+  class ListenerScope {
+   public:
+    ListenerScope(ComponentNode* node, std::vector<dds_entity_t> readers) : readers_(std::move(readers)) {
+      dds_listener_t* listener = dds_create_listener(node);
+      dds_lset_data_available(listener, &ComponentNode::on_data_available);
+      for (dds_entity_t r : readers_) check(dds_set_listener(r, listener), "dds_set_listener");
+      dds_delete_listener(listener);
+    }
+    ~ListenerScope() {
+      for (dds_entity_t r : readers_) dds_set_listener(r, nullptr);
+    }
+    ListenerScope(const ListenerScope&) = delete;
+    ListenerScope& operator=(const ListenerScope&) = delete;
+
+   private:
+    std::vector<dds_entity_t> readers_;
+  };
+
+  static void on_data_available(dds_entity_t, void* arg) {
+    ComponentNode& node = *static_cast<ComponentNode*>(arg);
+    const std::lock_guard<std::mutex> lock(node.state_mutex_);
+    if (node.failure_ || node.ended_) return;
+    try {
+      node.act_while_ready();
+    } catch (...) {
+      node.failure_ = std::current_exception();
+    }
+    if (node.failure_ || node.ended_) dds_set_guardcondition(node.guard_, true);
+  }
+
+  // Takes what has arrived and acts on every grant whose input is there, in
+  // order. Called with state_mutex_ held.
+  void act_while_ready() {
+    if (parked_output_) return;  // act_on_grants() writes it first: outputs keep their order
+    take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+      if (g.run_id == run_id_ && g.role == role_) grants_.push_back(g);
+    });
+    drain_inputs();
+    while (!grants_.empty() && input_ready(grants_.front())) {
+      const qcar_StepGrant grant = grants_.front();
+      grants_.pop_front();
+      stop_announcing();  // a grant: the orchestrator has seen us READY
+      last_activity_ = dds_time();
+      if (grant.action == qcar_ACTION_END) {
+        ended_ = true;
+        return;
+      }
+      // The first write checks the matches again: a stale reader (another
+      // run's process in the partition) may have counted at READY and left.
+      if (!matches_rechecked_ && !matched()) {
+        grants_.push_front(grant);
+        recheck_matches_ = true;
+        dds_set_guardcondition(guard_, true);
+        return;
+      }
+      matches_rechecked_ = true;
+      act(grant);
+      if (parked_output_) {
+        dds_set_guardcondition(guard_, true);
+        return;
+      }
+    }
+  }
+
+  // When a received sample counts as arrived. In real-time pacing the
+  // link's model (network.<link>.*) is applied here on the wall clock:
+  // nullopt for a lost sample.
+  std::optional<int64_t> arrival(int64_t now) {
+    if (!wall_link_) return now;
+    const LinkDraw d = wall_link_->draw();
+    const double delay_s = to_seconds(wall_link_delay_ns_) + d.extra_delay_s;
+    if (d.lost || delay_s > to_seconds(wall_link_max_delay_ns_)) return std::nullopt;
+    return now + static_cast<int64_t>(delay_s * scenario_->run.realtime_scale * 1e9);
+  }
+
+  void drain_inputs() {
+    const int64_t now = wall_clock_ns();
+    // In lockstep over ideal links each role waits for the one before it, so
+    // an input is at most one step ahead of us. A delayed or lossy link lets
+    // the others run on held samples, up to run.lookahead + 1 steps ahead of
+    // the orchestrator, which is at most one step ahead of us. In real time
+    // the producer does not wait for us. (docs/protocol.md)
+    const int64_t oldest = last_step_ + 1 - retention_steps_;
+    const int64_t newest = scenario_->run.realtime ? scenario_->run.steps()
+                           : ideal_links_          ? last_step_ + 1
+                                                   : last_step_ + 2 + scenario_->run.lookahead_steps;
+    take_all<InputWire>(input_reader_, [&](const InputWire& s, const dds_sample_info_t& info) {
+      // Only the producer's writer is heard (docs/protocol.md, "Identity"):
+      // a stranger's well-formed sample within the window would be used.
+      if (s.run_id == run_id_ && !from_producer(info.publication_handle)) return void(++rejected_.unexpected);
+      // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
+      if (!rejected_.admit(s.run_id == run_id_, inputs_.count(s.sample_step) > 0 || s.sample_step == held_step_,
+                           s.sample_step, oldest, newest))
+        return;
+      require_finite(s, "a received sample");
+      if (const auto at = arrival(now)) inputs_[s.sample_step] = {s, now - s.send_time_ns, *at};
+    });
+  }
+
+  // Whether a writer belongs to our producer's participant; kept per writer.
+  bool from_producer(dds_instance_handle_t writer) {
+    const auto known = input_writers_.find(writer);
+    if (known != input_writers_.end()) return known->second;
+    if (!knows_identities()) return true;  // as matched(): permissions decide who writes
+    const std::string key = writer_participant(input_reader_, writer);
+    const bool ok = !key.empty() && key == peer(input_.producer);
+    if (!key.empty()) input_writers_[writer] = ok;  // not cached when the writer is already gone
+    return ok;
+  }
+
+  bool input_ready(const qcar_StepGrant& g) const {
+    if (!binding_->consumes(g.action) || g.input_step < 0 || g.input_step == held_step_) return true;
+    return inputs_.count(g.input_step) > 0;
+  }
+
+  // The sample a grant names: -1 is zero (the equilibrium); kNewestArrived
+  // (real time) is the newest that has arrived by now; a sample held from
+  // an earlier step is kept even after it left the buffer.
+  Delivered<InputWire> consume(int64_t grant_step, int64_t input_step) {
+    // Samples older than the link's longest delay can no longer be delivered fresh.
+    inputs_.erase(inputs_.begin(), inputs_.lower_bound(grant_step - retention_steps_));
+    if (input_step == kNewestArrived) {
+      const int64_t now = wall_clock_ns();
+      auto newest = inputs_.end();
+      for (auto it = inputs_.begin(); it != inputs_.end() && it->first <= grant_step; ++it)
+        if (it->second.available_ns <= now) newest = it;
+      if (newest != inputs_.end() && newest->first > held_step_) {
+        held_ = newest->second;
+        held_step_ = newest->first;
+      } else if (!hold_on_missing_ || held_step_ < 0) {
+        return {};
+      }
+      return {held_.sample, held_step_, held_.latency_ns};
+    }
+    if (input_step < 0) return {};
+    if (input_step != held_step_) {
+      const auto it = inputs_.find(input_step);
+      if (it == inputs_.end())
+        throw ProtocolError("grant for step " + std::to_string(grant_step) + " names input step " +
+                            std::to_string(input_step) + ", which was never received");
+      held_ = it->second;
+      held_step_ = input_step;
+    }
+    return {held_.sample, input_step, held_.latency_ns};
+  }
+
+  // Grants come from the network: a wrong one is an error to report, not a
+  // broken invariant of the component.
+  void check_grant(const qcar_StepGrant& g) const {
+    if (!binding_->performs(g.action))
+      throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " +
+                          role_name(role_) + " does not perform");
+    const int64_t expected = binding_->next_grant_step(last_step_);
+    if (g.grant_step != expected)
+      throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " +
+                          std::to_string(g.action) + ") out of order: expected step " + std::to_string(expected));
+  }
+
+  void act(const qcar_StepGrant& g) {
+    check_grant(g);
+    last_step_ = g.grant_step;
+    const Delivered<InputWire> in = binding_->consumes(g.action) ? consume(g.grant_step, g.input_step)
+                                                                 : Delivered<InputWire>{};
+    if (std::optional<OutputWire> out = binding_->act(g, in)) publish(*out);
+  }
+
+  void publish(OutputWire& out) {
+    out.run_id = run_id_;
+    require_finite(out, "its output");
+    out.seq_no = ++output_seq_;
+    out.send_time_ns = wall_clock_ns();
+    const dds_return_t rc = dds_write(output_writer_, &out);
+    if (rc == DDS_RETCODE_TIMEOUT) {
+      parked_output_ = [this, out] { return dds_write(output_writer_, &out); };
+      ++parked_writes_;
+    } else
+      check(rc, "dds_write");
+  }
+
+  // A sample with a non-finite value ends the run with an error naming it.
+  template <typename Wire>
+  static void require_finite(const Wire& sample, const char* what) {
+    const std::string bad = first_non_finite(sample);
+    if (!bad.empty())
+      throw ProtocolError(std::string(what) + " for step " + std::to_string(sample.sample_step) +
+                          " has a non-finite value: " + bad);
+  }
+
+  // ---- A relay ----------------------------------------------------------
+
+  // Republishes each sample unchanged after its wall-clock delay:
+  // send_time_ns stays the producer's, so what the receiver measures is the
+  // whole path.
+  void forward() {
+    const auto idle_timeout = grant_timeout();
+    dds_time_t idle_deadline = dds_time() + idle_timeout;
+    for (;;) {
+      bool end = false;
+      take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+        if (g.run_id != run_id_ || g.role != role_) return;
+        if (g.action != qcar_ACTION_END)
+          throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " +
+                              role_name(role_) + " does not perform");
+        end = true;
+      });
+      if (end) return;
+      const int64_t now = wall_clock_ns();
+      take_all<InputWire>(input_reader_, [&](const InputWire& sample, const dds_sample_info_t&) {
+        if (sample.run_id != run_id_) return void(++rejected_.wrong_run);
+        stop_announcing();  // samples flow: the run has started
+        idle_deadline = dds_time() + idle_timeout;
+        last_step_ = sample.sample_step;
+        const std::optional<int64_t> delay_ns = binding_->forward_delay_ns(sample);
+        if (!delay_ns) return void(++dropped_);
+        pending_.emplace(now + *delay_ns, sample);
+      });
+      while (!pending_.empty() && pending_.begin()->first <= wall_clock_ns()) {
+        check(dds_write(output_writer_, &pending_.begin()->second), "dds_write");
+        pending_.erase(pending_.begin());
+        ++relayed_;
+      }
+      if (dds_time() >= idle_deadline) {
+        char what[96];
+        std::snprintf(what, sizeof what, "timed out after %.3g s without a sample or the end of the run",
+                      options_.grant_timeout_s);
+        throw RunAborted(what);
+      }
+      wake_by(pending_.empty() ? idle_deadline : std::min<dds_time_t>(idle_deadline, pending_.begin()->first));
+    }
+  }
+
+  struct Buffered {
+    InputWire sample{};
+    int64_t latency_ns = -1;  // send to receive, wall clock
+    int64_t available_ns = 0;  // when it counts as arrived: on receipt, or later by an injected wall-clock delay
+  };
+
+  std::unique_ptr<Served> binding_;
+  InputPort input_;
+  OutputPort output_port_;
+  dds_entity_t input_reader_ = 0, output_writer_ = 0;
+  std::deque<qcar_StepGrant> grants_;
+  // Shared by the listeners and act_on_grants(), under state_mutex_.
+  bool ended_ = false;
+  bool recheck_matches_ = false, matches_rechecked_ = false;
+  std::function<dds_return_t()> parked_output_;  // a write the writer's history could not take yet
+  int64_t parked_writes_ = 0;
+  std::exception_ptr failure_;
+  dds_time_t last_activity_ = 0;
+  std::map<int64_t, Buffered> inputs_;  // by step
+  Buffered held_{};
+  int64_t held_step_ = -1;
+  int64_t retention_steps_ = 1;
+  bool ideal_links_ = true;
+  bool hold_on_missing_ = true;
+  std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)
+  TimeNs wall_link_delay_ns_ = 0, wall_link_max_delay_ns_ = 0;
+  uint64_t output_seq_ = 0;
+  std::map<dds_instance_handle_t, bool> input_writers_;  // from_producer()'s answers
+  // A relay's samples in flight, by wall-clock release time (equal times keep arrival order).
+  std::multimap<int64_t, InputWire> pending_;
+  int64_t relayed_ = 0, dropped_ = 0;
+};
+
+// The process main of a role: serves `binding` with the options parsed.
+template <typename InputWire, typename OutputWire>
+int serve(const std::string& program, const NodeOptions& options,
+          std::function<std::unique_ptr<Binding<InputWire, OutputWire>>()> make_binding) {
+  return run_member(program, [&]() -> std::unique_ptr<Member> {
+    return std::make_unique<ComponentNode<InputWire, OutputWire>>(make_binding(), options);
+  });
+}
+
+// The main of a component's program: parses the shared participant
+// options (--help describes them) and serves the binding.
+template <typename InputWire, typename OutputWire>
+int participant_main(std::int32_t role, int argc, char** argv,
+                     std::function<std::unique_ptr<Binding<InputWire, OutputWire>>()> make_binding) {
+  const std::string program = role_info(role).program;
+  NodeOptions options;
+  CLI::App app{program + ": the " + role_name(role) + " participant of a qcar lockstep run over DDS"};
+  add_participant_options(app, options);
+  app.footer("Example:\n  " + program + " --run lab1     # then: qcar run SCENARIO --attach --run lab1 --out DIR");
+  if (const int code = parse_command_line(app, argc, argv); code >= 0) return code;
+  return serve(program, options, std::move(make_binding));
+}
+
+}  // namespace qcar::dds

@@ -1,0 +1,115 @@
+// The Cyclone DDS C API behind owning handles and bounded waits:
+//   - DdsError: a failing call, named, with dds_strretcode(-rc);
+//   - Participant: the one owning handle (dds_delete frees its children),
+//     in a partition, on a domain created with the given configuration;
+//   - Waiter: a waitset whose every wait has a deadline;
+//   - take_all(): drains a reader through a loan;
+//   - the matched counts, and GUIDs as the statuses carry them.
+#pragma once
+
+#include <dds/dds.h>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/errors.hpp"
+
+namespace qcar::dds {
+
+class DdsError : public Error {
+ public:
+  DdsError(const std::string& call, dds_return_t rc);
+};
+
+dds_return_t check(dds_return_t rc, const char* call);
+
+class Participant {
+ public:
+  Participant(dds_domainid_t domain, const std::string& config, const std::string& partition);
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  dds_entity_t handle() const { return participant_; }
+
+  dds_entity_t topic(const dds_topic_descriptor_t* type, const char* name);
+  dds_entity_t writer(dds_entity_t topic, const dds_qos_t* qos);
+  dds_entity_t reader(dds_entity_t topic, const dds_qos_t* qos);
+  // An entity a run can do without (in a secure run whose permissions
+  // predate its topic): the entity, or -1 once `refused` has been told why.
+  dds_entity_t optional_writer(dds_entity_t topic, const dds_qos_t* qos,
+                               const std::function<void(const char* why)>& refused);
+  dds_entity_t optional_reader(dds_entity_t topic, const dds_qos_t* qos,
+                               const std::function<void(const char* why)>& refused);
+
+ private:
+  // The domain this process created, shared by its participants and deleted
+  // with the last: left to Cyclone's exit handler, its teardown crashed now
+  // and then in the "gc" thread.
+  std::shared_ptr<dds_entity_t> domain_;
+  dds_entity_t participant_ = 0;
+  dds_entity_t publisher_ = 0;
+  dds_entity_t subscriber_ = 0;
+};
+
+// Waits on a waitset; every attached entity is named by a token.
+class Waiter {
+ public:
+  explicit Waiter(const Participant& participant);
+  ~Waiter();
+  Waiter(const Waiter&) = delete;
+  Waiter& operator=(const Waiter&) = delete;
+
+  void attach_data(dds_entity_t reader);                   // any sample state
+  void detach_data(dds_entity_t reader);                   // what attach_data(reader) attached
+  void attach_status(dds_entity_t entity, uint32_t mask);  // e.g. DDS_SUBSCRIPTION_MATCHED_STATUS
+  void attach_guard(dds_entity_t guard);
+  // Blocks until something triggers or the relative timeout passes; the
+  // callers check what they wait for themselves.
+  void wait(dds_duration_t timeout);
+
+ private:
+  dds_entity_t waitset_;
+  std::vector<dds_entity_t> conditions_;
+};
+
+// Takes every available sample of type T, calling f for each valid one.
+template <typename T, typename F>
+void take_all(dds_entity_t reader, F&& f) {
+  constexpr int kBatch = 64;
+  void* samples[kBatch];
+  dds_sample_info_t infos[kBatch];
+  for (;;) {
+    samples[0] = nullptr;  // loan
+    const dds_return_t n = dds_take(reader, samples, infos, kBatch, kBatch);
+    check(n, "dds_take");
+    // Returned even when f throws (a rejected sample ends the run).
+    struct Loan {
+      dds_entity_t reader;
+      void** samples;
+      dds_return_t n;
+      ~Loan() {
+        if (n > 0) dds_return_loan(reader, samples, n);
+      }
+    } loan{reader, samples, n};
+    for (dds_return_t i = 0; i < n; ++i)
+      if (infos[i].valid_data) f(*static_cast<const T*>(samples[i]), infos[i]);
+    if (n < kBatch) return;
+  }
+}
+
+int32_t publication_matched(dds_entity_t writer);
+int32_t subscription_matched(dds_entity_t reader);
+
+// A participant's 16-byte GUID as 32 hex digits, as ParticipantStatus.guid
+// and summary.json give it; a matched endpoint's participant_key compares
+// equal to its participant's status GUID.
+std::string hex_guid(const std::uint8_t* v);
+
+// Wall clock, ns since the epoch, as carried in send_time_ns.
+inline int64_t wall_clock_ns() { return dds_time(); }
+
+}  // namespace qcar::dds

@@ -1,0 +1,239 @@
+#include "dds/member.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <iterator>
+
+#include "common/errors.hpp"
+#include "dds/process.hpp"
+#include "dds/wire.hpp"
+
+namespace qcar::dds {
+
+Member::Member(std::int32_t role, const NodeOptions& options)
+    : role_(role),
+      options_(options),
+      participant_(options.dds.domain,
+                   secured_config(with_lease(select_config(options.dds.dds_config), options.dds.lease_s),
+                                  options.dds.security_dir, role_info(role).identity),
+                   partition_for(options.run_name)),
+      waiter_(participant_),
+      guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
+  config_reader_ =
+      participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  const dds_entity_t status_topic = participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic);
+  status_writer_ = participant_.writer(status_topic, status_qos().get());
+  // The other participants' statuses carry their GUIDs: matching is by
+  // identity, not by count (docs/protocol.md, "Identity").
+  // A secure run whose PKI predates identity matching: permissions keep
+  // strangers out, so counting the matches is safe there.
+  status_reader_ = participant_.optional_reader(status_topic, status_qos().get(), [this](const char* why) {
+    log("warning: cannot read qcar_status (%s): matching by count; run deploy/security/make-pki.sh DIR again", why);
+  });
+  grant_reader_ = participant_.reader(
+      participant_.topic(&qcar_StepGrant_desc, role_info(role_).grant_topic), lockstep_qos().get());
+  waiter_.attach_data(config_reader_);
+  waiter_.attach_data(grant_reader_);
+  watch_reader(grant_reader_);
+  watch_writer(status_writer_);
+  if (status_reader_ > 0) waiter_.attach_data(status_reader_);
+  waiter_.attach_guard(guard_);
+}
+
+Member::~Member() {
+  // Let the last status reach the orchestrator before leaving.
+  dds_wait_for_acks(status_writer_, DDS_SECS(1));
+}
+
+int Member::run() {
+  try {
+    await_config();
+    prepare();
+    report(qcar_STATE_JOINED, "");
+    await_matches();
+    report(qcar_STATE_READY, "");
+    serve();
+    served_ = true;
+    report(qcar_STATE_EXITING, exit_message());
+    return 0;
+  } catch (const Interrupted& e) {
+    report(qcar_STATE_EXITING, e.what());
+    log("%s", e.what());
+    return 128 + e.signal;
+  } catch (const InputError& e) {
+    report(qcar_STATE_ERROR, e.what());
+    log("error: %s", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    report(qcar_STATE_ERROR, e.what());
+    log("error: %s", e.what());
+    return 1;
+  }
+}
+
+void Member::watch_writer(dds_entity_t writer) {
+  waiter_.attach_status(writer, DDS_PUBLICATION_MATCHED_STATUS);
+  watched_writers_.push_back(writer);
+}
+
+void Member::watch_reader(dds_entity_t reader) {
+  waiter_.attach_status(reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
+  watched_readers_.push_back(reader);
+}
+
+void Member::wait_until(dds_time_t deadline, const char* what) {
+  wake_by(deadline);
+  if (dds_time() >= deadline) throw RunAborted(std::string("timed out ") + what);
+}
+
+void Member::wake_by(dds_time_t deadline) {
+  const dds_time_t now = dds_time();
+  const dds_time_t until = announcing_ ? std::min(deadline, next_announcement_) : deadline;
+  if (now < until) waiter_.wait(until - now);
+  if (announcing_ && dds_time() >= next_announcement_) report(announced_state_, "");
+  bool triggered = false;
+  dds_take_guardcondition(guard_, &triggered);
+  if (terminating_signal() != 0) throw Interrupted(terminating_signal());
+  // Our orchestrator's grant writer, by identity: another orchestrator's
+  // under the run name (one that refuses for the clash) comes and goes.
+  if (!orchestrator_key_.empty()) {
+    if (hears(grant_reader_, orchestrator_key_))
+      orchestrator_seen_ = true;
+    else if (orchestrator_seen_)
+      throw RunAborted("the orchestrator disappeared (its grant writer is gone)");
+  }
+  for (dds_entity_t writer : watched_writers_) publication_matched(writer);  // resets the status trigger
+  for (dds_entity_t reader : watched_readers_) subscription_matched(reader);
+  refresh_peers();
+}
+
+void Member::await_config() {
+  const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
+  std::map<uint64_t, std::string> seen;               // run id -> scenario
+  std::map<uint64_t, std::string> orchestrator_keys;  // run id -> GUID of the config's writer
+  while (seen.empty()) {
+    take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t& info) {
+      if (options_.run_id != 0 && c.run_id != options_.run_id) return;
+      seen.emplace(c.run_id, c.scenario_toml != nullptr ? c.scenario_toml : "");
+      orchestrator_keys[c.run_id] = writer_participant(config_reader_, info.publication_handle);
+    });
+    if (!seen.empty()) break;
+    char what[160];
+    std::snprintf(what, sizeof what, "after %.3g s waiting for the run configuration of run '%s'",
+                  options_.config_timeout_s, options_.run_name.c_str());
+    wait_until(deadline, what);
+  }
+  if (seen.size() > 1) {
+    char what[256];
+    std::snprintf(what, sizeof what,
+                  "two orchestrators publish a run named '%s' (run ids %016llx and %016llx): joined neither; run "
+                  "names must be unique",
+                  options_.run_name.c_str(), static_cast<unsigned long long>(seen.begin()->first),
+                  static_cast<unsigned long long>(std::next(seen.begin())->first));
+    throw RunAborted(what);
+  }
+  run_id_ = seen.begin()->first;
+  orchestrator_key_ = orchestrator_keys[run_id_];
+  if (orchestrator_key_.empty()) throw RunAborted("cannot identify the orchestrator's participant");
+  // The orchestrator repeats the configuration until everyone has joined:
+  // the repeats must not wake us (keep-last 1 holds at most one of them).
+  waiter_.detach_data(config_reader_);
+  ScenarioValues values;
+  load_toml_text(values, seen.begin()->second, "run configuration");
+  scenario_ = std::make_unique<Scenario>(resolve(values));
+  log("joined run '%s' (run id %016llx)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
+}
+
+void Member::report(std::int32_t state, const std::string& message) {
+  const std::lock_guard<std::mutex> lock(state_mutex_);
+  announcing_ = state == qcar_STATE_JOINED || state == qcar_STATE_READY;
+  announced_state_ = state;
+  next_announcement_ = dds_time() + kAnnouncementPeriod;
+  qcar_ParticipantStatus s{};
+  s.run_id = run_id_;
+  s.role = role_;
+  s.seq_no = ++status_seq_;
+  s.send_time_ns = wall_clock_ns();
+  s.state = state;
+  s.at_step = last_step_;
+  s.pid = getpid();
+  dds_guid_t guid;
+  if (dds_get_guid(participant_.handle(), &guid) == DDS_RETCODE_OK) std::copy(guid.v, guid.v + 16, s.guid);
+  copy_bounded(s.host, host_name());
+  copy_bounded(s.message, message);
+  s.rejected_wrong_run = rejected_.wrong_run;
+  s.rejected_duplicate = rejected_.duplicate;
+  s.rejected_stale = rejected_.stale;
+  s.rejected_unexpected = rejected_.unexpected;
+  // Best effort: a failure to report must not hide the original error.
+  dds_write(status_writer_, &s);
+}
+
+std::string Member::writer_participant(dds_entity_t reader, dds_instance_handle_t writer) {
+  std::string key;
+  if (dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, writer)) {
+    key = hex_guid(e->participant_key.v);
+    dds_builtintopic_free_endpoint(e);
+  }
+  return key;
+}
+
+void Member::refresh_peers() {
+  if (status_reader_ < 0) return;
+  const std::lock_guard<std::mutex> lock(peers_mutex_);
+  take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& st, const dds_sample_info_t&) {
+    // Kept by run (ours may not be known yet). The first GUID a role
+    // reports stands: a later claim to the role cannot replace it.
+    if (st.role != role_ && peers_.size() < 1024) peers_.emplace(std::make_pair(st.run_id, st.role), hex_guid(st.guid));
+  });
+}
+
+std::string Member::peer(std::int32_t role) {
+  refresh_peers();
+  const std::lock_guard<std::mutex> lock(peers_mutex_);
+  const auto it = peers_.find({run_id_, role});
+  return it == peers_.end() ? std::string() : it->second;
+}
+
+bool Member::reaches(dds_entity_t writer, const std::vector<std::string>& keys) {
+  dds_instance_handle_t handles[64];
+  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
+  std::vector<std::string> matched;
+  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
+    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
+      matched.push_back(hex_guid(e->participant_key.v));
+      dds_builtintopic_free_endpoint(e);
+    }
+  for (const auto& key : keys)
+    if (key.empty() || std::find(matched.begin(), matched.end(), key) == matched.end()) return false;
+  return true;
+}
+
+bool Member::hears(dds_entity_t reader, const std::string& key) {
+  if (key.empty()) return false;
+  dds_instance_handle_t handles[64];
+  const dds_return_t n = dds_get_matched_publications(reader, handles, 64);
+  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
+    if (writer_participant(reader, handles[i]) == key) return true;
+  return false;
+}
+
+int run_member(const std::string& program, const std::function<std::unique_ptr<Member>()>& make) {
+  std::unique_ptr<Member> member;
+  int code = 0;
+  try {
+    member = make();
+    code = member->run();
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "%s: error: %s\n", program.c_str(), e.what());
+    code = 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: error: %s\n", program.c_str(), e.what());
+    code = 1;
+  }
+  leave_dds_within(kTeardownDeadline, program, code, [&] { member.reset(); });
+  return code;
+}
+
+}  // namespace qcar::dds

@@ -1,0 +1,137 @@
+// What every process of a run shares (docs/protocol.md, "Participant life
+// cycle"): the run configuration, the status reports, the grant topic of
+// its role, the identities of its peers, and waits that are all bounded.
+// The life cycle, run():
+//   1. wait for the run configuration of run --run NAME (--config-timeout);
+//   2. prepare() from it, report JOINED;
+//   3. await_matches(): until its writers reach, and its reader hears, the
+//      participants the protocol names; report READY;
+//   4. serve() until ACTION_END; report EXITING.
+// A failure is reported as STATE_ERROR. Exit codes: 0 done, 1 failure, 2 bad
+// input, 128+signal when interrupted.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "common/rejected_samples.hpp"
+#include "common/scenario.hpp"
+#include "dds/config.hpp"
+#include "dds/entities.hpp"
+#include "dds/node_options.hpp"
+#include "dds/roles.hpp"
+#include "dds/signals.hpp"
+#include "qcar.h"
+
+namespace qcar::dds {
+
+class Member {
+ public:
+  Member(const Member&) = delete;
+  Member& operator=(const Member&) = delete;
+  virtual ~Member();
+
+  int run();
+
+ protected:
+  Member(std::int32_t role, const NodeOptions& options);
+
+  // After the configuration: build what the role needs from scenario_.
+  virtual void prepare() = 0;
+  // Until every writer has the readers the protocol gives it.
+  virtual void await_matches() = 0;
+  // Until ACTION_END.
+  virtual void serve() = 0;
+  virtual std::string exit_message() const { return ""; }
+
+  // A writer or reader whose matched-status change should wake the waits.
+  // wake_by() reads (and so resets) each one's status: a status left
+  // triggered makes every later wait return at once, and the main thread
+  // then spun against the listeners (a stranger's writer matching our input
+  // reader slowed a run five-fold, issue #12).
+  void watch_writer(dds_entity_t writer);
+  void watch_reader(dds_entity_t reader);
+
+  template <typename... Args>
+  void log(const char* format, Args... args) const {
+    std::fprintf(stderr, "qcar-%s: ", role_name(role_));
+    std::fprintf(stderr, format, args...);
+    std::fprintf(stderr, "\n");
+  }
+
+  // One waitset wake-up, bounded by `deadline` (absolute, dds_time());
+  // RunAborted "timed out WHAT" once it has passed.
+  void wait_until(dds_time_t deadline, const char* what);
+  // One waitset wake-up, at the latest at `deadline`; checks for signals and
+  // for the orchestrator leaving.
+  void wake_by(dds_time_t deadline);
+
+  // JOINED and READY are repeated until the run starts (see
+  // docs/protocol.md): a lost announcement must not stall the start.
+  void stop_announcing() { announcing_ = false; }
+  void report(std::int32_t state, const std::string& message);
+
+  // The GUID (as statuses carry it) of the participant that wrote a sample
+  // `reader` received; empty when that writer is gone.
+  static std::string writer_participant(dds_entity_t reader, dds_instance_handle_t writer);
+  // The GUID each role of our run reported; empty until it has.
+  std::string peer(std::int32_t role);
+  // Whether `writer` has matched a reader of every participant in `keys`.
+  static bool reaches(dds_entity_t writer, const std::vector<std::string>& keys);
+  // Whether `reader` has matched a writer of participant `key`.
+  static bool hears(dds_entity_t reader, const std::string& key);
+  // Whether statuses tell identities (not in a secure run whose PKI predates that).
+  bool knows_identities() const { return status_reader_ > 0; }
+
+  const std::int32_t role_;
+  const NodeOptions options_;
+  Participant participant_;
+  Waiter waiter_;
+  const dds_entity_t guard_;
+  dds_entity_t status_writer_ = 0, grant_reader_ = 0;
+  std::string orchestrator_key_;  // GUID of the run configuration's writer
+  std::uint64_t run_id_ = 0;
+  std::unique_ptr<Scenario> scenario_;
+  std::int64_t last_step_ = -1;
+  // The run ended normally: the last outputs are worth waiting for. After a
+  // failure a dead reader would hold the wait until its lease expires.
+  bool served_ = false;
+  RejectedSamples rejected_;
+  // Guards what the listener thread and this one share (last_step_,
+  // rejected_ and the role's own state).
+  std::mutex state_mutex_;
+
+ private:
+  // The run configuration of our run name. Two different ones mean two
+  // orchestrators share the name: join neither (docs/protocol.md, "Run names").
+  void await_config();
+  // Takes the statuses that have arrived (each wake-up does: a sample left
+  // unread would keep the waitset triggered) and notes each role's GUID.
+  void refresh_peers();
+
+  SignalGuard signal_guard_{guard_, false};
+  dds_entity_t config_reader_ = 0, status_reader_ = 0;
+  std::mutex peers_mutex_;  // peers_ and status_reader_: the listeners check matches too
+  std::map<std::pair<std::uint64_t, std::int32_t>, std::string> peers_;  // (run id, role) -> GUID
+  std::vector<dds_entity_t> watched_writers_, watched_readers_;
+  bool orchestrator_seen_ = false;
+  std::uint64_t status_seq_ = 0;
+  static constexpr dds_duration_t kAnnouncementPeriod = DDS_MSECS(500);
+  std::atomic<bool> announcing_{false};
+  std::int32_t announced_state_ = 0;
+  dds_time_t next_announcement_ = 0;
+};
+
+// Makes and runs one member, with the bounded teardown; the process's exit
+// code. `program` prefixes what is said on stderr.
+int run_member(const std::string& program, const std::function<std::unique_ptr<Member>()>& make);
+
+}  // namespace qcar::dds

@@ -1,0 +1,55 @@
+#include "dds/process.hpp"
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <mutex>
+#include <thread>
+
+namespace qcar::dds {
+
+std::string describe_if_alive(const std::string& host, std::int64_t pid) {
+  if (pid <= 0 || host != host_name() || ::kill(static_cast<pid_t>(pid), 0) != 0) return "";
+  // /proc/PID/stat: "pid (comm) S ...": the state letter after the name.
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+  const auto close = text.rfind(')');
+  const char state = close != std::string::npos && close + 2 < text.size() ? text[close + 2] : '?';
+  return "alive, pid " + std::to_string(pid) +
+         (state == 'T' || state == 't' ? ", stopped (SIGSTOP or a debugger)" : ", running but silent");
+}
+
+std::string host_name() {
+  char name[256] = {0};
+  if (gethostname(name, sizeof name - 1) != 0) return "unknown";
+  return name;
+}
+
+void leave_dds_within(std::chrono::seconds deadline, const std::string& program, int exit_code,
+                      const std::function<void()>& teardown) {
+  std::mutex mutex;
+  std::condition_variable finished;
+  bool done = false;
+  std::thread watchdog([&] {
+    std::unique_lock<std::mutex> lock(mutex);
+    if (finished.wait_for(lock, deadline, [&] { return done; })) return;
+    std::fprintf(stderr, "%s: leaving DDS did not finish within %lld s (has the network interface gone?); exiting\n",
+                 program.c_str(), static_cast<long long>(deadline.count()));
+    std::fflush(nullptr);
+    std::_Exit(exit_code);
+  });
+  teardown();
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    done = true;
+  }
+  finished.notify_one();
+  watchdog.join();
+}
+
+}  // namespace qcar::dds
