@@ -75,10 +75,10 @@ dds_entity_t Participant::reader(dds_entity_t topic, const dds_qos_t* qos) {
   return check(dds_create_reader(subscriber_, topic, qos, nullptr), "dds_create_reader");
 }
 
-dds_entity_t Participant::optional_writer(dds_entity_t topic, const dds_qos_t* qos,
+dds_entity_t Participant::optional_writer(const dds_topic_descriptor_t* type, const char* name, const dds_qos_t* qos,
                                           const std::function<void(const char*)>& refused) {
   try {
-    return writer(topic, qos);
+    return writer(topic(type, name), qos);
   } catch (const DdsError& e) {
     refused(e.what());
     return -1;

@@ -39,8 +39,9 @@ class Participant {
   dds_entity_t writer(dds_entity_t topic, const dds_qos_t* qos);
   dds_entity_t reader(dds_entity_t topic, const dds_qos_t* qos);
   // An entity a run can do without (in a secure run whose permissions
-  // predate its topic): the entity, or -1 once `refused` has been told why.
-  dds_entity_t optional_writer(dds_entity_t topic, const dds_qos_t* qos,
+  // predate its topic, even the topic may be refused): the entity, or -1
+  // once `refused` has been told why.
+  dds_entity_t optional_writer(const dds_topic_descriptor_t* type, const char* name, const dds_qos_t* qos,
                                const std::function<void(const char* why)>& refused);
   dds_entity_t optional_reader(dds_entity_t topic, const dds_qos_t* qos,
                                const std::function<void(const char* why)>& refused);

@@ -70,7 +70,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   // Only for watchers: a run goes on without it, e.g. in secure mode with a
   // PKI whose permissions predate the topic.
   progress_writer_ = participant_.optional_writer(
-      participant_.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get(), [](const char* why) {
+      &qcar_RunProgress_desc, kProgressTopic, run_config_qos().get(), [](const char* why) {
         std::fprintf(stderr,
                      "qcar: warning: cannot publish qcar_progress (%s), so qcar watch will not see this run; in "
                      "secure mode, run deploy/security/make-pki.sh DIR again to add it to the permissions\n",
