@@ -82,7 +82,7 @@ install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participan
         DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd COMPONENT runtime)
 install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios COMPONENT runtime)
 install(PROGRAMS orchestrator/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
-install(FILES README.md docs/architecture.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md deploy/netem-recipes.md
+install(FILES README.md docs/architecture.md docs/road-aware-dbc.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md deploy/netem-recipes.md
         DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
 
 # dev: the component libraries, the IDL types, the package config and the

@@ -277,6 +277,7 @@ Scenario resolve(const ScenarioValues& values) {
   s.network.sensor = resolve_link(r, values, "sensor", s.run);
   s.network.command = resolve_link(r, values, "command", s.run);
   s.controller.compensate_network = r.text("controller.compensate") == "network";
+  s.controller.road = r.text("controller.road") == "estimate" ? RoadTerm::kEstimate : RoadTerm::kIgnore;
   if (s.controller.compensate_network)
     s.controller.model_delay_ns = s.actuator.delay_ns + s.network.sensor.nominal_delay_ns(s.run.step_ns) +
                                   s.network.command.nominal_delay_ns(s.run.step_ns);

@@ -134,6 +134,8 @@ struct ActuatorConfig {
 
 enum class ControllerType { kPassive, kSfc, kDbc };
 enum class PredictorForm { kExact, kOde };
+// What the DBC's prediction does with the road (controller.road).
+enum class RoadTerm { kIgnore, kEstimate };
 
 struct ControllerConfig {
   ControllerType type;
@@ -142,6 +144,7 @@ struct ControllerConfig {
   PredictorForm predictor;
   double rtol, atol;
   bool compensate_network;
+  RoadTerm road;  // for the DBC; the other laws predict nothing
 };
 
 enum class JitterType { kNone, kUniform, kNormal, kExponential, kLognormal, kGamma };
@@ -197,6 +200,7 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
 
 const char* to_string(ControllerType type);
 const char* to_string(PredictorForm form);
+const char* to_string(RoadTerm road);
 const char* to_string(RoadType type);
 
 }  // namespace qcar

@@ -126,6 +126,10 @@ std::vector<KeySpec> build_base_keys() {
       {"controller.compensate", ValueType::kString, std::string("none"), "",
        "network: the DBC models D = actuator.delay + nominal network delays instead of model_delay", -kInf, kInf,
        false, {"none", "network"}},
+      {"controller.road", ValueType::kString, std::string("ignore"), "",
+       "The DBC's road term: ignore (the paper's) or estimate (the one-step residual of its own model, held over "
+       "the horizon; docs/road-aware-dbc.md)",
+       -kInf, kInf, false, {"ignore", "estimate"}},
   };
 }
 
@@ -255,6 +259,8 @@ const char* to_string(ControllerType type) {
 }
 
 const char* to_string(PredictorForm form) { return form == PredictorForm::kOde ? "ode" : "exact"; }
+
+const char* to_string(RoadTerm road) { return road == RoadTerm::kEstimate ? "estimate" : "ignore"; }
 
 const char* to_string(RoadType type) {
   for (const auto& [t, name] : detail::kRoadTypes)

@@ -55,7 +55,16 @@ class BacksteppingController final : public Controller {
         form_(s.controller.predictor),
         exact_(make_exact(a_, b_, step_s_, delay_steps_)),
         history_(delay_steps_),
-        transition_(exact_.phi_to_d()) {  // e^{A D} as Phi^d, consistent with the kernel
+        transition_(exact_.phi_to_d()),  // e^{A D} as Phi^d, consistent with the kernel
+        estimate_road_(s.controller.road == RoadTerm::kEstimate),
+        commands_(delay_steps_ + 1) {
+    const ZeroOrderHold zoh = zero_order_hold(a_, b_, step_s_);
+    phi_ = zoh.phi;
+    gamma_ = zoh.gamma;
+    // S = sum_{i<d} Phi^i: a disturbance w per step, held for d steps, moves X_{k+d} by S w.
+    Matrix4 power = Matrix4::Identity();
+    horizon_sum_ = Matrix4::Zero();
+    for (std::size_t i = 0; i < delay_steps_; ++i, power = power * phi_) horizon_sum_ += power;
     if (form_ == PredictorForm::kOde)
       integrator_ = std::make_unique<CvodeIntegrator>(
           a_, CvodeSettings{s.controller.rtol, s.controller.atol, 100000});
@@ -65,7 +74,9 @@ class BacksteppingController final : public Controller {
     QCAR_DEMAND(x.step == next_step_);
     if (form_ == PredictorForm::kExact) z_ = exact_.value();
     last_z_ = z_;
-    const double u = gain_ * (transition_ * Eigen::Map<const Vector4>(x.state.data()) + z_);
+    const Eigen::Map<const Vector4> state(x.state.data());
+    const double u = gain_ * (transition_ * state + z_ + road_correction(state));
+    if (estimate_road_) commands_.push(u);
     if (form_ == PredictorForm::kExact) {
       exact_.push(u);
     } else {
@@ -79,28 +90,50 @@ class BacksteppingController final : public Controller {
     return {x.step, x.time_ns, u};
   }
 
-  // State: [U_{k-1}, ..., U_{k-d}]; the ODE form is the same map (to tolerance).
+  // States: U_{k-1}, ..., U_{k-d} (a shift register); U_k = h c + j X. The
+  // ODE form is the same map (to tolerance). With the road estimate the
+  // register reaches back to U_{k-1-d} and X_{k-1} is a state too.
   DiscreteLinearSystem linear_model() const override {
-    // States: U_{k-1}, ..., U_{k-d} (a shift register); U_k = h c + j X.
     const Eigen::Index d = static_cast<Eigen::Index>(delay_steps_);
-    const RowVector4 j = gain_ * transition_;
-    Eigen::RowVectorXd h(d);
+    const Eigen::Index commands = estimate_road_ ? d + 1 : d;
+    const Eigen::Index n = commands + (estimate_road_ ? 4 : 0);
+    RowVector4 j = gain_ * transition_;
+    Eigen::RowVectorXd h = Eigen::RowVectorXd::Zero(n);
     for (Eigen::Index i = 0; i < d; ++i) h(i) = gain_ * exact_.kernel()[static_cast<std::size_t>(i)];
-    DiscreteLinearSystem sys{SparseMatrix(d, d), SparseMatrix(d, 4), h.sparseView(0.0, 0.0), j.sparseView(0.0, 0.0)};
-    if (d > 0) {
-      std::vector<Eigen::Triplet<double>> f, g;
-      for (Eigen::Index i = 0; i < d; ++i) f.emplace_back(0, i, h(i));
-      for (Eigen::Index i = 1; i < d; ++i) f.emplace_back(i, i - 1, 1.0);
-      for (Eigen::Index c = 0; c < 4; ++c) g.emplace_back(0, c, j(c));
-      sys.f.setFromTriplets(f.begin(), f.end());
-      sys.g.setFromTriplets(g.begin(), g.end());
+    if (estimate_road_) {  // + K S (X_k - Phi X_{k-1} - Gamma U_{k-1-d})
+      j += gain_ * horizon_sum_;
+      h(d) = -(gain_ * horizon_sum_ * gamma_)(0);
+      h.segment<4>(d + 1) = -gain_ * horizon_sum_ * phi_;
     }
+    DiscreteLinearSystem sys{SparseMatrix(n, n), SparseMatrix(n, 4), h.sparseView(0.0, 0.0), j.sparseView(0.0, 0.0)};
+    std::vector<Eigen::Triplet<double>> f, g;
+    if (commands > 0) {
+      for (Eigen::Index i = 0; i < n; ++i) f.emplace_back(0, i, h(i));
+      for (Eigen::Index i = 1; i < commands; ++i) f.emplace_back(i, i - 1, 1.0);
+      for (Eigen::Index c = 0; c < 4; ++c) g.emplace_back(0, c, j(c));
+    }
+    if (estimate_road_)
+      for (Eigen::Index c = 0; c < 4; ++c) g.emplace_back(commands + c, c, 1.0);
+    sys.f.setFromTriplets(f.begin(), f.end());
+    sys.g.setFromTriplets(g.begin(), g.end());
     return sys;
   }
 
   Vector4 predictor_state() const override { return last_z_; }
 
  private:
+  // controller.road = "estimate" (docs/road-aware-dbc.md): what the model
+  // misses over the last step, r_k = X_k - Phi X_{k-1} - Gamma u_{k-1} with
+  // u_{k-1} = U_{k-1-d} (the modelled delay), taken as the road's effect
+  // and held over the horizon: S r_k. None before the second sample.
+  Vector4 road_correction(const Vector4& x) {
+    if (!estimate_road_) return Vector4::Zero();
+    Vector4 correction = Vector4::Zero();
+    if (next_step_ > 0) correction = horizon_sum_ * (x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1));
+    previous_x_ = x;
+    return correction;
+  }
+
   static ExactPredictor make_exact(const Matrix4& a, const Vector4& b, double h, std::size_t d) {
     const ZeroOrderHold zoh = zero_order_hold(a, b, h);
     return ExactPredictor(zoh.phi, zoh.gamma, d);
@@ -119,6 +152,11 @@ class BacksteppingController final : public Controller {
   Vector4 last_z_ = Vector4::Zero();  // z used by the last command
   std::unique_ptr<CvodeIntegrator> integrator_;
   std::int64_t next_step_ = 0;
+  bool estimate_road_;
+  Matrix4 phi_, horizon_sum_;
+  Vector4 gamma_;
+  CommandHistory commands_;  // U_{k-1} .. U_{k-1-d}: the estimate's u_{k-1}
+  Vector4 previous_x_ = Vector4::Zero();
 };
 
 }  // namespace

@@ -9,6 +9,7 @@ add_executable(qcar_unit_tests
   unit/controller_test.cpp
   unit/network_test.cpp
   unit/plant_test.cpp
+  unit/road_estimate_test.cpp
   unit/road_test.cpp
   unit/scenario_test.cpp
   unit/signals_test.cpp

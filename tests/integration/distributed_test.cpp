@@ -75,6 +75,11 @@ TEST(Distributed, DivergingSfcEqualsInProcess) {
 
 TEST(Distributed, DbcEqualsInProcess) { expect_distributed_equals_in_process("dbc35", "--set controller.type=dbc"); }
 
+TEST(Distributed, DbcWithTheRoadEstimateEqualsInProcess) {
+  expect_distributed_equals_in_process("dbc35_estimate",
+                                       "--set controller.road=estimate --set road.type=step --set road.height=0.05");
+}
+
 TEST(Distributed, ExactPlantIntegratorEqualsInProcess) {
   expect_distributed_equals_in_process("dbcexact", "--set plant.integrator=exact");
 }
@@ -408,8 +413,11 @@ TEST(Distributed, AStrangersNonFiniteSampleIsDroppedAndTheRunIsExact) {
   ASSERT_EQ(sim.exit_code, 0) << sim.output;
   EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("stranger_nan_sim") + "/timeseries.csv"));
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
-  for (const auto& p : summary["participants"])
-    if (p["name"] == "actuator") EXPECT_GT(p["rejected_samples"]["unexpected"].get<int>(), 0);
+  for (const auto& p : summary["participants"]) {
+    if (p["name"] == "actuator") {
+      EXPECT_GT(p["rejected_samples"]["unexpected"].get<int>(), 0);
+    }
+  }
 }
 
 // CVODE fails inside the plant process: the run ends with the plant's own
