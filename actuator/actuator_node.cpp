@@ -31,11 +31,7 @@ class ActuatorBinding final : public dds::Binding<qcar_ForceSample, qcar_ForceSa
   bool consumes(std::int32_t) const override { return true; }
 
   std::optional<qcar_ForceSample> act(const qcar_StepGrant& g, const dds::Delivered<qcar_ForceSample>& in) override {
-    qcar_ForceSample out{};
-    dds::to_wire(actuator_->apply({g.grant_step, g.sim_time_ns, in.sample.force_n}), out);
-    out.input_step = in.step;
-    out.input_latency_ns = in.latency_ns;
-    return out;
+    return dds::force_output(actuator_->apply({g.grant_step, g.sim_time_ns, in.sample.force_n}), in);
   }
 
  private:

@@ -33,11 +33,7 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
     SensorSample state = dds::from_wire(in.sample);
     state.step = g.grant_step;  // the state of in.step, used at this step
     state.time_ns = g.sim_time_ns;
-    qcar_ForceSample out{};
-    dds::to_wire(controller_->command(state), out);
-    out.input_step = in.step;
-    out.input_latency_ns = in.latency_ns;
-    return out;
+    return dds::force_output(controller_->command(state), in);
   }
 
  private:
