@@ -75,7 +75,9 @@ class BacksteppingController final : public Controller {
     if (form_ == PredictorForm::kExact) z_ = exact_.value();
     last_z_ = z_;
     const Eigen::Map<const Vector4> state(x.state.data());
-    const double u = gain_ * (transition_ * state + z_ + road_correction(state));
+    Vector4 prediction = transition_ * state + z_;
+    if (estimate_road_) prediction += road_correction(state);
+    const double u = gain_ * prediction;
     if (estimate_road_) commands_.push(u);
     if (form_ == PredictorForm::kExact) {
       exact_.push(u);
@@ -127,7 +129,6 @@ class BacksteppingController final : public Controller {
   // u_{k-1} = U_{k-1-d} (the modelled delay), taken as the road's effect
   // and held over the horizon: S r_k. None before the second sample.
   Vector4 road_correction(const Vector4& x) {
-    if (!estimate_road_) return Vector4::Zero();
     Vector4 correction = Vector4::Zero();
     if (next_step_ > 0) correction = horizon_sum_ * (x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1));
     previous_x_ = x;
