@@ -1,4 +1,5 @@
 add_library(qcar_plant STATIC
+  exact_step.cpp
   plant.cpp
   quarter_car.cpp
   road.cpp)

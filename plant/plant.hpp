@@ -12,10 +12,12 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 
 #include "common/cvode_integrator.hpp"
 #include "common/samples.hpp"
 #include "common/scenario.hpp"
+#include "plant/exact_step.hpp"
 #include "plant/quarter_car.hpp"
 #include "plant/road.hpp"
 
@@ -41,18 +43,10 @@ class QuarterCarPlant {
  private:
   TimeNs time_of(std::int64_t step) const { return step * step_ns_; }
 
-  void advance_exact(double force_N, const RoadSample& next_road);
-
   QuarterCarModel model_;
   std::unique_ptr<RoadProfile> road_;
   std::unique_ptr<CvodeIntegrator> integrator_;  // cvode only
-  struct ExactStep {
-    Matrix4 phi;
-    Vector4 gamma_u;
-    // Response of X(h) to the road forcing W [x0; x0'] of each monomial
-    // s^i / i! (i = 0..3) over the step: R_i = int_0^h e^{A(h-s)} s^i/i! ds W.
-    std::array<Eigen::Matrix<double, 4, 2>, 4> road_response;
-  } exact_;
+  std::optional<ExactStep> exact_;  // exact only
   TimeNs step_ns_;
   std::int64_t step_ = 0;  // the state is X(t_step)
   Vector4 x_;

@@ -139,3 +139,25 @@ TEST(QuarterCarModel, DerivedOutputsFollowTheirDefinitions) {
 
 }  // namespace
 }  // namespace qcar
+
+namespace qcar {
+namespace {
+
+// The exact step splits into the free response, the force's and the road's
+// w_k: road_effect() is what the step adds for the road, and nothing on a
+// flat road.
+TEST(ExactStep, TheRoadsEffectIsWhatTheStepAddsForTheRoad) {
+  const QuarterCarModel model(testing::scenario_with({}).vehicle);
+  const ExactStep step(model, 0.001);
+  const Vector4 x(0.01, 0.03, -0.2, 0.1);
+  const RoadSample flat{0, 0}, r0{0.012, 0.4}, r1{0.0125, 0.35};
+  EXPECT_EQ(step.road_effect(flat, flat), Vector4::Zero());
+  const Vector4 with_road = step.next(x, 800, r0, r1);
+  const Vector4 without = step.next(x, 800, flat, flat);
+  const Vector4 w = step.road_effect(r0, r1);
+  EXPECT_GT(w.norm(), 0);
+  EXPECT_LT((with_road - without - w).norm(), 1e-15);
+}
+
+}  // namespace
+}  // namespace qcar
