@@ -6,7 +6,6 @@
 #include <deque>
 
 #include "common/errors.hpp"
-#include "orchestrator/step_window.hpp"
 
 namespace qcar {
 namespace {
@@ -43,29 +42,20 @@ class RowFunction final : public LockstepObserver {
 
 }  // namespace
 
-// Which sensor step each command came from, and which command step the
-// actuator took at each step.
-struct EffectiveDelayObserver::Windows {
-  StepWindow<std::int64_t> command_source, actuator_source;
-};
-
 EffectiveDelayObserver::EffectiveDelayObserver(const Scenario& scenario, EffectiveDelay& into)
-    : actuator_steps_(scenario.actuator.delay_ns / scenario.run.step_ns), delay_(into) {
-  const std::int64_t command_link_steps = scenario.network.command.max_delay_ns / scenario.run.step_ns;
-  windows_.reset(new Windows{StepWindow<std::int64_t>(actuator_steps_ + command_link_steps),
-                             StepWindow<std::int64_t>(actuator_steps_)});
-}
-
-EffectiveDelayObserver::~EffectiveDelayObserver() = default;
+    : actuator_steps_(scenario.actuator.delay_ns / scenario.run.step_ns),
+      delay_(into),
+      command_source_(actuator_steps_ + scenario.network.command.max_delay_ns / scenario.run.step_ns),
+      actuator_source_(actuator_steps_) {}
 
 void EffectiveDelayObserver::on_row(const StepRecord& row, std::int64_t) {
   const std::int64_t k = row.sensor.step;
-  windows_->command_source.push(k, row.command.source_step);
-  windows_->actuator_source.push(k, row.applied.source_step);
+  command_source_.push(k, row.command.source_step);
+  actuator_source_.push(k, row.applied.source_step);
   // u_k is the command the actuator took d_a steps ago.
-  const std::int64_t* taken = windows_->actuator_source.find(k - actuator_steps_);
+  const std::int64_t* taken = actuator_source_.find(k - actuator_steps_);
   if (taken == nullptr || *taken < 0) return;
-  const std::int64_t* origin = windows_->command_source.find(*taken);
+  const std::int64_t* origin = command_source_.find(*taken);
   if (origin == nullptr || *origin < 0) return;
   const std::int64_t age = k - *origin;
   delay_.min_steps = delay_.count == 0 ? age : std::min(delay_.min_steps, age);

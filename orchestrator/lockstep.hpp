@@ -28,13 +28,13 @@
 
 #include <cstdint>
 #include <functional>
-#include <memory>
 #include <optional>
 #include <vector>
 
 #include "common/network_link.hpp"
 #include "common/samples.hpp"
 #include "common/scenario.hpp"
+#include "orchestrator/step_window.hpp"
 
 namespace qcar {
 
@@ -90,14 +90,14 @@ struct EffectiveDelay {
 class EffectiveDelayObserver final : public LockstepObserver {
  public:
   EffectiveDelayObserver(const Scenario& scenario, EffectiveDelay& into);
-  ~EffectiveDelayObserver() override;
   void on_row(const StepRecord& row, std::int64_t rows) override;
 
  private:
-  struct Windows;
   std::int64_t actuator_steps_;
   EffectiveDelay& delay_;
-  std::unique_ptr<Windows> windows_;
+  // Which sensor step each command came from, and which command step the
+  // actuator took at each step.
+  StepWindow<std::int64_t> command_source_, actuator_source_;
 };
 
 struct LockstepOutcome {
