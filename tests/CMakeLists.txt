@@ -42,6 +42,7 @@ add_executable(qcar_rogue integration/rogue_publisher.cpp)
 target_link_libraries(qcar_rogue PRIVATE qcar_dds qcar_warnings)
 
 qcar_program_test(qcar_integration_tests integration/distributed_test.cpp integration 180)
+target_link_libraries(qcar_integration_tests PRIVATE qcar_dds)  # the participant test
 add_dependencies(qcar_integration_tests qcar_rogue)
 # Real-time pacing depends on the wall clock: run alone, never beside other tests.
 qcar_program_test(qcar_realtime_tests integration/realtime_test.cpp integration 120 RUN_SERIAL TRUE)

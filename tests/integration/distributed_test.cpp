@@ -17,7 +17,11 @@
 #include <thread>
 
 #include "command_helpers.hpp"
+#include "dds/config.hpp"
+#include "dds/entities.hpp"
+#include "dds/roles.hpp"
 #include "orchestrator/child_processes.hpp"
+#include "qcar.h"
 
 namespace {
 
@@ -601,3 +605,54 @@ TEST(RunNameClash, OfSixConcurrentSameNameRunsAtMostOneRuns) {
 }
 
 }  // namespace
+
+// ---- One DDS participant per process ----------------------------------------
+// Cyclone DDS 0.10.2 (cyclonedds#1874): in a process with two participants,
+// a newcomer's discovery data reaches the newer one only through the older
+// one's catch-up; deleting the older participant just then leaves the newer
+// one blind to the newcomer's endpoints for good. A parallel distributed
+// sweep did exactly that when one run ended as the next run's processes
+// appeared: "timed out ... qcar-plant (never seen)". Here the older
+// participant goes the moment it sees a newcomer (a qcar-plant waiting for
+// its configuration); the newer one must still match the newcomer.
+TEST(OneParticipantPerProcess, DroppingAnOlderOneNeverHidesANewcomerFromTheRest) {
+  using namespace qcar::dds;
+  int unmatched = 0;
+  constexpr int kRounds = 8;
+  for (int round = 0; round < kRounds; ++round) {
+    const std::string run = unique_run("newcomer" + std::to_string(round));
+    auto older = std::make_unique<Participant>(0, loopback_config_xml(), partition_for(run + "-older"));
+    const dds_entity_t participants =
+        check(dds_create_reader(older->handle(), DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, nullptr, nullptr),
+              "dds_create_reader");
+    Participant newer(0, loopback_config_xml(), partition_for(run));
+    const dds_entity_t config_writer =
+        newer.writer(newer.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+    qcar::ChildProcesses plant;
+    plant.spawn("qcar-plant", kBin + "/qcar-plant", {"--run", run, "--config-timeout", "4"},
+                dir("newcomer_plant.log"));
+    const std::string pid = std::to_string(plant.pid("qcar-plant"));
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+    bool seen = false;
+    while (!seen && std::chrono::steady_clock::now() < deadline) {
+      void* samples[8] = {};
+      dds_sample_info_t infos[8];
+      const dds_return_t n = dds_take(participants, samples, infos, 8, 8);
+      for (dds_return_t i = 0; i < n; ++i) {
+        char* value = nullptr;
+        const auto* p = static_cast<const dds_builtintopic_participant_t*>(samples[i]);
+        if (infos[i].valid_data && dds_qget_prop(p->qos, "__Pid", &value) && pid == value) seen = true;
+        dds_free(value);
+      }
+      if (n > 0) dds_return_loan(participants, samples, n);
+      if (!seen) std::this_thread::sleep_for(std::chrono::microseconds(100));
+    }
+    ASSERT_TRUE(seen) << "the older participant never saw the qcar-plant";
+    older.reset();
+    while (publication_matched(config_writer) < 1 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    if (publication_matched(config_writer) < 1) ++unmatched;
+    plant.stop_all(0.1);
+  }
+  EXPECT_EQ(unmatched, 0) << "of " << kRounds << " newcomers, " << unmatched << " stayed unmatched";
+}
