@@ -22,13 +22,17 @@ Qos partition_qos(const std::string& partition) {
   return q;
 }
 
-// One domain per id and process, created with the first participant's
-// configuration and deleted when its last participant is gone.
-std::shared_ptr<dds_entity_t> acquire_domain(dds_domainid_t domain, const std::string& config) {
+// The domain and the one DDS participant of this process on it, created
+// with the first Participant's configuration and deleted with the last.
+// One participant per process: Cyclone DDS 0.10.2 loses a newcomer's
+// endpoints for good in a process whose older participant is deleted while
+// the newcomer is being discovered (cyclonedds#1874), which is what two runs
+// of a parallel sweep ending and starting side by side did.
+std::shared_ptr<const dds_entity_t> acquire_participant(dds_domainid_t domain, const std::string& config) {
   static std::mutex mutex;
-  static std::map<dds_domainid_t, std::weak_ptr<dds_entity_t>> domains;
+  static std::map<dds_domainid_t, std::weak_ptr<const dds_entity_t>> participants;
   const std::lock_guard<std::mutex> lock(mutex);
-  if (auto existing = domains[domain].lock()) return existing;
+  if (auto existing = participants[domain].lock()) return existing;
   // Creating the domain with an explicit configuration, before the first
   // participant, takes precedence over CYCLONEDDS_URI.
   const dds_entity_t dom = dds_create_domain(domain, config.c_str());
@@ -40,31 +44,45 @@ std::shared_ptr<dds_entity_t> acquire_domain(dds_domainid_t domain, const std::s
                        " was refused by Cyclone DDS (its message is above): " + dds_strretcode(-dom));
     check(dom, "dds_create_domain");
   }
-  // PRECONDITION_NOT_MET: someone else created it; it is theirs to delete.
-  std::shared_ptr<dds_entity_t> handle(new dds_entity_t(dom > 0 ? dom : 0), [](dds_entity_t* h) {
-    if (*h > 0) dds_delete(*h);
+  const dds_entity_t participant = dds_create_participant(domain, nullptr, nullptr);
+  if (participant < 0) {
+    if (dom > 0) dds_delete(dom);
+    check(participant, "dds_create_participant");
+  }
+  // PRECONDITION_NOT_MET: someone else created the domain; it is theirs to delete.
+  std::shared_ptr<const dds_entity_t> handle(new dds_entity_t(participant), [dom](const dds_entity_t* h) {
+    dds_delete(*h);
+    if (dom > 0) dds_delete(dom);
     delete h;
   });
-  domains[domain] = handle;
+  participants[domain] = handle;
   return handle;
 }
 
 }  // namespace
 
 Participant::Participant(dds_domainid_t domain, const std::string& config, const std::string& partition)
-    : domain_(acquire_domain(domain, config)) {
-  participant_ = check(dds_create_participant(domain, nullptr, nullptr), "dds_create_participant");
+    : shared_(acquire_participant(domain, config)), participant_(*shared_) {
   const Qos part = partition_qos(partition);
   publisher_ = check(dds_create_publisher(participant_, part.get(), nullptr), "dds_create_publisher");
   subscriber_ = check(dds_create_subscriber(participant_, part.get(), nullptr), "dds_create_subscriber");
 }
 
 Participant::~Participant() {
-  if (participant_ > 0) dds_delete(participant_);
+  // The readers and writers go with their subscriber and publisher.
+  if (publisher_ > 0) dds_delete(publisher_);
+  if (subscriber_ > 0) dds_delete(subscriber_);
+  for (dds_entity_t e : owned_) dds_delete(e);
 }
 
 dds_entity_t Participant::topic(const dds_topic_descriptor_t* type, const char* name) {
-  return check(dds_create_topic(participant_, type, name, nullptr, nullptr), "dds_create_topic");
+  owned_.push_back(check(dds_create_topic(participant_, type, name, nullptr, nullptr), "dds_create_topic"));
+  return owned_.back();
+}
+
+dds_entity_t Participant::guard_condition() {
+  owned_.push_back(check(dds_create_guardcondition(participant_), "dds_create_guardcondition"));
+  return owned_.back();
 }
 
 dds_entity_t Participant::writer(dds_entity_t topic, const dds_qos_t* qos) {

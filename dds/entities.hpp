@@ -1,7 +1,9 @@
 // The Cyclone DDS C API behind owning handles and bounded waits:
 //   - DdsError: a failing call, named, with dds_strretcode(-rc);
-//   - Participant: the one owning handle (dds_delete frees its children),
-//     in a partition, on a domain created with the given configuration;
+//   - Participant: one run's share of the process's DDS participant (its
+//     own publisher and subscriber in its partition, its topics and guard
+//     conditions, all deleted with it), on a domain created with the
+//     first Participant's configuration;
 //   - Waiter: a waitset whose every wait has a deadline;
 //   - take_all(): drains a reader through a loan;
 //   - the matched counts, and GUIDs as the statuses carry them.
@@ -36,6 +38,7 @@ class Participant {
   dds_entity_t handle() const { return participant_; }
 
   dds_entity_t topic(const dds_topic_descriptor_t* type, const char* name);
+  dds_entity_t guard_condition();
   dds_entity_t writer(dds_entity_t topic, const dds_qos_t* qos);
   dds_entity_t reader(dds_entity_t topic, const dds_qos_t* qos);
   // An entity a run can do without (in a secure run whose permissions
@@ -47,13 +50,14 @@ class Participant {
                                const std::function<void(const char* why)>& refused);
 
  private:
-  // The domain this process created, shared by its participants and deleted
-  // with the last: left to Cyclone's exit handler, its teardown crashed now
-  // and then in the "gc" thread.
-  std::shared_ptr<dds_entity_t> domain_;
+  // The process's one DDS participant and its domain, deleted with the last
+  // Participant (left to Cyclone's exit handler, the domain's teardown
+  // crashed now and then in the "gc" thread).
+  std::shared_ptr<const dds_entity_t> shared_;
   dds_entity_t participant_ = 0;
   dds_entity_t publisher_ = 0;
   dds_entity_t subscriber_ = 0;
+  std::vector<dds_entity_t> owned_;  // topics and guard conditions
 };
 
 // Waits on a waitset; every attached entity is named by a token.

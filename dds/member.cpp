@@ -19,7 +19,7 @@ Member::Member(std::int32_t role, const NodeOptions& options)
                                   options.dds.security_dir, role_info(role).identity),
                    partition_for(options.run_name)),
       waiter_(participant_),
-      guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
+      guard_(participant_.guard_condition()) {
   config_reader_ =
       participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
   const dds_entity_t status_topic = participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic);

@@ -51,7 +51,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
                                   role_info(qcar_ROLE_ORCHESTRATOR).identity)),
                    partition_for(options.run_name)),
       waiter_(participant_),
-      guard_(check(dds_create_guardcondition(participant_.handle()), "dds_create_guardcondition")) {
+      guard_(participant_.guard_condition()) {
   const Qos lockstep = lockstep_qos();
   const dds_entity_t config_topic = participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic);
   config_writer_ = participant_.writer(config_topic, run_config_qos().get());

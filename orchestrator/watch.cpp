@@ -62,7 +62,7 @@ struct WatchSession {
             participant.reader(participant.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get())),
         progress_reader(
             participant.reader(participant.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get())),
-        guard(check(dds_create_guardcondition(participant.handle()), "dds_create_guardcondition")),
+        guard(participant.guard_condition()),
         signals(guard, false),
         waiter(participant) {
     waiter.attach_data(config_reader);
