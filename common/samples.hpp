@@ -22,6 +22,15 @@ struct SensorSample {
   double road_vertical_speed = 0;
 };
 
+// Plant -> controller, with controller.road = "preview": the road at
+// t_step, measured ahead of the car (sampling step k, the plant sends k + P).
+struct RoadPreviewSample {
+  std::int64_t step = 0;
+  TimeNs time_ns = 0;
+  double road_height_m = 0;
+  double road_vertical_speed = 0;
+};
+
 // Controller -> actuator (U_k) and actuator -> plant (u_k).
 struct ForceSample {
   std::int64_t step = 0;

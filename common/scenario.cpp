@@ -277,10 +277,22 @@ Scenario resolve(const ScenarioValues& values) {
   s.network.sensor = resolve_link(r, values, "sensor", s.run);
   s.network.command = resolve_link(r, values, "command", s.run);
   s.controller.compensate_network = r.text("controller.compensate") == "network";
-  s.controller.road = r.text("controller.road") == "estimate" ? RoadTerm::kEstimate : RoadTerm::kIgnore;
+  const std::string road = r.text("controller.road");
+  s.controller.road = road == "estimate"  ? RoadTerm::kEstimate
+                      : road == "preview" ? RoadTerm::kPreview
+                                          : RoadTerm::kIgnore;
   if (s.controller.compensate_network)
     s.controller.model_delay_ns = s.actuator.delay_ns + s.network.sensor.nominal_delay_ns(s.run.step_ns) +
                                   s.network.command.nominal_delay_ns(s.run.step_ns);
+  if (r.number("controller.preview") == -1) {
+    s.controller.preview_ns = s.controller.model_delay_ns;
+  } else {
+    if (r.number("controller.preview") < 0) {
+      const auto& e = r.entry("controller.preview");
+      fail_value(e.origin, "controller.preview", e.value, "must be >= 0 s, or -1 for the modelled delay");
+    }
+    s.controller.preview_ns = r.whole_steps("controller.preview", s.run.step_ns);
+  }
   return s;
 }
 

@@ -135,7 +135,7 @@ struct ActuatorConfig {
 enum class ControllerType { kPassive, kSfc, kDbc };
 enum class PredictorForm { kExact, kOde };
 // What the DBC's prediction does with the road (controller.road).
-enum class RoadTerm { kIgnore, kEstimate };
+enum class RoadTerm { kIgnore, kEstimate, kPreview };
 
 struct ControllerConfig {
   ControllerType type;
@@ -145,6 +145,7 @@ struct ControllerConfig {
   double rtol, atol;
   bool compensate_network;
   RoadTerm road;  // for the DBC; the other laws predict nothing
+  TimeNs preview_ns;  // road = preview: how far ahead the road is known (resolved; default model_delay_ns)
 };
 
 enum class JitterType { kNone, kUniform, kNormal, kExponential, kLognormal, kGamma };

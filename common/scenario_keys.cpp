@@ -127,9 +127,14 @@ std::vector<KeySpec> build_base_keys() {
        "network: the DBC models D = actuator.delay + nominal network delays instead of model_delay", -kInf, kInf,
        false, {"none", "network"}},
       {"controller.road", ValueType::kString, std::string("ignore"), "",
-       "The DBC's road term: ignore (the paper's) or estimate (the one-step residual of its own model, held over "
-       "the horizon; docs/road-aware-dbc.md)",
-       -kInf, kInf, false, {"ignore", "estimate"}},
+       "The DBC's road term: ignore (the paper's), estimate (the one-step residual of its own model, held over "
+       "the horizon) or preview (the road ahead, measured by the plant; qcar simulate only for now); "
+       "docs/road-aware-dbc.md",
+       -kInf, kInf, false, {"ignore", "estimate", "preview"}},
+      {"controller.preview", ValueType::kFloat, -1.0, "s",
+       "Preview horizon P of controller.road = preview (whole steps); past P the estimate; -1: the modelled "
+       "delay D",
+       -1, 10},
   };
 }
 
@@ -260,7 +265,14 @@ const char* to_string(ControllerType type) {
 
 const char* to_string(PredictorForm form) { return form == PredictorForm::kOde ? "ode" : "exact"; }
 
-const char* to_string(RoadTerm road) { return road == RoadTerm::kEstimate ? "estimate" : "ignore"; }
+const char* to_string(RoadTerm road) {
+  switch (road) {
+    case RoadTerm::kIgnore: return "ignore";
+    case RoadTerm::kEstimate: return "estimate";
+    case RoadTerm::kPreview: return "preview";
+  }
+  return "?";
+}
 
 const char* to_string(RoadType type) {
   for (const auto& [t, name] : detail::kRoadTypes)

@@ -1,9 +1,12 @@
 #include "controller/controller.hpp"
 
+#include <algorithm>
+#include <optional>
 #include <vector>
 
 #include "common/cvode_integrator.hpp"
 #include "common/errors.hpp"
+#include "plant/exact_step.hpp"
 #include "plant/quarter_car.hpp"
 
 namespace qcar {
@@ -56,15 +59,27 @@ class BacksteppingController final : public Controller {
         exact_(make_exact(a_, b_, step_s_, delay_steps_)),
         history_(delay_steps_),
         transition_(exact_.phi_to_d()),  // e^{A D} as Phi^d, consistent with the kernel
-        estimate_road_(s.controller.road == RoadTerm::kEstimate),
+        preview_steps_(s.controller.road == RoadTerm::kPreview ? s.controller.preview_ns / s.run.step_ns : -1),
+        previewed_(static_cast<std::size_t>(std::clamp<std::int64_t>(preview_steps_, 0,
+                                                                      static_cast<std::int64_t>(delay_steps_)))),
+        estimate_steps_(s.controller.road == RoadTerm::kEstimate   ? delay_steps_
+                        : s.controller.road == RoadTerm::kPreview ? delay_steps_ - previewed_
+                                                                  : 0),
+        estimate_road_(estimate_steps_ > 0),
         commands_(delay_steps_ + 1) {
     const ZeroOrderHold zoh = zero_order_hold(a_, b_, step_s_);
     phi_ = zoh.phi;
     gamma_ = zoh.gamma;
-    // S = sum_{i<d} Phi^i: a disturbance w per step, held for d steps, moves X_{k+d} by S w.
+    // S = sum_{i<e} Phi^i: a disturbance w per step, held for the last e
+    // steps of the horizon, moves X_{k+d} by S w (e = d without preview).
     Matrix4 power = Matrix4::Identity();
     horizon_sum_ = Matrix4::Zero();
-    for (std::size_t i = 0; i < delay_steps_; ++i, power = power * phi_) horizon_sum_ += power;
+    for (std::size_t i = 0; i < estimate_steps_; ++i, power = power * phi_) horizon_sum_ += power;
+    if (preview_steps_ >= 0) {
+      road_step_.emplace(QuarterCarModel(s.vehicle), step_s_);
+      power = Matrix4::Identity();
+      for (std::size_t i = 0; i < delay_steps_; ++i, power = power * phi_) phi_powers_.push_back(power);
+    }
     if (form_ == PredictorForm::kOde)
       integrator_ = std::make_unique<CvodeIntegrator>(
           a_, CvodeSettings{s.controller.rtol, s.controller.atol, 100000});
@@ -77,6 +92,7 @@ class BacksteppingController final : public Controller {
     const Eigen::Map<const Vector4> state(x.state.data());
     Vector4 prediction = transition_ * state + z_;
     if (estimate_road_) prediction += road_correction(state);
+    if (preview_steps_ >= 0) prediction += previewed_road(x.step);
     const double u = gain_ * prediction;
     if (estimate_road_) commands_.push(u);
     if (form_ == PredictorForm::kExact) {
@@ -123,6 +139,13 @@ class BacksteppingController final : public Controller {
 
   Vector4 predictor_state() const override { return last_z_; }
 
+  void preview(const RoadPreviewSample& r) override {
+    // Stale, or past the horizon: never needed (this also bounds the memory).
+    if (preview_steps_ < 0 || r.step < next_step_ || r.step > next_step_ + preview_steps_) return;
+    previews_[r.step] = RoadSample{r.road_height_m, r.road_vertical_speed};
+  }
+  std::int64_t preview_steps() const override { return preview_steps_; }
+
  private:
   // controller.road = "estimate" (docs/road-aware-dbc.md): what the model
   // misses over the last step, r_k = X_k - Phi X_{k-1} - Gamma u_{k-1} with
@@ -133,6 +156,23 @@ class BacksteppingController final : public Controller {
     if (next_step_ > 0) correction = horizon_sum_ * (x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1));
     previous_x_ = x;
     return correction;
+  }
+
+  // controller.road = "preview": sum_{i<p} Phi^{d-1-i} w_{k+i} from the
+  // road samples at steps k .. k + p, p = min(P, d).
+  Vector4 previewed_road(std::int64_t k) {
+    const auto road = [&](std::int64_t j) {
+      const auto it = previews_.find(j);
+      if (it == previews_.end())
+        throw ProtocolError("the road preview for step " + std::to_string(j) + " had not arrived by step " +
+                            std::to_string(k));
+      return it->second;
+    };
+    const Vector4 term = previewed_road_term(phi_powers_, previewed_, k, [&](std::int64_t j) {
+      return road_step_->road_effect(road(j), road(j + 1));
+    });
+    previews_.erase(previews_.begin(), previews_.lower_bound(k + 1));
+    return term;
   }
 
   static ExactPredictor make_exact(const Matrix4& a, const Vector4& b, double h, std::size_t d) {
@@ -153,7 +193,13 @@ class BacksteppingController final : public Controller {
   Vector4 last_z_ = Vector4::Zero();  // z used by the last command
   std::unique_ptr<CvodeIntegrator> integrator_;
   std::int64_t next_step_ = 0;
+  std::int64_t preview_steps_;  // P in steps; -1 without preview
+  std::size_t previewed_;       // p = min(P, d): the horizon's previewed steps
+  std::size_t estimate_steps_;  // the rest, held at the estimate (all of it with road = estimate)
   bool estimate_road_;
+  std::optional<ExactStep> road_step_;  // w_j from two road samples
+  std::vector<Matrix4> phi_powers_;     // Phi^0 .. Phi^{d-1}
+  std::map<std::int64_t, RoadSample> previews_;  // by step, k .. k + P
   Matrix4 phi_, horizon_sum_;
   Vector4 gamma_;
   CommandHistory commands_;  // U_{k-1} .. U_{k-1-d}: the estimate's u_{k-1}
@@ -161,6 +207,15 @@ class BacksteppingController final : public Controller {
 };
 
 }  // namespace
+
+Vector4 previewed_road_term(const std::vector<Matrix4>& phi_powers, std::size_t p, std::int64_t k,
+                            const std::function<Vector4(std::int64_t)>& w) {
+  const std::size_t d = phi_powers.size();
+  QCAR_DEMAND(p <= d);
+  Vector4 sum = Vector4::Zero();
+  for (std::size_t i = 0; i < p; ++i) sum += phi_powers[d - 1 - i] * w(k + static_cast<std::int64_t>(i));
+  return sum;
+}
 
 ExactPredictor::ExactPredictor(const Matrix4& phi, const Vector4& gamma, std::size_t delay_steps)
     : phi_(phi), gamma_(gamma), history_(delay_steps) {

@@ -9,6 +9,8 @@
 // Both assume U piecewise constant over steps and U_j = 0 for j < 0.
 #pragma once
 
+#include <functional>
+#include <map>
 #include <memory>
 #include <vector>
 
@@ -22,6 +24,10 @@ class Controller {
  public:
   virtual ~Controller() = default;
   virtual ForceSample command(const SensorSample& sensor) = 0;
+  // controller.road = "preview": the road at a coming step. Before command(k)
+  // it must have had steps k .. k + preview_steps().
+  virtual void preview(const RoadPreviewSample&) {}
+  virtual std::int64_t preview_steps() const { return -1; }  // -1: takes no preview
   // Its lead: U_k depends on X_k itself (direct feedthrough), so 0.
   std::int64_t lead_steps() const { return 0; }
   // The control law as a discrete linear system from X_k to U_k.
@@ -48,6 +54,13 @@ class CommandHistory {
   std::vector<double> values_;
   std::size_t newest_ = 0;
 };
+
+// The previewed road's part of the prediction of X_{k+d},
+//   sum_{i<p} Phi^{d-1-i} w_{k+i},  p <= d = phi_powers.size(),
+// phi_powers[j] = Phi^j and w(j) the road's effect over step j (from the
+// road samples at t_j and t_{j+1}; docs/road-aware-dbc.md).
+Vector4 previewed_road_term(const std::vector<Matrix4>& phi_powers, std::size_t p, std::int64_t k,
+                            const std::function<Vector4(std::int64_t)>& w);
 
 // The exact predictor term for piecewise-constant U,
 //   z_k = sum_{j=1..d} Phi^{j-1} Gamma U_{k-j},

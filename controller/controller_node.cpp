@@ -15,6 +15,7 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   const char* output_topic() const override { return dds::kForceCommandTopic; }
   void prepare(const Scenario& scenario) override {
     controller_ = make_controller(scenario);
+    if (controller_->preview_steps() >= 0) preview_ = {false, true, controller_->preview_steps(), qcar_ROLE_PLANT};
     relayed_ = scenario.run.link_processes;
     link_ = &scenario.network.sensor;
   }
@@ -25,6 +26,8 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   }
   dds::OutputPort output() const override { return {relayed_ ? qcar_ROLE_COMMAND_LINK : qcar_ROLE_ACTUATOR, true}; }
   std::int64_t lead_steps() const override { return controller_->lead_steps(); }
+  dds::PreviewPort preview_port() const override { return preview_; }
+  void on_preview(const RoadPreviewSample& s) override { controller_->preview(s); }
 
   bool performs(std::int32_t action) const override { return action == qcar_ACTION_CONTROLLER_COMMAND; }
   bool consumes(std::int32_t) const override { return true; }
@@ -38,6 +41,7 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
 
  private:
   std::unique_ptr<Controller> controller_;
+  dds::PreviewPort preview_;
   bool relayed_ = false;
   const NetworkLinkConfig* link_ = nullptr;
 };

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "common/network_link.hpp"
 #include "common/scenario.hpp"
@@ -34,6 +35,16 @@ struct InputPort {
 struct OutputPort {
   std::int32_t consumer = 0;         // whose reader must have matched before the first write
   bool read_by_orchestrator = true;  // the orchestrator records it
+};
+
+// The road preview (controller.road = "preview"), a side channel from the
+// plant to the controller beside the lockstep: exogenous samples that run
+// ahead (docs/protocol.md, "Road preview"). A role publishes or reads it.
+struct PreviewPort {
+  bool publishes = false;
+  bool reads = false;
+  std::int64_t horizon_steps = 0;  // P: acting on step k needs the samples through k + P
+  std::int32_t peer = 0;           // the reader's role (publishing) or the writer's (reading), by identity
 };
 
 // An input sample as a grant delivers it.
@@ -84,6 +95,13 @@ class Binding {
   // One step: the output to publish, if the action has one. The node adds
   // run_id, seq_no and send_time_ns.
   virtual std::optional<OutputWire> act(const qcar_StepGrant& grant, const Delivered<InputWire>& input) = 0;
+
+  // The road preview. A publisher returns what to send before grant g's
+  // output; a reader is handed each sample, in step order, before the step
+  // that needs it.
+  virtual PreviewPort preview_port() const { return {}; }
+  virtual std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant&) { return {}; }
+  virtual void on_preview(const RoadPreviewSample&) {}
 
   // A relay: forwards instead of acting on grants.
   virtual bool forwards() const { return false; }

@@ -52,6 +52,12 @@ class ComponentNode final : public Member {
     if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
   }
 
+  static Qos nonblocking_lockstep_qos() {
+    Qos qos = lockstep_qos();
+    dds_qset_reliability(qos.get(), DDS_RELIABILITY_RELIABLE, 0);
+    return qos;
+  }
+
   std::string exit_message() const override {
     if (binding_->forwards())
       return "relayed " + std::to_string(relayed_) + " samples, dropped " + std::to_string(dropped_) +
@@ -72,6 +78,19 @@ class ComponentNode final : public Member {
                                         lockstep_qos().get());
     waiter_.attach_data(input_reader_);
     watch_reader(input_reader_);
+    preview_ = binding_->preview_port();
+    if (preview_.publishes || preview_.reads) {
+      const dds_entity_t topic = participant_.topic(WireType<qcar_RoadPreview>::descriptor(), kRoadPreviewTopic);
+      if (preview_.publishes) {
+        preview_writer_ = participant_.writer(topic, nonblocking_lockstep_qos().get());  // written as the output
+        watch_writer(preview_writer_);
+      }
+      if (preview_.reads) {
+        preview_reader_ = participant_.reader(topic, lockstep_qos().get());
+        waiter_.attach_data(preview_reader_);
+        watch_reader(preview_reader_);
+      }
+    }
     ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
     if (input_.link != nullptr) {
       const NetworkLinkConfig& link = *input_.link;
@@ -97,11 +116,15 @@ class ComponentNode final : public Member {
     const int32_t output_readers = output_port_.read_by_orchestrator ? 2 : 1;
     if (!knows_identities())  // an old secure PKI: permissions decide who may match
       return publication_matched(output_writer_) >= output_readers && publication_matched(status_writer_) >= 1 &&
-             subscription_matched(input_reader_) >= 1;
+             subscription_matched(input_reader_) >= 1 &&
+             (!preview_.publishes || publication_matched(preview_writer_) >= 1) &&
+             (!preview_.reads || subscription_matched(preview_reader_) >= 1);
     std::vector<std::string> readers = {peer(output_port_.consumer)};
     if (output_port_.read_by_orchestrator) readers.push_back(orchestrator_key_);
     return reaches(output_writer_, readers) && reaches(status_writer_, {orchestrator_key_}) &&
-           hears(input_reader_, peer(input_.producer));
+           hears(input_reader_, peer(input_.producer)) &&
+           (!preview_.publishes || reaches(preview_writer_, {peer(preview_.peer)})) &&
+           (!preview_.reads || hears(preview_reader_, peer(preview_.peer)));
   }
 
   void await_matches() override {
@@ -125,13 +148,14 @@ class ComponentNode final : public Member {
   // cannot do there (re-checking matches, a write that has to wait), and
   // reports what they ended with.
   void act_on_grants() {
-    waiter_.detach_data(grant_reader_);
-    waiter_.detach_data(input_reader_);
+    std::vector<dds_entity_t> readers = {grant_reader_, input_reader_};
+    if (preview_.reads) readers.push_back(preview_reader_);
+    for (dds_entity_t r : readers) waiter_.detach_data(r);
     {
       const std::lock_guard<std::mutex> lock(state_mutex_);
       last_activity_ = dds_time();
     }
-    const ListenerScope listening(this, {grant_reader_, input_reader_});
+    const ListenerScope listening(this, readers);
     on_data_available(0, this);  // what arrived before the listeners
     for (;;) {
       dds_time_t deadline = 0;
@@ -144,11 +168,14 @@ class ComponentNode final : public Member {
         deadline = last_activity_ + grant_timeout();
         recheck = recheck_matches_;
         last = last_step_;
-        if (parked_output_) {
-          const dds_return_t rc = parked_output_();
-          if (rc != DDS_RETCODE_TIMEOUT) check(rc, "dds_write");
-          if (rc == DDS_RETCODE_OK) parked_output_ = nullptr;
-          parked = parked_output_ != nullptr;
+        if (!parked_writes_queue_.empty()) {
+          while (!parked_writes_queue_.empty()) {
+            const dds_return_t rc = parked_writes_queue_.front()();
+            if (rc == DDS_RETCODE_TIMEOUT) break;
+            check(rc, "dds_write");
+            parked_writes_queue_.pop_front();
+          }
+          parked = !parked_writes_queue_.empty();
           unparked = !parked;
           if (unparked) last_activity_ = dds_time();
         }
@@ -225,11 +252,12 @@ class ComponentNode final : public Member {
   // Takes what has arrived and acts on every grant whose input is there, in
   // order. Called with state_mutex_ held.
   void act_while_ready() {
-    if (parked_output_) return;  // act_on_grants() writes it first: outputs keep their order
+    if (!parked_writes_queue_.empty()) return;  // act_on_grants() writes them first: outputs keep their order
     take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
       if (g.run_id == run_id_ && g.role == role_) grants_.push_back(g);
     });
     drain_inputs();
+    if (preview_.reads) drain_previews();
     while (!grants_.empty() && input_ready(grants_.front())) {
       const qcar_StepGrant grant = grants_.front();
       grants_.pop_front();
@@ -249,7 +277,7 @@ class ComponentNode final : public Member {
       }
       matches_rechecked_ = true;
       act(grant);
-      if (parked_output_) {
+      if (!parked_writes_queue_.empty()) {
         dds_set_guardcondition(guard_, true);
         return;
       }
@@ -291,18 +319,49 @@ class ComponentNode final : public Member {
     });
   }
 
+  // The road preview: each step once, from the plant's writer alone, at
+  // most as far ahead as the plant can be (it samples up to run.lookahead
+  // + 1 steps ahead of us, and sends P steps further).
+  void drain_previews() {
+    const int64_t oldest = previews_fed_through_ + 1;
+    const int64_t newest = (scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps) +
+                           preview_.horizon_steps;
+    take_all<qcar_RoadPreview>(preview_reader_, [&](const qcar_RoadPreview& s, const dds_sample_info_t& info) {
+      if (s.run_id == run_id_ && !written_by(preview_reader_, info.publication_handle, preview_.peer, preview_writers_))
+        return void(++rejected_.unexpected);
+      if (!rejected_.admit(s.run_id == run_id_, previews_.count(s.sample_step) > 0, s.sample_step, oldest, newest))
+        return;
+      require_finite(s, "a received road preview");
+      previews_[s.sample_step] = from_wire(s);
+    });
+  }
+
+  // Whether the previews through `step` have all come.
+  bool previews_ready(int64_t step) const {
+    for (int64_t j = previews_fed_through_ + 1; j <= step; ++j)
+      if (previews_.count(j) == 0) return false;
+    return true;
+  }
+
   // Whether a writer belongs to our producer's participant; kept per writer.
   bool from_producer(dds_instance_handle_t writer) {
-    const auto known = input_writers_.find(writer);
-    if (known != input_writers_.end()) return known->second;
+    return written_by(input_reader_, writer, input_.producer, input_writers_);
+  }
+
+  bool written_by(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t role,
+                  std::map<dds_instance_handle_t, bool>& answers) {
+    const auto known = answers.find(writer);
+    if (known != answers.end()) return known->second;
     if (!knows_identities()) return true;  // as matched(): permissions decide who writes
-    const std::string key = writer_participant(input_reader_, writer);
-    const bool ok = !key.empty() && key == peer(input_.producer);
-    if (!key.empty()) input_writers_[writer] = ok;  // not cached when the writer is already gone
+    const std::string key = writer_participant(reader, writer);
+    const bool ok = !key.empty() && key == peer(role);
+    if (!key.empty()) answers[writer] = ok;  // not cached when the writer is already gone
     return ok;
   }
 
   bool input_ready(const qcar_StepGrant& g) const {
+    if (preview_.reads && g.action != qcar_ACTION_END && !previews_ready(g.grant_step + preview_.horizon_steps))
+      return false;
     if (!binding_->consumes(g.action) || g.input_step < 0 || g.input_step == held_step_) return true;
     return inputs_.count(g.input_step) > 0;
   }
@@ -355,6 +414,24 @@ class ComponentNode final : public Member {
     last_step_ = g.grant_step;
     const Delivered<InputWire> in = binding_->consumes(g.action) ? consume(g.grant_step, g.input_step)
                                                                  : Delivered<InputWire>{};
+    if (preview_.reads) {  // in step order, through the horizon of this step
+      for (; previews_fed_through_ < g.grant_step + preview_.horizon_steps; ++previews_fed_through_) {
+        const auto it = previews_.find(previews_fed_through_ + 1);
+        binding_->on_preview(it->second);
+        previews_.erase(it);
+      }
+    }
+    if (preview_.publishes) {
+      for (const RoadPreviewSample& p : binding_->previews_for(g)) {
+        qcar_RoadPreview w{};
+        to_wire(p, w);
+        w.run_id = run_id_;
+        require_finite(w, "its road preview");
+        w.seq_no = ++preview_seq_;
+        w.send_time_ns = wall_clock_ns();
+        write_or_park(preview_writer_, w);
+      }
+    }
     if (std::optional<OutputWire> out = binding_->act(g, in)) publish(*out);
   }
 
@@ -363,12 +440,20 @@ class ComponentNode final : public Member {
     require_finite(out, "its output");
     out.seq_no = ++output_seq_;
     out.send_time_ns = wall_clock_ns();
-    const dds_return_t rc = dds_write(output_writer_, &out);
+    write_or_park(output_writer_, out);
+  }
+
+  // A write the writer's history cannot take yet waits, behind any already
+  // waiting: the samples keep their order.
+  template <typename Wire>
+  void write_or_park(dds_entity_t writer, const Wire& sample) {
+    const dds_return_t rc = parked_writes_queue_.empty() ? dds_write(writer, &sample) : DDS_RETCODE_TIMEOUT;
     if (rc == DDS_RETCODE_TIMEOUT) {
-      parked_output_ = [this, out] { return dds_write(output_writer_, &out); };
+      parked_writes_queue_.push_back([writer, sample] { return dds_write(writer, &sample); });
       ++parked_writes_;
-    } else
+    } else {
       check(rc, "dds_write");
+    }
   }
 
   // A sample with a non-finite value ends the run with an error naming it.
@@ -437,7 +522,7 @@ class ComponentNode final : public Member {
   // Shared by the listeners and act_on_grants(), under state_mutex_.
   bool ended_ = false;
   bool recheck_matches_ = false, matches_rechecked_ = false;
-  std::function<dds_return_t()> parked_output_;  // a write the writer's history could not take yet
+  std::deque<std::function<dds_return_t()>> parked_writes_queue_;  // writes the histories could not take yet
   int64_t parked_writes_ = 0;
   std::exception_ptr failure_;
   dds_time_t last_activity_ = 0;
@@ -451,6 +536,13 @@ class ComponentNode final : public Member {
   TimeNs wall_link_delay_ns_ = 0, wall_link_max_delay_ns_ = 0;
   uint64_t output_seq_ = 0;
   std::map<dds_instance_handle_t, bool> input_writers_;  // from_producer()'s answers
+  // The road preview (controller.road = "preview").
+  PreviewPort preview_;
+  dds_entity_t preview_writer_ = 0, preview_reader_ = 0;
+  std::map<int64_t, RoadPreviewSample> previews_;  // received, by step, not yet handed on
+  int64_t previews_fed_through_ = -1;
+  uint64_t preview_seq_ = 0;
+  std::map<dds_instance_handle_t, bool> preview_writers_;  // written_by()'s answers
   // A relay's samples in flight, by wall-clock release time (equal times keep arrival order).
   std::multimap<int64_t, InputWire> pending_;
   int64_t relayed_ = 0, dropped_ = 0;

@@ -32,6 +32,7 @@ inline constexpr const char* kAppliedForceTopic = "qcar_applied_force";
 // What the qcar-link relays republish, for the receiving role to read instead.
 inline constexpr const char* kSensorDeliveredTopic = "qcar_sensor_delivered";
 inline constexpr const char* kForceCommandDeliveredTopic = "qcar_force_command_delivered";
+inline constexpr const char* kRoadPreviewTopic = "qcar_road_preview";
 inline constexpr const char* kStatusTopic = "qcar_status";
 inline constexpr const char* kProgressTopic = "qcar_progress";
 

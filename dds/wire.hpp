@@ -28,6 +28,17 @@ inline ForceSample from_wire(const qcar_ForceSample& w) {
   return {w.sample_step, w.sim_time_ns, w.force_n, w.input_step};
 }
 
+inline RoadPreviewSample from_wire(const qcar_RoadPreview& w) {
+  return {w.sample_step, w.sim_time_ns, w.road_height, w.road_vertical_speed};
+}
+
+inline void to_wire(const RoadPreviewSample& s, qcar_RoadPreview& w) {
+  w.sample_step = s.step;
+  w.sim_time_ns = s.time_ns;
+  w.road_height = s.road_height_m;
+  w.road_vertical_speed = s.road_vertical_speed;
+}
+
 inline void to_wire(const SensorSample& s, qcar_SensorSample& w) {
   w.sample_step = s.step;
   w.sim_time_ns = s.time_ns;
@@ -54,6 +65,11 @@ struct WireType<qcar_ForceSample> {
   static const dds_topic_descriptor_t* descriptor() { return &qcar_ForceSample_desc; }
 };
 
+template <>
+struct WireType<qcar_RoadPreview> {
+  static const dds_topic_descriptor_t* descriptor() { return &qcar_RoadPreview_desc; }
+};
+
 // Copies into a bounded IDL string (char[N]), truncating and terminating.
 template <std::size_t N>
 void copy_bounded(char (&dest)[N], const std::string& text) {
@@ -77,6 +93,12 @@ inline std::string first_non_finite(const qcar_SensorSample& s) {
   static const char* const kState[] = {"state[0]", "state[1]", "state[2]", "state[3]"};
   for (int i = 0; i < 4; ++i)
     if (!std::isfinite(s.state[i])) return detail::describe(kState[i], s.state[i]);
+  if (!std::isfinite(s.road_height)) return detail::describe("road_height", s.road_height);
+  if (!std::isfinite(s.road_vertical_speed)) return detail::describe("road_vertical_speed", s.road_vertical_speed);
+  return "";
+}
+
+inline std::string first_non_finite(const qcar_RoadPreview& s) {
   if (!std::isfinite(s.road_height)) return detail::describe("road_height", s.road_height);
   if (!std::isfinite(s.road_vertical_speed)) return detail::describe("road_vertical_speed", s.road_vertical_speed);
   return "";

@@ -93,6 +93,11 @@ class WatchProgress final : public LockstepObserver {
 }  // namespace
 
 DistributedResult run_distributed(const Scenario& scenario, RunRequest request) {
+  if (scenario.controller.type == ControllerType::kDbc && scenario.controller.road == RoadTerm::kPreview &&
+      scenario.run.realtime)
+    throw InputError(scenario.values.entry("controller.road").origin +
+                     ": controller.road = \"preview\" runs in lockstep only so far: its samples have no "
+                     "wall-clock link model yet (run.pacing = \"realtime\")");
   if (request.dds.run_name.empty()) request.dds.run_name = request.attach ? "qcar" : fresh_run_name();
   RunRecorder recorder(scenario, request.out_dir);
   ChildProcesses children;

@@ -40,6 +40,10 @@ ForceSample InProcessTransport::controller_command(const StepSchedule& step) {
   if (step.sensor_source >= 0) delivered = held_sensor_.take(step.sensor_source, sensors_);
   delivered.step = step.step;
   delivered.time_ns = step.step * step_ns_;
+  // The plant measures the road P steps ahead: through k + P by step k.
+  const std::int64_t ahead = controller_->preview_steps();
+  for (; ahead >= 0 && previewed_through_ < step.step + ahead; ++previewed_through_)
+    controller_->preview(plant_.road_ahead(previewed_through_ + 1));
   ForceSample command = as_role("controller", step.step, [&] { return controller_->command(delivered); });
   command.source_step = step.sensor_source;
   commands_.push(step.step, command);

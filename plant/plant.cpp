@@ -48,6 +48,11 @@ SensorSample QuarterCarPlant::sample(std::int64_t step) const {
   return out;
 }
 
+RoadPreviewSample QuarterCarPlant::road_ahead(std::int64_t step) const {
+  const RoadSample road = road_->at(to_seconds(time_of(step)));
+  return {step, time_of(step), road.height_m, road.vertical_speed};
+}
+
 void QuarterCarPlant::advance(const ForceSample& applied) {
   const std::int64_t step = applied.step;
   QCAR_DEMAND(step == step_);

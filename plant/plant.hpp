@@ -28,6 +28,9 @@ class QuarterCarPlant {
   explicit QuarterCarPlant(const Scenario& scenario);
 
   SensorSample sample(std::int64_t step) const;
+  // The road at any step, measured ahead of the car: the road is exogenous,
+  // so its samples may run ahead of the state.
+  RoadPreviewSample road_ahead(std::int64_t step) const;
   void advance(const ForceSample& applied);
 
   std::int64_t step() const { return step_; }  // the state is X(t_step)

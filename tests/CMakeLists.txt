@@ -10,6 +10,7 @@ add_executable(qcar_unit_tests
   unit/network_test.cpp
   unit/plant_test.cpp
   unit/road_estimate_test.cpp
+  unit/road_preview_test.cpp
   unit/road_test.cpp
   unit/scenario_test.cpp
   unit/signals_test.cpp

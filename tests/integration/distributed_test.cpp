@@ -84,6 +84,20 @@ TEST(Distributed, DbcWithTheRoadEstimateEqualsInProcess) {
                                        "--set controller.road=estimate --set road.type=step --set road.height=0.05");
 }
 
+// The road preview crosses the wire on its own topic (qcar_road_preview),
+// ahead of the lockstep.
+TEST(Distributed, DbcWithTheRoadPreviewEqualsInProcess) {
+  expect_distributed_equals_in_process("dbc35_preview",
+                                       "--set controller.road=preview --set road.type=step --set road.height=0.05");
+}
+
+TEST(Distributed, DbcWithAShortPreviewOverADelayedJitteredSensorLinkEqualsInProcess) {
+  expect_distributed_equals_in_process(
+      "dbc35_preview_link",
+      "--set controller.road=preview --set controller.preview=0.02 --set network.sensor.delay=0.002 "
+      "--set network.sensor.jitter=exponential --set network.sensor.jitter_mean=0.002 --set run.duration=1.5");
+}
+
 TEST(Distributed, ExactPlantIntegratorEqualsInProcess) {
   expect_distributed_equals_in_process("dbcexact", "--set plant.integrator=exact");
 }

@@ -126,7 +126,11 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"TraceMissing", {"network.sensor.trace=/nonexistent/trace.csv"},
                  {"network.sensor.trace", "cannot open"}},
         BadInput{"StepBeyondBound", {"run.step=2"}, {"run.step", "<= 1"}},
-        BadInput{"NegativeDamping", {"vehicle.b1=-20"}, {"vehicle.b1", ">= 0"}}),
+        BadInput{"NegativeDamping", {"vehicle.b1=-20"}, {"vehicle.b1", ">= 0"}},
+        BadInput{"UnknownRoadTerm", {"controller.road=guess"}, {"controller.road", "guess", "preview"}},
+        BadInput{"PreviewNotWholeSteps", {"controller.preview=0.0105"}, {"controller.preview = 0.0105", "run.step"}},
+        BadInput{"PreviewNegative", {"controller.preview=-0.5"}, {"controller.preview = -0.5", "-1 for the modelled"}},
+        BadInput{"PreviewBelowMinusOne", {"controller.preview=-2"}, {"controller.preview", ">= -1"}}),
     [](const auto& test) { return std::string(test.param.name); });
 
 TEST(Scenario, FileErrorsGiveFileAndLine) {
