@@ -155,6 +155,20 @@ int margin(const ScenarioArgs& args, std::int64_t max_steps) {
     std::printf("the scenario's actuator delay (%lld steps) is unstable\n",
                 static_cast<long long>(report.scenario_delay_steps));
   }
+  // A road term changes the loop: the paper's DBC beside it, for its tolerance of a delay mismatch.
+  if (s.controller.type == qcar::ControllerType::kDbc && s.controller.road != qcar::RoadTerm::kIgnore) {
+    qcar::Scenario paper = s;
+    paper.controller.road = qcar::RoadTerm::kIgnore;
+    const auto beside = qcar::discrete_delay_margin(paper, max_steps);
+    if (beside.around_scenario)
+      std::printf("the paper's DBC (controller.road = ignore), for comparison: stable %lld..%lld steps = %.6g..%.6g s\n",
+                  static_cast<long long>(beside.around_scenario->first_steps),
+                  static_cast<long long>(beside.around_scenario->last_steps),
+                  static_cast<double>(beside.around_scenario->first_steps) * h,
+                  static_cast<double>(beside.around_scenario->last_steps) * h);
+    else
+      std::printf("the paper's DBC (controller.road = ignore), for comparison: unstable at the scenario's delay\n");
+  }
   for (const char* link : {"sensor", "command"}) {
     const std::int64_t extra = qcar::extra_link_delay_tolerated(s, link, max_steps);
     if (extra < 0) continue;

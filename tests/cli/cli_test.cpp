@@ -164,6 +164,23 @@ TEST(QcarMargin, ReportsSfcDelayMargins) {
   EXPECT_NE(r.output.find("continuous SFC: crossover"), std::string::npos) << r.output;
 }
 
+// The road estimate's residual takes a delay mismatch for road: it holds
+// only at the modelled delay, where the paper's DBC holds from 0 to 89 ms.
+// The preview is exogenous and keeps the paper's tolerance.
+TEST(QcarMargin, ShowsTheRoadTermsDelayToleranceBesideThePapersDbc) {
+  const Result estimate = qcar("margin " + kPaper + " --set controller.road=estimate --max-delay-steps 100");
+  ASSERT_EQ(estimate.exit_code, 0) << estimate.output;
+  EXPECT_NE(estimate.output.find("stable around the scenario's delay: 35..35 steps"), std::string::npos)
+      << estimate.output;
+  EXPECT_NE(estimate.output.find("the paper's DBC (controller.road = ignore), for comparison: stable 0..89 steps"),
+            std::string::npos)
+      << estimate.output;
+  const Result preview = qcar("margin " + kPaper + " --set controller.road=preview --max-delay-steps 100");
+  ASSERT_EQ(preview.exit_code, 0) << preview.output;
+  EXPECT_NE(preview.output.find("stable around the scenario's delay: 0..89 steps"), std::string::npos)
+      << preview.output;
+}
+
 TEST(QcarScenarioShow, PrintsEveryKeyResolved) {
   const Result r = qcar("scenario show " + kPaper + " --set vehicle.m1=50");
   ASSERT_EQ(r.exit_code, 0) << r.output;
