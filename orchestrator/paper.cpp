@@ -3,7 +3,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <cmath>
 #include <fstream>
+#include <optional>
+
+#include <nlohmann/json.hpp>
 
 #include "common/errors.hpp"
 #include "common/termination.hpp"
@@ -44,6 +48,49 @@ std::string with_ratio(double v, double passive) {
 
 SweepAxis axis(std::vector<std::string> keys, std::vector<std::vector<std::string>> tuples) {
   return {std::move(keys), std::move(tuples)};
+}
+
+// Beyond the paper: the 0.05 m step road, where the paper's DBC settles far
+// off (docs/road-aware-dbc.md).
+struct StepRoadCase {
+  const char* label;
+  std::vector<std::string> values;  // controller.type, actuator.delay, controller.model_delay, controller.road
+};
+
+const std::vector<StepRoadCase>& step_road_cases() {
+  static const std::vector<StepRoadCase> cases = {
+      {"passive", {"passive", "0.035", "0.035", "ignore"}},
+      {"SFC, D = 0", {"sfc", "0", "0", "ignore"}},
+      {"DBC, D = 35 ms (the paper's)", {"dbc", "0.035", "0.035", "ignore"}},
+      {"DBC with the road estimate", {"dbc", "0.035", "0.035", "estimate"}},
+      {"DBC with the road preview, P = D", {"dbc", "0.035", "0.035", "preview"}},
+  };
+  return cases;
+}
+
+// The metrics of a completed run, from its summary.json.
+std::optional<RunMetrics> read_run_summary(const std::string& run_dir) {
+  std::ifstream in(run_dir + "/summary.json");
+  const auto j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded() || !j.value("complete", false) || !j.contains("metrics")) return std::nullopt;
+  RunMetrics m;
+  m.rms_body_acc = j["metrics"].value("rms_body_acc", std::nan(""));
+  m.peak_susp_travel = j["metrics"].value("peak_susp_travel", std::nan(""));
+  return m;
+}
+
+// The body height of a run's last row (timeseries.csv column body_disp); NaN if unreadable.
+double settled_body_height(const std::string& run_dir) {
+  std::ifstream in(run_dir + "/timeseries.csv");
+  std::string header, line, last;
+  if (!std::getline(in, header)) return std::nan("");
+  while (std::getline(in, line))
+    if (!line.empty()) last = line;
+  std::istringstream names(header), values(last);
+  std::string name, value;
+  while (std::getline(names, name, ',') && std::getline(values, value, ','))
+    if (name == "body_disp") return std::strtod(value.c_str(), nullptr);
+  return std::nan("");
 }
 
 }  // namespace
@@ -108,10 +155,22 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
   for (int ms = 0; ms < 50; ++ms) delays.push_back(std::vector<std::string>(2, fmt("%g", ms * 1e-3)));
   for (int ms = 0; ms <= 80; ms += 5) mismatch_delays.push_back({fmt("%g", ms * 1e-3)});
   for (int seed = 1; seed <= 10; ++seed) seeds.push_back({std::to_string(seed)});
-  // Figure 9: RMS body acceleration against D, with the DBC modelling the actual D.
+  // Figure 9: RMS body acceleration against D, with the DBC modelling the
+  // actual D; beyond the paper, the DBC with its road term.
   sweep("fig9",
-        {axis({"actuator.delay", "controller.model_delay"}, delays), axis({"controller.type"}, {{"sfc"}, {"dbc"}})},
+        {axis({"actuator.delay", "controller.model_delay"}, delays),
+         axis({"controller.type", "controller.road"},
+              {{"sfc", "ignore"}, {"dbc", "ignore"}, {"dbc", "estimate"}, {"dbc", "preview"}})},
         {"run.record_every=0"});
+  // The step road, and the preview horizon P from 0 to D.
+  std::vector<std::vector<std::string>> step_cases, horizons;
+  for (const auto& c : step_road_cases()) step_cases.push_back(c.values);
+  for (int ms = 0; ms <= 35; ++ms) horizons.push_back({fmt("%g", ms * 1e-3)});
+  sweep("step_road",
+        {axis({"controller.type", "actuator.delay", "controller.model_delay", "controller.road"}, step_cases)},
+        {"road.type=step", "road.height=0.05", "run.duration=6"});
+  sweep("preview_horizon", {axis({"controller.preview"}, horizons)},
+        {"run.record_every=0", "controller.type=dbc", "controller.road=preview"});
   // Beyond the paper: network delay the controller does not model, and jitter.
   sweep("mismatch",
         {axis({"network.command.delay"}, mismatch_delays),
@@ -179,9 +238,26 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
        << fmt("%g", static_cast<double>(dbc_scan.around_scenario->last_steps) * h_ms) << " ms; extra network delay tolerated "
        << fmt("%g", static_cast<double>(dbc_sensor) * h_ms) << " ms on the sensor link, " << fmt("%g", static_cast<double>(dbc_command) * h_ms)
        << " ms on the command link.\n";
+  md << "\n## Beyond the paper: the 0.05 m step road\n\n"
+     << "Where the body settles (t = 6 s) and the largest suspension travel (docs/road-aware-dbc.md).\n\n"
+     << "| case | body height at t = 6 s (m) | peak susp travel (m) | rms body acc (m/s²) |\n|---|---|---|---|\n";
+  for (std::size_t i = 0; i < step_road_cases().size(); ++i) {
+    char run[16];
+    std::snprintf(run, sizeof run, "%04zu", i);
+    const std::string run_dir = out + "/step_road/runs/" + run;
+    md << "| " << step_road_cases()[i].label << " | ";
+    const auto summary = read_run_summary(run_dir);
+    if (!summary) {
+      md << "**did not complete** | | |\n";
+      continue;
+    }
+    md << fmt("%.4f", settled_body_height(run_dir)) << " | " << fmt("%.4f", summary->peak_susp_travel) << " | "
+       << fmt("%.4g", summary->rms_body_acc) << " |\n";
+  }
   md << "\n## Figures\n\n"
      << "fig2_road.png, fig3_body_disp.png, fig4_body_disp_dbc.png, fig5_body_acc.png, fig6_control.png, "
-        "fig7_tire_load.png, fig8_susp_travel.png, fig9_rms_vs_delay.png, mismatch.png, jitter.png\n";
+        "fig7_tire_load.png, fig8_susp_travel.png, fig9_rms_vs_delay.png, mismatch.png, jitter.png, "
+        "step_road.png, preview_horizon.png\n";
   write_file_atomically(out, "summary.md", md.str());
 
   std::string log;

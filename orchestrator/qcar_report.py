@@ -7,8 +7,9 @@ DIR may be:
   - a run (timeseries.csv): its time histories;
   - a sweep (sweep.csv): the metric against the first varied key, one line
     per combination of the others;
-  - a `qcar paper` directory (cases/, fig9/, mismatch/, jitter/): the paper's
-    figures 2-9 plus the delay-mismatch and jitter figures.
+  - a `qcar paper` directory (cases/, fig9/, mismatch/, jitter/, step_road/,
+    preview_horizon/): the paper's figures 2-9 plus the delay-mismatch,
+    jitter, step-road and preview-horizon figures.
 Figures are written into DIR; the names written are printed.
 """
 import csv
@@ -213,6 +214,35 @@ def plot_jitter(sweep_dir, out_dir, written):
     save(fig, out_dir, "jitter.png", written)
 
 
+def plot_step_road(sweep_dir, out_dir, written):
+    """Body displacement on the step road, one curve per run of the sweep."""
+    rows, varied = read_sweep(os.path.join(sweep_dir, "sweep.csv"))
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    left_out = 0
+    t = None
+    for r in rows:
+        run_dir = os.path.join(sweep_dir, r["run_dir"])
+        if r["status"] not in ("ok", "diverged") or not os.path.exists(os.path.join(run_dir, "timeseries.csv")):
+            left_out += 1
+            continue
+        d = read_timeseries(os.path.join(run_dir, "timeseries.csv"))
+        t = d["t"]
+        type_, delay, road = r["controller.type"], value(r, "actuator.delay"), r["controller.road"]
+        label = f"{type_}, D = {delay * 1000:g} ms" + (f", road {road}" if type_ == "dbc" and road != "ignore" else "")
+        ax.plot(d["t"], d["body_disp"], label=label)
+    if t is None:
+        fail(f"{sweep_dir}/sweep.csv: no run is done (ok or diverged), so there is nothing to draw")
+    else:
+        road = read_timeseries(os.path.join(sweep_dir, rows[0]["run_dir"], "timeseries.csv"))
+        ax.plot(road["t"], road["road_disp"], "k:", label="road")
+    title = "0.05 m step road: body displacement"
+    if left_out:
+        title += f"\n{left_out} of {len(rows)} runs not drawn (failed, invalid, interrupted or pending)"
+    ax.set(xlabel="t (s)", ylabel="body x2 (m)", title=title)
+    ax.legend(fontsize=7)
+    save(fig, out_dir, "step_road.png", written)
+
+
 def plot_run(run_dir, out_dir, written):
     d = read_timeseries(os.path.join(run_dir, "timeseries.csv"))
     state = run_state(run_dir)
@@ -249,6 +279,12 @@ def main():
                        x_label="injected command-link delay (ms)")
         if os.path.exists(os.path.join(root, "jitter", "sweep.csv")):
             plot_jitter(os.path.join(root, "jitter"), root, written)
+        if os.path.exists(os.path.join(root, "step_road", "sweep.csv")):
+            plot_step_road(os.path.join(root, "step_road"), root, written)
+        if os.path.exists(os.path.join(root, "preview_horizon", "sweep.csv")):
+            plot_sweep(os.path.join(root, "preview_horizon"), root, written, "preview_horizon.png",
+                       "Road preview, D = 35 ms: RMS body acceleration against P",
+                       x_label="preview horizon P (ms)", log_y=False)
     elif os.path.exists(os.path.join(root, "sweep.csv")):
         plot_sweep(root, root, written, "sweep.png", "sweep")
     elif os.path.exists(os.path.join(root, "timeseries.csv")):

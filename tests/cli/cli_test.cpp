@@ -334,7 +334,8 @@ TEST(QcarPaper, ProducesEveryFigureAndTheSummary) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   for (const char* figure : {"fig2_road.png", "fig3_body_disp.png", "fig4_body_disp_dbc.png", "fig5_body_acc.png",
                              "fig6_control.png", "fig7_tire_load.png", "fig8_susp_travel.png",
-                             "fig9_rms_vs_delay.png", "mismatch.png", "jitter.png"}) {
+                             "fig9_rms_vs_delay.png", "mismatch.png", "jitter.png", "step_road.png",
+                             "preview_horizon.png"}) {
     const std::string png = read(dir + "/" + figure);
     EXPECT_GT(png.size(), 10000u) << figure;
     EXPECT_EQ(png.substr(1, 3), "PNG") << figure;
@@ -343,6 +344,11 @@ TEST(QcarPaper, ProducesEveryFigureAndTheSummary) {
   EXPECT_NE(md.find("| DBC, D = 35 ms |"), std::string::npos) << md;
   EXPECT_NE(md.find("SFC critical delay:** stable up to 29 steps"), std::string::npos) << md;
   EXPECT_NE(md.find("extra network delay tolerated"), std::string::npos) << md;
+  // Beyond the paper: the step-road table, with qcar's own numbers.
+  EXPECT_NE(md.find("| DBC, D = 35 ms (the paper's) | 0.1891 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| DBC with the road estimate | 0.0344 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| DBC with the road preview, P = D | 0.0344 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| SFC, D = 0 | 0.0344 |"), std::string::npos) << md;
 }
 
 TEST(QcarReport, DrawsARunAndRefusesAnEmptyDirectory) {
