@@ -98,6 +98,13 @@ TEST(Distributed, DbcWithAShortPreviewOverADelayedJitteredSensorLinkEqualsInProc
       "--set network.sensor.jitter=exponential --set network.sensor.jitter_mean=0.002 --set run.duration=1.5");
 }
 
+TEST(Distributed, DbcWithTheRoadEstimateOverADelayedJitteredSensorLinkEqualsInProcess) {
+  expect_distributed_equals_in_process(
+      "dbc35_estimate_link",
+      "--set controller.road=estimate --set network.sensor.delay=0.002 --set network.sensor.jitter=exponential "
+      "--set network.sensor.jitter_mean=0.002 --set run.duration=1.5");
+}
+
 TEST(Distributed, ExactPlantIntegratorEqualsInProcess) {
   expect_distributed_equals_in_process("dbcexact", "--set plant.integrator=exact");
 }
