@@ -324,8 +324,9 @@ class ComponentNode final : public Member {
   // + 1 steps ahead of us, and sends P steps further).
   void drain_previews() {
     const int64_t oldest = previews_fed_through_ + 1;
-    const int64_t newest = (scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps) +
-                           preview_.horizon_steps;
+    const int64_t ahead =
+        scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps;
+    const int64_t newest = ahead + preview_.horizon_steps;
     take_all<qcar_RoadPreview>(preview_reader_, [&](const qcar_RoadPreview& s, const dds_sample_info_t& info) {
       if (s.run_id == run_id_ && !written_by(preview_reader_, info.publication_handle, preview_.peer, preview_writers_))
         return void(++rejected_.unexpected);
@@ -417,6 +418,9 @@ class ComponentNode final : public Member {
     if (preview_.reads) {  // in step order, through the horizon of this step
       for (; previews_fed_through_ < g.grant_step + preview_.horizon_steps; ++previews_fed_through_) {
         const auto it = previews_.find(previews_fed_through_ + 1);
+        if (it == previews_.end())  // input_ready() waited for them: a broken invariant, not bad input
+          throw ProtocolError("the road preview for step " + std::to_string(previews_fed_through_ + 1) +
+                              " is missing at step " + std::to_string(g.grant_step));
         binding_->on_preview(it->second);
         previews_.erase(it);
       }

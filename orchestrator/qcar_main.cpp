@@ -161,7 +161,8 @@ int margin(const ScenarioArgs& args, std::int64_t max_steps) {
     paper.controller.road = qcar::RoadTerm::kIgnore;
     const auto beside = qcar::discrete_delay_margin(paper, max_steps);
     if (beside.around_scenario)
-      std::printf("the paper's DBC (controller.road = ignore), for comparison: stable %lld..%lld steps = %.6g..%.6g s\n",
+      std::printf("the paper's DBC (controller.road = ignore), for comparison: stable %lld..%lld steps = "
+                  "%.6g..%.6g s\n",
                   static_cast<long long>(beside.around_scenario->first_steps),
                   static_cast<long long>(beside.around_scenario->last_steps),
                   static_cast<double>(beside.around_scenario->first_steps) * h,
