@@ -128,7 +128,7 @@ std::vector<KeySpec> build_base_keys() {
        false, {"none", "network"}},
       {"controller.road", ValueType::kString, std::string("ignore"), "",
        "The DBC's road term: ignore (the paper's), estimate (the one-step residual of its own model, held over "
-       "the horizon) or preview (the road ahead, measured by the plant; qcar simulate only for now); "
+       "the horizon) or preview (the road ahead, measured by the plant); "
        "docs/road-aware-dbc.md",
        -kInf, kInf, false, {"ignore", "estimate", "preview"}},
       {"controller.preview", ValueType::kFloat, -1.0, "s",

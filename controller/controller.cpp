@@ -66,6 +66,7 @@ class BacksteppingController final : public Controller {
                         : s.controller.road == RoadTerm::kPreview ? delay_steps_ - previewed_
                                                                   : 0),
         estimate_road_(estimate_steps_ > 0),
+        realtime_preview_(preview_steps_ >= 0 && s.run.realtime),
         commands_(delay_steps_ + 1) {
     const ZeroOrderHold zoh = zero_order_hold(a_, b_, step_s_);
     phi_ = zoh.phi;
@@ -79,6 +80,11 @@ class BacksteppingController final : public Controller {
       road_step_.emplace(QuarterCarModel(s.vehicle), step_s_);
       power = Matrix4::Identity();
       for (std::size_t i = 0; i < delay_steps_; ++i, power = power * phi_) phi_powers_.push_back(power);
+      // On the wall clock the previewed part varies per step: S_e for every e = 0..d.
+      if (realtime_preview_) {
+        estimate_sums_.assign(1, Matrix4::Zero());
+        for (std::size_t e = 1; e <= delay_steps_; ++e) estimate_sums_.push_back(estimate_sums_.back() + phi_powers_[e - 1]);
+      }
     }
     if (form_ == PredictorForm::kOde)
       integrator_ = std::make_unique<CvodeIntegrator>(
@@ -91,10 +97,14 @@ class BacksteppingController final : public Controller {
     last_z_ = z_;
     const Eigen::Map<const Vector4> state(x.state.data());
     Vector4 prediction = transition_ * state + z_;
-    if (estimate_road_) prediction += road_correction(state);
-    if (preview_steps_ >= 0) prediction += previewed_road(x.step);
+    if (realtime_preview_) {
+      prediction += arrived_road(state, x.step);
+    } else {
+      if (estimate_road_) prediction += road_correction(state);
+      if (preview_steps_ >= 0) prediction += previewed_road(x.step);
+    }
     const double u = gain_ * prediction;
-    if (estimate_road_) commands_.push(u);
+    if (estimate_road_ || realtime_preview_) commands_.push(u);
     if (form_ == PredictorForm::kExact) {
       exact_.push(u);
     } else {
@@ -145,6 +155,7 @@ class BacksteppingController final : public Controller {
     previews_[r.step] = RoadSample{r.road_height_m, r.road_vertical_speed};
   }
   std::int64_t preview_steps() const override { return preview_steps_; }
+  std::int64_t shortened_previews() const override { return shortened_previews_; }
 
  private:
   // controller.road = "estimate" (docs/road-aware-dbc.md): what the model
@@ -175,6 +186,25 @@ class BacksteppingController final : public Controller {
     return term;
   }
 
+  // Real-time pacing: the previews that have arrived, contiguous from k, for
+  // q <= p steps, and the estimate over the other d - q.
+  Vector4 arrived_road(const Vector4& x, std::int64_t k) {
+    Vector4 residual = Vector4::Zero();
+    if (next_step_ > 0) residual = x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1);
+    previous_x_ = x;
+    std::size_t q = 0;
+    while (q < previewed_ && previews_.count(k + static_cast<std::int64_t>(q)) > 0 &&
+           previews_.count(k + static_cast<std::int64_t>(q) + 1) > 0)
+      ++q;
+    if (q < previewed_) ++shortened_previews_;
+    Vector4 term = estimate_sums_[delay_steps_ - q] * residual;
+    term += previewed_road_term(phi_powers_, q, k, [&](std::int64_t j) {
+      return road_step_->road_effect(previews_.at(j), previews_.at(j + 1));
+    });
+    previews_.erase(previews_.begin(), previews_.lower_bound(k + 1));
+    return term;
+  }
+
   static ExactPredictor make_exact(const Matrix4& a, const Vector4& b, double h, std::size_t d) {
     const ZeroOrderHold zoh = zero_order_hold(a, b, h);
     return ExactPredictor(zoh.phi, zoh.gamma, d);
@@ -197,6 +227,9 @@ class BacksteppingController final : public Controller {
   std::size_t previewed_;       // p = min(P, d): the horizon's previewed steps
   std::size_t estimate_steps_;  // the rest, held at the estimate (all of it with road = estimate)
   bool estimate_road_;
+  bool realtime_preview_;  // the preview on the wall clock: whatever has arrived
+  std::vector<Matrix4> estimate_sums_;  // realtime_preview_: S_e = sum_{i<e} Phi^i, e = 0..d
+  std::int64_t shortened_previews_ = 0;  // commands that had less than p steps of preview
   std::optional<ExactStep> road_step_;  // w_j from two road samples
   std::vector<Matrix4> phi_powers_;     // Phi^0 .. Phi^{d-1}
   std::map<std::int64_t, RoadSample> previews_;  // by step, k .. k + P

@@ -28,6 +28,8 @@ class Controller {
   // it must have had steps k .. k + preview_steps().
   virtual void preview(const RoadPreviewSample&) {}
   virtual std::int64_t preview_steps() const { return -1; }  // -1: takes no preview
+  // In real-time pacing: the commands whose preview had not all arrived (the estimate covered the rest).
+  virtual std::int64_t shortened_previews() const { return 0; }
   // Its lead: U_k depends on X_k itself (direct feedthrough), so 0.
   std::int64_t lead_steps() const { return 0; }
   // The control law as a discrete linear system from X_k to U_k.

@@ -16,6 +16,7 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   void prepare(const Scenario& scenario) override {
     controller_ = make_controller(scenario);
     if (controller_->preview_steps() >= 0) preview_ = {false, true, controller_->preview_steps(), qcar_ROLE_PLANT};
+    realtime_ = scenario.run.realtime;
     relayed_ = scenario.run.link_processes;
     link_ = &scenario.network.sensor;
   }
@@ -28,6 +29,12 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   std::int64_t lead_steps() const override { return controller_->lead_steps(); }
   dds::PreviewPort preview_port() const override { return preview_; }
   void on_preview(const RoadPreviewSample& s) override { controller_->preview(s); }
+  std::string exit_note() const override {
+    if (!preview_.reads || !realtime_) return "";
+    return "road preview: " + std::to_string(controller_->shortened_previews()) + " of " + std::to_string(commands_) +
+           " commands had less than " + std::to_string(preview_.horizon_steps) +
+           " steps of it arrived (the estimate covered the rest)";
+  }
 
   bool performs(std::int32_t action) const override { return action == qcar_ACTION_CONTROLLER_COMMAND; }
   bool consumes(std::int32_t) const override { return true; }
@@ -36,12 +43,15 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
     SensorSample state = dds::from_wire(in.sample);
     state.step = g.grant_step;  // the state of in.step, used at this step
     state.time_ns = g.sim_time_ns;
+    ++commands_;
     return dds::force_output(controller_->command(state), in);
   }
 
  private:
   std::unique_ptr<Controller> controller_;
   dds::PreviewPort preview_;
+  bool realtime_ = false;
+  std::int64_t commands_ = 0;
   bool relayed_ = false;
   const NetworkLinkConfig* link_ = nullptr;
 };

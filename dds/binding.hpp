@@ -102,6 +102,8 @@ class Binding {
   virtual PreviewPort preview_port() const { return {}; }
   virtual std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant&) { return {}; }
   virtual void on_preview(const RoadPreviewSample&) {}
+  // What the role adds to its exit message (its status's last words).
+  virtual std::string exit_note() const { return ""; }
 
   // A relay: forwards instead of acting on grants.
   virtual bool forwards() const { return false; }

@@ -62,8 +62,9 @@ class ComponentNode final : public Member {
     if (binding_->forwards())
       return "relayed " + std::to_string(relayed_) + " samples, dropped " + std::to_string(dropped_) +
              (pending_.empty() ? "" : ", " + std::to_string(pending_.size()) + " still in flight at the end");
-    if (parked_writes_ == 0) return "";
-    return "held back " + std::to_string(parked_writes_) +
+    std::string message = binding_->exit_note();
+    if (parked_writes_ == 0) return message;
+    return (message.empty() ? "" : message + "; ") + "held back " + std::to_string(parked_writes_) +
            " output(s) until their readers had acknowledged enough (the writer's history was full)";
   }
 
@@ -323,7 +324,9 @@ class ComponentNode final : public Member {
   // most as far ahead as the plant can be (it samples up to run.lookahead
   // + 1 steps ahead of us, and sends P steps further).
   void drain_previews() {
-    const int64_t oldest = previews_fed_through_ + 1;
+    const int64_t now = wall_clock_ns();
+    // On the wall clock a step's preview may come late: it stays usable until its step.
+    const int64_t oldest = scenario_->run.realtime ? last_step_ + 1 : previews_fed_through_ + 1;
     const int64_t ahead =
         scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps;
     const int64_t newest = ahead + preview_.horizon_steps;
@@ -333,12 +336,14 @@ class ComponentNode final : public Member {
       if (!rejected_.admit(s.run_id == run_id_, previews_.count(s.sample_step) > 0, s.sample_step, oldest, newest))
         return;
       require_finite(s, "a received road preview");
-      previews_[s.sample_step] = from_wire(s);
+      // In real time it crosses the sensor link's wall-clock model like the sensor samples.
+      if (const auto at = arrival(now)) previews_[s.sample_step] = {from_wire(s), *at};
     });
   }
 
   // Whether the previews through `step` have all come.
   bool previews_ready(int64_t step) const {
+    if (scenario_->run.realtime) return true;  // the wall clock waits for nothing: what has arrived is used
     for (int64_t j = previews_fed_through_ + 1; j <= step; ++j)
       if (previews_.count(j) == 0) return false;
     return true;
@@ -415,13 +420,24 @@ class ComponentNode final : public Member {
     last_step_ = g.grant_step;
     const Delivered<InputWire> in = binding_->consumes(g.action) ? consume(g.grant_step, g.input_step)
                                                                  : Delivered<InputWire>{};
-    if (preview_.reads) {  // in step order, through the horizon of this step
+    if (preview_.reads && scenario_->run.realtime) {  // those that have arrived by now, through the horizon
+      const int64_t now = wall_clock_ns();
+      previews_.erase(previews_.begin(), previews_.lower_bound(g.grant_step));  // too late for their step
+      for (auto it = previews_.begin(); it != previews_.end() && it->first <= g.grant_step + preview_.horizon_steps;) {
+        if (it->second.available_ns > now) {
+          ++it;
+          continue;
+        }
+        binding_->on_preview(it->second.sample);
+        it = previews_.erase(it);
+      }
+    } else if (preview_.reads) {  // in step order, through the horizon of this step
       for (; previews_fed_through_ < g.grant_step + preview_.horizon_steps; ++previews_fed_through_) {
         const auto it = previews_.find(previews_fed_through_ + 1);
         if (it == previews_.end())  // input_ready() waited for them: a broken invariant, not bad input
           throw ProtocolError("the road preview for step " + std::to_string(previews_fed_through_ + 1) +
                               " is missing at step " + std::to_string(g.grant_step));
-        binding_->on_preview(it->second);
+        binding_->on_preview(it->second.sample);
         previews_.erase(it);
       }
     }
@@ -543,7 +559,11 @@ class ComponentNode final : public Member {
   // The road preview (controller.road = "preview").
   PreviewPort preview_;
   dds_entity_t preview_writer_ = 0, preview_reader_ = 0;
-  std::map<int64_t, RoadPreviewSample> previews_;  // received, by step, not yet handed on
+  struct PendingPreview {
+    RoadPreviewSample sample;
+    int64_t available_ns = 0;  // when it counts as arrived (real-time pacing)
+  };
+  std::map<int64_t, PendingPreview> previews_;  // received, by step, not yet handed on
   int64_t previews_fed_through_ = -1;
   uint64_t preview_seq_ = 0;
   std::map<dds_instance_handle_t, bool> preview_writers_;  // written_by()'s answers

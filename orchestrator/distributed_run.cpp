@@ -94,10 +94,10 @@ class WatchProgress final : public LockstepObserver {
 
 DistributedResult run_distributed(const Scenario& scenario, RunRequest request) {
   if (scenario.controller.type == ControllerType::kDbc && scenario.controller.road == RoadTerm::kPreview &&
-      scenario.run.realtime)
+      scenario.run.link_processes)
     throw InputError(scenario.values.entry("controller.road").origin +
-                     ": controller.road = \"preview\" runs in lockstep only so far: its samples have no "
-                     "wall-clock link model yet (run.pacing = \"realtime\")");
+                     ": controller.road = \"preview\" does not run with run.wall_clock_links = \"qcar-link\" yet: "
+                     "the relays do not carry the road preview (the receivers' wall-clock links do)");
   if (request.dds.run_name.empty()) request.dds.run_name = request.attach ? "qcar" : fresh_run_name();
   RunRecorder recorder(scenario, request.out_dir);
   ChildProcesses children;

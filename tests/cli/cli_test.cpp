@@ -145,9 +145,11 @@ INSTANTIATE_TEST_SUITE_P(
         BadCommand{"MissingOut", "simulate " + kPaper, "--out"},
         BadCommand{"NoSubcommand", "", "subcommand"},
         BadCommand{"UnknownSubcommand", "fly", "fly"},
-        BadCommand{"RealtimePreviewNotYet",
-                   "run " + kPaper + " --set controller.road=preview --set run.pacing=realtime --out /tmp/qcar_x",
-                   "controller.road = \"preview\" runs in lockstep only"},
+        BadCommand{"PreviewNotThroughRelays",
+                   "run " + kPaper +
+                       " --set controller.road=preview --set run.pacing=realtime --set run.wall_clock_links=qcar-link"
+                       " --out /tmp/qcar_x",
+                   "the relays do not carry the road preview"},
         BadCommand{"RealtimeNeedsDds", "simulate " + kPaper + " --set run.pacing=realtime --out /tmp/qcar_x",
                    "use qcar run"},
         BadCommand{"RunBadDdsConfig", "run " + kPaper + " --dds-config /nonexistent/dds.xml --out /tmp/qcar_x",

@@ -96,3 +96,50 @@ TEST(Realtime, ThePrintedSummaryShowsTheNominalWallClockDelays) {
 }
 
 }  // namespace
+
+namespace {
+
+// The controller's exit message: "road preview: N of M commands had less than P steps of it arrived ...".
+std::pair<long, long> shortened_previews(const nlohmann::json& s) {
+  for (const auto& p : s["participants"]) {
+    if (p["name"] != "controller") continue;
+    long shortened = -1, commands = -1;
+    std::sscanf(p.value("exit_message", "").c_str(), "road preview: %ld of %ld", &shortened, &commands);
+    return {shortened, commands};
+  }
+  return {-1, -1};
+}
+
+// On the wall clock the preview crosses the sensor link like the sensor
+// samples. Without a link delay it arrives ahead of every command, and the
+// run is the lockstep one.
+TEST(Realtime, TheRoadPreviewArrivesAheadOfEveryCommand) {
+  const auto s = run_realtime("preview", "--set controller.road=preview");
+  const auto [shortened, commands] = shortened_previews(s);
+  EXPECT_EQ(commands, 1001);
+  EXPECT_LE(shortened, commands / 10) << "of " << commands;  // late only where the sensor sample is late too
+  const auto lockstep = qcar::testing::run_command(
+      kBin + "/qcar simulate " + kPaper + " --set run.duration=1 --set controller.road=preview --out " +
+          ::testing::TempDir() + "/qcar_rt_preview_lockstep",
+      60);
+  ASSERT_EQ(lockstep.exit_code, 0) << lockstep.output;
+  const auto in_process = nlohmann::json::parse(
+      qcar::testing::read_file(::testing::TempDir() + "/qcar_rt_preview_lockstep/summary.json"));
+  EXPECT_NEAR(s["metrics"]["rms_body_acc"].get<double>(), in_process["metrics"]["rms_body_acc"].get<double>(), 0.02);
+}
+
+// A 10 ms wall-clock sensor delay holds the last 10 ms of the horizon back:
+// every command previews 35 of its 45 steps and estimates the rest. (Its
+// comfort depends on the machine's load, through the estimate: 0.44 m/s²
+// idle, up to 0.88 under stress-ng; recorded, not asserted.)
+TEST(Realtime, ALateRoadPreviewFallsBackToTheEstimatePastWhatHasArrived) {
+  const auto s = run_realtime("preview_late", "--set controller.road=preview --set network.sensor.delay=0.01 "
+                                              "--set controller.compensate=network");
+  const auto [shortened, commands] = shortened_previews(s);
+  EXPECT_EQ(commands, 1001);
+  EXPECT_GE(shortened, 990) << "of " << commands;
+  EXPECT_FALSE(s["diverged"].get<bool>());
+  ::testing::Test::RecordProperty("rms_body_acc", std::to_string(s["metrics"]["rms_body_acc"].get<double>()));
+}
+
+}  // namespace
