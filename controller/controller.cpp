@@ -83,7 +83,8 @@ class BacksteppingController final : public Controller {
       // On the wall clock the previewed part varies per step: S_e for every e = 0..d.
       if (realtime_preview_) {
         estimate_sums_.assign(1, Matrix4::Zero());
-        for (std::size_t e = 1; e <= delay_steps_; ++e) estimate_sums_.push_back(estimate_sums_.back() + phi_powers_[e - 1]);
+        for (std::size_t e = 1; e <= delay_steps_; ++e)
+          estimate_sums_.push_back(estimate_sums_.back() + phi_powers_[e - 1]);
       }
     }
     if (form_ == PredictorForm::kOde)

@@ -161,8 +161,7 @@ void DdsTransport::check_name_clash() {
   });
 }
 
-void DdsTransport::poll() {
-  check_name_clash();
+void DdsTransport::take_statuses() {
   take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
     if (s.run_id != run_id_) return;
     Status& st = statuses_[s.role];
@@ -176,6 +175,26 @@ void DdsTransport::poll() {
                s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string(),
                {s.rejected_wrong_run, s.rejected_duplicate, s.rejected_stale, s.rejected_unexpected}};
   });
+}
+
+// A participant that fails reports ERROR, waits for our acknowledgement and
+// leaves. Cyclone may deliver its writer's departure before that status
+// (another thread): wait briefly for its last words before calling it lost.
+bool DdsTransport::last_words_from(std::int32_t role) {
+  const dds_time_t deadline = dds_time() + DDS_MSECS(250);
+  for (;;) {
+    take_statuses();
+    const auto st = statuses_.find(role);
+    if (st != statuses_.end() && (st->second.state == qcar_STATE_ERROR || st->second.state == qcar_STATE_EXITING))
+      return true;
+    if (dds_time() >= deadline) return false;
+    dds_sleepfor(DDS_MSECS(5));
+  }
+}
+
+void DdsTransport::poll() {
+  check_name_clash();
+  take_statuses();
   take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t& info) {
     if (s.run_id == run_id_ && !from_producer(sensor_reader_, info.publication_handle, qcar_ROLE_PLANT)) return;
     if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
@@ -198,6 +217,37 @@ void DdsTransport::poll() {
     applied_.emplace(s.sample_step, from_wire(s));
     command_link_ns_.add(s.input_latency_ns);
   });
+  check_statuses();
+  for (const auto& [role, writer] : grant_writers_) {
+    // A relay has no writer the orchestrator reads: its grant reader tells it is gone.
+    const bool relay = role == qcar_ROLE_SENSOR_LINK || role == qcar_ROLE_COMMAND_LINK;
+    if (publication_matched(writer) < 1 && relay && running_ && !finishing_)  // also resets the status trigger
+      throw RunAborted(std::string("lost the ") + role_name(role) + " relay (" + role_info(role).program +
+                       ") at step " + std::to_string(current_step_) + ": the process died or left");
+  }
+  const std::pair<dds_entity_t, std::int32_t> producers[] = {
+      {sensor_reader_, qcar_ROLE_PLANT}, {command_reader_, qcar_ROLE_CONTROLLER}, {applied_reader_, qcar_ROLE_ACTUATOR}};
+  for (const auto& [reader, role] : producers) {
+    if (subscription_matched(reader) < 1 && running_ && !finishing_) {
+      if (last_words_from(role)) {  // it said why: its error (also at a step granted ahead), or that it left
+        const Status& said = statuses_.at(role);
+        if (said.state == qcar_STATE_ERROR)
+          throw RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
+                           std::to_string(said.at_step) + ": " + said.message);
+        check_statuses();
+      }
+      // Gone, or alive but silent past its lease (stopped, or starved on a loaded machine).
+      const auto st = statuses_.find(role);
+      const std::string alive = st == statuses_.end() ? "" : describe_if_alive(st->second.info.host, st->second.info.pid);
+      throw RunAborted(std::string("lost the ") + role_name(role) + " at step " + std::to_string(current_step_) +
+                       (alive.empty() ? " (its writer is gone: the process died or left)"
+                                      : " (not responding: " + alive +
+                                            "; its DDS lease ran out; on a loaded machine a longer --lease helps)"));
+    }
+  }
+}
+
+void DdsTransport::check_statuses() {
   for (auto& [role, st] : statuses_) {
     if (st.state == qcar_STATE_ERROR && finishing_) {
       // After the last row: the participant was on a step granted ahead
@@ -213,26 +263,6 @@ void DdsTransport::poll() {
     if (st.state == qcar_STATE_EXITING && !finishing_)
       throw RunAborted(std::string("the ") + role_name(role) + " left the run at step " + std::to_string(st.at_step) +
                        (st.message.empty() ? "" : ": " + st.message));
-  }
-  for (const auto& [role, writer] : grant_writers_) {
-    // A relay has no writer the orchestrator reads: its grant reader tells it is gone.
-    const bool relay = role == qcar_ROLE_SENSOR_LINK || role == qcar_ROLE_COMMAND_LINK;
-    if (publication_matched(writer) < 1 && relay && running_ && !finishing_)  // also resets the status trigger
-      throw RunAborted(std::string("lost the ") + role_name(role) + " relay (" + role_info(role).program +
-                       ") at step " + std::to_string(current_step_) + ": the process died or left");
-  }
-  const std::pair<dds_entity_t, std::int32_t> producers[] = {
-      {sensor_reader_, qcar_ROLE_PLANT}, {command_reader_, qcar_ROLE_CONTROLLER}, {applied_reader_, qcar_ROLE_ACTUATOR}};
-  for (const auto& [reader, role] : producers) {
-    if (subscription_matched(reader) < 1 && running_ && !finishing_) {
-      // Gone, or alive but silent past its lease (stopped, or starved on a loaded machine).
-      const auto st = statuses_.find(role);
-      const std::string alive = st == statuses_.end() ? "" : describe_if_alive(st->second.info.host, st->second.info.pid);
-      throw RunAborted(std::string("lost the ") + role_name(role) + " at step " + std::to_string(current_step_) +
-                       (alive.empty() ? " (its writer is gone: the process died or left)"
-                                      : " (not responding: " + alive +
-                                            "; its DDS lease ran out; on a loaded machine a longer --lease helps)"));
-    }
   }
 }
 

@@ -84,6 +84,9 @@ class DdsTransport final : public LockstepTransport {
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
   // Drains every reader, then checks for errors and lost participants.
   void poll();
+  void take_statuses();
+  void check_statuses();  // RunAborted for a participant's error, or one that left
+  bool last_words_from(std::int32_t role);
   // Another orchestrator under our run name (docs/protocol.md, "Run names"):
   // before the run starts, the later of the two refuses (RunAborted).
   void check_name_clash();
