@@ -283,7 +283,7 @@ def main():
             plot_step_road(os.path.join(root, "step_road"), root, written)
         if os.path.exists(os.path.join(root, "preview_horizon", "sweep.csv")):
             plot_sweep(os.path.join(root, "preview_horizon"), root, written, "preview_horizon.png",
-                       "Road preview, D = 35 ms: RMS body acceleration against P",
+                       "Road preview (D = 35 ms): RMS body acc. against P",
                        x_label="preview horizon P (ms)", log_y=False)
     elif os.path.exists(os.path.join(root, "sweep.csv")):
         plot_sweep(root, root, written, "sweep.png", "sweep")
