@@ -164,10 +164,17 @@ class BacksteppingController final : public Controller {
   // u_{k-1} = U_{k-1-d} (the modelled delay), taken as the road's effect
   // and held over the horizon: S r_k. None before the second sample.
   Vector4 road_correction(const Vector4& x) {
-    Vector4 correction = Vector4::Zero();
-    if (next_step_ > 0) correction = horizon_sum_ * (x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1));
+    const bool first = next_step_ == 0;
+    const Vector4 r = residual(x);
+    return first ? Vector4::Zero() : Vector4(horizon_sum_ * r);
+  }
+
+  // r_k (zero before the second sample); remembers X_k for the next one.
+  Vector4 residual(const Vector4& x) {
+    Vector4 r = Vector4::Zero();
+    if (next_step_ > 0) r = x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1);
     previous_x_ = x;
-    return correction;
+    return r;
   }
 
   // controller.road = "preview": sum_{i<p} Phi^{d-1-i} w_{k+i} from the
@@ -190,15 +197,13 @@ class BacksteppingController final : public Controller {
   // Real-time pacing: the previews that have arrived, contiguous from k, for
   // q <= p steps, and the estimate over the other d - q.
   Vector4 arrived_road(const Vector4& x, std::int64_t k) {
-    Vector4 residual = Vector4::Zero();
-    if (next_step_ > 0) residual = x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1);
-    previous_x_ = x;
+    const Vector4 r = residual(x);
     std::size_t q = 0;
     while (q < previewed_ && previews_.count(k + static_cast<std::int64_t>(q)) > 0 &&
            previews_.count(k + static_cast<std::int64_t>(q) + 1) > 0)
       ++q;
     if (q < previewed_) ++shortened_previews_;
-    Vector4 term = estimate_sums_[delay_steps_ - q] * residual;
+    Vector4 term = estimate_sums_[delay_steps_ - q] * r;
     term += previewed_road_term(phi_powers_, q, k, [&](std::int64_t j) {
       return road_step_->road_effect(previews_.at(j), previews_.at(j + 1));
     });

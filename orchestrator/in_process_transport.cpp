@@ -41,9 +41,8 @@ ForceSample InProcessTransport::controller_command(const StepSchedule& step) {
   delivered.step = step.step;
   delivered.time_ns = step.step * step_ns_;
   // The plant measures the road P steps ahead: through k + P by step k.
-  const std::int64_t ahead = controller_->preview_steps();
-  for (; ahead >= 0 && previewed_through_ < step.step + ahead; ++previewed_through_)
-    controller_->preview(plant_.road_ahead(previewed_through_ + 1));
+  if (const std::int64_t ahead = controller_->preview_steps(); ahead >= 0)
+    for (const RoadPreviewSample& r : plant_.road_preview_through(step.step + ahead)) controller_->preview(r);
   ForceSample command = as_role("controller", step.step, [&] { return controller_->command(delivered); });
   command.source_step = step.sensor_source;
   commands_.push(step.step, command);

@@ -38,7 +38,6 @@ class InProcessTransport final : public LockstepTransport {
   StepWindow<ForceSample> commands_;
   HeldSample<SensorSample> held_sensor_;
   HeldSample<ForceSample> held_command_;
-  std::int64_t previewed_through_ = -1;  // the road preview handed to the controller
 };
 
 }  // namespace qcar

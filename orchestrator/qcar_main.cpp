@@ -141,11 +141,16 @@ int margin(const ScenarioArgs& args, std::int64_t max_steps) {
     std::printf("largest stable actuator delay: %lld steps = %.6g s%s\n", static_cast<long long>(largest),
                 static_cast<double>(largest) * h, largest == max_steps ? " (or more: raise --max-delay-steps)" : "");
   }
+  // "a..b steps = x..y s"
+  const auto steps_and_seconds = [h](std::int64_t first, std::int64_t last) {
+    char text[96];
+    std::snprintf(text, sizeof text, "%lld..%lld steps = %.6g..%.6g s", static_cast<long long>(first),
+                  static_cast<long long>(last), static_cast<double>(first) * h, static_cast<double>(last) * h);
+    return std::string(text);
+  };
   if (report.around_scenario) {
-    const auto& i = *report.around_scenario;
-    std::printf("stable around the scenario's delay: %lld..%lld steps = %.6g..%.6g s\n",
-                static_cast<long long>(i.first_steps), static_cast<long long>(i.last_steps),
-                static_cast<double>(i.first_steps) * h, static_cast<double>(i.last_steps) * h);
+    std::printf("stable around the scenario's delay: %s\n",
+                steps_and_seconds(report.around_scenario->first_steps, report.around_scenario->last_steps).c_str());
   } else if (report.scenario_delay_steps > max_steps) {
     std::printf("the scenario's actuator delay (%lld steps) lies beyond the scan (0..%lld steps): raise "
                 "--max-delay-steps to %lld or more to analyse it\n",
@@ -161,12 +166,8 @@ int margin(const ScenarioArgs& args, std::int64_t max_steps) {
     paper.controller.road = qcar::RoadTerm::kIgnore;
     const auto beside = qcar::discrete_delay_margin(paper, max_steps);
     if (beside.around_scenario)
-      std::printf("the paper's DBC (controller.road = ignore), for comparison: stable %lld..%lld steps = "
-                  "%.6g..%.6g s\n",
-                  static_cast<long long>(beside.around_scenario->first_steps),
-                  static_cast<long long>(beside.around_scenario->last_steps),
-                  static_cast<double>(beside.around_scenario->first_steps) * h,
-                  static_cast<double>(beside.around_scenario->last_steps) * h);
+      std::printf("the paper's DBC (controller.road = ignore), for comparison: stable %s\n",
+                  steps_and_seconds(beside.around_scenario->first_steps, beside.around_scenario->last_steps).c_str());
     else
       std::printf("the paper's DBC (controller.road = ignore), for comparison: unstable at the scenario's delay\n");
   }

@@ -53,6 +53,12 @@ RoadPreviewSample QuarterCarPlant::road_ahead(std::int64_t step) const {
   return {step, time_of(step), road.height_m, road.vertical_speed};
 }
 
+std::vector<RoadPreviewSample> QuarterCarPlant::road_preview_through(std::int64_t last_step) {
+  std::vector<RoadPreviewSample> out;
+  for (; previewed_through_ < last_step; ++previewed_through_) out.push_back(road_ahead(previewed_through_ + 1));
+  return out;
+}
+
 void QuarterCarPlant::advance(const ForceSample& applied) {
   const std::int64_t step = applied.step;
   QCAR_DEMAND(step == step_);

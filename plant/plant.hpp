@@ -13,6 +13,7 @@
 #include <array>
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "common/cvode_integrator.hpp"
 #include "common/samples.hpp"
@@ -31,6 +32,9 @@ class QuarterCarPlant {
   // The road at any step, measured ahead of the car: the road is exogenous,
   // so its samples may run ahead of the state.
   RoadPreviewSample road_ahead(std::int64_t step) const;
+  // The road preview to send now: every step through `last_step` not sent
+  // yet, each once (sampling step k with horizon P: through k + P).
+  std::vector<RoadPreviewSample> road_preview_through(std::int64_t last_step);
   void advance(const ForceSample& applied);
 
   std::int64_t step() const { return step_; }  // the state is X(t_step)
@@ -53,6 +57,7 @@ class QuarterCarPlant {
   TimeNs step_ns_;
   std::int64_t step_ = 0;  // the state is X(t_step)
   Vector4 x_;
+  std::int64_t previewed_through_ = -1;  // road_preview_through()'s last step
   RoadSample road_at_step_;  // the road at t_step: each step's sample, and the exact integrator's start
 };
 

@@ -25,11 +25,8 @@ class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSamp
   dds::PreviewPort preview_port() const override { return preview_; }
   // Sampling step k: the road through k + P, each step once.
   std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant& g) override {
-    std::vector<RoadPreviewSample> out;
-    if (!preview_.publishes || g.action != qcar_ACTION_PLANT_SAMPLE) return out;
-    for (; previewed_through_ < g.grant_step + preview_.horizon_steps; ++previewed_through_)
-      out.push_back(plant_->road_ahead(previewed_through_ + 1));
-    return out;
+    if (!preview_.publishes || g.action != qcar_ACTION_PLANT_SAMPLE) return {};
+    return plant_->road_preview_through(g.grant_step + preview_.horizon_steps);
   }
   dds::InputPort input() const override { return {dds::kAppliedForceTopic, qcar_ROLE_ACTUATOR, nullptr}; }
   dds::OutputPort output() const override { return {relayed_ ? qcar_ROLE_SENSOR_LINK : qcar_ROLE_CONTROLLER, true}; }
@@ -61,7 +58,6 @@ class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSamp
   std::optional<QuarterCarPlant> plant_;
   bool relayed_ = false;
   dds::PreviewPort preview_;
-  std::int64_t previewed_through_ = -1;
   std::int64_t last_input_step_ = -1;
   std::int64_t last_input_latency_ns_ = -1;
 };

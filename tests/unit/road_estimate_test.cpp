@@ -16,17 +16,10 @@
 namespace qcar {
 namespace {
 
+using testing::body_displacement;
 using testing::scenario_with;
 
 constexpr double kLinearModelTolerance_N = 1e-6;
-
-// Body displacement x2 at every row.
-std::vector<double> body_displacement(const Scenario& s) {
-  InProcessTransport transport(s);
-  std::vector<double> x2;
-  run_lockstep(s, transport, [&](const StepRecord& r) { x2.push_back(r.sensor.state[1]); });
-  return x2;
-}
 
 RunSummary simulate(const Scenario& s, const std::string& name) {
   const std::string dir = ::testing::TempDir() + "qcar_road_estimate_" + name;

@@ -17,14 +17,8 @@
 namespace qcar {
 namespace {
 
+using testing::body_displacement;
 using testing::scenario_with;
-
-std::vector<double> body_displacement(const Scenario& s) {
-  InProcessTransport transport(s);
-  std::vector<double> x2;
-  run_lockstep(s, transport, [&](const StepRecord& r) { x2.push_back(r.sensor.state[1]); });
-  return x2;
-}
 
 std::string scientific(double v) {
   char text[32];

@@ -5,10 +5,20 @@
 #include <vector>
 
 #include "common/scenario.hpp"
+#include "orchestrator/in_process_transport.hpp"
+#include "orchestrator/lockstep.hpp"
 
 namespace qcar::testing {
 
 inline Scenario scenario_with(const std::vector<std::string>& overrides) { return load_scenario("", overrides); }
+
+// Body displacement x2 at every row of the in-process loop.
+inline std::vector<double> body_displacement(const Scenario& s) {
+  InProcessTransport transport(s);
+  std::vector<double> x2;
+  run_lockstep(s, transport, [&](const StepRecord& r) { x2.push_back(r.sensor.state[1]); });
+  return x2;
+}
 
 inline std::string paper_scenario_path() { return std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml"; }
 
