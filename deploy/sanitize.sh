@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/install-deps.sh
 CC=clang CXX=clang++ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DQCAR_FUZZ=ON \
-  -DQCAR_FUZZ_SECONDS="${QCAR_FUZZ_SECONDS:-20}"
+  -DQCAR_FUZZ_SECONDS="${QCAR_FUZZ_SECONDS:-20}" -DQCAR_TEST_TIMEOUT_SCALE=4
 cmake --build build-sanitize -j2
 # Left out: the paper tests (QcarPaper., and Paper. whose runs all fail), a
 # workload (every figure, sweep and margin) that under
@@ -19,7 +19,9 @@ cmake --build build-sanitize -j2
 # static libraries without the sanitizer runtime (the .deb test has label
 # package and is not run here either).
 # The instrumented programs are several times slower: the few tests that
-# bound a reaction time scale their bound (tests/command_helpers.hpp).
+# bound a reaction time scale their bound (tests/command_helpers.hpp), and
+# every test's timeout is 4 times longer (QCAR_TEST_TIMEOUT_SCALE): qcar
+# margin with a road term took 83 s here and timed out at 120 s in CI.
 export QCAR_TEST_TIME_SCALE=4
 ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' \
   -E '^(QcarPaper\.|Paper\.|bench_soak_smoke$|deb_package$|install_smoke$)'

@@ -1,6 +1,23 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Instrumented builds run several times slower (deploy/sanitize.sh sets 4):
+# every test's timeout below is multiplied by this, as QCAR_TEST_TIME_SCALE
+# scales the reaction-time bounds inside the tests.
+set(QCAR_TEST_TIMEOUT_SCALE 1 CACHE STRING "Factor applied to every test's timeout")
+if(NOT QCAR_TEST_TIMEOUT_SCALE MATCHES "^[1-9][0-9]*$")
+  message(FATAL_ERROR "QCAR_TEST_TIMEOUT_SCALE must be a positive integer, got '${QCAR_TEST_TIMEOUT_SCALE}'")
+endif()
+function(qcar_timeout out seconds)
+  math(EXPR scaled "${seconds} * ${QCAR_TEST_TIMEOUT_SCALE}")
+  set(${out} ${scaled} PARENT_SCOPE)
+endfunction()
+qcar_timeout(qcar_timeout_120 120)
+qcar_timeout(qcar_timeout_180 180)
+qcar_timeout(qcar_timeout_240 240)
+qcar_timeout(qcar_timeout_300 300)
+qcar_timeout(qcar_timeout_60 60)
+
 add_executable(qcar_unit_tests
   unit/actuator_test.cpp
   unit/comfort_test.cpp
@@ -17,7 +34,7 @@ add_executable(qcar_unit_tests
   unit/stability_test.cpp)
 target_link_libraries(qcar_unit_tests PRIVATE qcar_orchestrator qcar_dds qcar_warnings GTest::gtest_main)
 target_compile_definitions(qcar_unit_tests PRIVATE QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT 120)
+gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_120})
 
 # Test binaries that run the built programs: they get the paths of the
 # programs and the sources, and the shared command helpers.
@@ -29,7 +46,8 @@ function(qcar_program_test target source label timeout)
   target_compile_definitions(${target} PRIVATE
     QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(${target} qcar qcar-plant qcar-controller qcar-actuator qcar-link)
-  gtest_discover_tests(${target} PROPERTIES LABELS ${label} TIMEOUT ${timeout} ${ARGN})
+  qcar_timeout(scaled_timeout ${timeout})
+  gtest_discover_tests(${target} PROPERTIES LABELS ${label} TIMEOUT ${scaled_timeout} ${ARGN})
 endfunction()
 
 qcar_program_test(qcar_cli_tests cli/cli_test.cpp cli 120)
@@ -61,27 +79,27 @@ while(QCAR_ROOT_TESTS)
   list(POP_FRONT QCAR_ROOT_TESTS name script)
   add_test(NAME ${name}
            COMMAND bash ${script} $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/${name}_work)
-  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_120} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endwhile()
 
 # The plain-C bring-your-own controller in an attached run (examples/c-controller).
 add_test(NAME byo_c_controller
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/byo_c_controller.sh $<TARGET_FILE_DIR:qcar>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/byo_c_controller_work)
-set_tests_properties(byo_c_controller PROPERTIES LABELS integration TIMEOUT 240)
+set_tests_properties(byo_c_controller PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_240})
 
 # qcar watch on a live run, a failed run and no run.
 add_test(NAME qcar_watch
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/watch.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}
                  ${CMAKE_CURRENT_BINARY_DIR}/qcar_watch_work)
-set_tests_properties(qcar_watch PROPERTIES LABELS integration TIMEOUT 180)
+set_tests_properties(qcar_watch PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_180})
 
 # A Fast DDS controller and observer in runs of Cyclone participants (examples/fastdds).
 if(TARGET fastdds_controller)
   add_test(NAME fastdds_interop
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/fastdds_interop.sh $<TARGET_FILE_DIR:qcar>
                    ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/fastdds_interop_work)
-  set_tests_properties(fastdds_interop PROPERTIES LABELS integration TIMEOUT 300)
+  set_tests_properties(fastdds_interop PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_300})
 endif()
 
 # Every benchmark, briefly (the full run: bench/run.sh). It checks that they
@@ -90,27 +108,27 @@ add_test(NAME bench_smoke
          COMMAND bash ${PROJECT_SOURCE_DIR}/bench/run.sh --smoke --bin $<TARGET_FILE_DIR:qcar>)
 # Passes on the script's exit code alone: it fails (set -e) on any part that
 # fails, down to the last table's rows.
-set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SERIAL TRUE)
+set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT ${qcar_timeout_300} RUN_SERIAL TRUE)
 # The folders include each other one way only (docs/architecture.md).
 add_test(NAME folder_dependencies
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_folder_dependencies.py ${PROJECT_SOURCE_DIR})
-set_tests_properties(folder_dependencies PROPERTIES LABELS unit TIMEOUT 60)
+set_tests_properties(folder_dependencies PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_60})
 # Short smoke version of the soak test (the full one: bench/soak.sh, 1 000 000 steps).
 add_test(NAME bench_soak_smoke
          COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 60000 --interval 1 --max-slowdown 3
                  --bin $<TARGET_FILE_DIR:qcar>)
-set_tests_properties(bench_soak_smoke PROPERTIES LABELS bench TIMEOUT 300 RUN_SERIAL TRUE)
+set_tests_properties(bench_soak_smoke PROPERTIES LABELS bench TIMEOUT ${qcar_timeout_300} RUN_SERIAL TRUE)
 
 add_test(NAME install_smoke
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/install_smoke.sh ${PROJECT_BINARY_DIR}
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install_smoke_work)
-set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT 300)
+set_tests_properties(install_smoke PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_300})
 
 # The .deb packages: built, resolved by apt, installed (or unpacked), run.
 add_test(NAME deb_package
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/deb_package.sh ${PROJECT_BINARY_DIR}
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/deb_package_work)
-set_tests_properties(deb_package PROPERTIES LABELS package TIMEOUT 300)
+set_tests_properties(deb_package PROPERTIES LABELS package TIMEOUT ${qcar_timeout_300})
 
 if(QCAR_FUZZ)
   add_subdirectory(fuzz)
