@@ -82,6 +82,8 @@ struct CvodeIntegrator::Impl {
   CallbackData data;
   Eigen::Index n = 0;
   realtype initial_step = 0;  // CVODE's own estimate for the first interval; 0: none yet
+  enum class Use { kUnused, kIntervals, kTrajectory } use = Use::kUnused;
+  realtype trajectory_time = 0;  // the last time advance_to() reached
   CvodeStatistics statistics;
   std::string last_message;  // CVODE's own words for its last error, instead of its print to stderr
 };
@@ -121,6 +123,8 @@ CvodeIntegrator::~CvodeIntegrator() = default;
 
 void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t1, double* x) {
   Impl& m = *impl_;
+  QCAR_DEMAND(m.use != Impl::Use::kTrajectory);
+  m.use = Impl::Use::kIntervals;
   void* mem = m.memory.get();
   m.data.rhs = &rhs;
   realtype* y = N_VGetArrayPointer(m.state.get());
@@ -147,6 +151,44 @@ void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t
   ++m.statistics.intervals;
   m.statistics.steps += steps;
   m.statistics.rhs_evals += rhs_evals;
+}
+
+void CvodeIntegrator::start(const OdeRightHandSide& rhs, double t0, const double* x0, double max_step) {
+  Impl& m = *impl_;
+  QCAR_DEMAND(m.use == Impl::Use::kUnused);
+  m.use = Impl::Use::kTrajectory;
+  m.data.rhs = &rhs;
+  std::copy(x0, x0 + m.n, N_VGetArrayPointer(m.state.get()));
+  check_flag(CVodeReInit(m.memory.get(), t0, m.state.get()), "CVodeReInit");
+  check_flag(CVodeSetMaxStep(m.memory.get(), max_step), "CVodeSetMaxStep");
+  m.trajectory_time = t0;
+}
+
+void CvodeIntegrator::advance_to(double t1, double* x) {
+  Impl& m = *impl_;
+  QCAR_DEMAND(m.use == Impl::Use::kTrajectory && t1 > m.trajectory_time);
+  void* mem = m.memory.get();
+  realtype reached = m.trajectory_time;
+  m.last_message.clear();
+  // CV_NORMAL without a stop time: CVODE may step past t1 and interpolates
+  // back, so the right-hand side must be defined beyond t1.
+  const int flag = CVode(mem, t1, m.state.get(), &reached, CV_NORMAL);
+  if (flag < 0) {
+    char interval[96];
+    std::snprintf(interval, sizeof interval, " integrating t = %.9g s to %.9g s", m.trajectory_time, t1);
+    throw SolverError("CVode", flag,
+                      flag_name(flag) + (m.last_message.empty() ? "" : ": " + m.last_message) + interval);
+  }
+  const realtype* y = N_VGetArrayPointer(m.state.get());
+  std::copy(y, y + m.n, x);
+  m.trajectory_time = t1;
+  // One trajectory: CVODE's counters are its totals.
+  long steps = 0, rhs_evals = 0;
+  check_flag(CVodeGetNumSteps(mem, &steps), "CVodeGetNumSteps");
+  check_flag(CVodeGetNumRhsEvals(mem, &rhs_evals), "CVodeGetNumRhsEvals");
+  ++m.statistics.intervals;
+  m.statistics.steps = steps;
+  m.statistics.rhs_evals = rhs_evals;
 }
 
 const CvodeStatistics& CvodeIntegrator::statistics() const { return impl_->statistics; }

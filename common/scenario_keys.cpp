@@ -81,7 +81,8 @@ std::vector<KeySpec> build_base_keys() {
       {"plant.initial_state", ValueType::kFloatArray, V{0, 0, 0, 0}, "m, m, m/s, m/s",
        "Initial [x1, x2, x1', x2']", -kInf, kInf, false, {}, 4},
       {"plant.integrator", ValueType::kString, std::string("cvode"), "",
-       "cvode: SUNDIALS CVODE with the road continuous inside the RHS; exact: the linear plant's exact "
+       "cvode: the held forces' response exact, the road's by SUNDIALS CVODE with the road continuous inside "
+       "the RHS, one trajectory for the run in internal steps of at most run.step; exact: the linear plant's exact "
        "discretisation with u held and the road as the cubic through x0 and x0' at both ends of each step",
        -kInf, kInf, false, {"cvode", "exact"}},
       {"plant.rtol", ValueType::kFloat, 1e-10, "", "CVODE relative tolerance", 0, 1e-2, true},

@@ -19,7 +19,7 @@ ExactStep::ExactStep(const QuarterCarModel& model, double step_s) : step_s_(step
 }
 
 Vector4 ExactStep::next(const Vector4& x, double force_N, const RoadSample& start, const RoadSample& end) const {
-  Vector4 next = phi_ * x + gamma_u_ * force_N;
+  Vector4 next = held(x, force_N);
   add_road(next, start, end);
   return next;
 }

@@ -19,6 +19,8 @@ class ExactStep {
 
   // X_{k+1} from X_k, u_k and the road at both ends of the step.
   Vector4 next(const Vector4& x, double force_N, const RoadSample& start, const RoadSample& end) const;
+  // Phi X_k + Gamma u_k: the step without the road.
+  Vector4 held(const Vector4& x, double force_N) const { return phi_ * x + gamma_u_ * force_N; }
   // w_k: the road's part alone.
   Vector4 road_effect(const RoadSample& start, const RoadSample& end) const;
 

@@ -5,19 +5,18 @@
 namespace qcar {
 namespace {
 
-class PlantRightHandSide final : public OdeRightHandSide {
+// The road's response from rest: dXr/dt = A Xr + W [x0(t); x0'(t)].
+class RoadRightHandSide final : public OdeRightHandSide {
  public:
-  PlantRightHandSide(const QuarterCarModel& model, const RoadProfile& road, double force_N)
-      : model_(model), road_(road), force_N_(force_N) {}
+  RoadRightHandSide(const QuarterCarModel& model, const RoadProfile& road) : model_(model), road_(road) {}
   void derivatives(double t, const double* x, double* dxdt) const override {
     Eigen::Map<Vector4> out(dxdt);
-    out = model_.derivatives(Eigen::Map<const Vector4>(x), force_N_, road_.at(t));
+    out = model_.derivatives(Eigen::Map<const Vector4>(x), 0.0, road_.at(t));
   }
 
  private:
   const QuarterCarModel& model_;
   const RoadProfile& road_;
-  double force_N_;
 };
 
 CvodeSettings plant_settings(const PlantConfig& p) { return {p.rtol, p.atol, static_cast<long>(p.max_internal_steps)}; }
@@ -29,12 +28,16 @@ QuarterCarPlant::QuarterCarPlant(const Scenario& s)
       road_(make_road(s.road, s.vehicle.speed_m_per_s)),
       step_ns_(s.run.step_ns),
       x_(Eigen::Map<const Vector4>(s.plant.initial_state.data())),
+      exact_(model_, to_seconds(step_ns_)),
       road_at_step_(road_->at(to_seconds(time_of(step_)))) {
   if (s.plant.integrator == PlantIntegrator::kCvode) {
+    held_response_ = x_;
+    road_rhs_ = std::make_unique<RoadRightHandSide>(model_, *road_);
     integrator_ = std::make_unique<CvodeIntegrator>(model_.a(), plant_settings(s.plant));
-    return;
+    // At most one lockstep step per internal step: CVODE sees the road at
+    // least as finely as the restarted integrator it replaced did.
+    integrator_->start(*road_rhs_, to_seconds(time_of(step_)), road_response_.data(), to_seconds(step_ns_));
   }
-  exact_.emplace(model_, to_seconds(step_ns_));
 }
 
 SensorSample QuarterCarPlant::sample(std::int64_t step) const {
@@ -64,10 +67,11 @@ void QuarterCarPlant::advance(const ForceSample& applied) {
   QCAR_DEMAND(step == step_);
   const RoadSample next_road = road_->at(to_seconds(time_of(step + 1)));
   if (integrator_) {
-    const PlantRightHandSide rhs(model_, *road_, applied.force_N);
-    integrator_->integrate(rhs, to_seconds(time_of(step)), to_seconds(time_of(step + 1)), x_.data());
+    held_response_ = exact_.held(held_response_, applied.force_N);
+    integrator_->advance_to(to_seconds(time_of(step + 1)), road_response_.data());
+    x_ = held_response_ + road_response_;
   } else {
-    x_ = exact_->next(x_, applied.force_N, road_at_step_, next_road);
+    x_ = exact_.next(x_, applied.force_N, road_at_step_, next_road);
   }
   road_at_step_ = next_road;
   ++step_;

@@ -1,6 +1,13 @@
 // The plant participant: the quarter car advanced over each lockstep
-// interval [t_k, t_{k+1}] with the applied force u_k held constant, by
-//   cvode: CVODE, the road x0(t), x0'(t) evaluated continuously in the RHS;
+// interval [t_k, t_{k+1}] with the applied force u_k held constant. The
+// plant is linear, so X = Xu + Xr: Xu the response to the held forces from
+// X(0), stepped exactly (Xu_{k+1} = Phi Xu_k + Gamma u_k), and Xr the
+// response to the road from rest. The integrators differ in Xr:
+//   cvode: CVODE, the road x0(t), x0'(t) evaluated continuously in the RHS,
+//          as one trajectory over the whole run: the road has no jumps at
+//          the steps (the forces' jumps are all in Xu), so CVODE is never
+//          restarted, which made it about 20 times cheaper than restarting
+//          it at every step with the force in its RHS;
 //   exact: the exact discretisation of the linear plant with u held and the
 //          road as the cubic Hermite interpolant of x0 and x0' at t_k and
 //          t_{k+1} (x0' the interpolant's derivative), so
@@ -12,7 +19,6 @@
 
 #include <array>
 #include <memory>
-#include <optional>
 #include <vector>
 
 #include "common/cvode_integrator.hpp"
@@ -52,11 +58,15 @@ class QuarterCarPlant {
 
   QuarterCarModel model_;
   std::unique_ptr<RoadProfile> road_;
-  std::unique_ptr<CvodeIntegrator> integrator_;  // cvode only
-  std::optional<ExactStep> exact_;  // exact only
   TimeNs step_ns_;
   std::int64_t step_ = 0;  // the state is X(t_step)
   Vector4 x_;
+  ExactStep exact_;
+  // cvode only: the road's response Xr on one CVODE trajectory, and Xu.
+  std::unique_ptr<OdeRightHandSide> road_rhs_;
+  std::unique_ptr<CvodeIntegrator> integrator_;
+  Vector4 road_response_ = Vector4::Zero();
+  Vector4 held_response_ = Vector4::Zero();
   std::int64_t previewed_through_ = -1;  // road_preview_through()'s last step
   RoadSample road_at_step_;  // the road at t_step: each step's sample, and the exact integrator's start
 };

@@ -11,10 +11,12 @@
 #include <cstdio>
 #include <fstream>
 #include <random>
-#include <nlohmann/json.hpp>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include "command_helpers.hpp"
 #include "dds/config.hpp"
@@ -498,9 +500,10 @@ TEST(Distributed, SimulateAndRunStopAlikeOnANonFiniteCommand) {
   const auto error = [](const std::string& out) {
     return nlohmann::json::parse(read(out + "/summary.json"))["error"].get<std::string>();
   };
-  EXPECT_NE(error(dir("nonfinite_sim")).find("the controller reported an error at step 252: its output for step 252 has a "
-                                       "non-finite value: force_n = "),
-            std::string::npos)
+  // The step where the numbers overflow is floating-point detail (about 250).
+  EXPECT_TRUE(std::regex_search(error(dir("nonfinite_sim")),
+                                std::regex("the controller reported an error at step ([0-9]+): its output for step \\1 "
+                                           "has a non-finite value: force_n = ")))
       << error(dir("nonfinite_sim"));
   EXPECT_EQ(error(dir("nonfinite_sim")), error(dir("nonfinite_dds")));
   const std::string rows = read(dir("nonfinite_sim") + "/timeseries.csv");

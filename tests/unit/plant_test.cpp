@@ -112,14 +112,20 @@ TEST(QuarterCarPlant, ExactIntegratorIsExactWithoutRoad) {
   EXPECT_EQ(plant.solver_statistics().intervals, 0);
 }
 
-TEST(QuarterCarPlant, CvodeCountsItsWorkPerInterval) {
+// The road's response is one CVODE trajectory, never restarted: about one
+// internal step per lockstep step (its bound), where a CVODE restarted at
+// every step for the force's jump took 9 to 10, from order 1 each time.
+TEST(QuarterCarPlant, CvodeIsNotRestartedAtEveryStep) {
   const Scenario s = scenario_with({"road.type=bump", "run.duration=1"});
   QuarterCarPlant plant(s);
-  for (std::int64_t k = 0; k < s.run.steps(); ++k) plant.advance({k, k * s.run.step_ns, 0.0});
+  for (std::int64_t k = 0; k < s.run.steps(); ++k)
+    plant.advance({k, k * s.run.step_ns, 800.0 * std::sin(0.01 * static_cast<double>(k))});
   const CvodeStatistics stats = plant.solver_statistics();
   EXPECT_EQ(stats.intervals, s.run.steps());
-  EXPECT_GE(stats.steps, stats.intervals);        // at least one internal step per interval
+  EXPECT_GE(stats.steps, stats.intervals);        // at most run.step per internal step
+  EXPECT_LT(stats.steps, 2 * stats.intervals);
   EXPECT_GE(stats.rhs_evals, stats.steps);        // at least one evaluation per internal step
+  EXPECT_LT(stats.rhs_evals, 2 * stats.intervals);
   std::printf("cvode: %.2f internal steps, %.2f rhs evaluations per interval\n",
               static_cast<double>(stats.steps) / static_cast<double>(stats.intervals),
               static_cast<double>(stats.rhs_evals) / static_cast<double>(stats.intervals));
