@@ -32,6 +32,7 @@ class TransportDelayActuator {
   ForceSample apply(const ForceSample& command);
 
   std::int64_t delay_steps() const { return delay_steps_; }
+  std::int64_t next_step() const { return next_step_; }  // the step apply() takes next
   // Its lead: u_k depends on the commands up to U_{k - lead} only. The exact
   // shift has lead d; on the upwind grid a command crosses at most one cell
   // per sub-step, so it first reaches the outlet floor(N / m) steps later

@@ -1,5 +1,6 @@
 #include "common/scenario.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -217,6 +218,7 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.record_every = r.integer("run.record_every");
   s.run.lookahead_steps = r.integer("run.lookahead");
   s.run.realtime = r.text("run.pacing") == "realtime";
+  s.run.pipelined = r.text("run.schedule") == "dependencies" && !s.run.realtime;
   s.run.realtime_scale = r.number("run.realtime_scale");
   if (!r.text("run.security").empty()) s.run.security_dir = resolved_path(values, "run.security");
   s.run.link_processes = r.text("run.wall_clock_links") == "qcar-link";
@@ -292,6 +294,15 @@ Scenario resolve(const ScenarioValues& values) {
       fail_value(e.origin, "controller.preview", e.value, "must be >= 0 s, or -1 for the modelled delay");
     }
     s.controller.preview_ns = r.whole_steps("controller.preview", s.run.step_ns);
+  }
+  // The longest cycle plant -> controller -> actuator -> plant spans the
+  // plant's step, the actuator's lead (at most d) and the links' delays; the
+  // orchestrator flushes grants in halves, so twice that, plus slack.
+  if (s.run.lookahead_steps == -1) {
+    const std::int64_t h = s.run.step_ns;
+    const std::int64_t cycle = 2 + s.actuator.delay_ns / h + s.network.sensor.nominal_delay_ns(h) / h +
+                               s.network.command.nominal_delay_ns(h) / h;
+    s.run.lookahead_steps = std::max<std::int64_t>(32, 2 * cycle);
   }
   return s;
 }

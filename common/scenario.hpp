@@ -83,7 +83,10 @@ struct RunConfig {
   std::int64_t seed;
   double abort_above_m;
   std::int64_t record_every;
-  std::int64_t lookahead_steps;  // lockstep: steps granted ahead of the current one
+  std::int64_t lookahead_steps;  // lockstep: steps granted ahead of the current one (run.lookahead = -1 resolved)
+  // run.schedule = "dependencies" in lockstep pacing: a role with a lead
+  // publishes ahead of its input (docs/protocol.md, "Pipelining").
+  bool pipelined;
   bool realtime;          // run.pacing = "realtime"
   double realtime_scale;  // wall seconds per simulated second
   bool link_processes;    // run.wall_clock_links = "qcar-link": relay processes apply the links

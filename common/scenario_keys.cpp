@@ -63,9 +63,17 @@ std::vector<KeySpec> build_base_keys() {
        "realtime: where the network.* models act: in the receiving participant, or in one qcar-link relay "
        "process per link that republishes each sample after its delay",
        -kInf, kInf, false, {"receiver", "qcar-link"}},
-      {"run.lookahead", ValueType::kInteger, std::int64_t{32}, "steps",
+      {"run.lookahead", ValueType::kInteger, std::int64_t{-1}, "steps",
        "Lockstep over DDS: how many steps ahead the orchestrator grants, so the participants pass samples straight "
-       "to each other; 0 grants each step as it starts (docs/protocol.md)", 0, 100000},
+       "to each other; 0 grants each step as it starts; -1: derived, max(32, 2 (2 + d + the links' longest "
+       "delays in steps)), enough for the longest cycle of run.schedule = \"dependencies\" (docs/protocol.md)",
+       -1, 100000},
+      {"run.schedule", ValueType::kString, std::string("dependencies"), "",
+       "Lockstep over DDS: dependencies: each role acts once what its output depends on has arrived (the actuator "
+       "publishes u_k once it holds the commands up to k - its lead, so it runs its lead ahead of its input); "
+       "step_order: every role waits for its own step's input, as before (to rule pipelining out). The numbers "
+       "are the same",
+       -kInf, kInf, false, {"dependencies", "step_order"}},
       {"run.record_every", ValueType::kInteger, std::int64_t{1}, "rows",
        "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, kInf},
 

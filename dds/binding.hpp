@@ -82,9 +82,19 @@ class Binding {
   virtual InputPort input() const = 0;
   virtual OutputPort output() const = 0;
   // How many steps past its last consumed input its output is already
-  // determined (the component's own lead_steps()). Declared for pipelining;
-  // the node does not use it yet.
+  // determined (the component's own lead_steps()). With run.schedule =
+  // "dependencies" a binding that pipelines() is served in two cursors: the
+  // node consumes each grant's input as it arrives (consume()) and publishes
+  // grant k's output (output()) once the inputs of the grants through
+  // k - lead are consumed, before grant k's own (docs/protocol.md,
+  // "Pipelining"). The plant's lead of 1 needs none of this: its SAMPLE
+  // grant has no input, so its grants already express it.
   virtual std::int64_t lead_steps() const { return 0; }
+  virtual bool pipelines() const { return false; }
+  // Pipelining: grant g's input, in grant order.
+  virtual void consume(const qcar_StepGrant&, const Delivered<InputWire>&) {}
+  // Pipelining: grant g's output; the inputs through g.grant_step - lead are consumed.
+  virtual std::optional<OutputWire> output(const qcar_StepGrant&) { return std::nullopt; }
 
   // A component: whether it performs grant `action` (ACTION_END is always
   // served), and whether that action consumes the input the grant names.

@@ -63,6 +63,9 @@ class ComponentNode final : public Member {
       return "relayed " + std::to_string(relayed_) + " samples, dropped " + std::to_string(dropped_) +
              (pending_.empty() ? "" : ", " + std::to_string(pending_.size()) + " still in flight at the end");
     std::string message = binding_->exit_note();
+    if (lead_ > 0)
+      message += (message.empty() ? "" : "; ") + std::string("pipelined with lead ") + std::to_string(lead_) +
+                 ": published " + std::to_string(published_ahead_) + " output(s) ahead of their grant's input";
     if (parked_writes_ == 0) return message;
     return (message.empty() ? "" : message + "; ") + "held back " + std::to_string(parked_writes_) +
            " output(s) until their readers had acknowledged enough (the writer's history was full)";
@@ -93,6 +96,7 @@ class ComponentNode final : public Member {
       }
     }
     ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
+    lead_ = scenario_->run.pipelined && binding_->pipelines() ? binding_->lead_steps() : 0;
     if (input_.link != nullptr) {
       const NetworkLinkConfig& link = *input_.link;
       const TimeNs step_ns = scenario_->run.step_ns;
@@ -259,6 +263,7 @@ class ComponentNode final : public Member {
     });
     drain_inputs();
     if (preview_.reads) drain_previews();
+    if (lead_ > 0) return act_pipelined();
     while (!grants_.empty() && input_ready(grants_.front())) {
       const qcar_StepGrant grant = grants_.front();
       grants_.pop_front();
@@ -285,6 +290,64 @@ class ComponentNode final : public Member {
     }
   }
 
+  // Pipelining (lead_ > 0; docs/protocol.md, "Pipelining"): two cursors
+  // over the grants. Each grant's input is consumed as it arrives, in grant
+  // order (consumed_through_), and grant k's output is published once the
+  // inputs through k - lead are consumed (last_step_), usually before its
+  // own. grants_ holds the grants one of the two has yet to pass, from step
+  // min(consumed_through_, last_step_) + 1 on. Called with state_mutex_ held.
+  void act_pipelined() {
+    for (bool progress = true; progress;) {
+      progress = false;
+      const int64_t base = std::min(consumed_through_, last_step_) + 1;
+      for (std::size_t c = static_cast<std::size_t>(consumed_through_ + 1 - base);
+           c < grants_.size() && grants_[c].action != qcar_ACTION_END && input_ready(grants_[c]); ++c) {
+        const qcar_StepGrant& g = grants_[c];
+        check_grant_action(g);
+        if (g.grant_step != consumed_through_ + 1)
+          throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " +
+                              std::to_string(g.action) + ") out of order: expected step " +
+                              std::to_string(consumed_through_ + 1));
+        binding_->consume(g, consume(g.grant_step, g.input_step));
+        consumed_through_ = g.grant_step;
+        progress = true;
+      }
+      for (std::size_t p = static_cast<std::size_t>(last_step_ + 1 - base);
+           p < grants_.size() && grants_[p].action != qcar_ACTION_END &&
+           grants_[p].grant_step - lead_ <= consumed_through_;
+           ++p) {
+        const qcar_StepGrant grant = grants_[p];
+        stop_announcing();  // a grant: the orchestrator has seen us READY
+        last_activity_ = dds_time();
+        if (!matches_rechecked_ && !matched()) {  // as in act_while_ready()
+          recheck_matches_ = true;
+          dds_set_guardcondition(guard_, true);
+          return;
+        }
+        matches_rechecked_ = true;
+        check_grant(grant);
+        last_step_ = grant.grant_step;
+        if (consumed_through_ < grant.grant_step) ++published_ahead_;
+        if (std::optional<OutputWire> out = binding_->output(grant)) publish(*out);
+        progress = true;
+        if (!parked_writes_queue_.empty()) {
+          dds_set_guardcondition(guard_, true);
+          break;
+        }
+      }
+      while (!grants_.empty() && grants_.front().action != qcar_ACTION_END &&
+             grants_.front().grant_step <= std::min(consumed_through_, last_step_))
+        grants_.pop_front();
+      if (!grants_.empty() && grants_.front().action == qcar_ACTION_END) {  // all before it done
+        stop_announcing();
+        last_activity_ = dds_time();
+        ended_ = true;
+        return;
+      }
+      if (!parked_writes_queue_.empty()) return;
+    }
+  }
+
   // When a received sample counts as arrived. In real-time pacing the
   // link's model (network.<link>.*) is applied here on the wall clock:
   // nullopt for a lost sample.
@@ -303,10 +366,12 @@ class ComponentNode final : public Member {
     // the others run on held samples, up to run.lookahead + 1 steps ahead of
     // the orchestrator, which is at most one step ahead of us. In real time
     // the producer does not wait for us. (docs/protocol.md)
-    const int64_t oldest = last_step_ + 1 - retention_steps_;
-    const int64_t newest = scenario_->run.realtime ? scenario_->run.steps()
-                           : ideal_links_          ? last_step_ + 1
-                                                   : last_step_ + 2 + scenario_->run.lookahead_steps;
+    // Pipelining: a pipelined role consumes up to its lead behind its last
+    // published step, and its consumer's inputs come up to that lead ahead.
+    const int64_t oldest = (lead_ > 0 ? consumed_through_ : last_step_) + 1 - retention_steps_;
+    const int64_t newest = scenario_->run.realtime                     ? scenario_->run.steps()
+                           : ideal_links_ && !scenario_->run.pipelined ? last_step_ + 1
+                                                                       : last_step_ + 2 + scenario_->run.lookahead_steps;
     take_all<InputWire>(input_reader_, [&](const InputWire& s, const dds_sample_info_t& info) {
       // Only the producer's writer is heard (docs/protocol.md, "Identity"):
       // a stranger's well-formed sample within the window would be used.
@@ -405,10 +470,13 @@ class ComponentNode final : public Member {
 
   // Grants come from the network: a wrong one is an error to report, not a
   // broken invariant of the component.
-  void check_grant(const qcar_StepGrant& g) const {
+  void check_grant_action(const qcar_StepGrant& g) const {
     if (!binding_->performs(g.action))
       throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " +
                           role_name(role_) + " does not perform");
+  }
+  void check_grant(const qcar_StepGrant& g) const {
+    check_grant_action(g);
     const int64_t expected = binding_->next_grant_step(last_step_);
     if (g.grant_step != expected)
       throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " +
@@ -539,6 +607,11 @@ class ComponentNode final : public Member {
   OutputPort output_port_;
   dds_entity_t input_reader_ = 0, output_writer_ = 0;
   std::deque<qcar_StepGrant> grants_;
+  // Pipelining: the lead used (0: not pipelined), the last step whose input
+  // was consumed, and the outputs published before their own grant's input.
+  int64_t lead_ = 0;
+  int64_t consumed_through_ = -1;
+  int64_t published_ahead_ = 0;
   // Shared by the listeners and act_on_grants(), under state_mutex_.
   bool ended_ = false;
   bool recheck_matches_ = false, matches_rechecked_ = false;

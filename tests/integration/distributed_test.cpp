@@ -680,3 +680,55 @@ TEST(OneParticipantPerProcess, DroppingAnOlderOneNeverHidesANewcomerFromTheRest)
   }
   EXPECT_EQ(unmatched, 0) << "of " << kRounds << " newcomers, " << unmatched << " stayed unmatched";
 }
+
+// Issue #15: with run.schedule = "dependencies" (the default) the actuator
+// publishes u_k once it holds the commands through k - lead, before command
+// k arrives; with "step_order" it waits for command k as before. Both are
+// the in-process run, byte for byte.
+std::string exit_message_of(const std::string& out, const std::string& role) {
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  for (const auto& p : summary["participants"])
+    if (p["name"].get<std::string>() == role) return p.value("exit_message", "");
+  return "(no " + role + " in summary.json)";
+}
+
+std::int64_t outputs_published_ahead(const std::string& out) {
+  const std::string message = exit_message_of(out, "actuator");
+  std::smatch m;
+  if (!std::regex_search(message, m, std::regex("published ([0-9]+) output\\(s\\) ahead"))) return -1;
+  return std::stoll(m[1]);
+}
+
+TEST(Pipelining, TheActuatorPublishesAheadOfItsInputAndTheRunIsExact) {
+  expect_distributed_equals_in_process("pipelined", "--set run.duration=1");
+  EXPECT_NE(exit_message_of(dir("pipelined_dds"), "actuator").find("pipelined with lead 35"), std::string::npos)
+      << exit_message_of(dir("pipelined_dds"), "actuator");
+  // Of 1001 outputs, all but a few (those whose command came first) leave ahead.
+  EXPECT_GT(outputs_published_ahead(dir("pipelined_dds")), 900) << exit_message_of(dir("pipelined_dds"), "actuator");
+}
+
+TEST(Pipelining, TheOldScheduleWaitsForEachStepsCommandAndIsExactToo) {
+  expect_distributed_equals_in_process("step_order", "--set run.duration=1 --set run.schedule=step_order");
+  EXPECT_EQ(exit_message_of(dir("step_order_dds"), "actuator").find("pipelined"), std::string::npos)
+      << exit_message_of(dir("step_order_dds"), "actuator");
+}
+
+// The upwind grid has a shorter lead (floor(N / m) steps); the lag and the
+// limit keep it; a delayed, lossy command link lengthens the cycle.
+TEST(Pipelining, AnUpwindActuatorWithLagAndLimitOverADelayedLossyCommandLinkIsExact) {
+  expect_distributed_equals_in_process(
+      "pipelined_upwind",
+      "--set actuator.cells=35 --set actuator.courant=0.6 --set actuator.lag=0.005 --set actuator.limit=600 "
+      "--set network.command.delay=0.01 --set network.command.loss=bernoulli "
+      "--set network.command.loss_probability=0.1 --set run.duration=1");
+  const std::string message = exit_message_of(dir("pipelined_upwind_dds"), "actuator");
+  EXPECT_NE(message.find("pipelined with lead"), std::string::npos) << message;
+  EXPECT_GT(outputs_published_ahead(dir("pipelined_upwind_dds")), 500) << message;
+}
+
+// Without a delay the actuator has no lead and is not pipelined.
+TEST(Pipelining, AnActuatorWithoutDelayHasNoLeadAndWaitsForItsCommand) {
+  expect_distributed_equals_in_process("pipelined_d0",
+                                       "--set controller.type=sfc --set actuator.delay=0 --set run.duration=0.5");
+  EXPECT_EQ(exit_message_of(dir("pipelined_d0_dds"), "actuator").find("pipelined"), std::string::npos);
+}
