@@ -3,8 +3,12 @@
 // a sample in its reader's data-available listener and writing the next one
 // (what qcar's participants do per step, without the model). With
 // --observer a further process reads every topic, as the orchestrator does.
-//   qcar_dds_ring [--hops N] [--laps L] [--observer]
-// Prints the time per lap and per hop (median, p99).
+// --window W keeps W tokens in flight (a pipelined lockstep keeps lead + 1
+// steps in flight); --batch turns on Cyclone's write batching and flushes
+// after each listener call, so what one wake-up writes leaves in one packet.
+//   qcar_dds_ring [--hops N] [--laps L] [--window W] [--batch] [--observer]
+// Prints the time per token (the median interval between tokens coming back
+// to node 0: the lap for W = 1), its p99, and per hop.
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -14,6 +18,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -29,46 +34,69 @@ namespace {
 
 struct Ring {
   int hops = 3;
-  long laps = 20000;
+  long laps = 20000;  // tokens sent round, in all
+  long window = 1;    // tokens in flight
+  bool batch = false;
   bool observer = false;
   std::string partition;
 };
 
+std::string ring_config(const Ring& ring) {
+  const std::string config = select_config("");
+  return ring.batch ? config + ",<Internal><WriteBatch>true</WriteBatch></Internal>" : config;
+}
+
 std::string topic_name(int i) { return "qcar_ring_" + std::to_string(i); }
 
-// Node i reads topic i-1 and writes topic i; node 0 also times the laps.
+// Node i reads topic i-1 and writes topic i; node 0 also injects the
+// tokens, times their returns and ends the ring with step -1.
 struct Node {
   dds_entity_t reader = 0, writer = 0;
-  bool first = false;
-  long laps = 0, lap = 0;
-  std::vector<std::int64_t> lap_ns;
-  std::int64_t lap_start = 0;
+  bool first = false, batch = false;
+  long laps = 0, sent = 0, returned = 0;
+  std::vector<std::int64_t> return_ns;
+  std::int64_t last_return = 0;
   bool done = false;
+  std::mutex mutex;  // the listener against node 0's injection
 };
+
+void send(Node& n, std::int32_t step) {
+  qcar_ForceSample out{};
+  out.sample_step = step;
+  out.send_time_ns = wall_clock_ns();
+  dds_write(n.writer, &out);
+}
 
 void forward(dds_entity_t reader, void* arg) {
   Node& n = *static_cast<Node*>(arg);
+  const std::lock_guard<std::mutex> lock(n.mutex);
   take_all<qcar_ForceSample>(reader, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
-    qcar_ForceSample out = s;
-    if (n.first) {
-      const std::int64_t now = wall_clock_ns();
-      n.lap_ns.push_back(now - n.lap_start);
-      n.lap_start = now;
-      out.sample_step = ++n.lap < n.laps ? n.lap : -1;
+    if (n.done) return;
+    if (!n.first) {
+      qcar_ForceSample out = s;
+      out.send_time_ns = wall_clock_ns();
+      dds_write(n.writer, &out);
+      if (s.sample_step < 0) n.done = true;
+      return;
     }
-    if (s.sample_step < 0 && !n.first) n.done = true;
-    if (s.sample_step < 0 && n.first) { n.done = true; return; }
-    out.send_time_ns = wall_clock_ns();
-    dds_write(n.writer, &out);
+    if (s.sample_step < 0) return void(n.done = true);
+    const std::int64_t now = wall_clock_ns();
+    n.return_ns.push_back(now - n.last_return);
+    n.last_return = now;
+    ++n.returned;
+    if (n.sent < n.laps) send(n, static_cast<std::int32_t>(++n.sent));
+    else if (n.returned == n.laps) send(n, -1);
   });
+  if (n.batch) dds_write_flush(n.writer);
 }
 
 int run_node(const Ring& ring, int index) {
-  Participant p(0, select_config(""), ring.partition);
+  Participant p(0, ring_config(ring), ring.partition);
   const Qos qos = lockstep_qos();
   const int expected_readers = ring.observer ? 2 : 1;
   Node n;
   n.first = index == 0;
+  n.batch = ring.batch;
   n.laps = ring.laps;
   n.writer = p.writer(p.topic(&qcar_ForceSample_desc, topic_name(index).c_str()), qos.get());
   n.reader = p.reader(p.topic(&qcar_ForceSample_desc, topic_name((index + ring.hops - 1) % ring.hops).c_str()), qos.get());
@@ -86,21 +114,40 @@ int run_node(const Ring& ring, int index) {
   dds_delete_listener(l);
   if (n.first) {
     std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the others have matched too
-    qcar_ForceSample s{};
-    n.lap_start = wall_clock_ns();
-    dds_write(n.writer, &s);
+    // Under the listener's lock: the first tokens may come back while we inject.
+    const std::lock_guard<std::mutex> lock(n.mutex);
+    n.last_return = wall_clock_ns();
+    for (long i = 0; i < std::min(ring.window, ring.laps); ++i) send(n, static_cast<std::int32_t>(++n.sent));
+    if (n.batch) dds_write_flush(n.writer);
   }
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (!n.done && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  for (;;) {
+    {
+      const std::lock_guard<std::mutex> lock(n.mutex);
+      if (n.done) break;
+    }
+    if (std::chrono::steady_clock::now() >= end) {
+      std::fprintf(stderr, "qcar_dds_ring: node %d timed out after 120 s (%ld of %ld tokens back)\n", index,
+                   n.returned, n.laps);
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   dds_set_listener(n.reader, nullptr);
-  if (!n.done) return 1;
   if (n.first) {
-    std::vector<std::int64_t> laps(n.lap_ns.begin() + std::min<long>(100, n.lap_ns.size() / 10), n.lap_ns.end());
-    std::sort(laps.begin(), laps.end());
-    const double median = static_cast<double>(laps[laps.size() / 2]) / 1e3;
-    const double p99 = static_cast<double>(laps[laps.size() * 99 / 100]) / 1e3;
-    std::printf("ring of %d hops%s: lap median %.1f us, p99 %.1f us; per hop %.1f us\n", ring.hops,
-                ring.observer ? " + observer" : "", median, p99, median / ring.hops);
+    // Past the first tenth (and the first window): discovery and warm-up.
+    const std::size_t skip = std::min<std::size_t>(n.return_ns.size() / 2,
+                                                   std::max<std::size_t>(100, n.return_ns.size() / 10) +
+                                                       static_cast<std::size_t>(ring.window));
+    std::vector<std::int64_t> gaps(n.return_ns.begin() + static_cast<std::ptrdiff_t>(skip), n.return_ns.end());
+    std::int64_t total = 0;
+    for (std::int64_t g : gaps) total += g;
+    std::sort(gaps.begin(), gaps.end());
+    const double mean = static_cast<double>(total) / static_cast<double>(gaps.size()) / 1e3;
+    const double p99 = static_cast<double>(gaps[gaps.size() * 99 / 100]) / 1e3;
+    std::printf("ring of %d hops%s, window %ld%s: per token %.1f us (mean), p99 %.1f us; per hop %.1f us\n",
+                ring.hops, ring.observer ? " + observer" : "", ring.window, ring.batch ? ", batched writes" : "",
+                mean, p99, mean / ring.hops);
     std::fflush(stdout);  // the child leaves with _exit
   }
   dds_wait_for_acks(n.writer, DDS_SECS(1));
@@ -108,7 +155,7 @@ int run_node(const Ring& ring, int index) {
 }
 
 int run_observer(const Ring& ring) {
-  Participant p(0, select_config(""), ring.partition);
+  Participant p(0, ring_config(ring), ring.partition);
   const Qos qos = lockstep_qos();
   std::vector<dds_entity_t> readers;
   for (int i = 0; i < ring.hops; ++i)
@@ -136,14 +183,19 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "--hops" && i + 1 < argc) ring.hops = std::atoi(argv[++i]);
     else if (a == "--laps" && i + 1 < argc) ring.laps = std::atol(argv[++i]);
+    else if (a == "--window" && i + 1 < argc) ring.window = std::atol(argv[++i]);
+    else if (a == "--batch") ring.batch = true;
     else if (a == "--observer") ring.observer = true;
     else {
-      std::fprintf(stderr, "usage: qcar_dds_ring [--hops N] [--laps L] [--observer]\n");
+      std::fprintf(stderr, "usage: qcar_dds_ring [--hops N] [--laps L] [--window W] [--batch] [--observer]\n");
       return 2;
     }
   }
-  if (ring.hops < 2 || ring.laps < 10) {
-    std::fprintf(stderr, "qcar_dds_ring: --hops must be >= 2 and --laps >= 10\n");
+  if (ring.hops < 2 || ring.laps < 10 || ring.window < 1 || ring.window > 10000 || ring.laps > 2000000000) {
+    std::fprintf(stderr,
+                 "qcar_dds_ring: --hops must be >= 2, --laps in 10..2e9 and --window in 1..10000 "
+                 "(got %d, %ld, %ld)\n",
+                 ring.hops, ring.laps, ring.window);
     return 2;
   }
   ring.partition = "qcar.ring-" + std::to_string(getpid());

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Wall time per lockstep step of `qcar run` (paper scenario) next to
-# Cyclone's own ddsperf ping/pong round trip and to a bare DDS ring of the
-# step's critical path (qcar_dds_ring), all measured now, on the same
-# loopback configuration.
+# Wall time per lockstep step of `qcar run` (paper scenario), with the
+# pipelined schedule and the old one, next to Cyclone's own ddsperf
+# ping/pong round trip and to a bare DDS ring of the step's critical path
+# (qcar_dds_ring) with 1 and 36 tokens in flight, all measured now, on the
+# same loopback configuration.
 #   bench/lockstep_vs_ddsperf.sh [--duration S] [--repeats N] [--ddsperf-seconds S] [--bin DIR]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -31,42 +32,74 @@ wait "$pong" 2>/dev/null || true
 rtt_us=$(grep -o ' 50% [0-9.]*us' "$work/ping.log" | grep -o '[0-9.]*' | sort -g | awk '{v[NR]=$1} END {if (NR) print v[int((NR+1)/2)]; else print "nan"}')
 
 # The same critical path with nothing but DDS: a ring of three processes
-# forwarding in listeners, same type, QoS and configuration, with an
-# observer reading every topic as the orchestrator does.
+# forwarding in listeners, same type, QoS and configuration, with and
+# without an observer reading every topic as the orchestrator does; one
+# token in flight (the old schedule's limit) and lead + 1 = 36 (what the
+# pipelined schedule keeps in flight at D = 35 ms).
 [ -x "$bin/qcar_dds_ring" ] || { echo "$bin/qcar_dds_ring not found: build first" >&2; exit 2; }
-ring_laps=$(python3 -c "print(max(200, int($duration * 1000)))")
-timeout 300 "$bin/qcar_dds_ring" --hops 3 --observer --laps "$ring_laps" > "$work/ring.log"
-ring_us=$(grep -o 'lap median [0-9.]*' "$work/ring.log" | grep -o '[0-9.]*$')
-
-for r in $(seq 1 "$repeats"); do
-  timeout 600 "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$duration" --set run.record_every=0 \
-    --out "$work/run$r" > "$work/run$r.log"
+ring_laps=$(python3 -c "print(max(2000, int($duration * 1000)))")
+: > "$work/rings"
+for window in 1 36; do
+  for observer in "" --observer; do
+    timeout 300 "$bin/qcar_dds_ring" --hops 3 --window "$window" $observer --laps "$ring_laps" > "$work/ring.log"
+    echo "$window ${observer:-none} $(grep -o 'per token [0-9.]*' "$work/ring.log" | grep -o '[0-9.]*$')" >> "$work/rings"
+  done
 done
 
-/usr/bin/python3 - "$work" "$repeats" "$rtt_us" "$duration" "$ring_us" <<'PY'
+# The lockstep: SFC at D = 0 (no lead), the paper's DBC at D = 35 ms, and
+# that DBC with a 10 ms command link; each with the pipelined schedule and
+# the old one, alternating so that both see the same machine.
+cases="sfc0:--set controller.type=sfc --set actuator.delay=0
+dbc35:--set controller.type=dbc
+dbc35_cmd10:--set controller.type=dbc --set network.command.delay=0.01"
+for r in $(seq 1 "$repeats"); do
+  while IFS= read -r line; do
+    name=${line%%:*} sets=${line#*:}
+    for schedule in dependencies step_order; do
+      # shellcheck disable=SC2086 # $sets is a list of options
+      timeout 600 "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$duration" --set run.record_every=0 \
+        --set run.abort_above=1e9 $sets --set run.schedule="$schedule" --out "$work/$name.$schedule.$r" \
+        > "$work/$name.$schedule.$r.log" 2>&1 || { tail -20 "$work/$name.$schedule.$r.log" >&2; exit 1; }
+    done
+  done <<< "$cases"
+done
+
+/usr/bin/python3 - "$work" "$repeats" "$rtt_us" "$duration" <<'PY'
 import json, statistics, sys
-work, repeats, rtt, duration, ring = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4], float(sys.argv[5])
-runs = [json.load(open(f"{work}/run{r}/summary.json")) for r in range(1, repeats + 1)]
-step = statistics.median(r["transport"]["wall_time_per_step_us"] for r in runs)
-step_p99 = statistics.median(r["transport"]["step_time_us"]["p99"] for r in runs)
-step_median = statistics.median(r["transport"]["step_time_us"]["median"] for r in runs)
-# Critical path per step (docs/protocol.md, "The orchestrator, per step"):
-# sensor -> controller, command -> actuator, applied force -> plant. The
-# grants travel ahead of the steps and the orchestrator's copies are off it.
-hops = 3
-print(f"lockstep step cost, paper scenario, {duration} s at 1 ms, median of {repeats} run(s)")
-print(f"| quantity | value |")
-print(f"|---|---|")
-print(f"| wall time per step | {step:.1f} us |")
-print(f"| per-step time median / p99 (plant's clock) | {step_median:.1f} / {step_p99:.1f} us |")
-print(f"| ddsperf round trip (median) | {rtt:.1f} us |")
-print(f"| step / round trip | {step / rtt:.2f} |")
-print(f"| one-way hops per step (critical path) | {hops} |")
-print(f"| step / (hops x round trip / 2) | {step / (hops * rtt / 2):.2f} |")
-print(f"| 3-hop listener ring + observer, same QoS (qcar_dds_ring), lap median | {ring:.1f} us |")
-print(f"| ring lap / (hops x round trip / 2) | {ring / (hops * rtt / 2):.2f} |")
-print(f"| step / ring lap | {step / ring:.2f} |")
-for link in ("sensor", "command", "applied"):
-    l = runs[0]["transport"]["latency_us"][link]
-    print(f"| {link} link latency median / p99 | {l['median']:.1f} / {l['p99']:.1f} us |")
+work, repeats, rtt, duration = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+rings = {}
+for line in open(f"{work}/rings"):
+    window, observer, per_token = line.split()
+    rings[(int(window), observer != "none")] = float(per_token)
+def step(name, schedule):  # median over the repeats
+    runs = [json.load(open(f"{work}/{name}.{schedule}.{r}/summary.json")) for r in range(1, repeats + 1)]
+    return statistics.median(r["transport"]["wall_time_per_step_us"] for r in runs)
+def fmt(x):
+    return f"{x:.1f} us"
+print(f"lockstep step cost over DDS, paper scenario, {duration} s at 1 ms, median of {repeats} run(s), all in this run")
+print()
+print("| floor | per step (or token) |")
+print("|---|---|")
+print(f"| ddsperf round trip (median) | {fmt(rtt)} |")
+for (window, observer), t in sorted(rings.items()):
+    print(f"| 3-hop ring, {window} token(s) in flight, {'with' if observer else 'no'} observer | {fmt(t)} |")
+print()
+print("| lockstep | run.schedule = dependencies | step_order | old / new |")
+print("|---|---|---|---|")
+labels = {"sfc0": "SFC, D = 0 (no lead)", "dbc35": "DBC, D = 35 ms", "dbc35_cmd10": "DBC, D = 35 ms, 10 ms command link"}
+steps = {}
+for name, label in labels.items():
+    new, old = step(name, "dependencies"), step(name, "step_order")
+    steps[name] = (new, old)
+    print(f"| {label} | {fmt(new)} | {fmt(old)} | {old / new:.2f} x |")
+print()
+dbc_new, dbc_old = steps["dbc35"]
+sfc_new, _ = steps["sfc0"]
+print("| ratio | value | target |")
+print("|---|---|---|")
+print(f"| DBC 35 ms / ring with 36 in flight and an observer | {dbc_new / rings[(36, True)]:.2f} | <= 1.3 |")
+print(f"| DBC 35 ms, old schedule / new | {dbc_old / dbc_new:.2f} | >= 2 |")
+print(f"| SFC D = 0 / ring with 1 in flight and an observer | {sfc_new / rings[(1, True)]:.2f} | <= 1.3 |")
+print(f"| DBC 35 ms / ring with 36 in flight, no observer | {dbc_new / rings[(36, False)]:.2f} | <= 1 (stretch) |")
+print(f"| DBC 35 ms / (3 hops x round trip / 2) | {dbc_new / (3 * rtt / 2):.2f} | |")
 PY
