@@ -732,3 +732,17 @@ TEST(Pipelining, AnActuatorWithoutDelayHasNoLeadAndWaitsForItsCommand) {
                                        "--set controller.type=sfc --set actuator.delay=0 --set run.duration=0.5");
   EXPECT_EQ(exit_message_of(dir("pipelined_d0_dds"), "actuator").find("pipelined"), std::string::npos);
 }
+
+// A measured delay trace on each link (played back in sequence, out of
+// order used): the cycle's length changes from step to step.
+TEST(Pipelining, TraceDrivenLinkDelaysAreExact) {
+  const std::string sequence = dir("pipelined_trace.csv"), histogram = dir("pipelined_histogram.csv");
+  std::ofstream(sequence) << "0.003\n0\n0.007\n0.001\n0.012\n0.002\n0\n0.004\n";
+  std::ofstream(histogram) << "0.001,3\n0.004,1\n0,2\n";
+  expect_distributed_equals_in_process(
+      "pipelined_trace", "--set network.command.trace=" + sequence + " --set network.command.out_of_order=use" +
+                             " --set network.sensor.trace=" + histogram +
+                             " --set network.sensor.trace_mode=histogram --set run.duration=1");
+  EXPECT_GT(outputs_published_ahead(dir("pipelined_trace_dds")), 500)
+      << exit_message_of(dir("pipelined_trace_dds"), "actuator");
+}
