@@ -130,8 +130,29 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"UnknownRoadTerm", {"controller.road=guess"}, {"controller.road", "guess", "preview"}},
         BadInput{"PreviewNotWholeSteps", {"controller.preview=0.0105"}, {"controller.preview = 0.0105", "run.step"}},
         BadInput{"PreviewNegative", {"controller.preview=-0.5"}, {"controller.preview = -0.5", "-1 for the modelled"}},
-        BadInput{"PreviewBelowMinusOne", {"controller.preview=-2"}, {"controller.preview", ">= -1"}}),
+        BadInput{"PreviewBelowMinusOne", {"controller.preview=-2"}, {"controller.preview", ">= -1"}},
+        BadInput{"UnknownSchedule", {"run.schedule=fast"}, {"run.schedule", "fast", "step_order"}},
+        BadInput{"LookaheadBelowMinusOne", {"run.lookahead=-2"}, {"run.lookahead", ">= -1"}}),
     [](const auto& test) { return std::string(test.param.name); });
+
+// run.lookahead = -1 (the default) grants twice the longest cycle ahead:
+// the plant's step, the actuator's d and the links' nominal delays.
+TEST(Scenario, TheDerivedLookaheadCoversTheLongestCycleTwice) {
+  EXPECT_EQ(scenario_with({}).run.lookahead_steps, 2 * (2 + 35));
+  EXPECT_EQ(scenario_with({"network.command.delay=0.01"}).run.lookahead_steps, 2 * (2 + 35 + 10));
+  EXPECT_EQ(scenario_with({"network.sensor.jitter=exponential", "network.sensor.jitter_mean=0.004"})
+                .run.lookahead_steps,
+            2 * (2 + 35 + 4));
+  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.lookahead_steps, 32);
+  EXPECT_EQ(scenario_with({"run.lookahead=5"}).run.lookahead_steps, 5);
+  EXPECT_EQ(scenario_with({"run.lookahead=0"}).run.lookahead_steps, 0);
+}
+
+TEST(Scenario, PipeliningIsTheLockstepDefaultAndNeverRealTime) {
+  EXPECT_TRUE(scenario_with({}).run.pipelined);
+  EXPECT_FALSE(scenario_with({"run.schedule=step_order"}).run.pipelined);
+  EXPECT_FALSE(scenario_with({"run.pacing=realtime"}).run.pipelined);
+}
 
 TEST(Scenario, FileErrorsGiveFileAndLine) {
   const std::string unknown = write_file("unknown.toml", "[run]\nstep = 0.001\n\n[vehicle]\nmass = 3\n");
