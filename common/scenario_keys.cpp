@@ -65,8 +65,9 @@ std::vector<KeySpec> build_base_keys() {
        -kInf, kInf, false, {"receiver", "qcar-link"}},
       {"run.lookahead", ValueType::kInteger, std::int64_t{-1}, "steps",
        "Lockstep over DDS: how many steps ahead the orchestrator grants, so the participants pass samples straight "
-       "to each other; 0 grants each step as it starts; -1: derived, max(32, 2 (2 + d + the links' longest "
-       "delays in steps)), enough for the longest cycle of run.schedule = \"dependencies\" (docs/protocol.md)",
+       "to each other; 0 grants each step as it starts; -1: derived, max(32, 2 (2 + d + the links' nominal "
+       "delays (delay + mean jitter) in steps)), twice the longest cycle of run.schedule = \"dependencies\" "
+       "(docs/protocol.md)",
        -1, 100000},
       {"run.schedule", ValueType::kString, std::string("dependencies"), "",
        "Lockstep over DDS: dependencies: each role acts once what its output depends on has arrived (the actuator "
