@@ -300,6 +300,16 @@ TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
   EXPECT_NE(qcar::tail_of_file(dir("orphan_logs") + "/qcar-plant.log", 3).find("orchestrator"), std::string::npos);
 }
 
+// Whether `text` appears in the file at `path` within `seconds`.
+bool wait_for_text(const std::string& path, const std::string& text, double seconds) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < until) {
+    if (read(path).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
 struct KillCase {
   const char* role;  // qcar-plant, qcar-controller, qcar-actuator
   bool attach;       // started by hand: only DDS can tell the orchestrator
@@ -324,13 +334,15 @@ TEST_P(DistributedKill, IsNamedWithTheStepWithinTwoSecondsAndTheRestIsKept) {
                        "60");
   qcar::ChildProcesses orchestrator;
   std::vector<std::string> args = {"run", kPaper, "--run", run, "--set", "run.duration=600", "--set",
-                                   "run.record_every=10", "--out", out};
+                                   "run.record_every=10", "--progress", "0.05", "--out", out};
   if (k.attach) args.push_back("--attach");
   orchestrator.spawn("qcar", kBin + "/qcar", args, out + "_qcar.log");
-  // A random moment 0.8-2.0 s after the start: the discovery takes well
-  // under 0.8 s here, and the 600 s run is still going at 2 s.
+  // A random moment 0-1.2 s after the run has started stepping (its first
+  // progress line): the discovery's own time varies (beyond 0.9 s once
+  // under the sanitizers), and the 600 s run is still going long after.
+  ASSERT_TRUE(wait_for_text(out + "_qcar.log", "progress:", 30.0)) << qcar::tail_of_file(out + "_qcar.log", 20);
   std::random_device device;
-  const int after_ms = 800 + static_cast<int>(device() % 1200);
+  const int after_ms = static_cast<int>(device() % 1200);
   std::this_thread::sleep_for(std::chrono::milliseconds(after_ms));
   const pid_t victim = find_process(k.role, run);
   ASSERT_GT(victim, 0) << "no " << k.role << " for run " << run;
@@ -338,7 +350,7 @@ TEST_P(DistributedKill, IsNamedWithTheStepWithinTwoSecondsAndTheRestIsKept) {
   ASSERT_EQ(kill(victim, SIGKILL), 0);
   orchestrator.stop_all(10.0);
   const double detect_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
-  std::printf("%s killed %d ms into the run: qcar run exited %.3f s later\n", k.role, after_ms, detect_s);
+  std::printf("%s killed %d ms after the first step: qcar run exited %.3f s later\n", k.role, after_ms, detect_s);
   ::testing::Test::RecordProperty("time_to_detect_s", std::to_string(detect_s));
   EXPECT_LT(detect_s, 2.0);
   EXPECT_EQ(orchestrator.exit_code("qcar"), 1) << qcar::tail_of_file(out + "_qcar.log", 20);
@@ -370,14 +382,6 @@ INSTANTIATE_TEST_SUITE_P(Roles, DistributedKill,
                          });
 
 // Waits (bounded) until the file holds `text`.
-bool wait_for_text(const std::string& path, const std::string& text, double seconds) {
-  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < until) {
-    if (read(path).find(text) != std::string::npos) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return false;
-}
 
 // The intruder joins once the run steps (its progress lines show): its
 // readers must not count as the protocol's readers at start-up, which
