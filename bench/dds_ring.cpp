@@ -42,8 +42,7 @@ struct Ring {
 };
 
 std::string ring_config(const Ring& ring) {
-  const std::string config = select_config("");
-  return ring.batch ? config + ",<Internal><WriteBatch>true</WriteBatch></Internal>" : config;
+  return ring.batch ? with_write_batching(select_config("")) : select_config("");
 }
 
 std::string topic_name(int i) { return "qcar_ring_" + std::to_string(i); }

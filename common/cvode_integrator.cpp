@@ -86,6 +86,17 @@ struct CvodeIntegrator::Impl {
   realtype trajectory_time = 0;  // the last time advance_to() reached
   CvodeStatistics statistics;
   std::string last_message;  // CVODE's own words for its last error, instead of its print to stderr
+
+  // CVode to t1 (from `from`, for the message) into state; SolverError on failure.
+  void solve_to(double from, double t1) {
+    realtype reached = from;
+    last_message.clear();
+    const int flag = CVode(memory.get(), t1, state.get(), &reached, CV_NORMAL);
+    if (flag >= 0) return;
+    char interval[96];
+    std::snprintf(interval, sizeof interval, " integrating t = %.9g s to %.9g s", from, t1);
+    throw SolverError("CVode", flag, flag_name(flag) + (last_message.empty() ? "" : ": " + last_message) + interval);
+  }
 };
 
 namespace {
@@ -132,16 +143,7 @@ void CvodeIntegrator::integrate(const OdeRightHandSide& rhs, double t0, double t
   check_flag(CVodeReInit(mem, t0, m.state.get()), "CVodeReInit");
   check_flag(CVodeSetStopTime(mem, t1), "CVodeSetStopTime");
   if (m.initial_step > 0) check_flag(CVodeSetInitStep(mem, m.initial_step), "CVodeSetInitStep");
-  realtype reached = t0;
-  m.last_message.clear();
-  const int flag = CVode(mem, t1, m.state.get(), &reached, CV_NORMAL);
-  if (flag < 0) {
-    char interval[96];
-    std::snprintf(interval, sizeof interval, " integrating t = %.9g s to %.9g s", t0, t1);
-    throw SolverError("CVode", flag,
-                      flag_name(flag) +
-                          (m.last_message.empty() ? "" : ": " + m.last_message) + interval);
-  }
+  m.solve_to(t0, t1);
   std::copy(y, y + m.n, x);
   // The counters restart at every CVodeReInit.
   long steps = 0, rhs_evals = 0;
@@ -168,17 +170,9 @@ void CvodeIntegrator::advance_to(double t1, double* x) {
   Impl& m = *impl_;
   QCAR_DEMAND(m.use == Impl::Use::kTrajectory && t1 > m.trajectory_time);
   void* mem = m.memory.get();
-  realtype reached = m.trajectory_time;
-  m.last_message.clear();
-  // CV_NORMAL without a stop time: CVODE may step past t1 and interpolates
-  // back, so the right-hand side must be defined beyond t1.
-  const int flag = CVode(mem, t1, m.state.get(), &reached, CV_NORMAL);
-  if (flag < 0) {
-    char interval[96];
-    std::snprintf(interval, sizeof interval, " integrating t = %.9g s to %.9g s", m.trajectory_time, t1);
-    throw SolverError("CVode", flag,
-                      flag_name(flag) + (m.last_message.empty() ? "" : ": " + m.last_message) + interval);
-  }
+  // Without a stop time CVODE may step past t1 and interpolates back, so
+  // the right-hand side must be defined beyond t1.
+  m.solve_to(m.trajectory_time, t1);
   const realtype* y = N_VGetArrayPointer(m.state.get());
   std::copy(y, y + m.n, x);
   m.trajectory_time = t1;

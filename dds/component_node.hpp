@@ -273,21 +273,30 @@ class ComponentNode final : public Member {
         ended_ = true;
         return;
       }
-      // The first write checks the matches again: a stale reader (another
-      // run's process in the partition) may have counted at READY and left.
-      if (!matches_rechecked_ && !matched()) {
+      if (!may_write()) {
         grants_.push_front(grant);
-        recheck_matches_ = true;
-        dds_set_guardcondition(guard_, true);
         return;
       }
-      matches_rechecked_ = true;
       act(grant);
       if (!parked_writes_queue_.empty()) {
         dds_set_guardcondition(guard_, true);
         return;
       }
     }
+  }
+
+  // The first write checks the matches again: a stale reader (another
+  // run's process in the partition) may have counted at READY and left.
+  // false: act_on_grants() re-checks them (that needs the receive thread)
+  // and calls the listener again.
+  bool may_write() {
+    if (!matches_rechecked_ && !matched()) {
+      recheck_matches_ = true;
+      dds_set_guardcondition(guard_, true);
+      return false;
+    }
+    matches_rechecked_ = true;
+    return true;
   }
 
   // Pipelining (lead_ > 0; docs/protocol.md, "Pipelining"): two cursors
@@ -303,11 +312,7 @@ class ComponentNode final : public Member {
       for (std::size_t c = static_cast<std::size_t>(consumed_through_ + 1 - base);
            c < grants_.size() && grants_[c].action != qcar_ACTION_END && input_ready(grants_[c]); ++c) {
         const qcar_StepGrant& g = grants_[c];
-        check_grant_action(g);
-        if (g.grant_step != consumed_through_ + 1)
-          throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " +
-                              std::to_string(g.action) + ") out of order: expected step " +
-                              std::to_string(consumed_through_ + 1));
+        check_grant(g, consumed_through_ + 1);
         binding_->consume(g, consume(g.grant_step, g.input_step));
         consumed_through_ = g.grant_step;
         progress = true;
@@ -319,12 +324,7 @@ class ComponentNode final : public Member {
         const qcar_StepGrant grant = grants_[p];
         stop_announcing();  // a grant: the orchestrator has seen us READY
         last_activity_ = dds_time();
-        if (!matches_rechecked_ && !matched()) {  // as in act_while_ready()
-          recheck_matches_ = true;
-          dds_set_guardcondition(guard_, true);
-          return;
-        }
-        matches_rechecked_ = true;
+        if (!may_write()) return;
         check_grant(grant);
         last_step_ = grant.grant_step;
         if (consumed_through_ < grant.grant_step) ++published_ahead_;
@@ -470,14 +470,13 @@ class ComponentNode final : public Member {
 
   // Grants come from the network: a wrong one is an error to report, not a
   // broken invariant of the component.
-  void check_grant_action(const qcar_StepGrant& g) const {
+  // expected_step: the step it must be for (the pipelined consumption's own
+  // cursor; by default the next after the last acted on).
+  void check_grant(const qcar_StepGrant& g, std::optional<int64_t> expected_step = std::nullopt) const {
     if (!binding_->performs(g.action))
       throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " +
                           role_name(role_) + " does not perform");
-  }
-  void check_grant(const qcar_StepGrant& g) const {
-    check_grant_action(g);
-    const int64_t expected = binding_->next_grant_step(last_step_);
+    const int64_t expected = expected_step ? *expected_step : binding_->next_grant_step(last_step_);
     if (g.grant_step != expected)
       throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " +
                           std::to_string(g.action) + ") out of order: expected step " + std::to_string(expected));

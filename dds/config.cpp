@@ -65,6 +65,10 @@ std::string with_lease(const std::string& config, double lease_s) {
   return config + fragment;
 }
 
+std::string with_write_batching(const std::string& config) {
+  return config + ",<Internal><WriteBatch>true</WriteBatch></Internal>";
+}
+
 std::string partition_for(const std::string& run_name) {
   check_run_name(run_name, "run name");  // also names given by environment (QCAR_RUN)
   return "qcar." + run_name;

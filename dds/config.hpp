@@ -24,6 +24,11 @@ std::string select_config(const std::string& option);
 // as alive: docs/protocol.md, "Lease".
 std::string with_lease(const std::string& config, double lease_s);
 
+// `config` with Cyclone's write batching: a write waits in its writer's
+// packet until dds_write_flush(writer) (the orchestrator's grants, a batch
+// per role in one packet).
+std::string with_write_batching(const std::string& config);
+
 // DDS Security (authentication, access control, encryption): `config`
 // (as select_config gives it) with a Security section for one identity of
 // the PKI that deploy/security/make-pki.sh writes into `dir`: "orchestrator",

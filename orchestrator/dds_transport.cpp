@@ -29,12 +29,6 @@ std::uint64_t fresh_run_id() {
   return id;
 }
 
-// The orchestrator writes its grants in batches (flush_grants()): a batch
-// to one role travels in one packet.
-std::string with_write_batching(const std::string& config) {
-  return config + ",<Internal><WriteBatch>true</WriteBatch></Internal>";
-}
-
 }  // namespace
 
 DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& options,
@@ -46,6 +40,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       grant_batch_(std::max<std::int64_t>(1, scenario.run.lookahead_steps / 2)),
       run_id_(fresh_run_id()),
       participant_(options.domain,
+                   // Grants leave in batches (flush_grants()): a batch to one role in one packet.
                    with_write_batching(secured_config(with_lease(select_config(options.dds_config), options.lease_s),
                                                       options.security_dir,
                                   role_info(qcar_ROLE_ORCHESTRATOR).identity)),
@@ -231,9 +226,7 @@ void DdsTransport::poll() {
     if (subscription_matched(reader) < 1 && running_ && !finishing_) {
       if (last_words_from(role)) {  // it said why: its error (also at a step granted ahead), or that it left
         const Status& said = statuses_.at(role);
-        if (said.state == qcar_STATE_ERROR)
-          throw RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
-                           std::to_string(said.at_step) + ": " + said.message);
+        if (said.state == qcar_STATE_ERROR) throw participant_error(role, said);
         check_statuses();
       }
       // Gone, or alive but silent past its lease (stopped, or starved on a loaded machine).
@@ -247,6 +240,11 @@ void DdsTransport::poll() {
   }
 }
 
+RunAborted DdsTransport::participant_error(std::int32_t role, const Status& st) {
+  return RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
+                    std::to_string(st.at_step) + ": " + st.message);
+}
+
 void DdsTransport::check_statuses() {
   for (auto& [role, st] : statuses_) {
     if (st.state == qcar_STATE_ERROR && finishing_) {
@@ -258,8 +256,7 @@ void DdsTransport::check_statuses() {
     // A participant runs up to run.lookahead steps ahead of the rows;
     // its error at such a step counts once the run reaches that step.
     if (st.state == qcar_STATE_ERROR && (st.at_step <= current_step_ || !running_))
-      throw RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
-                       std::to_string(st.at_step) + ": " + st.message);
+      throw participant_error(role, st);
     if (st.state == qcar_STATE_EXITING && !finishing_)
       throw RunAborted(std::string("the ") + role_name(role) + " left the run at step " + std::to_string(st.at_step) +
                        (st.message.empty() ? "" : ": " + st.message));

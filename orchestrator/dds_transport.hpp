@@ -86,6 +86,8 @@ class DdsTransport final : public LockstepTransport {
   void poll();
   void take_statuses();
   void check_statuses();  // RunAborted for a participant's error, or one that left
+  // "the <role> reported an error at step N: <its message>"
+  static RunAborted participant_error(std::int32_t role, const Status& st);
   bool last_words_from(std::int32_t role);
   // Another orchestrator under our run name (docs/protocol.md, "Run names"):
   // before the run starts, the later of the two refuses (RunAborted).

@@ -6,8 +6,8 @@
 //   cvode: CVODE, the road x0(t), x0'(t) evaluated continuously in the RHS,
 //          as one trajectory over the whole run: the road has no jumps at
 //          the steps (the forces' jumps are all in Xu), so CVODE is never
-//          restarted, which made it about 20 times cheaper than restarting
-//          it at every step with the force in its RHS;
+//          restarted (restarted at every step with the force in its RHS,
+//          it took 13 internal steps per step; now 1, 1.4 against 9.4 us);
 //   exact: the exact discretisation of the linear plant with u held and the
 //          road as the cubic Hermite interpolant of x0 and x0' at t_k and
 //          t_{k+1} (x0' the interpolant's derivative), so
