@@ -381,11 +381,16 @@ INSTANTIATE_TEST_SUITE_P(Roles, DistributedKill,
                            return std::string(test.param.role).substr(5) + (test.param.attach ? "Attached" : "Spawned");
                          });
 
-// Waits (bounded) until the file holds `text`.
-
 // The intruder joins once the run steps (its progress lines show): its
 // readers must not count as the protocol's readers at start-up, which
 // checks matched counts, not identities (see the notes on issue #5).
+// The intruded runs' simulated seconds: enough wall time for the intruder
+// to be discovered and heard by every receiver. Pipelined, 10 s ran so
+// fast that under load the actuator once heard none of it; 30 s take about
+// 5 s here with the intruder, and stay well inside the 60 s bounds below
+// under the sanitizers.
+const std::string kIntrudedRunDuration = "30";
+
 void start_intruder_once_running(qcar::ChildProcesses& orchestrator, qcar::ChildProcesses& rogue,
                                  const std::string& run, const std::string& mode, const std::string& out,
                                  const std::string& duration) {
@@ -405,11 +410,12 @@ TEST(Distributed, UntrustedSamplesAreDroppedCountedAndChangeNothing) {
   const std::string run = unique_run("untrusted");
   const std::string out = dir("untrusted");
   qcar::ChildProcesses orchestrator, rogue;
-  start_intruder_once_running(orchestrator, rogue, run, "untrusted", out, "10");
+  start_intruder_once_running(orchestrator, rogue, run, "untrusted", out, kIntrudedRunDuration);
   orchestrator.stop_all(60.0);
   rogue.stop_all(5.0);
   ASSERT_EQ(orchestrator.exit_code("qcar"), 0) << read(out + "_qcar.log");
-  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=10 --out " + dir("untrusted_sim"));
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=" + kIntrudedRunDuration +
+                         " --out " + dir("untrusted_sim"));
   ASSERT_EQ(sim.exit_code, 0) << sim.output;
   EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("untrusted_sim") + "/timeseries.csv"));
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
@@ -436,11 +442,12 @@ TEST(Distributed, AStrangersNonFiniteSampleIsDroppedAndTheRunIsExact) {
   const std::string run = unique_run("nan");
   const std::string out = dir("nan");
   qcar::ChildProcesses orchestrator, rogue;
-  start_intruder_once_running(orchestrator, rogue, run, "nan", out, "10");
+  start_intruder_once_running(orchestrator, rogue, run, "nan", out, kIntrudedRunDuration);
   orchestrator.stop_all(60.0);
   rogue.stop_all(5.0);
   ASSERT_EQ(orchestrator.exit_code("qcar"), 0) << read(out + "_qcar.log");
-  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=10 --out " + dir("stranger_nan_sim"));
+  const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=" + kIntrudedRunDuration +
+                         " --out " + dir("stranger_nan_sim"));
   ASSERT_EQ(sim.exit_code, 0) << sim.output;
   EXPECT_TRUE(read(out + "/timeseries.csv") == read(dir("stranger_nan_sim") + "/timeseries.csv"));
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
