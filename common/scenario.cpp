@@ -217,6 +217,7 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.abort_above_m = r.number("run.abort_above");
   s.run.record_every = r.integer("run.record_every");
   s.run.lookahead_steps = r.integer("run.lookahead");
+  s.run.record_batch = r.integer("run.record_batch");
   s.run.realtime = r.text("run.pacing") == "realtime";
   s.run.pipelined = r.text("run.schedule") == "dependencies" && !s.run.realtime;
   s.run.realtime_scale = r.number("run.realtime_scale");
@@ -296,14 +297,27 @@ Scenario resolve(const ScenarioValues& values) {
     s.controller.preview_ns = r.whole_steps("controller.preview", s.run.step_ns);
   }
   // The longest cycle plant -> controller -> actuator -> plant spans the
-  // plant's step, the actuator's lead (at most d) and the links' delays; the
-  // orchestrator flushes grants in halves, so twice that, plus slack.
+  // plant's step, the actuator's lead (at most d) and the links' delays. The
+  // orchestrator flushes grants in halves of the lookahead and the
+  // participants send records in quarters of it, so four cycles keep a
+  // whole cycle of grants in hand when the records of a quarter leave
+  // (measured: 2 cycles 38 us per paper step, 4 cycles 33 us, 8 no better).
   if (s.run.lookahead_steps == -1) {
     const std::int64_t h = s.run.step_ns;
     const std::int64_t cycle = 2 + s.actuator.delay_ns / h + s.network.sensor.nominal_delay_ns(h) / h +
                                s.network.command.nominal_delay_ns(h) / h;
-    s.run.lookahead_steps = std::max<std::int64_t>(32, 2 * cycle);
+    s.run.lookahead_steps = std::max<std::int64_t>(64, 4 * cycle);
   }
+  // A quarter of the lookahead: the orchestrator, which grants in halves of
+  // it, always has records coming while the participants still hold grants.
+  const ScenarioEntry& batch = values.entry("run.record_batch");
+  if (s.run.record_batch == 0)
+    fail_value(batch.origin, "run.record_batch", batch.value, "must be -1 (derived) or 1..64 steps");
+  if (s.run.record_batch > 1 && s.run.realtime)
+    fail_value(batch.origin, "run.record_batch", batch.value,
+               "needs run.pacing = \"lockstep\" (in real time every output is recorded as it comes)");
+  if (s.run.record_batch == -1)
+    s.run.record_batch = s.run.realtime ? 1 : std::clamp<std::int64_t>(s.run.lookahead_steps / 4, 1, 64);
   return s;
 }
 

@@ -87,6 +87,10 @@ struct RunConfig {
   // run.schedule = "dependencies" in lockstep pacing: a role with a lead
   // publishes ahead of its input (docs/protocol.md, "Pipelining").
   bool pipelined;
+  // Lockstep over DDS: steps of a participant's outputs sent to the
+  // orchestrator in one records sample (run.record_batch = -1 resolved; 1:
+  // each output to the orchestrator on its own, as in real-time pacing).
+  std::int64_t record_batch;
   bool realtime;          // run.pacing = "realtime"
   double realtime_scale;  // wall seconds per simulated second
   bool link_processes;    // run.wall_clock_links = "qcar-link": relay processes apply the links

@@ -65,8 +65,8 @@ std::vector<KeySpec> build_base_keys() {
        -kInf, kInf, false, {"receiver", "qcar-link"}},
       {"run.lookahead", ValueType::kInteger, std::int64_t{-1}, "steps",
        "Lockstep over DDS: how many steps ahead the orchestrator grants, so the participants pass samples straight "
-       "to each other; 0 grants each step as it starts; -1: derived, max(32, 2 (2 + d + the links' nominal "
-       "delays (delay + mean jitter) in steps)), twice the longest cycle of run.schedule = \"dependencies\" "
+       "to each other; 0 grants each step as it starts; -1: derived, max(64, 4 (2 + d + the links' nominal "
+       "delays (delay + mean jitter) in steps)), four times the longest cycle of run.schedule = \"dependencies\" "
        "(docs/protocol.md)",
        -1, 100000},
       {"run.schedule", ValueType::kString, std::string("dependencies"), "",
@@ -75,6 +75,12 @@ std::vector<KeySpec> build_base_keys() {
        "step_order: every role waits for its own step's input, as before (to rule pipelining out). The numbers "
        "are the same",
        -kInf, kInf, false, {"dependencies", "step_order"}},
+      {"run.record_batch", ValueType::kInteger, std::int64_t{-1}, "steps",
+       "Lockstep over DDS: how many steps of its outputs a qcar participant sends the orchestrator in one "
+       "records sample, so that each output crosses the network once per consumer rather than twice; 1: each "
+       "output on its own, as before (and always in real-time pacing); -1: derived, run.lookahead / 4 within "
+       "1..64 (docs/protocol.md, \"Records in batches\"). The numbers are the same",
+       -1, 64},
       {"run.record_every", ValueType::kInteger, std::int64_t{1}, "rows",
        "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, kInf},
 

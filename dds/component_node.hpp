@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <deque>
 #include <exception>
 #include <functional>
@@ -36,20 +37,12 @@ class ComponentNode final : public Member {
   using Served = Binding<InputWire, OutputWire>;
 
   ComponentNode(std::unique_ptr<Served> binding, const NodeOptions& options)
-      : Member(binding->role(), options), binding_(std::move(binding)) {
-    const dds_entity_t output = participant_.topic(WireType<OutputWire>::descriptor(), binding_->output_topic());
-    const Qos qos = lockstep_qos();
-    // A component's write never blocks: it happens in the receive thread
-    // (see serve()), which must stay free to take the acknowledgements a
-    // blocked writer waits for. A write the history cannot take yet is
-    // parked instead. A relay writes from its own thread.
-    if (!binding_->forwards()) dds_qset_reliability(qos.get(), DDS_RELIABILITY_RELIABLE, 0);
-    output_writer_ = participant_.writer(output, qos.get());
-    watch_writer(output_writer_);
-  }
+      : Member(binding->role(), options), binding_(std::move(binding)) {}
 
   ~ComponentNode() override {
-    if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
+    if (!served_) return;
+    dds_wait_for_acks(output_writer_, DDS_SECS(1));
+    if (records_writer_ > 0) dds_wait_for_acks(records_writer_, DDS_SECS(1));
   }
 
   static Qos nonblocking_lockstep_qos() {
@@ -63,6 +56,9 @@ class ComponentNode final : public Member {
       return "relayed " + std::to_string(relayed_) + " samples, dropped " + std::to_string(dropped_) +
              (pending_.empty() ? "" : ", " + std::to_string(pending_.size()) + " still in flight at the end");
     std::string message = binding_->exit_note();
+    if (records_writer_ > 0)
+      message += (message.empty() ? "" : "; ") + std::string("recorded in ") + std::to_string(records_sent_) +
+                 " records sample(s) of up to " + std::to_string(record_batch_) + " steps";
     if (lead_ > 0)
       message += (message.empty() ? "" : "; ") + std::string("pipelined with lead ") + std::to_string(lead_) +
                  ": published " + std::to_string(published_ahead_) + " output(s) ahead of their grant's input";
@@ -72,12 +68,15 @@ class ComponentNode final : public Member {
   }
 
  private:
-  // The input reader is created only now: with qcar-link relays the
-  // controller and the actuator read what the relay republishes.
+  // The readers and writers are created only now: with qcar-link relays
+  // the controller and the actuator read what the relay republishes, and
+  // whether the outputs go to the orchestrator in records samples is in the
+  // output writer's user data.
   void prepare() override {
     binding_->prepare(*scenario_);
     input_ = binding_->input();
     output_port_ = binding_->output();
+    create_output_writers();
     input_reader_ = participant_.reader(participant_.topic(WireType<InputWire>::descriptor(), input_.topic),
                                         lockstep_qos().get());
     waiter_.attach_data(input_reader_);
@@ -118,15 +117,18 @@ class ComponentNode final : public Member {
   // other readers (an observer, a stranger) neither counts nor is needed
   // (docs/protocol.md, "Identity").
   bool matched() {
-    const int32_t output_readers = output_port_.read_by_orchestrator ? 2 : 1;
+    const bool orchestrator_reads = output_port_.read_by_orchestrator && records_writer_ <= 0;
+    const int32_t output_readers = orchestrator_reads ? 2 : 1;
     if (!knows_identities())  // an old secure PKI: permissions decide who may match
       return publication_matched(output_writer_) >= output_readers && publication_matched(status_writer_) >= 1 &&
+             (records_writer_ <= 0 || publication_matched(records_writer_) >= 1) &&
              subscription_matched(input_reader_) >= 1 &&
              (!preview_.publishes || publication_matched(preview_writer_) >= 1) &&
              (!preview_.reads || subscription_matched(preview_reader_) >= 1);
     std::vector<std::string> readers = {peer(output_port_.consumer)};
-    if (output_port_.read_by_orchestrator) readers.push_back(orchestrator_key_);
+    if (orchestrator_reads) readers.push_back(orchestrator_key_);
     return reaches(output_writer_, readers) && reaches(status_writer_, {orchestrator_key_}) &&
+           (records_writer_ <= 0 || reaches(records_writer_, {orchestrator_key_})) &&
            hears(input_reader_, peer(input_.producer)) &&
            (!preview_.publishes || reaches(preview_writer_, {peer(preview_.peer)})) &&
            (!preview_.reads || hears(preview_reader_, peer(preview_.peer)));
@@ -168,8 +170,14 @@ class ComponentNode final : public Member {
       int64_t last = -1;
       {
         const std::lock_guard<std::mutex> lock(state_mutex_);
-        if (failure_) std::rethrow_exception(failure_);
-        if (ended_) return;
+        if (failure_) {
+          send_records_now();  // the rows before the failure are the orchestrator's to record
+          std::rethrow_exception(failure_);
+        }
+        if (ended_) {
+          send_records_now();
+          return;
+        }
         deadline = last_activity_ + grant_timeout();
         recheck = recheck_matches_;
         last = last_step_;
@@ -248,6 +256,7 @@ class ComponentNode final : public Member {
     if (node.failure_ || node.ended_) return;
     try {
       node.act_while_ready();
+      node.send_records_if_due();
     } catch (...) {
       node.failure_ = std::current_exception();
     }
@@ -259,7 +268,9 @@ class ComponentNode final : public Member {
   void act_while_ready() {
     if (!parked_writes_queue_.empty()) return;  // act_on_grants() writes them first: outputs keep their order
     take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
-      if (g.run_id == run_id_ && g.role == role_) grants_.push_back(g);
+      if (g.run_id != run_id_ || g.role != role_) return;
+      grants_.push_back(g);
+      if (g.action != qcar_ACTION_END) granted_through_ = std::max(granted_through_, g.grant_step);
     });
     drain_inputs();
     if (preview_.reads) drain_previews();
@@ -528,6 +539,90 @@ class ComponentNode final : public Member {
     out.seq_no = ++output_seq_;
     out.send_time_ns = wall_clock_ns();
     write_or_park(output_writer_, out);
+    if (records_writer_ > 0) {
+      records_.push_back(out);
+      if (static_cast<int64_t>(records_.size()) >= record_batch_) send_records();
+    }
+  }
+
+  // ---- Records in batches (docs/protocol.md) ----------------------------
+
+  using RecordsWire = typename WireType<OutputWire>::Records;
+
+  // The output writer, and the records writer when the outputs go to the
+  // orchestrator in batches: a run with run.record_batch > 1, a role the
+  // orchestrator records, and a records topic the permissions allow (a
+  // secure run whose PKI predates it records each output on its own).
+  void create_output_writers() {
+    record_batch_ = binding_->forwards() || !output_port_.read_by_orchestrator ? 1 : scenario_->run.record_batch;
+    const char* records_topic = role_info(role_).records_topic;
+    if (record_batch_ > 1 && *records_topic != '\0') {
+      records_writer_ = participant_.optional_writer(
+          WireType<RecordsWire>::descriptor(), records_topic, nonblocking_lockstep_qos().get(), [&](const char* why) {
+            log("warning: cannot publish %s (%s), so each output goes to the orchestrator on its own; in secure "
+                "mode, run deploy/security/make-pki.sh DIR again",
+                records_topic, why);
+          });
+      if (records_writer_ > 0) watch_writer(records_writer_);
+    }
+    if (records_writer_ <= 0) record_batch_ = 1;
+    const dds_entity_t output = participant_.topic(WireType<OutputWire>::descriptor(), binding_->output_topic());
+    // A component's write never blocks: it happens in the receive thread
+    // (see serve()), which must stay free to take the acknowledgements a
+    // blocked writer waits for. A write the history cannot take yet is
+    // parked instead. A relay writes from its own thread.
+    const Qos qos = binding_->forwards() ? lockstep_qos() : nonblocking_lockstep_qos();
+    // Tells the orchestrator to record us from the records topic, not from this one.
+    if (records_writer_ > 0) dds_qset_userdata(qos.get(), kRecordsUserData, std::strlen(kRecordsUserData));
+    output_writer_ = participant_.writer(output, qos.get());
+    watch_writer(output_writer_);
+  }
+
+  // After the listener: a full batch has left already; the rest may wait
+  // while we have granted steps to publish, or while the orchestrator does
+  // not need them yet. It grants in halves of the lookahead L, so with
+  // grants through H it waits at most for the rows through H - ceil(L/2),
+  // or for the last row (docs/protocol.md, "Records in batches").
+  void send_records_if_due() {
+    if (records_.empty()) return;
+    for (const qcar_StepGrant& g : grants_)
+      if (g.action != qcar_ACTION_END && g.grant_step > last_step_) return;  // more to publish first
+    const int64_t lookahead = scenario_->run.lookahead_steps;
+    if (records_.front().sample_step + (lookahead + 1) / 2 <= granted_through_ ||
+        granted_through_ >= scenario_->run.steps())
+      send_records();
+  }
+
+  // A write the history cannot take yet is parked like any other: the
+  // parked write keeps the samples.
+  void send_records() {
+    if (records_.empty()) return;
+    auto samples = std::make_shared<const std::vector<OutputWire>>(std::move(records_));
+    records_.clear();
+    ++records_sent_;
+    const auto write = [writer = records_writer_, run_id = run_id_, seq = ++records_seq_, samples] {
+      RecordsWire batch{};
+      batch.run_id = run_id;
+      batch.seq_no = seq;
+      batch.send_time_ns = wall_clock_ns();
+      batch.samples._maximum = batch.samples._length = static_cast<uint32_t>(samples->size());
+      batch.samples._buffer = const_cast<OutputWire*>(samples->data());
+      batch.samples._release = false;
+      return dds_write(writer, &batch);
+    };
+    const dds_return_t rc = parked_writes_queue_.empty() ? write() : DDS_RETCODE_TIMEOUT;
+    if (rc == DDS_RETCODE_TIMEOUT) {
+      parked_writes_queue_.push_back(write);
+      ++parked_writes_;
+    } else {
+      check(rc, "dds_write");
+    }
+  }
+
+  // On the way out: what is buffered goes now, without waiting for room.
+  void send_records_now() {
+    if (records_.empty() || !parked_writes_queue_.empty()) return;
+    send_records();
   }
 
   // A write the writer's history cannot take yet waits, behind any already
@@ -615,6 +710,14 @@ class ComponentNode final : public Member {
   bool ended_ = false;
   bool recheck_matches_ = false, matches_rechecked_ = false;
   std::deque<std::function<dds_return_t()>> parked_writes_queue_;  // writes the histories could not take yet
+  // Records in batches: the writer (0: none, the orchestrator reads the
+  // output topic), the steps per records sample and the outputs not yet sent.
+  dds_entity_t records_writer_ = 0;
+  int64_t record_batch_ = 1;
+  std::vector<OutputWire> records_;
+  uint64_t records_seq_ = 0;
+  int64_t records_sent_ = 0;
+  int64_t granted_through_ = -1;  // the last step granted to us
   int64_t parked_writes_ = 0;
   std::exception_ptr failure_;
   dds_time_t last_activity_ = 0;

@@ -210,14 +210,7 @@ bool Member::reaches(dds_entity_t writer, const std::vector<std::string>& keys) 
   return true;
 }
 
-bool Member::hears(dds_entity_t reader, const std::string& key) {
-  if (key.empty()) return false;
-  dds_instance_handle_t handles[64];
-  const dds_return_t n = dds_get_matched_publications(reader, handles, 64);
-  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
-    if (writer_participant(reader, handles[i]) == key) return true;
-  return false;
-}
+bool Member::hears(dds_entity_t reader, const std::string& key) { return hears_writer(reader, key); }
 
 int run_member(const std::string& program, const std::function<std::unique_ptr<Member>()>& make) {
   std::unique_ptr<Member> member;

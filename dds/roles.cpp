@@ -7,12 +7,12 @@ namespace qcar::dds {
 namespace {
 
 constexpr RoleInfo kRoles[] = {
-    {qcar_ROLE_ORCHESTRATOR, "orchestrator", "qcar run", "orchestrator", ""},
-    {qcar_ROLE_PLANT, "plant", "qcar-plant", "plant", "qcar_grant_plant"},
-    {qcar_ROLE_CONTROLLER, "controller", "qcar-controller", "controller", "qcar_grant_controller"},
-    {qcar_ROLE_ACTUATOR, "actuator", "qcar-actuator", "actuator", "qcar_grant_actuator"},
-    {qcar_ROLE_SENSOR_LINK, "sensor link", "qcar-link --link sensor", "link", "qcar_grant_sensor_link"},
-    {qcar_ROLE_COMMAND_LINK, "command link", "qcar-link --link command", "link", "qcar_grant_command_link"},
+    {qcar_ROLE_ORCHESTRATOR, "orchestrator", "qcar run", "orchestrator", "", ""},
+    {qcar_ROLE_PLANT, "plant", "qcar-plant", "plant", "qcar_grant_plant", "qcar_records_plant"},
+    {qcar_ROLE_CONTROLLER, "controller", "qcar-controller", "controller", "qcar_grant_controller", "qcar_records_controller"},
+    {qcar_ROLE_ACTUATOR, "actuator", "qcar-actuator", "actuator", "qcar_grant_actuator", "qcar_records_actuator"},
+    {qcar_ROLE_SENSOR_LINK, "sensor link", "qcar-link --link sensor", "link", "qcar_grant_sensor_link", ""},
+    {qcar_ROLE_COMMAND_LINK, "command link", "qcar-link --link command", "link", "qcar_grant_command_link", ""},
 };
 
 const RoleInfo* find(std::int32_t role) {

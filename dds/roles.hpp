@@ -14,6 +14,9 @@ struct RoleInfo {
   const char* program;      // the command line that plays it: "qcar-plant"
   const char* identity;     // its DDS Security identity (deploy/security/make-pki.sh)
   const char* grant_topic;  // where its step grants arrive (empty: it takes none)
+  // Where it sends its outputs to the orchestrator in batches (empty: it
+  // records none that way; docs/protocol.md, "Records in batches").
+  const char* records_topic;
 };
 
 // The row of `role`; Error for a role that is not in the table.

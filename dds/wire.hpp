@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdint>
 #include <cstring>
 #include <string>
 
@@ -59,11 +60,30 @@ struct WireType;
 template <>
 struct WireType<qcar_SensorSample> {
   static const dds_topic_descriptor_t* descriptor() { return &qcar_SensorSample_desc; }
+  // Several of them for the orchestrator (docs/protocol.md, "Records in batches").
+  using Records = qcar_SensorRecords;
+  static const dds_topic_descriptor_t* records_descriptor() { return &qcar_SensorRecords_desc; }
 };
 template <>
 struct WireType<qcar_ForceSample> {
   static const dds_topic_descriptor_t* descriptor() { return &qcar_ForceSample_desc; }
+  using Records = qcar_ForceRecords;
+  static const dds_topic_descriptor_t* records_descriptor() { return &qcar_ForceRecords_desc; }
 };
+template <>
+struct WireType<qcar_SensorRecords> {
+  static const dds_topic_descriptor_t* descriptor() { return &qcar_SensorRecords_desc; }
+};
+template <>
+struct WireType<qcar_ForceRecords> {
+  static const dds_topic_descriptor_t* descriptor() { return &qcar_ForceRecords_desc; }
+};
+
+// The most steps one records sample holds (idl/qcar.idl's bound).
+inline constexpr std::int64_t kMaxRecordBatch = 64;
+// The user data (QoS) of an output writer whose participant sends its
+// outputs to the orchestrator in records samples instead.
+inline constexpr const char* kRecordsUserData = "qcar.records";
 
 template <>
 struct WireType<qcar_RoadPreview> {

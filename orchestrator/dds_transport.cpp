@@ -78,6 +78,20 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic), lockstep.get());
   applied_reader_ =
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
+  const std::pair<std::int32_t, const dds_topic_descriptor_t*> records[] = {
+      {qcar_ROLE_PLANT, &qcar_SensorRecords_desc},
+      {qcar_ROLE_CONTROLLER, &qcar_ForceRecords_desc},
+      {qcar_ROLE_ACTUATOR, &qcar_ForceRecords_desc}};
+  for (const auto& [role, type] : records) {
+    const char* name = role_info(role).records_topic;
+    dds_entity_t reader = -1;
+    try {  // optional: a secure run whose PKI predates it records every output on its own
+      reader = participant_.optional_reader(participant_.topic(type, name), lockstep.get(), [](const char*) {});
+    } catch (const DdsError&) {
+    }
+    records_readers_[role] = reader;
+    if (reader > 0) waiter_.attach_status(reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
+  }
   if (config_reader_ > 0) waiter_.attach_data(config_reader_);
   for (dds_entity_t r : {status_reader_, sensor_reader_, command_reader_, applied_reader_}) {
     waiter_.attach_data(r);
@@ -190,8 +204,7 @@ bool DdsTransport::last_words_from(std::int32_t role) {
 void DdsTransport::poll() {
   check_name_clash();
   take_statuses();
-  take_all<qcar_SensorSample>(sensor_reader_, [&](const qcar_SensorSample& s, const dds_sample_info_t& info) {
-    if (s.run_id == run_id_ && !from_producer(sensor_reader_, info.publication_handle, qcar_ROLE_PLANT)) return;
+  take_outputs<qcar_SensorSample>(qcar_ROLE_PLANT, sensor_reader_, [&](const qcar_SensorSample& s) {
     if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
     sensors_.emplace(s.sample_step, from_wire(s));
     if (s.input_latency_ns >= 0) applied_link_ns_.add(s.input_latency_ns);
@@ -200,14 +213,12 @@ void DdsTransport::poll() {
     last_sensor_step_ = s.sample_step;
     last_sensor_send_ns_ = s.send_time_ns;
   });
-  take_all<qcar_ForceSample>(command_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
-    if (s.run_id == run_id_ && !from_producer(command_reader_, info.publication_handle, qcar_ROLE_CONTROLLER)) return;
+  take_outputs<qcar_ForceSample>(qcar_ROLE_CONTROLLER, command_reader_, [&](const qcar_ForceSample& s) {
     if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
     commands_.emplace(s.sample_step, from_wire(s));
     sensor_link_ns_.add(s.input_latency_ns);
   });
-  take_all<qcar_ForceSample>(applied_reader_, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
-    if (s.run_id == run_id_ && !from_producer(applied_reader_, info.publication_handle, qcar_ROLE_ACTUATOR)) return;
+  take_outputs<qcar_ForceSample>(qcar_ROLE_ACTUATOR, applied_reader_, [&](const qcar_ForceSample& s) {
     if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
     applied_.emplace(s.sample_step, from_wire(s));
     command_link_ns_.add(s.input_latency_ns);
@@ -220,10 +231,8 @@ void DdsTransport::poll() {
       throw RunAborted(std::string("lost the ") + role_name(role) + " relay (" + role_info(role).program +
                        ") at step " + std::to_string(current_step_) + ": the process died or left");
   }
-  const std::pair<dds_entity_t, std::int32_t> producers[] = {
-      {sensor_reader_, qcar_ROLE_PLANT}, {command_reader_, qcar_ROLE_CONTROLLER}, {applied_reader_, qcar_ROLE_ACTUATOR}};
-  for (const auto& [reader, role] : producers) {
-    if (subscription_matched(reader) < 1 && running_ && !finishing_) {
+  for (const auto& [role, output_reader] : producer_readers()) {
+    if (subscription_matched(producer_reader(role, output_reader)) < 1 && running_ && !finishing_) {
       if (last_words_from(role)) {  // it said why: its error (also at a step granted ahead), or that it left
         const Status& said = statuses_.at(role);
         if (said.state == qcar_STATE_ERROR) throw participant_error(role, said);
@@ -238,6 +247,34 @@ void DdsTransport::poll() {
                                             "; its DDS lease ran out; on a loaded machine a longer --lease helps)"));
     }
   }
+}
+
+template <typename Wire, typename Record>
+void DdsTransport::take_outputs(std::int32_t producer, dds_entity_t reader, const Record& record) {
+  // Another run's samples are counted as such by admit(), a stranger's as unexpected.
+  if (records_from_[producer]) {
+    const dds_entity_t records = records_readers_.at(producer);
+    using Records = typename WireType<Wire>::Records;
+    take_all<Records>(records, [&](const Records& batch, const dds_sample_info_t& info) {
+      if (batch.run_id != run_id_) return void(rejected_.wrong_run += std::max<std::uint32_t>(1, batch.samples._length));
+      if (!from_producer(records, info.publication_handle, producer)) return;
+      for (std::uint32_t i = 0; i < batch.samples._length; ++i) record(batch.samples._buffer[i]);
+    });
+    return;
+  }
+  take_all<Wire>(reader, [&](const Wire& s, const dds_sample_info_t& info) {
+    if (s.run_id == run_id_ && !from_producer(reader, info.publication_handle, producer)) return;
+    record(s);
+  });
+}
+
+std::vector<std::pair<std::int32_t, dds_entity_t>> DdsTransport::producer_readers() const {
+  return {{qcar_ROLE_PLANT, sensor_reader_}, {qcar_ROLE_CONTROLLER, command_reader_}, {qcar_ROLE_ACTUATOR, applied_reader_}};
+}
+
+dds_entity_t DdsTransport::producer_reader(std::int32_t producer, dds_entity_t output_reader) const {
+  const auto it = records_from_.find(producer);
+  return it != records_from_.end() && it->second ? records_readers_.at(producer) : output_reader;
 }
 
 RunAborted DdsTransport::participant_error(std::int32_t role, const Status& st) {
@@ -357,6 +394,12 @@ void DdsTransport::await_participants() {
     // Losing a producer is detected by its writer unmatching: it must have matched first.
     for (dds_entity_t reader : {sensor_reader_, command_reader_, applied_reader_})
       if (subscription_matched(reader) < 1) return false;
+    // One that records in batches says so on its output writer; its records writer must have matched too.
+    for (const auto& [role, output_reader] : producer_readers()) {
+      const std::string& guid = statuses_.at(role).info.guid;
+      records_from_[role] = records_readers_.at(role) > 0 && hears_writer(output_reader, guid, kRecordsUserData);
+      if (records_from_[role] && !hears_writer(records_readers_.at(role), guid)) return false;
+    }
     return true;
   };
   // The configuration is re-published every 0.5 s until every role has
@@ -386,6 +429,11 @@ void DdsTransport::await_participants() {
     // collected on a timer rather than waking on each of them.
     for (dds_entity_t r : {sensor_reader_, command_reader_, applied_reader_}) waiter_.detach_data(r);
     collecting_ = true;
+    // A producer that records in batches sends each output to the
+    // orchestrator only in its records: reading its output topic as well
+    // would have every sample sent to us twice.
+    for (const auto& [role, output_reader] : producer_readers())
+      if (records_from_[role]) check(dds_delete(output_reader), "dds_delete(output reader)");
   }
   // Real time: step 0 is released a little after everyone is ready.
   started_ns_ = wall_clock_ns() + (scenario_.run.realtime ? 20'000'000 : 0);
@@ -499,9 +547,17 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   DistributedReport r;
   r.run_name = options_.run_name;
   r.run_id = run_id_;
+  const std::map<std::int32_t, const char*> output_topics = {
+      {qcar_ROLE_PLANT, kSensorTopic}, {qcar_ROLE_CONTROLLER, kForceCommandTopic}, {qcar_ROLE_ACTUATOR, kAppliedForceTopic}};
   for (std::int32_t role : roles_) {
     const auto it = statuses_.find(role);
-    if (it != statuses_.end()) r.participants.push_back(it->second.info);
+    if (it == statuses_.end()) continue;
+    r.participants.push_back(it->second.info);
+    const auto output = output_topics.find(role);
+    const auto batched = records_from_.find(role);
+    if (output != output_topics.end())
+      r.participants.back().recorded_from =
+          batched != records_from_.end() && batched->second ? role_info(role).records_topic : output->second;
   }
   r.link_latency = {{"sensor", sensor_link_ns_.stats()},
                     {"command", command_link_ns_.stats()},

@@ -96,6 +96,14 @@ class DdsTransport final : public LockstepTransport {
   // RunAborted when it holds a non-finite value.
   template <typename Wire, typename Sample>
   bool admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer);
+  // A producer's outputs: from its records samples once it records in
+  // batches (records_from_), else from its output topic's `reader`.
+  template <typename Wire, typename Record>
+  void take_outputs(std::int32_t producer, dds_entity_t reader, const Record& record);
+  // Each producer's role and output reader.
+  std::vector<std::pair<std::int32_t, dds_entity_t>> producer_readers() const;
+  // The reader that tells whether a producer is still there.
+  dds_entity_t producer_reader(std::int32_t producer, dds_entity_t output_reader) const;
   // Whether `writer` belongs to the producer's participant (counted as unexpected if not).
   bool from_producer(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t producer);
   // Waits until done(), failing after timeout_s. wake_at (wall clock ns, 0:
@@ -131,6 +139,11 @@ class DdsTransport final : public LockstepTransport {
   std::int64_t progress_start_ns_ = 0;
   std::map<std::int32_t, dds_entity_t> grant_writers_;
   dds_entity_t sensor_reader_, command_reader_, applied_reader_;
+  // Records in batches (docs/protocol.md): each producer's records reader
+  // (-1: refused by the permissions), and those producers whose output
+  // writer asked to be recorded from it (their output reader is deleted).
+  std::map<std::int32_t, dds_entity_t> records_readers_;
+  std::map<std::int32_t, bool> records_from_;
   bool running_ = false;  // participants are READY; losing one is now an error
   bool finishing_ = false;
   std::int64_t current_step_ = -1;

@@ -63,6 +63,9 @@ struct ParticipantInfo {
   std::int64_t pid = 0;
   std::string exit_message;  // what it said when it left (a relay: how many samples it relayed and dropped)
   RejectedSamples rejected;  // as of its last status
+  // The topic its outputs were recorded from: its records topic when it
+  // sent them in batches, else its output topic (empty: a relay).
+  std::string recorded_from;
 };
 
 // Wall-clock facts of a distributed run; kept in their own sections of

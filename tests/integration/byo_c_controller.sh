@@ -3,7 +3,9 @@
 # qcar-controller's place in an attached run, next to qcar-plant and
 # qcar-actuator, and gives the in-process result byte for byte: passive,
 # SFC without delay, and SFC with the paper's 35 ms delay (which diverges).
-# It refuses a DBC run with an error the orchestrator names.
+# It refuses a DBC run with an error the orchestrator names. The orchestrator
+# records qcar's participants from their records samples and the C
+# controller, which sends none, from its output topic.
 #   byo_c_controller.sh BIN_DIR SOURCE_DIR WORK_DIR
 set -euo pipefail
 bin=$1 source_dir=$2 work=$3
@@ -22,7 +24,15 @@ for case in "passive:--set controller.type=passive" "sfc0:--set controller.type=
     { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
   # shellcheck disable=SC2086
   same_as_simulate "$name" --set run.duration=1.5 $sets
+  # A mixed run: qcar's own participants send their records in batches, the
+  # C controller knows nothing of them and is recorded from its output topic.
+  recorded=$(python3 -c 'import json, sys
+print(" ".join(p["name"] + "=" + p.get("recorded_from", "-") for p in json.load(open(sys.argv[1]))["participants"]))' \
+    "$work/$name/summary.json")
+  [ "$recorded" = "plant=qcar_records_plant controller=qcar_force_command actuator=qcar_records_actuator" ] ||
+    { echo "FAIL: $name: recorded from: $recorded"; exit 1; }
 done
+echo "ok: recorded from the records of qcar's participants and the C controller's own topic"
 
 status=0
 attached_run "$bin/byo_controller" dbc --set run.duration=0.5 || status=$?

@@ -744,6 +744,66 @@ TEST(Pipelining, AnActuatorWithoutDelayHasNoLeadAndWaitsForItsCommand) {
   EXPECT_EQ(exit_message_of(dir("pipelined_d0_dds"), "actuator").find("pipelined"), std::string::npos);
 }
 
+// Records in batches (docs/protocol.md): "recorded in N records sample(s)
+// of up to B steps", or -1 when the participant says nothing of it.
+std::int64_t records_samples_sent(const std::string& out, const std::string& role, std::int64_t* batch = nullptr) {
+  const std::string message = exit_message_of(out, role);
+  std::smatch m;
+  if (!std::regex_search(message, m, std::regex("recorded in ([0-9]+) records sample\\(s\\) of up to ([0-9]+) steps")))
+    return -1;
+  if (batch != nullptr) *batch = std::stoll(m[2]);
+  return std::stoll(m[1]);
+}
+
+std::string recorded_from(const std::string& out, const std::string& role) {
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  for (const auto& p : summary["participants"])
+    if (p["name"].get<std::string>() == role) return p.value("recorded_from", "(none)");
+  return "(no " + role + ")";
+}
+
+// By default each participant sends the orchestrator its outputs a quarter
+// of the lookahead at a time (4 x 37 steps / 4 = 37 for the paper), and the
+// orchestrator reads no output topic: each output crosses the network once.
+TEST(RecordsInBatches, EachParticipantSendsItsOutputsInBatchesAndTheRunIsExact) {
+  expect_distributed_equals_in_process("records", "--set run.duration=1");
+  const std::string out = dir("records_dds");
+  for (const char* role : {"plant", "controller", "actuator"}) {
+    std::int64_t batch = 0;
+    const std::int64_t sent = records_samples_sent(out, role, &batch);
+    EXPECT_EQ(batch, 37) << exit_message_of(out, role);
+    // 1001 outputs: at least 28 full batches' worth of samples, and far fewer than one per output.
+    EXPECT_GE(sent, 1001 / 37) << exit_message_of(out, role);
+    EXPECT_LE(sent, 1001 / 10) << exit_message_of(out, role);
+    EXPECT_EQ(recorded_from(out, role), std::string("qcar_records_") + role);
+  }
+}
+
+// run.record_batch = 1 is the protocol as before: every output on its own,
+// read from the output topics.
+TEST(RecordsInBatches, ABatchOfOneRecordsEachOutputFromItsTopic) {
+  expect_distributed_equals_in_process("records_one", "--set run.duration=0.5 --set run.record_batch=1");
+  const std::string out = dir("records_one_dds");
+  for (const char* role : {"plant", "controller", "actuator"})
+    EXPECT_EQ(records_samples_sent(out, role), -1) << exit_message_of(out, role);
+  EXPECT_EQ(recorded_from(out, "plant"), "qcar_sensor");
+  EXPECT_EQ(recorded_from(out, "controller"), "qcar_force_command");
+  EXPECT_EQ(recorded_from(out, "actuator"), "qcar_applied_force");
+}
+
+// Batches larger than half the lookahead, and a lookahead of one step: the
+// participants still send what the orchestrator waits for (it grants in
+// halves of the lookahead), so the run neither stalls nor changes.
+TEST(RecordsInBatches, BatchesBeyondHalfTheLookaheadNeverStallTheRun) {
+  expect_distributed_equals_in_process("records_short",
+                                       "--set run.duration=0.5 --set run.lookahead=8 --set run.record_batch=64");
+  EXPECT_GT(records_samples_sent(dir("records_short_dds"), "actuator"), 0);
+  expect_distributed_equals_in_process(
+      "records_one_ahead",
+      "--set run.duration=0.3 --set run.lookahead=1 --set run.record_batch=64 --set network.command.delay=0.01");
+  EXPECT_GT(records_samples_sent(dir("records_one_ahead_dds"), "plant"), 0);
+}
+
 // A measured delay trace on each link (played back in sequence, out of
 // order used): the cycle's length changes from step to step.
 TEST(Pipelining, TraceDrivenLinkDelaysAreExact) {

@@ -3,7 +3,9 @@
 // and answers every legitimate sample with samples a receiver must not use:
 //   --mode untrusted  another run's id, a step from the distant past, a step
 //                     far ahead, and an exact duplicate (all finite, and
-//                     harmful if applied);
+//                     harmful if applied), also as records samples on the
+//                     plant's and the controller's records topics, one of
+//                     this run and one of another;
 //   --mode nan        a force command stamped with the next step, holding NaN;
 //   --mode observe    writes nothing: readers of the sensor and command
 //                     topics and a silent applied-force writer, present
@@ -72,6 +74,12 @@ int main(int argc, char** argv) {
   }
   const dds_entity_t sensor_in = p.reader(sensor_topic, lockstep.get());
   const dds_entity_t command_in = p.reader(command_topic, lockstep.get());
+  // The orchestrator records qcar's participants from their records topics
+  // (docs/protocol.md, "Records in batches"): the same variants go there.
+  const dds_entity_t sensor_records =
+      p.writer(p.topic(&qcar_SensorRecords_desc, role_info(qcar_ROLE_PLANT).records_topic), lockstep.get());
+  const dds_entity_t command_records =
+      p.writer(p.topic(&qcar_ForceRecords_desc, role_info(qcar_ROLE_CONTROLLER).records_topic), lockstep.get());
   Waiter waiter(p);
   for (dds_entity_t r : {config, sensor_in, command_in}) waiter.attach_data(r);
 
@@ -84,7 +92,7 @@ int main(int argc, char** argv) {
   long long sent = 0;
   const dds_time_t end = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
   // Variants of a legitimate sample that a receiver must drop.
-  const auto answer = [&](auto sample, dds_entity_t writer) {
+  const auto answer = [&](auto sample, dds_entity_t writer, dds_entity_t records_writer) {
     if (mode == "nan") {
       if constexpr (std::is_same_v<decltype(sample), qcar_ForceSample>) {
         sample.sample_step += 1;
@@ -94,17 +102,22 @@ int main(int argc, char** argv) {
       }
       return;
     }
-    auto copy = sample;
-    dds_write(writer, &copy);  // duplicate
-    copy.run_id = run_id + 1;  // another run
-    copy.sample_step = sample.sample_step + 1;
-    dds_write(writer, &copy);
-    copy.run_id = run_id;
-    copy.sample_step = -1000000;  // the distant past
-    dds_write(writer, &copy);
-    copy.sample_step = sample.sample_step + 1000;  // far ahead
-    dds_write(writer, &copy);
-    sent += 4;
+    decltype(sample) variants[4] = {sample, sample, sample, sample};  // [0]: a duplicate
+    variants[1].run_id = run_id + 1;  // another run
+    variants[1].sample_step = sample.sample_step + 1;
+    variants[2].sample_step = -1000000;  // the distant past
+    variants[3].sample_step = sample.sample_step + 1000;  // far ahead
+    for (const auto& v : variants) dds_write(writer, &v);
+    using Records = std::conditional_t<std::is_same_v<decltype(sample), qcar_ForceSample>, qcar_ForceRecords,
+                                       qcar_SensorRecords>;
+    Records records{};
+    records.run_id = run_id;
+    records.samples._maximum = records.samples._length = 4;
+    records.samples._buffer = variants;
+    dds_write(records_writer, &records);
+    records.run_id = run_id + 1;  // all of another run
+    dds_write(records_writer, &records);
+    sent += 6;
   };
   while (dds_time() < end) {
     waiter.wait(DDS_MSECS(100));
@@ -117,10 +130,10 @@ int main(int argc, char** argv) {
     dds_get_subscription_matched_status(config, &m);
     if (m.current_count == 0) break;  // the orchestrator left: the run is over
     take_all<qcar_SensorSample>(sensor_in, [&](const qcar_SensorSample& s, const dds_sample_info_t& info) {
-      if (s.run_id == run_id && info.publication_handle != own_sensor) answer(s, sensor_out);
+      if (s.run_id == run_id && info.publication_handle != own_sensor) answer(s, sensor_out, sensor_records);
     });
     take_all<qcar_ForceSample>(command_in, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
-      if (s.run_id == run_id && info.publication_handle != own_command) answer(s, command_out);
+      if (s.run_id == run_id && info.publication_handle != own_command) answer(s, command_out, command_records);
     });
   }
   std::printf("qcar_rogue: sent %lld samples\n", sent);

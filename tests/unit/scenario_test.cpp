@@ -132,20 +132,38 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"PreviewNegative", {"controller.preview=-0.5"}, {"controller.preview = -0.5", "-1 for the modelled"}},
         BadInput{"PreviewBelowMinusOne", {"controller.preview=-2"}, {"controller.preview", ">= -1"}},
         BadInput{"UnknownSchedule", {"run.schedule=fast"}, {"run.schedule", "fast", "step_order"}},
-        BadInput{"LookaheadBelowMinusOne", {"run.lookahead=-2"}, {"run.lookahead", ">= -1"}}),
+        BadInput{"LookaheadBelowMinusOne", {"run.lookahead=-2"}, {"run.lookahead", ">= -1"}},
+        BadInput{"RecordBatchZero", {"run.record_batch=0"}, {"run.record_batch = 0", "-1 (derived) or 1..64"}},
+        BadInput{"RecordBatchBeyondTheIdlBound", {"run.record_batch=65"}, {"run.record_batch", "<= 64"}},
+        BadInput{"RecordBatchInRealTime", {"run.pacing=realtime", "run.record_batch=8"},
+                 {"run.record_batch = 8", "run.pacing = \"lockstep\""}}),
     [](const auto& test) { return std::string(test.param.name); });
 
-// run.lookahead = -1 (the default) grants twice the longest cycle ahead:
-// the plant's step, the actuator's d and the links' nominal delays.
-TEST(Scenario, TheDerivedLookaheadCoversTheLongestCycleTwice) {
-  EXPECT_EQ(scenario_with({}).run.lookahead_steps, 2 * (2 + 35));
-  EXPECT_EQ(scenario_with({"network.command.delay=0.01"}).run.lookahead_steps, 2 * (2 + 35 + 10));
+// run.lookahead = -1 (the default) grants four times the longest cycle
+// ahead: the plant's step, the actuator's d and the links' nominal delays.
+TEST(Scenario, TheDerivedLookaheadCoversTheLongestCycleFourTimes) {
+  EXPECT_EQ(scenario_with({}).run.lookahead_steps, 4 * (2 + 35));
+  EXPECT_EQ(scenario_with({"network.command.delay=0.01"}).run.lookahead_steps, 4 * (2 + 35 + 10));
   EXPECT_EQ(scenario_with({"network.sensor.jitter=exponential", "network.sensor.jitter_mean=0.004"})
                 .run.lookahead_steps,
-            2 * (2 + 35 + 4));
-  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.lookahead_steps, 32);
+            4 * (2 + 35 + 4));
+  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.lookahead_steps, 64);
   EXPECT_EQ(scenario_with({"run.lookahead=5"}).run.lookahead_steps, 5);
   EXPECT_EQ(scenario_with({"run.lookahead=0"}).run.lookahead_steps, 0);
+}
+
+// run.record_batch = -1 (the default) sends a quarter of the lookahead per
+// records sample, within the IDL's bound of 64; real time records each
+// output on its own.
+TEST(Scenario, TheDerivedRecordBatchIsAQuarterOfTheLookahead) {
+  EXPECT_EQ(scenario_with({}).run.record_batch, 4 * (2 + 35) / 4);
+  EXPECT_EQ(scenario_with({"run.lookahead=100"}).run.record_batch, 25);
+  EXPECT_EQ(scenario_with({"run.lookahead=1000"}).run.record_batch, 64);
+  EXPECT_EQ(scenario_with({"run.lookahead=3"}).run.record_batch, 1);
+  EXPECT_EQ(scenario_with({"run.lookahead=0"}).run.record_batch, 1);
+  EXPECT_EQ(scenario_with({"run.pacing=realtime"}).run.record_batch, 1);
+  EXPECT_EQ(scenario_with({"run.record_batch=1"}).run.record_batch, 1);
+  EXPECT_EQ(scenario_with({"run.record_batch=64"}).run.record_batch, 64);
 }
 
 TEST(Scenario, PipeliningIsTheLockstepDefaultAndNeverRealTime) {
