@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Wall time per lockstep step of `qcar run` (paper scenario), with the
-# pipelined schedule and the old one, next to Cyclone's own ddsperf
+# defaults (pipelined, records in batches), with run.schedule = step_order
+# alone, and with the protocol as it was before issue #15 (step order,
+# every output recorded on its own, 32 steps of lookahead), next to Cyclone's own ddsperf
 # ping/pong round trip and to a bare DDS ring of the step's critical path
 # (qcar_dds_ring) with 1 and 36 tokens in flight, all measured now, on the
 # same loopback configuration.
@@ -47,19 +49,24 @@ for window in 1 36; do
 done
 
 # The lockstep: SFC at D = 0 (no lead), the paper's DBC at D = 35 ms, and
-# that DBC with a 10 ms command link; each with the pipelined schedule and
-# the old one, alternating so that both see the same machine.
+# that DBC with a 10 ms command link; each in the three variants,
+# alternating so that all see the same machine.
 cases="sfc0:--set controller.type=sfc --set actuator.delay=0
 dbc35:--set controller.type=dbc
 dbc35_cmd10:--set controller.type=dbc --set network.command.delay=0.01"
 for r in $(seq 1 "$repeats"); do
   while IFS= read -r line; do
     name=${line%%:*} sets=${line#*:}
-    for schedule in dependencies step_order; do
-      # shellcheck disable=SC2086 # $sets is a list of options
+    for variant in new step_order old; do
+      case $variant in
+        new) protocol="" ;;
+        step_order) protocol="--set run.schedule=step_order" ;;
+        old) protocol="--set run.schedule=step_order --set run.record_batch=1 --set run.lookahead=32" ;;
+      esac
+      # shellcheck disable=SC2086 # $sets and $protocol are lists of options
       timeout 600 "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$duration" --set run.record_every=0 \
-        --set run.abort_above=1e9 $sets --set run.schedule="$schedule" --out "$work/$name.$schedule.$r" \
-        > "$work/$name.$schedule.$r.log" 2>&1 || { tail -20 "$work/$name.$schedule.$r.log" >&2; exit 1; }
+        --set run.abort_above=1e9 $sets $protocol --out "$work/$name.$variant.$r" \
+        > "$work/$name.$variant.$r.log" 2>&1 || { tail -20 "$work/$name.$variant.$r.log" >&2; exit 1; }
     done
   done <<< "$cases"
 done
@@ -71,8 +78,8 @@ rings = {}
 for line in open(f"{work}/rings"):
     window, observer, per_token = line.split()
     rings[(int(window), observer != "none")] = float(per_token)
-def step(name, schedule):  # median over the repeats
-    runs = [json.load(open(f"{work}/{name}.{schedule}.{r}/summary.json")) for r in range(1, repeats + 1)]
+def step(name, variant):  # median over the repeats
+    runs = [json.load(open(f"{work}/{name}.{variant}.{r}/summary.json")) for r in range(1, repeats + 1)]
     return statistics.median(r["transport"]["wall_time_per_step_us"] for r in runs)
 def fmt(x):
     return f"{x:.1f} us"
@@ -84,21 +91,21 @@ print(f"| ddsperf round trip (median) | {fmt(rtt)} |")
 for (window, observer), t in sorted(rings.items()):
     print(f"| 3-hop ring, {window} token(s) in flight, {'with' if observer else 'no'} observer | {fmt(t)} |")
 print()
-print("| lockstep | run.schedule = dependencies | step_order | old / new |")
-print("|---|---|---|---|")
+print("| lockstep | new: the defaults | run.schedule = step_order | old: the protocol before #15 | old / new |")
+print("|---|---|---|---|---|")
 labels = {"sfc0": "SFC, D = 0 (no lead)", "dbc35": "DBC, D = 35 ms", "dbc35_cmd10": "DBC, D = 35 ms, 10 ms command link"}
 steps = {}
 for name, label in labels.items():
-    new, old = step(name, "dependencies"), step(name, "step_order")
+    new, step_order, old = step(name, "new"), step(name, "step_order"), step(name, "old")
     steps[name] = (new, old)
-    print(f"| {label} | {fmt(new)} | {fmt(old)} | {old / new:.2f} x |")
+    print(f"| {label} | {fmt(new)} | {fmt(step_order)} | {fmt(old)} | {old / new:.2f} x |")
 print()
 dbc_new, dbc_old = steps["dbc35"]
 sfc_new, _ = steps["sfc0"]
 print("| ratio | value | target |")
 print("|---|---|---|")
 print(f"| DBC 35 ms / ring with 36 in flight and an observer | {dbc_new / rings[(36, True)]:.2f} | <= 1.3 |")
-print(f"| DBC 35 ms, old schedule / new | {dbc_old / dbc_new:.2f} | >= 2 |")
+print(f"| DBC 35 ms, old protocol / new | {dbc_old / dbc_new:.2f} | >= 2 |")
 print(f"| SFC D = 0 / ring with 1 in flight and an observer | {sfc_new / rings[(1, True)]:.2f} | <= 1.3 |")
 print(f"| DBC 35 ms / ring with 36 in flight, no observer | {dbc_new / rings[(36, False)]:.2f} | <= 1 (stretch) |")
 print(f"| DBC 35 ms / (3 hops x round trip / 2) | {dbc_new / (3 * rtt / 2):.2f} | |")

@@ -394,9 +394,12 @@ void DdsTransport::await_participants() {
     // Losing a producer is detected by its writer unmatching: it must have matched first.
     for (dds_entity_t reader : {sensor_reader_, command_reader_, applied_reader_})
       if (subscription_matched(reader) < 1) return false;
-    // One that records in batches says so on its output writer; its records writer must have matched too.
+    // By identity: a stranger's writer must not pass for the producer's. One
+    // that records in batches says so on its output writer; its records
+    // writer must have matched too.
     for (const auto& [role, output_reader] : producer_readers()) {
       const std::string& guid = statuses_.at(role).info.guid;
+      if (!hears_writer(output_reader, guid)) return false;
       records_from_[role] = records_readers_.at(role) > 0 && hears_writer(output_reader, guid, kRecordsUserData);
       if (records_from_[role] && !hears_writer(records_readers_.at(role), guid)) return false;
     }
@@ -455,8 +458,13 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
 template <typename Sample>
 Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, const std::string& what) {
   const std::int64_t step = current_step_;
-  wait_for([&] { return received.count(step) > 0; }, options_.step_timeout_s,
-           "waiting for " + what + " of step " + std::to_string(step));
+  // Usually there already: one poll takes the records of many steps, and
+  // polling again for each output cost a fifth of the run's CPU. A
+  // participant's error still ends the run at its step: its output for that
+  // step never comes, so we wait, and the wait polls.
+  if (received.count(step) == 0)
+    wait_for([&] { return received.count(step) > 0; }, options_.step_timeout_s,
+             "waiting for " + what + " of step " + std::to_string(step));
   const Sample s = received.at(step);
   received.erase(received.begin(), received.upper_bound(step));
   return s;

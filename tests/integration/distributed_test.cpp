@@ -385,22 +385,22 @@ INSTANTIATE_TEST_SUITE_P(Roles, DistributedKill,
 // readers must not count as the protocol's readers at start-up, which
 // checks matched counts, not identities (see the notes on issue #5).
 // The intruded runs' simulated seconds: enough wall time for the intruder
-// to be discovered and heard by every receiver. Pipelined, 10 s ran so
-// fast that under load the actuator once heard none of it; 30 s take about
-// 5 s here with the intruder, and stay well inside the 60 s bounds below
-// under the sanitizers.
+// to be heard by every receiver. 30 s take about 1 s here, and stay well
+// inside the 60 s bounds below under the sanitizers.
 const std::string kIntrudedRunDuration = "30";
 
-void start_intruder_once_running(qcar::ChildProcesses& orchestrator, qcar::ChildProcesses& rogue,
-                                 const std::string& run, const std::string& mode, const std::string& out,
-                                 const std::string& duration) {
+// The intruder starts first and waits for the run's configuration, so that
+// it is discovered while the run starts: started once the run stepped, a
+// run of 1 s was sometimes over before the actuator heard it. Start-up
+// matches the protocol's participants by identity, so it does not count.
+void start_intruder_and_run(qcar::ChildProcesses& orchestrator, qcar::ChildProcesses& rogue, const std::string& run,
+                            const std::string& mode, const std::string& out, const std::string& duration) {
+  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", mode, "--seconds", "60"},
+              out + "_rogue.log");
   orchestrator.spawn("qcar", kBin + "/qcar",
                      {"run", kPaper, "--run", run, "--set", "run.duration=" + duration, "--progress", "0.05",
                       "--out", out},
                      out + "_qcar.log");
-  ASSERT_TRUE(wait_for_text(out + "_qcar.log", "progress:", 30)) << read(out + "_qcar.log");
-  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", mode, "--seconds", "60"},
-              out + "_rogue.log");
 }
 
 // An intruder in the run's partition answers every sample with another
@@ -410,7 +410,7 @@ TEST(Distributed, UntrustedSamplesAreDroppedCountedAndChangeNothing) {
   const std::string run = unique_run("untrusted");
   const std::string out = dir("untrusted");
   qcar::ChildProcesses orchestrator, rogue;
-  start_intruder_once_running(orchestrator, rogue, run, "untrusted", out, kIntrudedRunDuration);
+  start_intruder_and_run(orchestrator, rogue, run, "untrusted", out, kIntrudedRunDuration);
   orchestrator.stop_all(60.0);
   rogue.stop_all(5.0);
   ASSERT_EQ(orchestrator.exit_code("qcar"), 0) << read(out + "_qcar.log");
@@ -442,7 +442,7 @@ TEST(Distributed, AStrangersNonFiniteSampleIsDroppedAndTheRunIsExact) {
   const std::string run = unique_run("nan");
   const std::string out = dir("nan");
   qcar::ChildProcesses orchestrator, rogue;
-  start_intruder_once_running(orchestrator, rogue, run, "nan", out, kIntrudedRunDuration);
+  start_intruder_and_run(orchestrator, rogue, run, "nan", out, kIntrudedRunDuration);
   orchestrator.stop_all(60.0);
   rogue.stop_all(5.0);
   ASSERT_EQ(orchestrator.exit_code("qcar"), 0) << read(out + "_qcar.log");
