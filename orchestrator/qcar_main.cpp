@@ -87,12 +87,12 @@ qcar::SweepRunner make_runner(bool distributed) {
 // Exit code: 128+N when a signal stopped it, 1 when a run failed (for a
 // reason other than its scenario: a diverged or invalid run is a result) or
 // did not run, else 0.
-int report_sweep(const qcar::SweepResult& result, const std::string& out_dir, double wall_s, bool distributed) {
+// how: "in-process", "distributed" or "merged".
+int report_sweep(const qcar::SweepResult& result, const std::string& out_dir, double wall_s, const char* how) {
   std::printf("sweep: %zu runs (%zu diverged, %zu invalid, %zu failed, %zu not done", result.runs, result.diverged,
               result.invalid, result.failed, result.not_done);
   if (result.resumed > 0) std::printf(", %zu kept from before", result.resumed);
-  std::printf(") in %.2f s, %s\n  wrote %s/sweep.csv\n", wall_s, distributed ? "distributed" : "in-process",
-              out_dir.c_str());
+  std::printf(") in %.2f s, %s\n  wrote %s/sweep.csv\n", wall_s, how, out_dir.c_str());
   if (result.signal != 0 || result.not_done > 0)
     std::printf("  interrupted: complete it with  qcar sweep --resume %s\n", out_dir.c_str());
   if (result.failed > 0)
@@ -100,6 +100,14 @@ int report_sweep(const qcar::SweepResult& result, const std::string& out_dir, do
                  result.failed);
   if (result.signal != 0) return 128 + result.signal;
   return result.failed > 0 || result.not_done > 0 ? kExitRunFailed : 0;
+}
+
+int merge(const std::vector<std::string>& shard_dirs, const std::string& out_dir) {
+  const auto start = std::chrono::steady_clock::now();
+  const auto result = qcar::merge_sweeps(shard_dirs, out_dir);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const std::string how = "merged from " + std::to_string(shard_dirs.size()) + " shard(s)";
+  return report_sweep(result, out_dir, wall, how.c_str());
 }
 
 int sweep(qcar::SweepOptions options, const std::string& resume_dir, bool distributed) {
@@ -121,7 +129,8 @@ int sweep(qcar::SweepOptions options, const std::string& resume_dir, bool distri
   const auto result = resume_dir.empty() ? qcar::run_sweep(options, runner)
                                          : qcar::resume_sweep(resume_dir, options.jobs, options.progress, runner);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return report_sweep(result, resume_dir.empty() ? options.out_dir : resume_dir, wall, distributed);
+  return report_sweep(result, resume_dir.empty() ? options.out_dir : resume_dir, wall,
+                      distributed ? "distributed" : "in-process");
 }
 
 int margin(const ScenarioArgs& args, std::int64_t max_steps) {
@@ -280,6 +289,8 @@ Subcommand add_sweep(CLI::App& app) {
   auto args = std::make_shared<ScenarioArgs>();
   auto options = std::make_shared<qcar::SweepOptions>();
   auto resume = std::make_shared<std::string>();
+  auto shard = std::make_shared<std::string>();
+  auto merge_dirs = std::make_shared<std::vector<std::string>>();
   auto distributed = std::make_shared<bool>(false);
   auto* swp = app.add_subcommand("sweep", "Run the cross product of varied keys, several runs at a time");
   add_scenario_args(swp, *args, false);
@@ -293,6 +304,17 @@ Subcommand add_sweep(CLI::App& app) {
       ->option_text("DIR")
       ->excludes(vary)
       ->excludes(sweep_out);
+  auto* shard_option =
+      swp->add_option("--shard", *shard,
+                      "Run only slice K of N (K from 0, as SLURM_ARRAY_TASK_ID): the runs whose index i has "
+                      "i mod N = K, with their index and seed; merge the N directories with --merge")
+          ->option_text("K/N");
+  swp->add_option("--merge", *merge_dirs,
+                  "Assemble the shards' directories into --out: sweep.csv as the unsharded sweep's, their runs "
+                  "moved into OUT/runs/")
+      ->option_text("DIR...")
+      ->excludes(vary)
+      ->excludes(shard_option);
   swp->add_option("--jobs", options->jobs, "Runs at a time")->check(CLI::Range(1, 64))->capture_default_str();
   swp->add_flag("--distributed", *distributed, "Each run as processes over DDS (qcar run) instead of in-process");
   swp->footer(
@@ -304,8 +326,24 @@ Subcommand add_sweep(CLI::App& app) {
       "      --vary controller.type=sfc,dbc --set run.record_every=0 --out out/fig9\n"
       "  qcar sweep scenarios/paper.toml --vary network.command.delay=0:0.08:0.005 \\\n"
       "      --vary controller.compensate=none,network --out out/mismatch\n"
-      "  qcar sweep --resume out/fig9                      # after Ctrl-C: only the runs not done");
+      "  qcar sweep --resume out/fig9                      # after Ctrl-C: only the runs not done\n"
+      "  qcar sweep scenarios/paper.toml --vary ... --shard 2/4 --out out/fig9.2   # slice 2 of 4\n"
+      "  qcar sweep --merge out/fig9.0 out/fig9.1 out/fig9.2 out/fig9.3 --out out/fig9\n"
+      "Recipes for Slurm and GNU parallel: deploy/slurm-sweep.sh, deploy/parallel-sweep.sh.");
   return {swp, [=] {
+            if (!merge_dirs->empty()) {
+              if (!resume->empty() || !args->path.empty() || !args->overrides.empty() || *distributed)
+                throw qcar::InputError(
+                    "--merge DIR... --out OUT takes the plan from the shards' sweep.json: give no scenario, --set, "
+                    "--resume or --distributed");
+              if (options->out_dir.empty()) throw qcar::InputError("--merge DIR... needs --out OUT");
+              return merge(*merge_dirs, options->out_dir);
+            }
+            if (!shard->empty()) {
+              if (!resume->empty())
+                throw qcar::InputError("--resume DIR takes the shard from DIR/sweep.json: give no --shard");
+              options->shard = qcar::parse_shard(*shard);
+            }
             if (resume->empty() && (args->path.empty() || options->varies.empty() || options->out_dir.empty()))
               throw qcar::InputError("qcar sweep needs SCENARIO, --vary and --out, or --resume DIR alone");
             if (!resume->empty() && (!args->path.empty() || !args->overrides.empty()))

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -126,6 +127,21 @@ SweepAxis parse_vary(const std::string& text) {
   return axis;
 }
 
+SweepShard parse_shard(const std::string& text) {
+  const auto slash = text.find('/');
+  const auto whole = [](const std::string& t, long& v) {
+    char* end = nullptr;
+    v = std::strtol(t.c_str(), &end, 10);
+    return !t.empty() && end == t.c_str() + t.size() && t.find_first_not_of("0123456789") == std::string::npos;
+  };
+  long k = 0, n = 0;
+  if (slash == std::string::npos || !whole(text.substr(0, slash), k) || !whole(text.substr(slash + 1), n))
+    throw InputError("--shard " + text + ": expected K/N, e.g. 0/4 (K from 0, as SLURM_ARRAY_TASK_ID)");
+  if (n < 1 || n > 1000000) throw InputError("--shard " + text + ": N must be 1..1000000");
+  if (k >= n) throw InputError("--shard " + text + ": K must be 0.." + std::to_string(n - 1) + " (it counts from 0)");
+  return {static_cast<int>(k), static_cast<int>(n)};
+}
+
 std::vector<SweepPoint> cross_product(const std::vector<SweepAxis>& axes) {
   std::vector<SweepPoint> points(1);
   for (const auto& axis : axes) {
@@ -192,7 +208,64 @@ std::string plan_json(const SweepOptions& o, const std::string& base_toml) {
   auto& axes = j["axes"] = nlohmann::ordered_json::array();
   for (const auto& a : o.axes) axes.push_back({{"keys", a.keys}, {"values", a.tuples}});
   j["base_scenario_toml"] = base_toml;  // the resolved base: a changed scenario file is refused on resume
+  if (o.shard.count > 1) j["shard"] = {{"index", o.shard.index}, {"count", o.shard.count}};
   return j.dump(2) + "\n";
+}
+
+// A sweep directory's plan, as sweep.json holds it. `flag` names the option
+// in errors ("--resume", "--merge").
+struct Plan {
+  SweepOptions options;
+  std::string base_toml;
+};
+
+Plan read_plan(const std::string& dir, const std::string& flag) {
+  const std::string plan_path = dir + "/" + kPlanFile;
+  if (!std::filesystem::is_regular_file(plan_path))
+    throw InputError(flag + " " + dir + ": no " + kPlanFile + " (not a sweep directory of this qcar version)");
+  Plan plan;
+  SweepOptions& options = plan.options;
+  try {
+    const auto j = nlohmann::json::parse(read_text_file(plan_path, flag));
+    options.scenario_path = j.at("scenario").get<std::string>();
+    options.base_overrides = j.at("set").get<std::vector<std::string>>();
+    options.varies = j.at("vary").get<std::vector<std::string>>();
+    for (const auto& a : j.at("axes"))
+      options.axes.push_back({a.at("keys").get<std::vector<std::string>>(),
+                              a.at("values").get<std::vector<std::vector<std::string>>>()});
+    plan.base_toml = j.at("base_scenario_toml").get<std::string>();
+    if (j.contains("shard")) {
+      options.shard = {j.at("shard").at("index").get<int>(), j.at("shard").at("count").get<int>()};
+      if (options.shard.count < 1 || options.shard.index < 0 || options.shard.index >= options.shard.count)
+        throw InputError(flag + " " + dir + ": " + kPlanFile + " names an impossible shard");
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(flag + " " + dir + ": " + kPlanFile + " is unreadable: " + e.what());
+  }
+  options.out_dir = dir;
+  return plan;
+}
+
+// The rows of DIR/sweep.csv, without their varied values, one per run of
+// the shard in order (empty for a row not written yet).
+std::vector<std::string> read_rows(const std::string& dir, const SweepOptions& options, std::size_t runs,
+                                   const std::string& flag) {
+  std::size_t varied = 0;
+  for (const auto& axis : options.axes) varied += axis.keys.size();
+  std::istringstream csv(std::filesystem::exists(dir + "/sweep.csv") ? read_text_file(dir + "/sweep.csv", flag)
+                                                                      : std::string());
+  std::vector<std::string> rows;
+  std::string line;
+  std::getline(csv, line);  // the header
+  while (rows.size() < runs && std::getline(csv, line)) {
+    const auto fields = csv_fields(line);
+    std::string row;
+    // As csv_field() wrote it.
+    for (std::size_t f = varied; f < fields.size(); ++f) row += (f > varied ? "," : "") + csv_field(fields[f]);
+    rows.push_back(fields.size() > varied ? row : std::string());
+  }
+  rows.resize(runs);
+  return rows;
 }
 
 // One row per planned run, in combination order; an empty row is pending.
@@ -203,6 +276,7 @@ std::string sweep_csv(const SweepOptions& options, const std::vector<SweepPoint>
     for (const auto& key : axis.keys) text += key + ",";
   text += std::string(kResultColumns) + "\n";
   for (std::size_t i = 0; i < points.size(); ++i) {
+    if (!options.shard.contains(i)) continue;
     for (const auto& o : points[i].overrides) text += csv_field(o.substr(o.find('=') + 1)) + ",";
     char name[32];
     std::snprintf(name, sizeof name, "runs/%04zu", i);
@@ -224,7 +298,7 @@ SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPo
 
   std::vector<std::size_t> todo;
   for (std::size_t i = 0; i < points.size(); ++i)
-    if (rows[i].empty()) todo.push_back(i);
+    if (options.shard.contains(i) && rows[i].empty()) todo.push_back(i);
   std::atomic<std::size_t> next{0}, done{0};
   std::mutex progress_mutex;
   Progress bar(static_cast<std::int64_t>(todo.size()), "runs",
@@ -262,10 +336,12 @@ SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPo
   bar.finish(static_cast<std::int64_t>(done));
 
   SweepResult result;
-  result.runs = points.size();
   result.resumed = kept;
   result.signal = terminating_signal();
-  for (const std::string& row : rows) {
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    if (!options.shard.contains(i)) continue;
+    const std::string& row = rows[i];
+    ++result.runs;
     // An empty row never started; the others, run now or kept, say in their status.
     const Outcome o = row.empty() ? Outcome::kNotDone : outcome_of(csv_fields(row).front());
     result.failed += o == Outcome::kFailed;
@@ -291,50 +367,159 @@ SweepResult run_sweep(SweepOptions options, const SweepRunner& runner) {
 }
 
 SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, const SweepRunner& runner) {
-  const std::string plan_path = out_dir + "/" + kPlanFile;
-  if (!std::filesystem::is_regular_file(plan_path))
-    throw InputError("--resume " + out_dir + ": no " + kPlanFile + " (not a sweep directory of this qcar version)");
+  Plan plan = read_plan(out_dir, "--resume");
   const OutputDirectory directory(out_dir);
-  SweepOptions options;
-  std::string base_toml;
-  try {
-    const auto j = nlohmann::json::parse(read_text_file(plan_path, "--resume"));
-    options.scenario_path = j.at("scenario").get<std::string>();
-    options.base_overrides = j.at("set").get<std::vector<std::string>>();
-    options.varies = j.at("vary").get<std::vector<std::string>>();
-    for (const auto& a : j.at("axes"))
-      options.axes.push_back({a.at("keys").get<std::vector<std::string>>(),
-                              a.at("values").get<std::vector<std::vector<std::string>>>()});
-    base_toml = j.at("base_scenario_toml").get<std::string>();
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError("--resume " + out_dir + ": " + kPlanFile + " is unreadable: " + e.what());
-  }
-  options.out_dir = out_dir;
+  SweepOptions& options = plan.options;
   options.jobs = jobs;
   options.progress = progress;
   const Scenario base = load_scenario(options.scenario_path, options.base_overrides);
-  if (to_toml(base.values) != base_toml)
+  if (to_toml(base.values) != plan.base_toml)
     throw InputError("--resume " + out_dir + ": the scenario " + options.scenario_path +
                      " has changed since the sweep started; its runs would not belong together");
   const auto points = cross_product(options.axes);
+  // The rows already done, from the last sweep.csv: one line per run of the shard.
+  std::vector<std::size_t> mine;
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (options.shard.contains(i)) mine.push_back(i);
+  const std::vector<std::string> written = read_rows(out_dir, options, mine.size(), "--resume");
   std::vector<std::string> rows(points.size());
   std::size_t kept = 0;
-  // The rows already done, from the last sweep.csv (header, then one line per run).
-  std::istringstream csv(std::filesystem::exists(out_dir + "/sweep.csv")
-                             ? read_text_file(out_dir + "/sweep.csv", "--resume")
-                             : std::string());
-  std::string line;
-  std::size_t varied = 0;
-  for (const auto& axis : options.axes) varied += axis.keys.size();
-  std::getline(csv, line);
-  for (std::size_t i = 0; i < points.size() && std::getline(csv, line); ++i) {
-    const auto fields = csv_fields(line);
-    if (fields.size() <= varied || !is_done(fields[varied])) continue;
-    // The kept row without the varied values, written again as csv_field() wrote it.
-    for (std::size_t f = varied; f < fields.size(); ++f) rows[i] += (f > varied ? "," : "") + csv_field(fields[f]);
+  for (std::size_t m = 0; m < mine.size(); ++m) {
+    if (written[m].empty() || !is_done(csv_fields(written[m]).front())) continue;
+    rows[mine[m]] = written[m];
     ++kept;
   }
   return execute_sweep(options, points, runner, std::move(rows), kept);
+}
+
+namespace {
+
+// What must match for two directories to be shards of one sweep.
+std::string plan_difference(const Plan& a, const Plan& b) {
+  if (a.base_toml != b.base_toml) return "resolved scenario";
+  if (a.options.varies != b.options.varies) return "--vary";
+  for (std::size_t i = 0; i < std::min(a.options.axes.size(), b.options.axes.size()); ++i)
+    if (a.options.axes[i].keys != b.options.axes[i].keys || a.options.axes[i].tuples != b.options.axes[i].tuples)
+      return "--vary";
+  if (a.options.axes.size() != b.options.axes.size()) return "--vary";
+  if (a.options.base_overrides != b.options.base_overrides) return "--set";
+  if (a.options.shard.count != b.options.shard.count) return "shard count N";
+  return "";
+}
+
+std::string shard_name(const SweepShard& s) { return std::to_string(s.index) + "/" + std::to_string(s.count); }
+
+// Moves DIR (a run's directory) to TO; across file systems, copies it and
+// then removes the original.
+void move_directory(const std::filesystem::path& from, const std::filesystem::path& to) {
+  std::error_code ec;
+  std::filesystem::rename(from, to, ec);
+  if (!ec) return;
+  if (ec != std::errc::cross_device_link)
+    throw OutputError("--merge: cannot move " + from.string() + " to " + to.string() + ": " + ec.message());
+  std::filesystem::copy(from, to, std::filesystem::copy_options::recursive, ec);
+  if (ec) throw OutputError("--merge: cannot copy " + from.string() + " to " + to.string() + ": " + ec.message());
+  std::filesystem::remove_all(from, ec);
+}
+
+}  // namespace
+
+SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::string& out_dir) {
+  if (shard_dirs.empty()) throw InputError("--merge needs the shard directories");
+  std::vector<Plan> plans;
+  for (const std::string& dir : shard_dirs) {
+    if (!std::filesystem::is_directory(dir)) throw InputError("--merge " + dir + ": no such directory");
+    plans.push_back(read_plan(dir, "--merge"));
+  }
+  for (std::size_t d = 0; d < shard_dirs.size(); ++d) {
+    std::error_code ec;
+    if (std::filesystem::equivalent(shard_dirs[d], out_dir, ec))
+      throw InputError("--out " + out_dir + ": is one of the shard directories; merge into a new directory");
+    const std::string differs = plan_difference(plans[0], plans[d]);
+    if (!differs.empty())
+      throw InputError("--merge " + shard_dirs[d] + ": a shard of another sweep than " + shard_dirs[0] + " (the " +
+                       differs + " differs)");
+  }
+  const int count = plans[0].options.shard.count;
+  std::vector<int> dir_of(static_cast<std::size_t>(count), -1);
+  for (std::size_t d = 0; d < shard_dirs.size(); ++d) {
+    const int k = plans[d].options.shard.index;
+    if (dir_of[static_cast<std::size_t>(k)] >= 0)
+      throw InputError("--merge: " + shard_dirs[static_cast<std::size_t>(dir_of[static_cast<std::size_t>(k)])] +
+                       " and " + shard_dirs[d] + " are both shard " + shard_name(plans[d].options.shard));
+    dir_of[static_cast<std::size_t>(k)] = static_cast<int>(d);
+  }
+  std::string missing;
+  int missing_count = 0;
+  for (int k = 0; k < count; ++k)
+    if (dir_of[static_cast<std::size_t>(k)] < 0) {
+      missing += (missing.empty() ? "" : ", ") + shard_name({k, count});
+      ++missing_count;
+    }
+  if (!missing.empty())
+    throw InputError("--merge: " + std::to_string(missing_count) + " of " + std::to_string(count) +
+                     " shard(s) missing: " + missing + " (none of the given directories holds " +
+                     (missing_count == 1 ? "it" : "them") + ")");
+
+  // No shard may still be running while its runs move: take each one's lock.
+  std::vector<std::unique_ptr<OutputDirectory>> shard_locks;
+  for (const std::string& dir : shard_dirs) shard_locks.push_back(std::make_unique<OutputDirectory>(dir));
+
+  SweepOptions options = plans[0].options;
+  options.shard = {};
+  options.out_dir = out_dir;
+  const auto points = cross_product(options.axes);
+  std::vector<std::string> rows(points.size());
+  for (std::size_t d = 0; d < shard_dirs.size(); ++d) {
+    const SweepShard& shard = plans[d].options.shard;
+    std::vector<std::size_t> mine;
+    for (std::size_t i = 0; i < points.size(); ++i)
+      if (shard.contains(i)) mine.push_back(i);
+    const std::vector<std::string> written = read_rows(shard_dirs[d], plans[d].options, mine.size(), "--merge");
+    std::size_t not_done = 0;
+    for (std::size_t m = 0; m < mine.size(); ++m) {
+      const std::string status = written[m].empty() ? "" : csv_fields(written[m]).front();
+      if (written[m].empty() || outcome_of(status) == Outcome::kNotDone) ++not_done;
+      rows[mine[m]] = written[m];
+    }
+    if (not_done > 0)
+      throw Error("--merge: shard " + shard_name(shard) + " (" + shard_dirs[d] + ") is not complete: " +
+                  std::to_string(not_done) + " of its " + std::to_string(mine.size()) +
+                  " run(s) pending, interrupted or missing; complete it with  qcar sweep --resume " + shard_dirs[d] +
+                  "  and merge again");
+  }
+
+  const OutputDirectory directory(out_dir);
+  std::error_code ec;
+  std::filesystem::create_directories(out_dir + "/runs", ec);
+  if (ec) throw OutputError("--out " + out_dir + ": cannot create runs/: " + ec.message());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "runs/%04zu", i);
+    if (std::filesystem::exists(out_dir + "/" + name))
+      throw InputError("--out " + out_dir + ": " + name + " exists already (an earlier merge?); merge into a new "
+                       "directory");
+  }
+  write_file_atomically(out_dir, kPlanFile, plan_json(options, plans[0].base_toml));
+  SweepResult result;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "runs/%04zu", i);
+    const std::string& shard_dir = shard_dirs[static_cast<std::size_t>(dir_of[i % static_cast<std::size_t>(count)])];
+    const std::filesystem::path from = std::filesystem::path(shard_dir) / name;
+    const Outcome o = outcome_of(csv_fields(rows[i]).front());
+    if (std::filesystem::exists(from))
+      move_directory(from, std::filesystem::path(out_dir) / name);
+    else if (o == Outcome::kOk || o == Outcome::kDiverged)  // the row stands; say where its files are not
+      std::fprintf(stderr, "qcar: warning: --merge: %s has no %s (moved by an earlier merge?); its row is kept\n",
+                   shard_dir.c_str(), name);
+    ++result.runs;
+    result.failed += o == Outcome::kFailed;
+    result.diverged += o == Outcome::kDiverged;
+    result.invalid += o == Outcome::kInvalid;
+  }
+  write_file_atomically(out_dir, "sweep.csv", sweep_csv(options, points, rows));
+  return result;
 }
 
 }  // namespace qcar

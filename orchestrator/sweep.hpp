@@ -10,6 +10,12 @@
 // cleanly and starts no others; --resume then runs only the runs that are
 // not ok, diverged or invalid, and the result equals an uninterrupted sweep.
 //
+// --shard K/N runs slice K (from 0, as SLURM_ARRAY_TASK_ID) of N: the runs
+// whose index i has i mod N = K, with their index, directory name and seed
+// as in the whole sweep; its sweep.csv has only those rows. --merge then
+// assembles OUT/sweep.csv, byte for byte the whole sweep's, from the N
+// shard directories, and moves their runs into OUT/runs/.
+//
 // A --vary takes one of:
 //   KEY=START:STOP:STEP    numbers START, START+STEP, ... up to STOP inclusive
 //   KEY=V1,V2,...          a list, each value read as by --set
@@ -43,6 +49,16 @@ std::vector<SweepPoint> cross_product(const std::vector<SweepAxis>& axes);
 // Runs one resolved scenario into a directory and returns its summary.
 using SweepRunner = std::function<RunSummary(const Scenario& scenario, const std::string& out_dir)>;
 
+// Slice `index` of `count`: the runs i with i % count == index.
+struct SweepShard {
+  int index = 0;
+  int count = 1;
+  bool contains(std::size_t run) const { return static_cast<int>(run % static_cast<std::size_t>(count)) == index; }
+};
+
+// "K/N" with 0 <= K < N; InputError naming what is wrong otherwise.
+SweepShard parse_shard(const std::string& text);
+
 struct SweepOptions {
   std::string scenario_path;
   std::vector<std::string> base_overrides;
@@ -51,6 +67,7 @@ struct SweepOptions {
   std::string out_dir;
   int jobs = 2;
   bool progress = false;  // draw a progress bar with ETA on stderr
+  SweepShard shard;       // the whole sweep by default
 };
 
 struct SweepResult {
@@ -68,5 +85,14 @@ SweepResult run_sweep(SweepOptions options, const SweepRunner& runner);
 // or it is unreadable) and completes it: the runs already ok, diverged or
 // invalid are kept, the others run again.
 SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, const SweepRunner& runner);
+
+// Assembles the sweep of the shard directories `shard_dirs` (one per slice
+// K/N, each complete) into `out_dir`: sweep.json (the plan, unsharded),
+// sweep.csv (byte for byte the unsharded sweep's) and runs/, moved there
+// from the shards. InputError, before anything is written or moved, for a
+// directory that is not a shard of the same sweep (the resolved scenario,
+// --set, --vary and N must match), a slice given twice or missing; Error
+// for a shard with runs not done. The result counts as the sweep's would.
+SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::string& out_dir);
 
 }  // namespace qcar

@@ -4,6 +4,8 @@
 
 #include <cstdio>
 #include <nlohmann/json.hpp>
+#include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <string>
 
@@ -315,6 +317,110 @@ TEST(QcarSweep, DistributedRowsEqualInProcessRows) {
             read(out_dir("sweep_dds") + "/runs/0002/timeseries.csv"));
 }
 
+// The sweep of the shard tests: 20 runs, unevenly divisible by 3 and 4.
+const std::string kShardedSweep = " --vary actuator.delay,controller.model_delay=0:0.009:0.001"
+                                  " --vary controller.type=sfc,dbc --set run.duration=0.3";
+
+std::string shard_dir(const std::string& name, int k) { return out_dir(name + "_" + std::to_string(k)); }
+
+// Runs the N shards of kShardedSweep into NAME_0..NAME_{N-1}; their directories.
+std::vector<std::string> run_shards(const std::string& name, int n) {
+  std::vector<std::string> dirs;
+  for (int k = 0; k < n; ++k) {
+    dirs.push_back(shard_dir(name, k));
+    std::filesystem::remove_all(dirs.back());
+    const Result r = qcar("sweep " + kPaper + kShardedSweep + " --shard " + std::to_string(k) + "/" +
+                          std::to_string(n) + " --out " + dirs.back());
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+  }
+  return dirs;
+}
+
+std::string joined(const std::vector<std::string>& dirs) {
+  std::string text;
+  for (const auto& d : dirs) text += " " + d;
+  return text;
+}
+
+// Slice K of N holds the runs i with i mod N = K, each with its index; the
+// merge gives the unsharded sweep.csv byte for byte and every run's files.
+TEST(QcarSweep, ShardsMergeIntoTheUnshardedSweepByteForByte) {
+  const std::string whole = out_dir("shard_whole"), merged = out_dir("shard_merged");
+  std::filesystem::remove_all(merged);
+  ASSERT_EQ(qcar("sweep " + kPaper + kShardedSweep + " --out " + whole).exit_code, 0);
+  const auto dirs = run_shards("shard4", 4);
+  const auto rows = read_csv(dirs[1] + "/sweep.csv");
+  ASSERT_EQ(rows.size(), 1u + 5u);  // runs 1, 5, 9, 13, 17
+  EXPECT_EQ(rows[2][column(rows[0], "run_dir")], "runs/0005");
+  const Result m = qcar("sweep --merge" + joined(dirs) + " --out " + merged);
+  ASSERT_EQ(m.exit_code, 0) << m.output;
+  EXPECT_EQ(read(merged + "/sweep.csv"), read(whole + "/sweep.csv"));
+  for (const char* run : {"0000", "0005", "0019"})
+    EXPECT_EQ(read(merged + "/runs/" + run + "/timeseries.csv"), read(whole + "/runs/" + run + "/timeseries.csv"))
+        << run;
+  EXPECT_FALSE(std::filesystem::exists(dirs[1] + "/runs/0005")) << "moved, not copied";
+  // Merging again into another directory: the rows stand, the moved runs are named.
+  const Result again = qcar("sweep --merge" + joined(dirs) + " --out " + merged + "_again");
+  EXPECT_EQ(again.exit_code, 0) << again.output;
+  EXPECT_NE(again.output.find("has no runs/0000 (moved by an earlier merge?)"), std::string::npos) << again.output;
+  EXPECT_EQ(read(merged + "_again/sweep.csv"), read(whole + "/sweep.csv"));
+}
+
+// A shard from another sweep, a slice given twice or missing, and a merge
+// into an earlier one: refused with exit 2, naming it, before anything moves.
+TEST(QcarSweep, MergeRefusesShardsThatDoNotMakeOneSweep) {
+  const auto dirs = run_shards("shard3", 3);
+  const std::string other = out_dir("shard_other");
+  std::filesystem::remove_all(other);
+  ASSERT_EQ(qcar("sweep " + kPaper + kShardedSweep + " --set run.seed=7 --shard 1/3 --out " + other).exit_code, 0);
+  const std::string out = out_dir("shard3_merged");
+  std::filesystem::remove_all(out);
+  const Result foreign = qcar("sweep --merge " + dirs[0] + " " + other + " " + dirs[2] + " --out " + out);
+  EXPECT_EQ(foreign.exit_code, 2);
+  EXPECT_NE(foreign.output.find(other + ": a shard of another sweep"), std::string::npos) << foreign.output;
+  const Result missing = qcar("sweep --merge " + dirs[0] + " " + dirs[2] + " --out " + out);
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_NE(missing.output.find("1 of 3 shard(s) missing: 1/3"), std::string::npos) << missing.output;
+  const Result twice = qcar("sweep --merge " + dirs[0] + " " + dirs[1] + " " + dirs[1] + " --out " + out);
+  EXPECT_EQ(twice.exit_code, 2);
+  EXPECT_NE(twice.output.find("are both shard 1/3"), std::string::npos) << twice.output;
+  const Result into_shard = qcar("sweep --merge" + joined(dirs) + " --out " + dirs[0]);
+  EXPECT_EQ(into_shard.exit_code, 2);
+  EXPECT_NE(into_shard.output.find("is one of the shard directories"), std::string::npos) << into_shard.output;
+  EXPECT_FALSE(std::filesystem::exists(out + "/sweep.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dirs[1] + "/runs/0001/summary.json")) << "nothing moved";
+}
+
+// A shard with runs not done is named with the command that completes it;
+// --resume of a shard runs only that shard's missing runs, and the merge is
+// then the whole sweep.
+TEST(QcarSweep, AnIncompleteShardIsNamedAndItsResumeCompletesTheMerge) {
+  const std::string whole = out_dir("shard_whole2"), out = out_dir("shard2_merged");
+  std::filesystem::remove_all(out);
+  ASSERT_EQ(qcar("sweep " + kPaper + kShardedSweep + " --out " + whole).exit_code, 0);
+  const auto dirs = run_shards("shard2", 2);
+  // As if shard 1 had been stopped: one run interrupted.
+  std::string csv = read(dirs[1] + "/sweep.csv");
+  const std::size_t status = csv.find(",ok,");  // the first run's status, after its varied values
+  ASSERT_NE(status, std::string::npos);
+  csv.replace(status, 4, ",interrupted,");
+  std::ofstream(dirs[1] + "/sweep.csv") << csv;
+  const Result incomplete = qcar("sweep --merge" + joined(dirs) + " --out " + out);
+  EXPECT_EQ(incomplete.exit_code, 1);
+  EXPECT_NE(incomplete.output.find("shard 1/2 (" + dirs[1] + ") is not complete: 1 of its 10 run(s)"),
+            std::string::npos)
+      << incomplete.output;
+  EXPECT_NE(incomplete.output.find("qcar sweep --resume " + dirs[1]), std::string::npos) << incomplete.output;
+  const Result resumed = qcar("sweep --resume " + dirs[1]);
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_NE(resumed.output.find("10 runs (0 diverged, 0 invalid, 0 failed, 0 not done, 9 kept from before)"),
+            std::string::npos)
+      << resumed.output;
+  const Result merged = qcar("sweep --merge" + joined(dirs) + " --out " + out);
+  ASSERT_EQ(merged.exit_code, 0) << merged.output;
+  EXPECT_EQ(read(out + "/sweep.csv"), read(whole + "/sweep.csv"));
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Sweep, QcarRejects,
     ::testing::Values(
@@ -323,7 +429,15 @@ INSTANTIATE_TEST_SUITE_P(
         BadCommand{"SweepBadRange", "sweep " + kPaper + " --vary actuator.delay=0:1 --out /tmp/qcar_x",
                    "actuator.delay=0:1"},
         BadCommand{"SweepNegativeStep", "sweep " + kPaper + " --vary actuator.delay=0:0.1:-0.01 --out /tmp/qcar_x",
-                   "STEP > 0"}),
+                   "STEP > 0"},
+        BadCommand{"ShardBeyondN", "sweep " + kPaper + " --vary run.seed=1,2 --shard 4/4 --out /tmp/qcar_x",
+                   "--shard 4/4: K must be 0..3 (it counts from 0)"},
+        BadCommand{"ShardNotKOverN", "sweep " + kPaper + " --vary run.seed=1,2 --shard 1 --out /tmp/qcar_x",
+                   "--shard 1: expected K/N"},
+        BadCommand{"ShardOfNone", "sweep " + kPaper + " --vary run.seed=1,2 --shard 0/0 --out /tmp/qcar_x",
+                   "N must be 1..1000000"},
+        BadCommand{"MergeWithoutOut", "sweep --merge /tmp", "--merge DIR... needs --out OUT"},
+        BadCommand{"MergeOfNoSweep", "sweep --merge /tmp --out /tmp/qcar_merge_x", "--merge /tmp: no sweep.json"}),
     [](const auto& test) { return std::string(test.param.name); });
 
 }  // namespace
