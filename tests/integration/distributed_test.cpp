@@ -793,11 +793,16 @@ TEST(RecordsInBatches, ABatchOfOneRecordsEachOutputFromItsTopic) {
 
 // Batches larger than half the lookahead, and a lookahead of one step: the
 // participants still send what the orchestrator waits for (it grants in
-// halves of the lookahead), so the run neither stalls nor changes.
+// halves of the lookahead), so the run neither stalls nor changes. Before
+// the hold limit (kRecordsHoldLimit) a grant still on its way let a
+// participant hold what the orchestrator waited for: 15 of 20 runs of the
+// first case timed out under load, 1 in 8 without; so it runs 6 times.
 TEST(RecordsInBatches, BatchesBeyondHalfTheLookaheadNeverStallTheRun) {
-  expect_distributed_equals_in_process("records_short",
-                                       "--set run.duration=0.5 --set run.lookahead=8 --set run.record_batch=64");
-  EXPECT_GT(records_samples_sent(dir("records_short_dds"), "actuator"), 0);
+  for (int i = 0; i < 6; ++i) {
+    const std::string name = "records_short" + std::to_string(i);
+    expect_distributed_equals_in_process(name, "--set run.duration=0.5 --set run.lookahead=8 --set run.record_batch=64");
+    EXPECT_GT(records_samples_sent(dir(name + "_dds"), "actuator"), 0);
+  }
   expect_distributed_equals_in_process(
       "records_one_ahead",
       "--set run.duration=0.3 --set run.lookahead=1 --set run.record_batch=64 --set network.command.delay=0.01");
