@@ -14,6 +14,7 @@ packages=(
   python3 python3-matplotlib python3-numpy
   clang libclang-rt-dev openssl
   libspectra-dev stress-ng
+  parallel slurm-wlm munge
 )
 
 missing=()

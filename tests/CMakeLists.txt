@@ -74,13 +74,21 @@ set(QCAR_ROOT_TESTS
   netns_packet_delay ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_delay.sh
   netns_packet_loss ${CMAKE_CURRENT_SOURCE_DIR}/integration/netns_packet_loss.sh
   dds_security ${CMAKE_CURRENT_SOURCE_DIR}/integration/security.sh
-  vanished_interface ${CMAKE_CURRENT_SOURCE_DIR}/integration/vanished_interface.sh)
+  vanished_interface ${CMAKE_CURRENT_SOURCE_DIR}/integration/vanished_interface.sh
+  # A single-node Slurm cluster of its own runs a sharded sweep (deploy/slurm-sweep.sh).
+  sweep_slurm ${CMAKE_CURRENT_SOURCE_DIR}/integration/sweep_slurm.sh)
 while(QCAR_ROOT_TESTS)
   list(POP_FRONT QCAR_ROOT_TESTS name script)
   add_test(NAME ${name}
            COMMAND bash ${script} $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/${name}_work)
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_120} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endwhile()
+
+# A sharded sweep run by GNU parallel, locally and through --sshlogin (deploy/parallel-sweep.sh).
+add_test(NAME sweep_gnu_parallel
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/sweep_gnu_parallel.sh $<TARGET_FILE_DIR:qcar>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/sweep_gnu_parallel_work)
+set_tests_properties(sweep_gnu_parallel PROPERTIES LABELS cli TIMEOUT ${qcar_timeout_180} SKIP_RETURN_CODE 77)
 
 # The plain-C bring-your-own controller in an attached run (examples/c-controller).
 add_test(NAME byo_c_controller
