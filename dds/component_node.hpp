@@ -165,7 +165,7 @@ class ComponentNode final : public Member {
     const ListenerScope listening(this, readers);
     on_data_available(0, this);  // what arrived before the listeners
     for (;;) {
-      dds_time_t deadline = 0, records_due = 0;
+      dds_time_t deadline = 0;
       bool recheck = false, parked = false, unparked = false;
       int64_t last = -1;
       {
@@ -181,13 +181,6 @@ class ComponentNode final : public Member {
         deadline = last_activity_ + grant_timeout();
         recheck = recheck_matches_;
         last = last_step_;
-        if (records_held_since_ > 0 && !records_.empty()) {
-          records_due = records_held_since_ + kRecordsHoldLimit;
-          if (dds_time() >= records_due && parked_writes_queue_.empty()) {
-            send_records();
-            records_due = 0;
-          }
-        }
         if (!parked_writes_queue_.empty()) {
           while (!parked_writes_queue_.empty()) {
             const dds_return_t rc = parked_writes_queue_.front()();
@@ -231,7 +224,7 @@ class ComponentNode final : public Member {
                       options_.grant_timeout_s, static_cast<long long>(last));
         throw RunAborted(what);
       }
-      wake_by(records_due > 0 ? std::min(deadline, records_due) : deadline);
+      wake_by(deadline);
     }
   }
 
@@ -596,19 +589,13 @@ class ComponentNode final : public Member {
       if (g.action != qcar_ACTION_END && g.grant_step > last_step_) return;  // more to publish first
     const int64_t lookahead = scenario_->run.lookahead_steps;
     if (records_.front().sample_step + (lookahead + 1) / 2 <= granted_through_ ||
-        granted_through_ >= scenario_->run.steps()) {
+        granted_through_ >= scenario_->run.steps())
       send_records();
-    } else if (records_held_since_ == 0) {
-      // Held while idle: the main thread sends them after kRecordsHoldLimit.
-      records_held_since_ = dds_time();
-      dds_set_guardcondition(guard_, true);
-    }
   }
 
   // A write the history cannot take yet is parked like any other: the
   // parked write keeps the samples.
   void send_records() {
-    records_held_since_ = 0;
     if (records_.empty()) return;
     auto samples = std::make_shared<const std::vector<OutputWire>>(std::move(records_));
     records_.clear();
@@ -731,12 +718,6 @@ class ComponentNode final : public Member {
   uint64_t records_seq_ = 0;
   int64_t records_sent_ = 0;
   int64_t granted_through_ = -1;  // the last step granted to us
-  // When the records were first held with nothing to do (0: not held). The
-  // rule above reads the grants that have arrived: a grant still on its way
-  // (a lost packet waits for the writer's next heartbeat) could otherwise
-  // hold back what the orchestrator waits for, so nothing is held longer.
-  dds_time_t records_held_since_ = 0;
-  static constexpr dds_duration_t kRecordsHoldLimit = DDS_MSECS(1);
   int64_t parked_writes_ = 0;
   std::exception_ptr failure_;
   dds_time_t last_activity_ = 0;

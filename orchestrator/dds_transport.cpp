@@ -206,6 +206,7 @@ void DdsTransport::poll() {
   take_statuses();
   take_outputs<qcar_SensorSample>(qcar_ROLE_PLANT, sensor_reader_, [&](const qcar_SensorSample& s) {
     if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
+    check_input_step(qcar_ROLE_PLANT, s.sample_step, s.input_step);
     sensors_.emplace(s.sample_step, from_wire(s));
     if (s.input_latency_ns >= 0) applied_link_ns_.add(s.input_latency_ns);
     if (s.sample_step == last_sensor_step_ + 1 && last_sensor_step_ >= 0)
@@ -215,11 +216,13 @@ void DdsTransport::poll() {
   });
   take_outputs<qcar_ForceSample>(qcar_ROLE_CONTROLLER, command_reader_, [&](const qcar_ForceSample& s) {
     if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
+    check_input_step(qcar_ROLE_CONTROLLER, s.sample_step, s.input_step);
     commands_.emplace(s.sample_step, from_wire(s));
     sensor_link_ns_.add(s.input_latency_ns);
   });
   take_outputs<qcar_ForceSample>(qcar_ROLE_ACTUATOR, applied_reader_, [&](const qcar_ForceSample& s) {
     if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
+    check_input_step(qcar_ROLE_ACTUATOR, s.sample_step, s.input_step);
     applied_.emplace(s.sample_step, from_wire(s));
     command_link_ns_.add(s.input_latency_ns);
   });
@@ -340,6 +343,29 @@ bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& re
   return true;
 }
 
+void DdsTransport::check_input_step(std::int32_t producer, std::int64_t step, std::int64_t input_step) {
+  if (scenario_.run.realtime) return;  // it names what was newest on the wall clock: nothing to compare with
+  std::int64_t granted = step > 0 ? step - 1 : -1;  // the plant: the applied force of the advance before it
+  if (producer != qcar_ROLE_PLANT) {
+    auto& named = producer == qcar_ROLE_CONTROLLER ? granted_sensor_input_ : granted_command_input_;
+    const auto it = named.find(step);
+    if (it == named.end()) return;  // admit() has kept it to the steps granted
+    granted = it->second;
+    named.erase(named.begin(), std::next(it));
+  }
+  if (input_step == granted) return;
+  const char* input = producer == qcar_ROLE_PLANT ? "applied force" : producer == qcar_ROLE_CONTROLLER
+                                                                           ? "sensor sample"
+                                                                           : "command";
+  throw ProtocolError(std::string("the ") + role_name(producer) + "'s output for step " + std::to_string(step) +
+                      " carries input_step " + std::to_string(input_step) + ", but " +
+                      (producer == qcar_ROLE_PLANT ? "the advance before it consumed " : "its grant named ") + input +
+                      " " + std::to_string(granted) +
+                      ": input_step is the step of the input consumed at this grant (for the actuator: command k, "
+                      "not k - d; -1 for none), and the effective delay in summary.json is computed from it "
+                      "(docs/protocol.md, \"SensorSample and ForceSample\")");
+}
+
 void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s, const std::string& what,
                             std::int64_t wake_at) {
   wait_until(done, dds_time() + static_cast<dds_duration_t>(timeout_s * 1e9), timeout_s, what, wake_at);
@@ -347,6 +373,7 @@ void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s,
 
 void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t deadline, double timeout_s,
                               const std::string& what, std::int64_t wake_at) {
+  const dds_time_t wait_started = dds_time();
   for (;;) {
     poll();
     if (done()) return;
@@ -360,6 +387,14 @@ void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t de
     dds_time_t until = wake_at > 0 ? std::min<dds_time_t>(deadline, wake_at) : deadline;
     if (collecting_) until = std::min<dds_time_t>(until, now + collect_interval());
     waiter_.wait(until - now);
+    // With write batching, Cyclone queues what a grant writer sends, its
+    // retransmissions included, until the next flush: a grant lost on a
+    // loaded machine and asked for again would wait for the next batch of
+    // grants, which waits for this output. So a wait that lasts flushes.
+    // (Without this, 5 of 22 runs with run.lookahead = 8 under stress-ng
+    // stalled, and none with batching off; flushing at every wake-up cost
+    // a third more per step.)
+    if (collecting_ && dds_time() - wait_started > kFlushAfter) flush_grants();
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw Interrupted(terminating_signal());
@@ -486,6 +521,8 @@ void DdsTransport::release(int phase, std::int32_t role, std::int32_t action, st
 void DdsTransport::schedule(const StepSchedule& sched) {
   if (scenario_.run.realtime) return;  // released on the wall clock instead, step by step
   const std::int64_t k = sched.step;
+  granted_sensor_input_[k] = sched.sensor_source;
+  granted_command_input_[k] = sched.command_source;
   if (k == 0) grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, 0, -1);
   grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, k, sched.sensor_source);
   grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, k, sched.command_source);

@@ -80,6 +80,8 @@ class DdsTransport final : public LockstepTransport {
   };
 
   void flush_grants();
+  // A wait for an output longer than this flushes the grant writers (see wait_until()).
+  static constexpr dds_duration_t kFlushAfter = DDS_MSECS(5);
   dds_duration_t collect_interval() const;
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
   // Drains every reader, then checks for errors and lost participants.
@@ -104,6 +106,10 @@ class DdsTransport final : public LockstepTransport {
   std::vector<std::pair<std::int32_t, dds_entity_t>> producer_readers() const;
   // The reader that tells whether a producer is still there.
   dds_entity_t producer_reader(std::int32_t producer, dds_entity_t output_reader) const;
+  // Lockstep: ProtocolError unless an output's input_step is what its grant
+  // named (the plant's: the advance before it), so that the effective
+  // delay in summary.json can be trusted (docs/protocol.md).
+  void check_input_step(std::int32_t producer, std::int64_t step, std::int64_t input_step);
   // Whether `writer` belongs to the producer's participant (counted as unexpected if not).
   bool from_producer(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t producer);
   // Waits until done(), failing after timeout_s. wake_at (wall clock ns, 0:
@@ -144,6 +150,8 @@ class DdsTransport final : public LockstepTransport {
   // writer asked to be recorded from it (their output reader is deleted).
   std::map<std::int32_t, dds_entity_t> records_readers_;
   std::map<std::int32_t, bool> records_from_;
+  // Lockstep: the input_step each granted step's command and applied force must carry.
+  std::map<std::int64_t, std::int64_t> granted_sensor_input_, granted_command_input_;
   bool running_ = false;  // participants are READY; losing one is now an error
   bool finishing_ = false;
   std::int64_t current_step_ = -1;

@@ -91,6 +91,11 @@ add_test(NAME sweep_gnu_parallel
 set_tests_properties(sweep_gnu_parallel PROPERTIES LABELS cli TIMEOUT ${qcar_timeout_180} SKIP_RETURN_CODE 77)
 
 # The plain-C bring-your-own controller in an attached run (examples/c-controller).
+# Its copy that misreports input_step (the step before), for the orchestrator to refuse.
+add_executable(byo_controller_misreporting ${PROJECT_SOURCE_DIR}/examples/c-controller/byo_controller.c)
+target_compile_definitions(byo_controller_misreporting PRIVATE QCAR_TEST_MISREPORT_INPUT_STEP)
+target_link_libraries(byo_controller_misreporting PRIVATE qcar_idl)
+add_dependencies(qcar_cli_tests byo_controller_misreporting)
 add_test(NAME byo_c_controller
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/byo_c_controller.sh $<TARGET_FILE_DIR:qcar>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/byo_c_controller_work)

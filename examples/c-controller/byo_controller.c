@@ -180,6 +180,9 @@ int main(int argc, char** argv) {
       const double u = (sfc && x) ? (gain[0] * x[0] + gain[2] * x[2]) + (gain[1] * x[1] + gain[3] * x[3]) : 0.0;
       qcar_ForceSample out = {status.run_id, g.grant_step, g.sim_time_ns, ++seq, dds_time(), u, g.input_step,
                               in ? dds_time() - in->send_time_ns : -1};
+#ifdef QCAR_TEST_MISREPORT_INPUT_STEP /* tests/: a copy that reports the step before, which qcar run must refuse */
+      if (out.input_step > 0) out.input_step -= 1;
+#endif
       if (dds_write(command_wr, &out) < 0) fail("cannot write the command");
       status.at_step = g.grant_step;
       last_grant = dds_time();

@@ -3,7 +3,8 @@
 # qcar-controller's place in an attached run, next to qcar-plant and
 # qcar-actuator, and gives the in-process result byte for byte: passive,
 # SFC without delay, and SFC with the paper's 35 ms delay (which diverges).
-# It refuses a DBC run with an error the orchestrator names. The orchestrator
+# It refuses a DBC run with an error the orchestrator names. A copy that
+# misreports input_step is refused by the orchestrator. The orchestrator
 # records qcar's participants from their records samples and the C
 # controller, which sends none, from its output topic.
 #   byo_c_controller.sh BIN_DIR SOURCE_DIR WORK_DIR
@@ -33,6 +34,18 @@ print(" ".join(p["name"] + "=" + p.get("recorded_from", "-") for p in json.load(
     { echo "FAIL: $name: recorded from: $recorded"; exit 1; }
 done
 echo "ok: recorded from the records of qcar's participants and the C controller's own topic"
+
+# input_step is checked from outside: the same controller stamping each
+# command with the sensor step before the one its grant named is refused,
+# naming the rule (issue #16: reporting k - d left the timeseries identical
+# and silently doubled the effective delay in summary.json).
+status=0
+attached_run "$bin/byo_controller_misreporting" misreported --set controller.type=sfc --set actuator.delay=0 \
+  --set run.duration=0.5 || status=$?
+[ "$status" -eq 1 ] || { echo "FAIL: a misreported input_step gave exit code $status, not 1"; cat "$work/misreported.log"; exit 1; }
+grep -q "the controller's output for step 1 carries input_step 0, but its grant named sensor sample 1" \
+  "$work/misreported.log" || { echo "FAIL: the orchestrator did not name the wrong input_step"; cat "$work/misreported.log"; exit 1; }
+echo "ok: a controller that misreports input_step is refused at its first such output"
 
 status=0
 attached_run "$bin/byo_controller" dbc --set run.duration=0.5 || status=$?

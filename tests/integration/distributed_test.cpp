@@ -794,9 +794,10 @@ TEST(RecordsInBatches, ABatchOfOneRecordsEachOutputFromItsTopic) {
 // Batches larger than half the lookahead, and a lookahead of one step: the
 // participants still send what the orchestrator waits for (it grants in
 // halves of the lookahead), so the run neither stalls nor changes. Before
-// the hold limit (kRecordsHoldLimit) a grant still on its way let a
-// participant hold what the orchestrator waited for: 15 of 20 runs of the
-// first case timed out under load, 1 in 8 without; so it runs 6 times.
+// the orchestrator flushed its batched grant writers during long waits
+// (DdsTransport::kFlushAfter), a lost grant's retransmission waited in
+// Cyclone's write batch and the run stalled: 3 of these 6 runs in a
+// fresh-clone CI, 5 of 22 under stress-ng, 1 in 8 on a quiet machine.
 TEST(RecordsInBatches, BatchesBeyondHalfTheLookaheadNeverStallTheRun) {
   for (int i = 0; i < 6; ++i) {
     const std::string name = "records_short" + std::to_string(i);
