@@ -31,6 +31,37 @@ CASE_LABELS = OrderedDict([
     ("dbc-35ms", "DBC, D = 35 ms"),
 ])
 
+# Every paper figure is this size (960 x 540 px), so that they read alike in
+# the README; tests/cli checks it.
+FIGSIZE = (8, 4.5)
+DPI = 120
+
+# One colour per controller in every figure; SFC without delay is SFC's
+# colour, dashed.
+COLOURS = {
+    "passive": "#7f7f7f",
+    "sfc": "#1f77b4",
+    "dbc": "#ff7f0e",
+    "dbc-estimate": "#2ca02c",
+    "dbc-preview": "#d62728",
+    "dbc-network": "#9467bd",
+}
+CASE_STYLES = {
+    "passive": dict(color=COLOURS["passive"]),
+    "sfc-no-delay": dict(color=COLOURS["sfc"], linestyle="--"),
+    "sfc-35ms": dict(color=COLOURS["sfc"]),
+    "dbc-35ms": dict(color=COLOURS["dbc"]),
+}
+
+# The metrics of sweep.csv, with their units.
+METRIC_LABELS = {
+    "rms_body_acc": "RMS body acceleration (m/s²)",
+    "rms_body_acc_wk": "RMS body acceleration, ISO 2631-1 Wk (m/s²)",
+    "peak_body_disp": "peak body displacement (m)",
+    "peak_susp_travel": "peak suspension travel (m)",
+    "rms_tire_load": "RMS dynamic tire load (N)",
+}
+
 
 def fail(message):
     print(f"qcar report: error: {message}", file=sys.stderr)
@@ -85,7 +116,7 @@ def read_sweep(path):
 def save(fig, out_dir, name, written):
     path = os.path.join(out_dir, name)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     written.append(path)
 
@@ -111,19 +142,19 @@ def plot_cases(case_dir, out_dir, written):
     missing_note = ("\nnot drawn, failed: " + "; ".join(missing)) if missing else ""
     any_case = next(iter(cases.values()))
 
-    fig, ax = plt.subplots(figsize=(7, 3))
+    fig, ax = plt.subplots(figsize=FIGSIZE)
     ax.plot(any_case["t"], any_case["road_disp"] * 100, color="k")
     ax.set(xlabel="t (s)", ylabel="road height x0 (cm)", title="Fig. 2: road profile" + missing_note)
     save(fig, out_dir, "fig2_road.png", written)
 
     def overlay(names, column, scale, ylabel, title, filename):
-        fig, ax = plt.subplots(figsize=(7, 3.5))
+        fig, ax = plt.subplots(figsize=FIGSIZE)
         bounded = []
         for name in names:
             if name not in cases:
                 continue
             y = cases[name][column] * scale
-            ax.plot(cases[name]["t"], y, label=CASE_LABELS[name])
+            ax.plot(cases[name]["t"], y, label=CASE_LABELS[name], **CASE_STYLES[name])
             if name != "sfc-35ms":
                 bounded.append(y)
         if bounded:
@@ -144,22 +175,66 @@ def plot_cases(case_dir, out_dir, written):
 
     if "dbc-35ms" in cases:
         d = cases["dbc-35ms"]
-        fig, ax = plt.subplots(figsize=(7, 3.5))
-        ax.plot(d["t"], d["force_cmd"], label="U(t), commanded")
-        ax.plot(d["t"], d["force_applied"], "--", label="U(t - D), applied")
+        fig, ax = plt.subplots(figsize=FIGSIZE)
+        ax.plot(d["t"], d["force_cmd"], color=COLOURS["dbc"], label="DBC: U(t), commanded")
+        ax.plot(d["t"], d["force_applied"], "--", color="k", label="U(t - D), applied by the actuator")
         ax.set(xlabel="t (s)", ylabel="force (N)", title="Fig. 6: DBC control signal and its delayed application" + missing_note)
         ax.legend(fontsize=8)
         save(fig, out_dir, "fig6_control.png", written)
 
 
+def controller_label(row, group_keys):
+    """A legend entry a reader understands ("DBC, road preview"), and its colour."""
+    kind = row.get("controller.type", "")
+    road = row.get("controller.road", "ignore")
+    compensate = row.get("controller.compensate", "none")
+    parts, colour = [], None
+    if kind:
+        parts.append({"sfc": "SFC", "dbc": "DBC", "passive": "passive"}.get(kind, kind))
+        colour = COLOURS.get(kind)
+    if kind == "dbc" and road in ("estimate", "preview"):
+        parts.append(f"road {road}")
+        colour = COLOURS[f"dbc-{road}"]
+    if kind == "dbc" and "controller.compensate" in group_keys:
+        if compensate == "network":
+            parts.append("modelling D + the measured network delay")  # its modelled delay varies by row
+            colour = COLOURS["dbc-network"]
+        else:
+            parts.append(f"D modelled = {value(row, 'delay_modelled') * 1000:g} ms")
+    for key in group_keys:
+        if key not in ("controller.type", "controller.road", "controller.compensate"):
+            parts.append(f"{key} = {row[key]}")
+    return ", ".join(parts) or "runs", colour
+
+
 def group_rows(rows, x_key, group_keys):
     groups = OrderedDict()
     for row in rows:
-        label = ", ".join(f"{k.split('.')[-1]}={row[k]}" for k in group_keys) or "runs"
-        groups.setdefault(label, []).append(row)
-    for label in groups:
-        groups[label].sort(key=lambda r: float(r[x_key]))
+        label, colour = controller_label(row, group_keys)
+        groups.setdefault((label, colour), []).append(row)
+    for members in groups.values():
+        members.sort(key=lambda r: float(r[x_key]))
     return groups
+
+
+def abort_above(sweep_dir):
+    """run.abort_above of the sweep's base scenario (m), or None."""
+    try:
+        with open(os.path.join(sweep_dir, "sweep.json")) as f:
+            toml = json.load(f).get("base_scenario_toml", "")
+    except (OSError, ValueError):
+        return None
+    section = ""
+    for line in toml.splitlines():
+        line = line.strip()
+        if line.startswith("["):
+            section = line.strip("[]")
+        elif section == "run" and line.startswith("abort_above"):
+            try:
+                return float(line.split("=", 1)[1])
+            except ValueError:
+                return None
+    return None
 
 
 def value(row, key):
@@ -182,18 +257,33 @@ def plot_sweep(sweep_dir, out_dir, written, name, title, metric="rms_body_acc", 
     if left_out:
         title += f"\n{left_out} of {left_out + len(rows)} runs not drawn (failed, invalid, interrupted or pending)"
     groups = group_rows(rows, x_key, [k for k in varied[1:] if k != "controller.model_delay"])
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    for label, members in groups.items():
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    any_unstable = any_stopped = False
+    for (label, colour), members in groups.items():
         x = np.array([value(r, x_key) for r in members]) * x_scale
         y = np.array([value(r, metric) for r in members])
         stable = np.array([r["stable"] == "true" for r in members])
-        line, = ax.plot(x, y, marker=".", label=label)
+        stopped = np.array([r["status"] == "diverged" for r in members])
+        line, = ax.plot(x, y, marker=".", label=label, color=colour)
         ax.plot(x[~stable], y[~stable], "x", color=line.get_color(), markersize=7)
-    ax.set(xlabel=x_label or f"{x_key} ({'ms' if x_scale == 1000.0 else ''})", ylabel=metric.replace("_", " "),
-           title=title + " (x: linearly unstable)")
+        # A run stopped at run.abort_above: its value covers the run until then, a floor of the true one.
+        ax.plot(x[stopped], y[stopped], "o", markerfacecolor="none", color=line.get_color(), markersize=9)
+        any_unstable |= bool(np.any(~stable))
+        any_stopped |= bool(np.any(stopped))
+    handles, labels = ax.get_legend_handles_labels()
+    if any_unstable:
+        handles.append(plt.Line2D([], [], linestyle="none", marker="x", color="k"))
+        labels.append("linearly unstable (spectral radius ≥ 1)")
+    if any_stopped:
+        limit = abort_above(sweep_dir)
+        handles.append(plt.Line2D([], [], linestyle="none", marker="o", markerfacecolor="none", color="k"))
+        labels.append("run stopped when |x| passed run.abort_above" + (f" = {limit:g} m" if limit else "") +
+                      ": value until then")
+    ax.set(xlabel=x_label or f"{x_key} ({'ms' if x_scale == 1000.0 else ''})",
+           ylabel=METRIC_LABELS.get(metric, metric.replace("_", " ")), title=title)
     if log_y:
         ax.set_yscale("log")
-    ax.legend(fontsize=8)
+    ax.legend(handles, labels, fontsize=8)
     save(fig, out_dir, name, written)
 
 
@@ -207,9 +297,10 @@ def plot_jitter(sweep_dir, out_dir, written):
     for r in rows:
         by_level[value(r, level_key)].append(value(r, "rms_body_acc"))
     levels = sorted(by_level)
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    ax.boxplot([by_level[l] for l in levels], labels=[f"{l * 1000:g}" for l in levels])
-    ax.set(xlabel="mean exponential jitter on the command link (ms)", ylabel="rms body acc (m/s²)",
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    ax.boxplot([by_level[l] for l in levels], labels=[f"{l * 1000:g}" for l in levels],
+               boxprops=dict(color=COLOURS["dbc"]), medianprops=dict(color="k"))
+    ax.set(xlabel="mean exponential jitter on the command link (ms)", ylabel=METRIC_LABELS["rms_body_acc"],
            title=f"DBC under jitter: distribution over {len(by_level[levels[0]])} seeds per level")
     save(fig, out_dir, "jitter.png", written)
 
@@ -217,7 +308,7 @@ def plot_jitter(sweep_dir, out_dir, written):
 def plot_step_road(sweep_dir, out_dir, written):
     """Body displacement on the step road, one curve per run of the sweep."""
     rows, varied = read_sweep(os.path.join(sweep_dir, "sweep.csv"))
-    fig, ax = plt.subplots(figsize=(7, 3.8))
+    fig, ax = plt.subplots(figsize=FIGSIZE)
     left_out = 0
     t = None
     for r in rows:
@@ -228,8 +319,11 @@ def plot_step_road(sweep_dir, out_dir, written):
         d = read_timeseries(os.path.join(run_dir, "timeseries.csv"))
         t = d["t"]
         type_, delay, road = r["controller.type"], value(r, "actuator.delay"), r["controller.road"]
-        label = f"{type_}, D = {delay * 1000:g} ms" + (f", road {road}" if type_ == "dbc" and road != "ignore" else "")
-        ax.plot(d["t"], d["body_disp"], label=label)
+        name, colour = controller_label(r, ["controller.type", "controller.road"])
+        label = name if type_ == "passive" else f"{name}, D = {delay * 1000:g} ms"  # passive applies no force
+        # SFC without delay: SFC's colour, dashed, as in Figs. 3-8.
+        style = "--" if type_ == "sfc" and delay == 0 else "-"
+        ax.plot(d["t"], d["body_disp"], style, color=colour, label=label)
     if t is None:
         fail(f"{sweep_dir}/sweep.csv: no run is done (ok or diverged), so there is nothing to draw")
     else:
@@ -238,8 +332,8 @@ def plot_step_road(sweep_dir, out_dir, written):
     title = "0.05 m step road: body displacement"
     if left_out:
         title += f"\n{left_out} of {len(rows)} runs not drawn (failed, invalid, interrupted or pending)"
-    ax.set(xlabel="t (s)", ylabel="body x2 (m)", title=title)
-    ax.legend(fontsize=7)
+    ax.set(xlabel="t (s)", ylabel="body displacement x2 (m)", title=title)
+    ax.legend(fontsize=8)
     save(fig, out_dir, "step_road.png", written)
 
 

@@ -2,6 +2,7 @@
 // qualitative results.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <filesystem>
@@ -454,7 +455,15 @@ TEST(QcarPaper, ProducesEveryFigureAndTheSummary) {
                              "preview_horizon.png"}) {
     const std::string png = read(dir + "/" + figure);
     EXPECT_GT(png.size(), 10000u) << figure;
-    EXPECT_EQ(png.substr(1, 3), "PNG") << figure;
+    ASSERT_EQ(png.substr(1, 3), "PNG") << figure;
+    // The promised size, 960 x 540 px (README): the IHDR chunk's width and height, big-endian.
+    const auto be32 = [&](std::size_t at) {
+      std::uint32_t v = 0;
+      for (std::size_t i = 0; i < 4; ++i) v = (v << 8) | static_cast<unsigned char>(png.at(at + i));
+      return v;
+    };
+    EXPECT_EQ(be32(16), 960u) << figure << ": width";
+    EXPECT_EQ(be32(20), 540u) << figure << ": height";
   }
   const std::string md = read(dir + "/summary.md");
   EXPECT_NE(md.find("| DBC, D = 35 ms |"), std::string::npos) << md;
