@@ -217,24 +217,30 @@ def group_rows(rows, x_key, group_keys):
     return groups
 
 
-def abort_above(sweep_dir):
-    """run.abort_above of the sweep's base scenario (m), or None."""
+def base_value(sweep_dir, key):
+    """KEY ("run.abort_above") of the sweep's base scenario, as text without quotes, or None."""
     try:
         with open(os.path.join(sweep_dir, "sweep.json")) as f:
             toml = json.load(f).get("base_scenario_toml", "")
     except (OSError, ValueError):
         return None
+    wanted_section, name = key.rsplit(".", 1)
     section = ""
     for line in toml.splitlines():
         line = line.strip()
         if line.startswith("["):
             section = line.strip("[]")
-        elif section == "run" and line.startswith("abort_above"):
-            try:
-                return float(line.split("=", 1)[1])
-            except ValueError:
-                return None
+        elif section == wanted_section and line.split("=", 1)[0].strip() == name:
+            return line.split("=", 1)[1].strip().strip('"')
     return None
+
+
+def abort_above(sweep_dir):
+    """run.abort_above of the sweep's base scenario (m), or None."""
+    try:
+        return float(base_value(sweep_dir, "run.abort_above"))
+    except (TypeError, ValueError):
+        return None
 
 
 def value(row, key):
@@ -256,7 +262,15 @@ def plot_sweep(sweep_dir, out_dir, written, name, title, metric="rms_body_acc", 
     rows = drawn
     if left_out:
         title += f"\n{left_out} of {left_out + len(rows)} runs not drawn (failed, invalid, interrupted or pending)"
-    groups = group_rows(rows, x_key, [k for k in varied[1:] if k != "controller.model_delay"])
+    group_keys = [k for k in varied[1:] if k != "controller.model_delay"]
+    if not any(k.startswith("controller.") for k in group_keys):
+        # One controller for the whole sweep: name it (and colour it) from the base scenario.
+        for key in ("controller.type", "controller.road"):
+            if key not in varied and base_value(sweep_dir, key) is not None:
+                for r in rows:
+                    r[key] = base_value(sweep_dir, key)
+                group_keys = [key] + group_keys if key == "controller.type" else group_keys + [key]
+    groups = group_rows(rows, x_key, group_keys)
     fig, ax = plt.subplots(figsize=FIGSIZE)
     any_unstable = any_stopped = False
     for (label, colour), members in groups.items():
