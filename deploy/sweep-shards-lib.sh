@@ -6,9 +6,13 @@
 # write_shard_scripts writes $work/shard.sh K (one shard) and $work/merge.sh
 # (the merge), with every argument quoted, into $work = $out.shards.
 
-usage_and_exit() {
-  sed -n '2,/^set -/p' "$0" | sed -e '/^set -/d' -e 's/^# \{0,1\}//' >&2
-  exit 2
+usage_and_exit() {  # usage_and_exit CODE: the script's header comment, on stdout for --help
+  if [ "$1" -eq 0 ]; then
+    sed -n '2,/^set -/p' "$0" | sed -e '/^set -/d' -e 's/^# \{0,1\}//'
+  else
+    sed -n '2,/^set -/p' "$0" | sed -e '/^set -/d' -e 's/^# \{0,1\}//' >&2
+  fi
+  exit "$1"
 }
 
 die() {
@@ -28,7 +32,7 @@ parse_shard_args() {
       --scheduler-arg) [ $# -ge 2 ] || die "--scheduler-arg needs an argument"; scheduler_args+=("$2"); shift 2 ;;
       --scheduler-arg=*) scheduler_args+=("${1#--scheduler-arg=}"); shift ;;
       --) shift; sweep_args=("$@"); break ;;
-      -h|--help) usage_and_exit ;;
+      -h|--help) usage_and_exit 0 ;;
       *) die "unknown option '$1' (the qcar sweep arguments go after --)" ;;
     esac
   done
