@@ -593,7 +593,7 @@ class ComponentNode final : public Member {
       send_records();
   }
 
-  // A write the history cannot take yet is parked like any other: the
+  // Parked like any other write when the history cannot take it yet; the
   // parked write keeps the samples.
   void send_records() {
     if (records_.empty()) return;
@@ -610,13 +610,7 @@ class ComponentNode final : public Member {
       batch.samples._release = false;
       return dds_write(writer, &batch);
     };
-    const dds_return_t rc = parked_writes_queue_.empty() ? write() : DDS_RETCODE_TIMEOUT;
-    if (rc == DDS_RETCODE_TIMEOUT) {
-      parked_writes_queue_.push_back(write);
-      ++parked_writes_;
-    } else {
-      check(rc, "dds_write");
-    }
+    write_or_park(write);
   }
 
   // On the way out: what is buffered goes now, without waiting for room.
@@ -629,9 +623,13 @@ class ComponentNode final : public Member {
   // waiting: the samples keep their order.
   template <typename Wire>
   void write_or_park(dds_entity_t writer, const Wire& sample) {
-    const dds_return_t rc = parked_writes_queue_.empty() ? dds_write(writer, &sample) : DDS_RETCODE_TIMEOUT;
+    write_or_park([writer, sample] { return dds_write(writer, &sample); });
+  }
+  // `write` owns what it writes: a parked one runs later.
+  void write_or_park(std::function<dds_return_t()> write) {
+    const dds_return_t rc = parked_writes_queue_.empty() ? write() : DDS_RETCODE_TIMEOUT;
     if (rc == DDS_RETCODE_TIMEOUT) {
-      parked_writes_queue_.push_back([writer, sample] { return dds_write(writer, &sample); });
+      parked_writes_queue_.push_back(std::move(write));
       ++parked_writes_;
     } else {
       check(rc, "dds_write");

@@ -29,6 +29,17 @@ std::uint64_t fresh_run_id() {
   return id;
 }
 
+// The producers the orchestrator records: their output topic, and the type
+// of their records samples (docs/protocol.md, "Records in batches").
+struct ProducerTopics {
+  std::int32_t role;
+  const char* output_topic;
+  const dds_topic_descriptor_t* records_type;
+};
+const ProducerTopics kProducers[] = {{qcar_ROLE_PLANT, kSensorTopic, &qcar_SensorRecords_desc},
+                                     {qcar_ROLE_CONTROLLER, kForceCommandTopic, &qcar_ForceRecords_desc},
+                                     {qcar_ROLE_ACTUATOR, kAppliedForceTopic, &qcar_ForceRecords_desc}};
+
 }  // namespace
 
 DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& options,
@@ -78,18 +89,14 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic), lockstep.get());
   applied_reader_ =
       participant_.reader(participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
-  const std::pair<std::int32_t, const dds_topic_descriptor_t*> records[] = {
-      {qcar_ROLE_PLANT, &qcar_SensorRecords_desc},
-      {qcar_ROLE_CONTROLLER, &qcar_ForceRecords_desc},
-      {qcar_ROLE_ACTUATOR, &qcar_ForceRecords_desc}};
-  for (const auto& [role, type] : records) {
-    const char* name = role_info(role).records_topic;
+  for (const ProducerTopics& p : kProducers) {
     dds_entity_t reader = -1;
     try {  // optional: a secure run whose PKI predates it records every output on its own
-      reader = participant_.optional_reader(participant_.topic(type, name), lockstep.get(), [](const char*) {});
+      reader = participant_.optional_reader(participant_.topic(p.records_type, role_info(p.role).records_topic),
+                                            lockstep.get(), [](const char*) {});
     } catch (const DdsError&) {
     }
-    records_readers_[role] = reader;
+    records_readers_[p.role] = reader;
     if (reader > 0) waiter_.attach_status(reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
   }
   if (config_reader_ > 0) waiter_.attach_data(config_reader_);
@@ -182,7 +189,8 @@ void DdsTransport::take_statuses() {
                hex_guid(s.guid),
                s.pid,
                s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string(),
-               {s.rejected_wrong_run, s.rejected_duplicate, s.rejected_stale, s.rejected_unexpected}};
+               {s.rejected_wrong_run, s.rejected_duplicate, s.rejected_stale, s.rejected_unexpected},
+               /*recorded_from=*/std::string()};  // report() fills it in
   });
 }
 
@@ -426,12 +434,10 @@ void DdsTransport::await_participants() {
     if (!missing().empty()) return false;
     for (const auto& [role, writer] : grant_writers_)
       if (publication_matched(writer) < 1) return false;
-    // Losing a producer is detected by its writer unmatching: it must have matched first.
-    for (dds_entity_t reader : {sensor_reader_, command_reader_, applied_reader_})
-      if (subscription_matched(reader) < 1) return false;
-    // By identity: a stranger's writer must not pass for the producer's. One
-    // that records in batches says so on its output writer; its records
-    // writer must have matched too.
+    // Losing a producer is detected by its writer unmatching: it must have
+    // matched first, by identity (a stranger's writer must not pass for the
+    // producer's). One that records in batches says so on its output
+    // writer; its records writer must have matched too.
     for (const auto& [role, output_reader] : producer_readers()) {
       const std::string& guid = statuses_.at(role).info.guid;
       if (!hears_writer(output_reader, guid)) return false;
@@ -592,17 +598,16 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   DistributedReport r;
   r.run_name = options_.run_name;
   r.run_id = run_id_;
-  const std::map<std::int32_t, const char*> output_topics = {
-      {qcar_ROLE_PLANT, kSensorTopic}, {qcar_ROLE_CONTROLLER, kForceCommandTopic}, {qcar_ROLE_ACTUATOR, kAppliedForceTopic}};
   for (std::int32_t role : roles_) {
     const auto it = statuses_.find(role);
     if (it == statuses_.end()) continue;
     r.participants.push_back(it->second.info);
-    const auto output = output_topics.find(role);
-    const auto batched = records_from_.find(role);
-    if (output != output_topics.end())
-      r.participants.back().recorded_from =
-          batched != records_from_.end() && batched->second ? role_info(role).records_topic : output->second;
+    for (const ProducerTopics& p : kProducers) {
+      if (p.role != role) continue;
+      const auto batched = records_from_.find(role);
+      const bool from_records = batched != records_from_.end() && batched->second;
+      r.participants.back().recorded_from = from_records ? role_info(role).records_topic : p.output_topic;
+    }
   }
   r.link_latency = {{"sensor", sensor_link_ns_.stats()},
                     {"command", command_link_ns_.stats()},

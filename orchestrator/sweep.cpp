@@ -162,6 +162,21 @@ namespace {
 
 constexpr const char* kPlanFile = "sweep.json";
 
+// Run i's directory inside the sweep's: "runs/0012".
+std::string run_dir_name(std::size_t i) {
+  char name[32];
+  std::snprintf(name, sizeof name, "runs/%04zu", i);
+  return name;
+}
+
+// The indices of the runs in `shard`, of `runs` in all, in order.
+std::vector<std::size_t> runs_of(const SweepShard& shard, std::size_t runs) {
+  std::vector<std::size_t> mine;
+  for (std::size_t i = 0; i < runs; ++i)
+    if (shard.contains(i)) mine.push_back(i);
+  return mine;
+}
+
 // The fields of one CSV line as csv_field() writes them (quotes doubled).
 std::vector<std::string> csv_fields(const std::string& line) {
   std::vector<std::string> fields(1);
@@ -278,9 +293,7 @@ std::string sweep_csv(const SweepOptions& options, const std::vector<SweepPoint>
   for (std::size_t i = 0; i < points.size(); ++i) {
     if (!options.shard.contains(i)) continue;
     for (const auto& o : points[i].overrides) text += csv_field(o.substr(o.find('=') + 1)) + ",";
-    char name[32];
-    std::snprintf(name, sizeof name, "runs/%04zu", i);
-    text += (rows[i].empty() ? result_row(nullptr, nullptr, "pending", name) : rows[i]) + "\n";
+    text += (rows[i].empty() ? result_row(nullptr, nullptr, "pending", run_dir_name(i)) : rows[i]) + "\n";
   }
   return text;
 }
@@ -297,8 +310,8 @@ SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPo
   write_file_atomically(options.out_dir, "sweep.csv", sweep_csv(options, points, rows));
 
   std::vector<std::size_t> todo;
-  for (std::size_t i = 0; i < points.size(); ++i)
-    if (options.shard.contains(i) && rows[i].empty()) todo.push_back(i);
+  for (std::size_t i : runs_of(options.shard, points.size()))
+    if (rows[i].empty()) todo.push_back(i);
   std::atomic<std::size_t> next{0}, done{0};
   std::mutex progress_mutex;
   Progress bar(static_cast<std::int64_t>(todo.size()), "runs",
@@ -306,9 +319,7 @@ SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPo
   auto worker = [&] {
     for (std::size_t t = next++; t < todo.size() && terminating_signal() == 0; t = next++) {
       const std::size_t i = todo[t];
-      char name[32];
-      std::snprintf(name, sizeof name, "%04zu", i);
-      const std::string run_dir = "runs/" + std::string(name);
+      const std::string run_dir = run_dir_name(i);
       auto overrides = options.base_overrides;
       overrides.insert(overrides.end(), points[i].overrides.begin(), points[i].overrides.end());
       try {
@@ -378,9 +389,7 @@ SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, co
                      " has changed since the sweep started; its runs would not belong together");
   const auto points = cross_product(options.axes);
   // The rows already done, from the last sweep.csv: one line per run of the shard.
-  std::vector<std::size_t> mine;
-  for (std::size_t i = 0; i < points.size(); ++i)
-    if (options.shard.contains(i)) mine.push_back(i);
+  const std::vector<std::size_t> mine = runs_of(options.shard, points.size());
   const std::vector<std::string> written = read_rows(out_dir, options, mine.size(), "--resume");
   std::vector<std::string> rows(points.size());
   std::size_t kept = 0;
@@ -397,11 +406,10 @@ namespace {
 // What must match for two directories to be shards of one sweep.
 std::string plan_difference(const Plan& a, const Plan& b) {
   if (a.base_toml != b.base_toml) return "resolved scenario";
-  if (a.options.varies != b.options.varies) return "--vary";
-  for (std::size_t i = 0; i < std::min(a.options.axes.size(), b.options.axes.size()); ++i)
-    if (a.options.axes[i].keys != b.options.axes[i].keys || a.options.axes[i].tuples != b.options.axes[i].tuples)
-      return "--vary";
-  if (a.options.axes.size() != b.options.axes.size()) return "--vary";
+  const auto same_axis = [](const SweepAxis& x, const SweepAxis& y) { return x.keys == y.keys && x.tuples == y.tuples; };
+  if (a.options.varies != b.options.varies ||
+      !std::equal(a.options.axes.begin(), a.options.axes.end(), b.options.axes.begin(), b.options.axes.end(), same_axis))
+    return "--vary";
   if (a.options.base_overrides != b.options.base_overrides) return "--set";
   if (a.options.shard.count != b.options.shard.count) return "shard count N";
   return "";
@@ -472,9 +480,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
   std::vector<std::string> rows(points.size());
   for (std::size_t d = 0; d < shard_dirs.size(); ++d) {
     const SweepShard& shard = plans[d].options.shard;
-    std::vector<std::size_t> mine;
-    for (std::size_t i = 0; i < points.size(); ++i)
-      if (shard.contains(i)) mine.push_back(i);
+    const std::vector<std::size_t> mine = runs_of(shard, points.size());
     const std::vector<std::string> written = read_rows(shard_dirs[d], plans[d].options, mine.size(), "--merge");
     std::size_t not_done = 0;
     for (std::size_t m = 0; m < mine.size(); ++m) {
@@ -493,18 +499,14 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
   std::error_code ec;
   std::filesystem::create_directories(out_dir + "/runs", ec);
   if (ec) throw OutputError("--out " + out_dir + ": cannot create runs/: " + ec.message());
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    char name[32];
-    std::snprintf(name, sizeof name, "runs/%04zu", i);
-    if (std::filesystem::exists(out_dir + "/" + name))
-      throw InputError("--out " + out_dir + ": " + name + " exists already (an earlier merge?); merge into a new "
-                       "directory");
-  }
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (std::filesystem::exists(out_dir + "/" + run_dir_name(i)))
+      throw InputError("--out " + out_dir + ": " + run_dir_name(i) +
+                       " exists already (an earlier merge?); merge into a new directory");
   write_file_atomically(out_dir, kPlanFile, plan_json(options, plans[0].base_toml));
   SweepResult result;
   for (std::size_t i = 0; i < points.size(); ++i) {
-    char name[32];
-    std::snprintf(name, sizeof name, "runs/%04zu", i);
+    const std::string name = run_dir_name(i);
     const std::string& shard_dir = shard_dirs[static_cast<std::size_t>(dir_of[i % static_cast<std::size_t>(count)])];
     const std::filesystem::path from = std::filesystem::path(shard_dir) / name;
     const Outcome o = outcome_of(csv_fields(rows[i]).front());
@@ -512,7 +514,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
       move_directory(from, std::filesystem::path(out_dir) / name);
     else if (o == Outcome::kOk || o == Outcome::kDiverged)  // the row stands; say where its files are not
       std::fprintf(stderr, "qcar: warning: --merge: %s has no %s (moved by an earlier merge?); its row is kept\n",
-                   shard_dir.c_str(), name);
+                   shard_dir.c_str(), name.c_str());
     ++result.runs;
     result.failed += o == Outcome::kFailed;
     result.diverged += o == Outcome::kDiverged;
