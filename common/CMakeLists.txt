@@ -1,5 +1,6 @@
 add_library(qcar_common STATIC
   csv.cpp
+  data_files.cpp
   run_name.cpp
   termination.cpp
   text_file.cpp

@@ -31,7 +31,12 @@ bool parse_number(const std::string& text, double& out) {
 }  // namespace
 
 NumericTable read_numeric_csv(const std::string& path, std::size_t expected_columns) {
-  std::istringstream in(read_text_file(path, "CSV file"));
+  return parse_numeric_csv(read_text_file(path, "CSV file"), path, expected_columns);
+}
+
+NumericTable parse_numeric_csv(const std::string& text, const std::string& path, std::size_t expected_columns) {
+  constexpr char kByteOrderMark[] = "\xEF\xBB\xBF";
+  std::istringstream in(text.compare(0, 3, kByteOrderMark) == 0 ? text.substr(3) : text);
   NumericTable table;
   table.columns.resize(expected_columns);
   std::string line;

@@ -8,6 +8,7 @@
 #include "common/csv.hpp"
 #include "common/errors.hpp"
 #include "common/scenario_detail.hpp"
+#include "common/text_file.hpp"
 
 namespace qcar {
 namespace {
@@ -103,17 +104,47 @@ std::string resolved_path(const ScenarioValues& values, const std::string& key) 
   return path.lexically_normal().string();
 }
 
-void load_road_csv(RoadConfig& road, const ScenarioValues& values) {
+// The data file `key` names, parsed. Its content is taken from `known`
+// (received, or read by an earlier resolve) while `key` still names the same
+// path, else read from the file. It is kept in `out`, whose files together
+// stay within kMaxDataFilesBytes.
+NumericTable read_data_file(std::map<std::string, DataFile>& out, const std::map<std::string, DataFile>& known,
+                            const ScenarioEntry& e, const std::string& key, const std::string& path,
+                            std::size_t columns) {
+  std::size_t others = 0;
+  for (const auto& [other, file] : out) others += file.content.size();
+  const auto it = known.find(key);
+  DataFile file{path, ""};
+  if (it != known.end() && it->second.path == path) {
+    file.content = it->second.content;
+  } else {
+    try {
+      file.content = read_text_file(path, "CSV file");
+    } catch (const InputError& error) {
+      throw InputError(e.origin + ": " + key + ": " + error.what());
+    }
+  }
+  if (others + file.content.size() > kMaxDataFilesBytes)
+    throw InputError(e.origin + ": " + key + ": " + path + ": " + std::to_string(file.content.size()) +
+                     " bytes; the data files of a scenario travel to the participants in the run configuration "
+                     "and may total at most " +
+                     std::to_string(kMaxDataFilesBytes) + " bytes (4 MiB)" +
+                     (others > 0 ? ", of which its other files take " + std::to_string(others) : ""));
+  try {
+    const NumericTable table = parse_numeric_csv(file.content, path, columns);
+    out[key] = std::move(file);
+    return table;
+  } catch (const InputError& error) {
+    throw InputError(e.origin + ": " + key + ": " + error.what());
+  }
+}
+
+void load_road_csv(RoadConfig& road, ScenarioValues& values, const std::map<std::string, DataFile>& known) {
   const auto& e = values.entry("road.file");
   const std::string& file = std::get<std::string>(e.value);
   if (file.empty()) fail_value(e.origin, "road.file", e.value, "road.type = \"csv\" needs a file");
   road.file = resolved_path(values, "road.file");
-  NumericTable table;
-  try {
-    table = read_numeric_csv(road.file, 2);
-  } catch (const InputError& error) {
-    throw InputError(e.origin + ": road.file: " + error.what());
-  }
+  const NumericTable table = read_data_file(values.data_files, known, e, "road.file", road.file, 2);
   if (table.rows() < 2) throw InputError(road.file + ": needs at least 2 rows (distance,height)");
   for (std::size_t i = 1; i < table.rows(); ++i) {
     if (!(table.columns[0][i] > table.columns[0][i - 1]))
@@ -132,8 +163,8 @@ void load_road_csv(RoadConfig& road, const ScenarioValues& values) {
   road.csv_height_m = table.columns[1];
 }
 
-NetworkLinkConfig resolve_link(Resolver& r, const ScenarioValues& values, const std::string& link,
-                               const RunConfig& run) {
+NetworkLinkConfig resolve_link(Resolver& r, ScenarioValues& values, const std::map<std::string, DataFile>& known,
+                               const std::string& link, const RunConfig& run) {
   const std::string p = "network." + link + ".";
   NetworkLinkConfig c;
   c.name = link;
@@ -166,12 +197,8 @@ NetworkLinkConfig resolve_link(Resolver& r, const ScenarioValues& values, const 
   c.trace_histogram = r.text(p + "trace_mode") == "histogram";
   if (!std::get<std::string>(r.entry(p + "trace").value).empty()) {
     c.trace_file = resolved_path(values, p + "trace");
-    NumericTable t;
-    try {
-      t = read_numeric_csv(c.trace_file, c.trace_histogram ? 2 : 1);
-    } catch (const InputError& e) {
-      throw InputError(r.entry(p + "trace").origin + ": " + p + "trace: " + e.what());
-    }
+    const NumericTable t =
+        read_data_file(values.data_files, known, r.entry(p + "trace"), p + "trace", c.trace_file, c.trace_histogram ? 2 : 1);
     double weight_sum = 0;
     for (std::size_t i = 0; i < t.rows(); ++i) {
       const std::string where = c.trace_file + ":" + std::to_string(t.line_of_row[i]) + ": ";
@@ -206,6 +233,10 @@ Scenario resolve(const ScenarioValues& values) {
   Resolver r(values);
   Scenario s;
   s.values = values;
+  // s.values keeps the files this scenario reads, and only those.
+  ScenarioValues& files = s.values;
+  const std::map<std::string, DataFile> known = std::move(files.data_files);
+  files.data_files.clear();
 
   const double step_s = r.number("run.step");
   s.run.step_ns = seconds_to_ns(step_s);
@@ -257,7 +288,7 @@ Scenario resolve(const ScenarioValues& values) {
     fail_value(r.entry("road.n_max").origin, "road.n_max", r.entry("road.n_max").value,
                "must be greater than road.n_min = " + format_value(r.entry("road.n_min").value));
   s.road.seed = static_cast<std::uint64_t>(s.run.seed);
-  if (s.road.type == RoadType::kCsv) load_road_csv(s.road, values);
+  if (s.road.type == RoadType::kCsv) load_road_csv(s.road, files, known);
 
   s.actuator.delay_ns = r.whole_steps("actuator.delay", s.run.step_ns);
   s.actuator.cells = r.integer("actuator.cells");
@@ -277,8 +308,8 @@ Scenario resolve(const ScenarioValues& values) {
   s.controller.rtol = r.number("controller.rtol");
   s.controller.atol = r.number("controller.atol");
 
-  s.network.sensor = resolve_link(r, values, "sensor", s.run);
-  s.network.command = resolve_link(r, values, "command", s.run);
+  s.network.sensor = resolve_link(r, files, known, "sensor", s.run);
+  s.network.command = resolve_link(r, files, known, "command", s.run);
   s.controller.compensate_network = r.text("controller.compensate") == "network";
   const std::string road = r.text("controller.road");
   s.controller.road = road == "estimate"  ? RoadTerm::kEstimate

@@ -16,6 +16,7 @@
 #include <variant>
 #include <vector>
 
+#include "common/data_files.hpp"
 #include "common/time.hpp"
 
 namespace qcar {
@@ -54,6 +55,10 @@ class ScenarioValues {
   const std::vector<std::string>& keys() const { return keys_; }
   // Directory that relative paths (road.file) are resolved against.
   std::string base_directory = ".";
+  // Key -> the data file it names, as read by resolve() or received in a
+  // run configuration. resolve() uses a file's content only while the key
+  // still resolves to its path, so a changed key reads its new file.
+  std::map<std::string, DataFile> data_files;
 
  private:
   std::vector<std::string> keys_;
@@ -73,6 +78,10 @@ std::string key_reference_markdown();
 
 // Round-trip exact TOML rendering of every key (defaults included).
 std::string to_toml(const ScenarioValues& values);
+// What the participants of a distributed run receive: to_toml() with each
+// data file's key set to its resolved path, then the files' contents
+// (common/data_files.hpp). load_toml_text() reads both back.
+std::string to_run_config_toml(const ScenarioValues& values);
 std::string format_value(const Value& value);
 // The shortest %g text that reads back as the same double ("45.0" for 45).
 std::string format_double(double v);

@@ -72,13 +72,48 @@ void overlay_table(ScenarioValues& values, const toml::table& table, const std::
   }
 }
 
-void overlay_parsed(ScenarioValues& values, const std::string& text, const std::string& source_name) {
+constexpr const char* kDataFilesTable = "data_files";
+
+// A run configuration's [data_files."KEY"] tables, checked: a copy that is
+// torn or altered on its way is refused, naming the key.
+void read_data_files(ScenarioValues& values, const toml::table& files, const std::string& source_name) {
+  for (const auto& [name, node] : files) {
+    const std::string key(name.str());
+    const std::string where = source_name + ":" + std::to_string(node.source().begin.line) + ": " +
+                              kDataFilesTable + "." + key;
+    const auto* file = node.as_table();
+    const KeySpec* spec = find_key(key);
+    if (spec == nullptr || spec->unit != "path" || key == "run.security" || file == nullptr)
+      throw InputError(where + ": not a data file of the scenario");
+    const auto path = (*file)["path"].value<std::string>();
+    const auto bytes = (*file)["bytes"].value<std::int64_t>();
+    const auto checksum = (*file)["fnv1a64"].value<std::string>();
+    const auto encoded = (*file)["base64"].value<std::string>();
+    if (!path || !bytes || !checksum || !encoded)
+      throw InputError(where + ": needs path, bytes, fnv1a64 and base64");
+    DataFile data{*path, base64_decode(*encoded, where)};
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a64(data.content)));
+    if (static_cast<std::int64_t>(data.content.size()) != *bytes || *checksum != hex)
+      throw InputError(where + ": the content of " + *path + " arrived altered (" +
+                       std::to_string(data.content.size()) + " bytes, fnv1a64 " + hex + "; sent: " +
+                       std::to_string(*bytes) + " bytes, fnv1a64 " + *checksum + ")");
+    values.data_files[key] = std::move(data);
+  }
+}
+
+void overlay_parsed(ScenarioValues& values, const std::string& text, const std::string& source_name,
+                    bool with_data_files) {
   toml::table table;
   try {
     table = toml::parse(std::string_view(text), std::string_view(source_name));
   } catch (const toml::parse_error& e) {
     throw InputError(source_name + ":" + std::to_string(e.source().begin.line) + ": " +
                      std::string(e.description()));
+  }
+  if (with_data_files) {
+    if (const auto* files = table[kDataFilesTable].as_table()) read_data_files(values, *files, source_name);
+    table.erase(kDataFilesTable);
   }
   overlay_table(values, table, "", source_name);
 }
@@ -118,11 +153,11 @@ void load_toml_file(ScenarioValues& values, const std::string& path) {
   const std::string text = read_text_file(path, "scenario file");
   values.base_directory = std::filesystem::path(path).parent_path().string();
   if (values.base_directory.empty()) values.base_directory = ".";
-  overlay_parsed(values, text, path);
+  overlay_parsed(values, text, path, false);
 }
 
 void load_toml_text(ScenarioValues& values, const std::string& text, const std::string& source_name) {
-  overlay_parsed(values, text, source_name);
+  overlay_parsed(values, text, source_name, true);
 }
 
 void apply_override(ScenarioValues& values, const std::string& assignment) {
@@ -192,6 +227,20 @@ std::string to_toml(const ScenarioValues& values) {
       section = this_section;
     }
     out += key.substr(this_section.size() + 1) + " = " + format_value(values.entry(key).value) + "\n";
+  }
+  return out;
+}
+
+std::string to_run_config_toml(const ScenarioValues& values) {
+  ScenarioValues sent = values;
+  for (const auto& [key, file] : values.data_files) sent.set(key, file.path, "resolved");
+  std::string out = to_toml(sent);
+  for (const auto& [key, file] : values.data_files) {
+    char checksum[17];
+    std::snprintf(checksum, sizeof checksum, "%016llx", static_cast<unsigned long long>(fnv1a64(file.content)));
+    out += std::string("\n[") + kDataFilesTable + "." + quote(key) + "]\npath = " + quote(file.path) +
+           "\nbytes = " + std::to_string(file.content.size()) + "\nfnv1a64 = \"" + checksum + "\"\nbase64 = \"" +
+           base64_encode(file.content) + "\"\n";
   }
   return out;
 }

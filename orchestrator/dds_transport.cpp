@@ -140,7 +140,7 @@ void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const
 }
 
 void DdsTransport::publish_config() {
-  const std::string toml = to_toml(scenario_.values);
+  const std::string toml = to_run_config_toml(scenario_.values);
   qcar_RunConfig c{};
   c.run_id = run_id_;
   c.seq_no = 1;

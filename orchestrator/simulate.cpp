@@ -89,22 +89,30 @@ std::string human_summary(const Scenario& s, const RunSummary& r) {
   }
   std::snprintf(buffer, sizeof buffer,
                 "controller %s (predictor %s%s), actuator.delay %.6g s, controller.model_delay %.6g s, road %s\n"
-                "  rows              %lld of %lld, %s%s\n"
-                "  rms body acc      %.6g m/s^2 (ISO 2631-1 Wk-weighted %.6g)\n"
-                "  peak body disp    %.6g m\n"
-                "  peak susp travel  %.6g m\n"
-                "  rms tire load     %.6g N\n"
-                "  spectral radius   %s\n",
+                "  rows              %lld of %lld, %s%s\n",
                 to_string(s.controller.type), to_string(s.controller.predictor),
                 s.controller.type == ControllerType::kDbc && s.controller.road != RoadTerm::kIgnore
                     ? (std::string(", road ") + to_string(s.controller.road)).c_str()
                     : "",
-                to_seconds(s.actuator.delay_ns),
-                to_seconds(s.controller.model_delay_ns), to_string(s.road.type),
+                to_seconds(s.actuator.delay_ns), to_seconds(s.controller.model_delay_ns), to_string(s.road.type),
                 static_cast<long long>(r.outcome.rows), static_cast<long long>(s.run.steps() + 1), status,
-                diverged.c_str(), r.metrics.rms_body_acc, r.metrics.rms_body_acc_wk, r.metrics.peak_body_disp, r.metrics.peak_susp_travel,
-                r.metrics.rms_tire_load, stability_text(r.stability).c_str());
+                diverged.c_str());
   std::string out = buffer;
+  // With no row there is no metric: zeros would read as a perfect ride.
+  if (r.outcome.rows == 0) {
+    std::snprintf(buffer, sizeof buffer, "  metrics           none (no row was recorded)\n  spectral radius   %s\n",
+                  stability_text(r.stability).c_str());
+  } else {
+    std::snprintf(buffer, sizeof buffer,
+                  "  rms body acc      %.6g m/s^2 (ISO 2631-1 Wk-weighted %.6g)\n"
+                  "  peak body disp    %.6g m\n"
+                  "  peak susp travel  %.6g m\n"
+                  "  rms tire load     %.6g N\n"
+                  "  spectral radius   %s\n",
+                  r.metrics.rms_body_acc, r.metrics.rms_body_acc_wk, r.metrics.peak_body_disp,
+                  r.metrics.peak_susp_travel, r.metrics.rms_tire_load, stability_text(r.stability).c_str());
+  }
+  out += buffer;
   const auto& e = r.outcome.effective_delay;
   const double h = to_seconds(s.run.step_ns);
   if (s.run.realtime) {

@@ -103,7 +103,7 @@ SweepAxis parse_vary(const std::string& text) {
       throw InputError("--vary " + text + ": needs STEP > 0 and STOP >= START");
     const double count = std::floor((stop - start) / step + 1e-9) + 1;
     if (count > 1e6) throw InputError("--vary " + text + ": more than a million values");
-    for (long i = 0; i < static_cast<long>(count); ++i)
+    for (long i = 0; i < static_cast<long>(count) && terminating_signal() == 0; ++i)
       values.push_back(number_text(start + static_cast<double>(i) * step));
   } else if (range.size() == 1) {
     values = split(spec, ',');
@@ -114,6 +114,7 @@ SweepAxis parse_vary(const std::string& text) {
   }
   // Wrong types fail the whole sweep now; range and cross-key problems become rows.
   for (const auto& v : values) {
+    if (terminating_signal() != 0) throw Interrupted(terminating_signal());  // a million values take seconds
     for (const auto& key : axis.keys) {
       ScenarioValues probe;
       try {
@@ -142,20 +143,38 @@ SweepShard parse_shard(const std::string& text) {
   return {static_cast<int>(k), static_cast<int>(n)};
 }
 
-std::vector<SweepPoint> cross_product(const std::vector<SweepAxis>& axes) {
-  std::vector<SweepPoint> points(1);
-  for (const auto& axis : axes) {
-    std::vector<SweepPoint> next;
-    for (const auto& p : points)
-      for (const auto& tuple : axis.tuples) {
-        QCAR_DEMAND(tuple.size() == axis.keys.size());
-        SweepPoint q = p;
-        for (std::size_t i = 0; i < tuple.size(); ++i) q.overrides.push_back(axis.keys[i] + "=" + tuple[i]);
-        next.push_back(std::move(q));
-      }
-    points = std::move(next);
+CrossProduct::CrossProduct(std::vector<SweepAxis> axes) : axes_(std::move(axes)) {
+  std::string factors;
+  bool over = false;
+  double product = 1;
+  for (const auto& axis : axes_) {
+    factors += (factors.empty() ? "" : " x ") + std::to_string(axis.tuples.size());
+    product *= static_cast<double>(axis.tuples.size());
+    over = over || product > static_cast<double>(kMaxSweepRuns);
+    if (!over) size_ *= axis.tuples.size();
   }
-  return points;
+  if (over) {
+    char runs[32];
+    std::snprintf(runs, sizeof runs, "%.4g", product);
+    throw InputError("--vary: the cross product has " + factors + " = " + runs + " runs; a sweep plans at most " +
+                     std::to_string(kMaxSweepRuns) + " (split it into several sweeps, or vary fewer values)");
+  }
+}
+
+SweepPoint CrossProduct::operator[](std::size_t i) const {
+  QCAR_DEMAND(i < size_);
+  SweepPoint point;
+  std::vector<std::size_t> digit(axes_.size());
+  for (std::size_t a = axes_.size(); a-- > 0;) {  // mixed radix, the last axis fastest
+    digit[a] = i % axes_[a].tuples.size();
+    i /= axes_[a].tuples.size();
+  }
+  for (std::size_t a = 0; a < axes_.size(); ++a) {
+    const auto& tuple = axes_[a].tuples[digit[a]];
+    QCAR_DEMAND(tuple.size() == axes_[a].keys.size());
+    for (std::size_t k = 0; k < tuple.size(); ++k) point.overrides.push_back(axes_[a].keys[k] + "=" + tuple[k]);
+  }
+  return point;
 }
 
 namespace {
@@ -284,7 +303,7 @@ std::vector<std::string> read_rows(const std::string& dir, const SweepOptions& o
 }
 
 // One row per planned run, in combination order; an empty row is pending.
-std::string sweep_csv(const SweepOptions& options, const std::vector<SweepPoint>& points,
+std::string sweep_csv(const SweepOptions& options, const CrossProduct& points,
                       const std::vector<std::string>& rows) {
   std::string text;
   for (const auto& axis : options.axes)
@@ -300,7 +319,7 @@ std::string sweep_csv(const SweepOptions& options, const std::vector<SweepPoint>
 
 // Runs every point whose row is empty; `kept` rows stay as they are. A row
 // is its status and results, without the varied values (sweep_csv() adds them).
-SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPoint>& points,
+SweepResult execute_sweep(const SweepOptions& options, const CrossProduct& points,
                           const SweepRunner& runner, std::vector<std::string> rows, std::size_t kept) {
   QCAR_DEMAND(rows.size() == points.size());
   std::error_code ec;
@@ -321,7 +340,8 @@ SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPo
       const std::size_t i = todo[t];
       const std::string run_dir = run_dir_name(i);
       auto overrides = options.base_overrides;
-      overrides.insert(overrides.end(), points[i].overrides.begin(), points[i].overrides.end());
+      const SweepPoint point = points[i];
+      overrides.insert(overrides.end(), point.overrides.begin(), point.overrides.end());
       try {
         const Scenario scenario = load_scenario(options.scenario_path, overrides);
         const RunSummary summary = runner(scenario, options.out_dir + "/" + run_dir);
@@ -369,11 +389,11 @@ SweepResult execute_sweep(const SweepOptions& options, const std::vector<SweepPo
 SweepResult run_sweep(SweepOptions options, const SweepRunner& runner) {
   if (options.axes.empty())
     for (const auto& v : options.varies) options.axes.push_back(parse_vary(v));
+  const CrossProduct points(options.axes);  // refused before anything is written
   // The base must be valid on its own: a broken file is an input error, not a row.
   const Scenario base = load_scenario(options.scenario_path, options.base_overrides);
   const OutputDirectory directory(options.out_dir);
   write_file_atomically(options.out_dir, kPlanFile, plan_json(options, to_toml(base.values)));
-  const auto points = cross_product(options.axes);
   return execute_sweep(options, points, runner, std::vector<std::string>(points.size()), 0);
 }
 
@@ -387,7 +407,7 @@ SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, co
   if (to_toml(base.values) != plan.base_toml)
     throw InputError("--resume " + out_dir + ": the scenario " + options.scenario_path +
                      " has changed since the sweep started; its runs would not belong together");
-  const auto points = cross_product(options.axes);
+  const CrossProduct points(options.axes);
   // The rows already done, from the last sweep.csv: one line per run of the shard.
   const std::vector<std::size_t> mine = runs_of(options.shard, points.size());
   const std::vector<std::string> written = read_rows(out_dir, options, mine.size(), "--resume");
@@ -476,7 +496,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
   SweepOptions options = plans[0].options;
   options.shard = {};
   options.out_dir = out_dir;
-  const auto points = cross_product(options.axes);
+  const CrossProduct points(options.axes);
   std::vector<std::string> rows(points.size());
   for (std::size_t d = 0; d < shard_dirs.size(); ++d) {
     const SweepShard& shard = plans[d].options.shard;

@@ -44,7 +44,23 @@ struct SweepPoint {
   std::vector<std::string> overrides;  // key=value, one per varied key
 };
 
-std::vector<SweepPoint> cross_product(const std::vector<SweepAxis>& axes);
+// A sweep plans at most this many runs, whatever its axes: the plan, the
+// rows and sweep.csv stay within bounded memory.
+inline constexpr std::size_t kMaxSweepRuns = 1'000'000;
+
+// The combinations of the axes in order, the first axis varying slowest,
+// each made when asked for: a plan holds its axes, not its points.
+class CrossProduct {
+ public:
+  // InputError naming the product when it exceeds kMaxSweepRuns.
+  explicit CrossProduct(std::vector<SweepAxis> axes);
+  std::size_t size() const { return size_; }
+  SweepPoint operator[](std::size_t i) const;
+
+ private:
+  std::vector<SweepAxis> axes_;
+  std::size_t size_ = 1;
+};
 
 // Runs one resolved scenario into a directory and returns its summary.
 using SweepRunner = std::function<RunSummary(const Scenario& scenario, const std::string& out_dir)>;

@@ -24,6 +24,7 @@ add_executable(qcar_unit_tests
   unit/latency_test.cpp
   unit/lead_test.cpp
   unit/controller_test.cpp
+  unit/data_files_test.cpp
   unit/network_test.cpp
   unit/plant_test.cpp
   unit/road_estimate_test.cpp
@@ -63,6 +64,7 @@ target_link_libraries(qcar_rogue PRIVATE qcar_dds qcar_warnings)
 qcar_program_test(qcar_integration_tests integration/distributed_test.cpp integration 180)
 target_link_libraries(qcar_integration_tests PRIVATE qcar_dds)  # the participant test
 add_dependencies(qcar_integration_tests qcar_rogue)
+qcar_program_test(qcar_second_pass_tests integration/second_pass_test.cpp integration 180)
 # Real-time pacing depends on the wall clock: run alone, never beside other tests.
 qcar_program_test(qcar_realtime_tests integration/realtime_test.cpp integration 120 RUN_SERIAL TRUE)
 

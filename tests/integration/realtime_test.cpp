@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "command_helpers.hpp"
@@ -143,3 +145,22 @@ TEST(Realtime, ALateRoadPreviewFallsBackToTheEstimatePastWhatHasArrived) {
 }
 
 }  // namespace
+
+// Issue #17: a trace relative to the scenario file reaches the relays and
+// the receivers, whatever folder the run starts in (they never open it).
+TEST(Realtime, RelaysAndReceiversUseATraceRelativeToTheScenarioFromAnyFolder) {
+  const std::string d = ::testing::TempDir() + "/qcar_rt_relative_trace";
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d + "/scn");
+  std::filesystem::create_directories(d + "/elsewhere");
+  std::ofstream(d + "/scn/command.csv") << "0.002\n0.004\n";
+  std::ofstream(d + "/scn/s.toml") << "[network.command]\ntrace = \"command.csv\"\n";
+  for (const char* links : {"receiver", "qcar-link"}) {
+    const auto r = qcar::testing::run_command("bash -c 'cd " + d + "/elsewhere && " + kBin +
+                                                  "/qcar run ../scn/s.toml --set run.pacing=realtime "
+                                                  "--set run.duration=0.3 --set run.wall_clock_links=" +
+                                                  links + " --out ../out_" + links + "'",
+                                              60);
+    EXPECT_EQ(r.exit_code, 0) << links << ":\n" << r.output;
+  }
+}

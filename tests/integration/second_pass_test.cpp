@@ -1,0 +1,92 @@
+// Issue #17 (the second hostile pass): the defects that need real
+// processes over real DDS on loopback. Every command is bounded by a timeout.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "command_helpers.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Result = qcar::testing::CommandResult;
+using qcar::testing::read_file;
+
+const std::string kBin = QCAR_BIN_DIR;
+
+Result sh(const std::string& command, int timeout_s = 60) { return qcar::testing::run_command(command, timeout_s); }
+
+std::string fresh_dir(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/qcar_pass2_" + name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+// `command` run from folder `d` (timeout runs a program, not a shell's cd).
+std::string in_folder(const std::string& d, const std::string& command) {
+  return "bash -c 'cd " + d + " && " + command + "'";
+}
+
+void write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+// A scenario in D/scn whose road and both traces are relative to it, and an
+// empty D/elsewhere to run from: nothing there has those names.
+std::string relative_scenario(const std::string& d, const std::string& extra = "") {
+  fs::create_directories(d + "/scn");
+  fs::create_directories(d + "/elsewhere");
+  write(d + "/scn/plain.csv", "0,0\n10,0.05\n20,0\n");
+  write(d + "/scn/sensor.csv", "0.001\n0.003\n0.002\n");
+  write(d + "/scn/command.csv", "delay,weight\n0.001,1\n0.004,3\n");
+  write(d + "/scn/s.toml",
+        "[run]\nduration = 1.0\n" + extra +
+            "[road]\ntype = \"csv\"\nfile = \"plain.csv\"\n"
+            "[network.sensor]\ntrace = \"sensor.csv\"\n"
+            "[network.command]\ntrace = \"command.csv\"\ntrace_mode = \"histogram\"\n");
+  return "../scn/s.toml";  // from D/elsewhere
+}
+
+// ---- 1. Relative data files reach every participant -----------------------
+
+TEST(RelativeDataFiles, ARunFromAnotherFolderReadsTheScenariosFilesAndEqualsSimulate) {
+  const std::string d = fresh_dir("relative_run");
+  const std::string scenario = relative_scenario(d);
+  const Result sim = sh(in_folder(d + "/elsewhere", kBin + "/qcar simulate " + scenario + " --out ../sim"));
+  ASSERT_EQ(sim.exit_code, 0) << sim.output;
+  const Result run = sh(in_folder(d + "/elsewhere", kBin + "/qcar run " + scenario + " --out ../run"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string a = read_file(d + "/sim/timeseries.csv");
+  ASSERT_GT(a.size(), 1000u);
+  EXPECT_TRUE(a == read_file(d + "/run/timeseries.csv")) << "timeseries.csv differs between simulate and run";
+  const auto summary = nlohmann::json::parse(read_file(d + "/run/summary.json"));
+  EXPECT_GT(summary["delay"]["network"]["sensor"]["applied"]["mean"].get<double>(), 0.0);
+}
+
+TEST(RelativeDataFiles, ADistributedSweepOfSuchAScenarioRunsEveryRun) {
+  const std::string d = fresh_dir("relative_sweep");
+  const std::string scenario = relative_scenario(d);
+  const Result sweep = sh(in_folder(d + "/elsewhere", kBin + "/qcar sweep " + scenario +
+                                                         " --vary vehicle.speed=10,20 --distributed --out ../sweep"));
+  ASSERT_EQ(sweep.exit_code, 0) << sweep.output;
+  const std::string csv = read_file(d + "/sweep/sweep.csv");
+  EXPECT_EQ(csv.find("failed"), std::string::npos) << csv;
+}
+
+TEST(RelativeDataFiles, AFailedRunPrintsNoMetricsForRowsItNeverRecorded) {
+  const std::string d = fresh_dir("no_rows");
+  fs::create_directories(d + "/scn");
+  // Attached, with nobody to attach: the run ends before its first row.
+  write(d + "/scn/s.toml", "[run]\nduration = 1.0\n");
+  const Result run = sh(kBin + "/qcar run " + d + "/scn/s.toml --attach --run pass2-norows --discovery-timeout 0.5 --out " +
+                        d + "/out");
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_NE(run.output.find("rows              0 of"), std::string::npos) << run.output;
+  EXPECT_EQ(run.output.find("rms body acc      0 m/s^2"), std::string::npos) << run.output;
+  EXPECT_NE(run.output.find("metrics           none"), std::string::npos) << run.output;
+}
+
+}  // namespace
