@@ -53,6 +53,9 @@ void throw_output_error(const std::string& dir, const std::string& what, int err
 
 OutputDirectory::OutputDirectory(const std::string& dir) : dir_(dir) {
   std::error_code ec;
+  if (std::filesystem::is_symlink(dir_, ec) && !std::filesystem::exists(dir_, ec))
+    throw InputError("--out " + dir_ + ": is a symbolic link to " + std::filesystem::read_symlink(dir_, ec).string() +
+                     ", which does not exist; create that directory or choose another --out");
   std::filesystem::create_directories(dir_, ec);
   if (ec) throw OutputError("--out " + dir_ + ": cannot create the directory: " + ec.message());
   if (!std::filesystem::is_directory(dir_, ec))

@@ -475,6 +475,9 @@ int main(int argc, char** argv) {
   } catch (const qcar::InputError& e) {
     std::fprintf(stderr, "qcar: error: %s\n", e.what());
     return kExitBadInput;
+  } catch (const qcar::Interrupted& e) {
+    std::fprintf(stderr, "qcar: %s\n", e.what());
+    return 128 + e.signal;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "qcar: run failed: %s\n", e.what());
     return kExitRunFailed;

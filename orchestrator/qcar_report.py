@@ -15,6 +15,7 @@ Figures are written into DIR; the names written are printed.
 import csv
 import json
 import os
+import re
 import sys
 from collections import OrderedDict, defaultdict
 
@@ -101,15 +102,40 @@ def run_state(run_dir):
     return (summary.get("error") or "incomplete").splitlines()[0]
 
 
+# The columns of sweep.csv after the varied keys (orchestrator/sweep.cpp, kResultColumns).
+RESULT_COLUMNS = (
+    "status,diverged,diverged_at,rms_body_acc,rms_body_acc_wk,peak_body_disp,peak_susp_travel,rms_tire_load,stable,"
+    "spectral_radius,delay_modelled,delay_actuator,delay_sensor_mean,delay_command_mean,lost_sensor,"
+    "lost_command,delay_effective_mean,delay_mismatch,run_dir").split(",")
+
+
 def read_sweep(path):
+    """The rows of a sweep.csv as qcar wrote it whole; a torn or edited one is refused, naming its line."""
     with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
+        text = f.read()
+    if text and not text.endswith("\n"):
+        fail(f"{path}: not a complete qcar sweep.csv (its last line is cut short: a torn write)")
+    reader = csv.reader(text.splitlines())
+    header = next(reader, None)
+    if not header:
         fail(f"{path}: no rows")
-    header = list(rows[0].keys())
     if "status" not in header:
         fail(f"{path}: not a qcar sweep.csv (no status column)")
     varied = header[: header.index("status")]
+    if header[len(varied):] != RESULT_COLUMNS:
+        fail(f"{path}:1: not a qcar sweep.csv header (expected the varied keys, then {','.join(RESULT_COLUMNS)})")
+    rows, seen = [], set()
+    for line, fields in enumerate(reader, start=2):
+        if len(fields) != len(header):
+            fail(f"{path}:{line}: has {len(fields)} fields, expected {len(header)} (a torn or edited file)")
+        row = dict(zip(header, fields))
+        run_dir = row["run_dir"]
+        if not re.fullmatch(r"runs/[0-9]{4,}", run_dir) or run_dir in seen:
+            fail(f"{path}:{line}: run_dir '{run_dir}' is not a run of this sweep (a torn or edited file)")
+        seen.add(run_dir)
+        rows.append(row)
+    if not rows:
+        fail(f"{path}: no rows")
     return rows, varied
 
 

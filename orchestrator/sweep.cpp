@@ -2,8 +2,13 @@
 
 #include "orchestrator/progress.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -280,35 +285,63 @@ Plan read_plan(const std::string& dir, const std::string& flag) {
   return plan;
 }
 
+// sweep.csv's first line for `options`.
+std::string csv_header(const SweepOptions& options) {
+  std::string text;
+  for (const auto& axis : options.axes)
+    for (const auto& key : axis.keys) text += key + ",";
+  return text + kResultColumns;
+}
+
 // The rows of DIR/sweep.csv, without their varied values, one per run of
-// the shard in order (empty for a row not written yet).
-std::vector<std::string> read_rows(const std::string& dir, const SweepOptions& options, std::size_t runs,
-                                   const std::string& flag) {
+// `mine` (the shard's runs, in order; empty for a row not written yet).
+// InputError naming the file and line for a header that is not this
+// sweep's, a row torn or edited (its field count, varied values or run_dir
+// are not its run's), or a row too many.
+std::vector<std::string> read_rows(const std::string& dir, const SweepOptions& options, const CrossProduct& points,
+                                   const std::vector<std::size_t>& mine, const std::string& flag) {
   std::size_t varied = 0;
   for (const auto& axis : options.axes) varied += axis.keys.size();
-  std::istringstream csv(std::filesystem::exists(dir + "/sweep.csv") ? read_text_file(dir + "/sweep.csv", flag)
-                                                                      : std::string());
+  const std::size_t fields_per_row = varied + csv_fields(kResultColumns).size();
+  const std::string path = dir + "/sweep.csv";
+  std::istringstream csv(std::filesystem::exists(path) ? read_text_file(path, flag) : std::string());
   std::vector<std::string> rows;
   std::string line;
-  std::getline(csv, line);  // the header
-  while (rows.size() < runs && std::getline(csv, line)) {
+  const auto refuse = [&](std::size_t line_number, const std::string& why) {
+    throw InputError(flag + " " + dir + ": sweep.csv:" + std::to_string(line_number) + ": " + why +
+                     " (a torn or edited file; qcar writes it whole)");
+  };
+  if (std::getline(csv, line) && line != csv_header(options))
+    refuse(1, "the header is not this sweep's, expected '" + csv_header(options) + "'");
+  while (std::getline(csv, line)) {
+    const std::size_t line_number = rows.size() + 2;
+    if (rows.size() == mine.size()) refuse(line_number, "a row beyond the " + std::to_string(mine.size()) + " planned");
     const auto fields = csv_fields(line);
+    if (fields.size() != fields_per_row)
+      refuse(line_number, "has " + std::to_string(fields.size()) + " fields, expected " + std::to_string(fields_per_row));
+    const std::size_t run = mine[rows.size()];
+    const SweepPoint point = points[run];
+    for (std::size_t f = 0; f < varied; ++f) {
+      const std::string& o = point.overrides[f];
+      if (fields[f] != o.substr(o.find('=') + 1))
+        refuse(line_number, "column " + std::to_string(f + 1) + " is '" + fields[f] + "', but run " +
+                                std::to_string(run) + " has " + o);
+    }
+    if (fields.back() != run_dir_name(run))
+      refuse(line_number, "run_dir is '" + fields.back() + "', expected " + run_dir_name(run));
     std::string row;
     // As csv_field() wrote it.
     for (std::size_t f = varied; f < fields.size(); ++f) row += (f > varied ? "," : "") + csv_field(fields[f]);
-    rows.push_back(fields.size() > varied ? row : std::string());
+    rows.push_back(row);
   }
-  rows.resize(runs);
+  rows.resize(mine.size());
   return rows;
 }
 
 // One row per planned run, in combination order; an empty row is pending.
 std::string sweep_csv(const SweepOptions& options, const CrossProduct& points,
                       const std::vector<std::string>& rows) {
-  std::string text;
-  for (const auto& axis : options.axes)
-    for (const auto& key : axis.keys) text += key + ",";
-  text += std::string(kResultColumns) + "\n";
+  std::string text = csv_header(options) + "\n";
   for (std::size_t i = 0; i < points.size(); ++i) {
     if (!options.shard.contains(i)) continue;
     for (const auto& o : points[i].overrides) text += csv_field(o.substr(o.find('=') + 1)) + ",";
@@ -410,7 +443,7 @@ SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, co
   const CrossProduct points(options.axes);
   // The rows already done, from the last sweep.csv: one line per run of the shard.
   const std::vector<std::size_t> mine = runs_of(options.shard, points.size());
-  const std::vector<std::string> written = read_rows(out_dir, options, mine.size(), "--resume");
+  const std::vector<std::string> written = read_rows(out_dir, options, points, mine, "--resume");
   std::vector<std::string> rows(points.size());
   std::size_t kept = 0;
   for (std::size_t m = 0; m < mine.size(); ++m) {
@@ -437,17 +470,62 @@ std::string plan_difference(const Plan& a, const Plan& b) {
 
 std::string shard_name(const SweepShard& s) { return std::to_string(s.index) + "/" + std::to_string(s.count); }
 
-// Moves DIR (a run's directory) to TO; across file systems, copies it and
-// then removes the original.
-void move_directory(const std::filesystem::path& from, const std::filesystem::path& to) {
+// Copies one file's bytes, so that a failure carries the system's reason
+// (std::filesystem::copy reports a short sendfile, a full disk, as EIO).
+void copy_file_bytes(const std::filesystem::path& from, const std::filesystem::path& to) {
+  const auto fail = [&](const std::string& what, int error) {
+    throw OutputError("--merge: cannot copy " + from.string() + " to " + to.string() + ": " + what + ": " +
+                      std::strerror(error));
+  };
+  const int in = ::open(from.c_str(), O_RDONLY | O_CLOEXEC);
+  if (in < 0) fail("open", errno);
+  const int out = ::open(to.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (out < 0) {
+    const int error = errno;
+    ::close(in);
+    fail("create", error);
+  }
+  char buffer[1 << 16];
+  int error = 0;
+  for (;;) {
+    const ssize_t n = ::read(in, buffer, sizeof buffer);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      error = n < 0 ? errno : 0;
+      break;
+    }
+    for (ssize_t done = 0; done < n && error == 0;) {
+      const ssize_t w = ::write(out, buffer + done, static_cast<std::size_t>(n - done));
+      if (w < 0 && errno != EINTR) error = errno;
+      if (w > 0) done += w;
+    }
+    if (error != 0) break;
+  }
+  ::close(in);
+  if (::close(out) != 0 && error == 0) error = errno;
+  if (error != 0) fail("write", error);
+}
+
+// Places a copy of the run directory FROM at TO: hard links on one file
+// system, copied bytes across two. FROM is left as it is.
+void place_run(const std::filesystem::path& from, const std::filesystem::path& to) {
+  namespace fs = std::filesystem;
   std::error_code ec;
-  std::filesystem::rename(from, to, ec);
-  if (!ec) return;
-  if (ec != std::errc::cross_device_link)
-    throw OutputError("--merge: cannot move " + from.string() + " to " + to.string() + ": " + ec.message());
-  std::filesystem::copy(from, to, std::filesystem::copy_options::recursive, ec);
-  if (ec) throw OutputError("--merge: cannot copy " + from.string() + " to " + to.string() + ": " + ec.message());
-  std::filesystem::remove_all(from, ec);
+  if (!fs::create_directory(to, ec) || ec)
+    throw OutputError("--merge: cannot create " + to.string() + ": " + (ec ? ec.message() : "exists already"));
+  for (fs::recursive_directory_iterator it(from, ec), end; !ec && it != end; it.increment(ec)) {
+    const fs::path target = to / fs::relative(it->path(), from);
+    if (it->is_directory()) {
+      fs::create_directory(target, ec);
+      if (ec) throw OutputError("--merge: cannot create " + target.string() + ": " + ec.message());
+    } else if (::link(it->path().c_str(), target.c_str()) != 0) {
+      if (errno != EXDEV && errno != EPERM && errno != EMLINK)
+        throw OutputError("--merge: cannot link " + it->path().string() + " to " + target.string() + ": " +
+                          std::strerror(errno));
+      copy_file_bytes(it->path(), target);
+    }
+  }
+  if (ec) throw OutputError("--merge: cannot read " + from.string() + ": " + ec.message());
 }
 
 }  // namespace
@@ -501,7 +579,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
   for (std::size_t d = 0; d < shard_dirs.size(); ++d) {
     const SweepShard& shard = plans[d].options.shard;
     const std::vector<std::size_t> mine = runs_of(shard, points.size());
-    const std::vector<std::string> written = read_rows(shard_dirs[d], plans[d].options, mine.size(), "--merge");
+    const std::vector<std::string> written = read_rows(shard_dirs[d], plans[d].options, points, mine, "--merge");
     std::size_t not_done = 0;
     for (std::size_t m = 0; m < mine.size(); ++m) {
       const std::string status = written[m].empty() ? "" : csv_fields(written[m]).front();
@@ -515,6 +593,24 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
                   "  and merge again");
   }
 
+  // A run that has its results in a row must have its files: a shard merged
+  // before gave them to that merge's output.
+  const auto shard_of = [&](std::size_t i) -> const std::string& {
+    return shard_dirs[static_cast<std::size_t>(dir_of[i % static_cast<std::size_t>(count)])];
+  };
+  std::string lost;
+  std::size_t lost_count = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Outcome o = outcome_of(csv_fields(rows[i]).front());
+    if ((o == Outcome::kOk || o == Outcome::kDiverged) &&
+        !std::filesystem::is_directory(std::filesystem::path(shard_of(i)) / run_dir_name(i)) && lost_count++ < 4)
+      lost += (lost.empty() ? "" : ", ") + shard_of(i) + "/" + run_dir_name(i);
+  }
+  if (lost_count > 0)
+    throw Error("--merge: " + std::to_string(lost_count) + " run(s) with results have no directory: " + lost +
+                (lost_count > 4 ? ", ..." : "") +
+                " (merged before? a merge moves the shards' runs into its --out, which is then the sweep)");
+
   const OutputDirectory directory(out_dir);
   std::error_code ec;
   std::filesystem::create_directories(out_dir + "/runs", ec);
@@ -523,24 +619,40 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
     if (std::filesystem::exists(out_dir + "/" + run_dir_name(i)))
       throw InputError("--out " + out_dir + ": " + run_dir_name(i) +
                        " exists already (an earlier merge?); merge into a new directory");
-  write_file_atomically(out_dir, kPlanFile, plan_json(options, plans[0].base_toml));
+  // Every run is placed in OUT before any leaves a shard: a merge that fails
+  // (a full disk) removes what it placed and leaves the shards whole.
+  std::vector<std::size_t> placed;
+  try {
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const std::filesystem::path from = std::filesystem::path(shard_of(i)) / run_dir_name(i);
+      if (!std::filesystem::is_directory(from)) continue;  // invalid runs have none
+      if (terminating_signal() != 0) throw Interrupted(terminating_signal());
+      placed.push_back(i);
+      place_run(from, std::filesystem::path(out_dir) / run_dir_name(i));
+    }
+    write_file_atomically(out_dir, kPlanFile, plan_json(options, plans[0].base_toml));
+    write_file_atomically(out_dir, "sweep.csv", sweep_csv(options, points, rows));
+  } catch (...) {
+    for (std::size_t i : placed) std::filesystem::remove_all(std::filesystem::path(out_dir) / run_dir_name(i), ec);
+    std::filesystem::remove(std::filesystem::path(out_dir) / kPlanFile, ec);
+    throw;
+  }
+  // OUT is the sweep now; the shards give up their copies.
+  for (std::size_t i : placed) {
+    const std::filesystem::path from = std::filesystem::path(shard_of(i)) / run_dir_name(i);
+    std::filesystem::remove_all(from, ec);
+    if (ec)
+      std::fprintf(stderr, "qcar: warning: --merge: %s stays in its shard as well: %s\n", from.c_str(),
+                   ec.message().c_str());
+  }
   SweepResult result;
   for (std::size_t i = 0; i < points.size(); ++i) {
-    const std::string name = run_dir_name(i);
-    const std::string& shard_dir = shard_dirs[static_cast<std::size_t>(dir_of[i % static_cast<std::size_t>(count)])];
-    const std::filesystem::path from = std::filesystem::path(shard_dir) / name;
     const Outcome o = outcome_of(csv_fields(rows[i]).front());
-    if (std::filesystem::exists(from))
-      move_directory(from, std::filesystem::path(out_dir) / name);
-    else if (o == Outcome::kOk || o == Outcome::kDiverged)  // the row stands; say where its files are not
-      std::fprintf(stderr, "qcar: warning: --merge: %s has no %s (moved by an earlier merge?); its row is kept\n",
-                   shard_dir.c_str(), name.c_str());
     ++result.runs;
     result.failed += o == Outcome::kFailed;
     result.diverged += o == Outcome::kDiverged;
     result.invalid += o == Outcome::kInvalid;
   }
-  write_file_atomically(out_dir, "sweep.csv", sweep_csv(options, points, rows));
   return result;
 }
 

@@ -360,11 +360,14 @@ TEST(QcarSweep, ShardsMergeIntoTheUnshardedSweepByteForByte) {
     EXPECT_EQ(read(merged + "/runs/" + run + "/timeseries.csv"), read(whole + "/runs/" + run + "/timeseries.csv"))
         << run;
   EXPECT_FALSE(std::filesystem::exists(dirs[1] + "/runs/0005")) << "moved, not copied";
-  // Merging again into another directory: the rows stand, the moved runs are named.
+  // Merging again: the runs went to the first merge, and a sweep.csv whose
+  // rows point at no directory would say all is well (#17, defect 3).
   const Result again = qcar("sweep --merge" + joined(dirs) + " --out " + merged + "_again");
-  EXPECT_EQ(again.exit_code, 0) << again.output;
-  EXPECT_NE(again.output.find("has no runs/0000 (moved by an earlier merge?)"), std::string::npos) << again.output;
-  EXPECT_EQ(read(merged + "_again/sweep.csv"), read(whole + "/sweep.csv"));
+  EXPECT_EQ(again.exit_code, 1) << again.output;
+  EXPECT_NE(again.output.find("20 run(s) with results have no directory: " + dirs[0] + "/runs/0000"),
+            std::string::npos)
+      << again.output;
+  EXPECT_FALSE(std::filesystem::exists(merged + "_again/sweep.csv"));
 }
 
 // A shard from another sweep, a slice given twice or missing, and a merge

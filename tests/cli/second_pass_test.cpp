@@ -1,0 +1,198 @@
+// Issue #17 (the second hostile pass): the defects of the command line,
+// sweeps, merges and files. Real programs, real files; every command is
+// bounded by a timeout.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/mount.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "command_helpers.hpp"
+#include "orchestrator/child_processes.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Result = qcar::testing::CommandResult;
+using qcar::testing::read_file;
+
+const std::string kBin = QCAR_BIN_DIR;
+const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
+
+Result sh(const std::string& command, int timeout_s = 60) { return qcar::testing::run_command(command, timeout_s); }
+Result qcar(const std::string& args, int timeout_s = 60) { return sh(kBin + "/qcar " + args, timeout_s); }
+
+std::string fresh_dir(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/qcar_cli2_" + name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+void write(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+
+bool has(const Result& r, const std::string& text) { return r.output.find(text) != std::string::npos; }
+
+// ---- 2. A sweep's cross product is bounded -----------------------------------
+
+TEST(SweepPlan, ACrossProductBeyondAMillionRunsIsRefusedAtOnceNamingIt) {
+  const std::string d = fresh_dir("huge_plan");
+  // Bounded memory: the old planner grew past 20 GB on this plan.
+  const Result r = sh("bash -c 'ulimit -v 2000000; " + kBin + "/qcar sweep " + kPaper +
+                          " --vary road.height=0:0.999:0.001 --vary road.length=1:1000:1 --vary vehicle.speed=1:100:1"
+                          " --shard 0/1000000 --out " + d + "/out'",
+                      60);
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(has(r, "1000 x 1000 x 100 = 1e+08 runs")) << r.output;
+  EXPECT_TRUE(has(r, "at most 1000000")) << r.output;
+  EXPECT_LT(r.seconds, 20.0);
+  EXPECT_FALSE(fs::exists(d + "/out/sweep.json")) << "refused before anything is written";
+}
+
+TEST(SweepPlan, ASignalStopsPlanningAtOnce) {
+  const std::string d = fresh_dir("plan_signal");
+  qcar::ChildProcesses children;
+  const std::string log = d + "/log";
+  // A million values on one axis: allowed, and seconds of planning.
+  children.spawn("qcar", kBin + "/qcar", {"sweep", kPaper, "--vary", "run.seed=0:999999:1", "--out", d + "/out"},
+                 log);
+  const pid_t pid = children.pid("qcar");
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  ASSERT_EQ(::kill(pid, SIGTERM), 0);
+  const auto start = std::chrono::steady_clock::now();
+  int status = 0;
+  for (int i = 0; i < 200 && ::waitpid(pid, &status, WNOHANG) == 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_TRUE(WIFEXITED(status)) << read_file(log);
+  EXPECT_EQ(WEXITSTATUS(status), 128 + SIGTERM) << read_file(log);
+  EXPECT_LT(waited, 1.0 * qcar::testing::time_scale()) << read_file(log);
+}
+
+// ---- 3. A merge that fails never splits the data -----------------------------
+
+const std::string kTwoShardSweep = " --vary vehicle.speed=10,15,20,25 --set run.duration=0.5";
+
+class MergeDisk : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    mount_point_ = fresh_dir(std::string("disk_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    if (geteuid() != 0 || ::mount("tmpfs", mount_point_.c_str(), "tmpfs", 0, "size=1400k") != 0)
+      GTEST_SKIP() << "needs root to mount a tmpfs";
+    mounted_ = true;
+  }
+  void TearDown() override {
+    if (mounted_) ::umount2(mount_point_.c_str(), MNT_DETACH);
+  }
+  std::string mount_point_;
+  bool mounted_ = false;
+};
+
+TEST_F(MergeDisk, AMergeThatFillsTheDiskLeavesTheShardsWholeAndARetrySucceeds) {
+  const std::string d = fresh_dir("merge_full");
+  // 4 runs of about 0.6 MB each: two fit on the disk, four do not.
+  for (int k = 0; k < 2; ++k)
+    ASSERT_EQ(qcar("sweep " + kPaper + " --vary vehicle.speed=10,15,20,25 --shard " + std::to_string(k) +
+                   "/2 --out " + d + "/s" + std::to_string(k))
+                  .exit_code,
+              0);
+  const std::string shards = " " + d + "/s0 " + d + "/s1";
+  const Result full = qcar("sweep --merge" + shards + " --out " + mount_point_ + "/merged");
+  EXPECT_EQ(full.exit_code, 1) << full.output;
+  EXPECT_TRUE(has(full, "No space left on device")) << full.output;
+  EXPECT_FALSE(fs::exists(mount_point_ + "/merged/sweep.csv"));
+  for (const char* run : {"s0/runs/0000", "s1/runs/0001", "s0/runs/0002", "s1/runs/0003"})
+    EXPECT_TRUE(fs::exists(d + "/" + run + "/timeseries.csv")) << run << " left its shard";
+  for (const char* run : {"0000", "0001", "0002", "0003"})
+    EXPECT_FALSE(fs::exists(mount_point_ + "/merged/runs/" + run)) << run << ": a partial copy stays behind";
+  // The same merge into a directory with room: every run, and exit 0.
+  const Result retry = qcar("sweep --merge" + shards + " --out " + d + "/merged");
+  ASSERT_EQ(retry.exit_code, 0) << retry.output;
+  for (const char* run : {"0000", "0001", "0002", "0003"})
+    EXPECT_GT(read_file(d + "/merged/runs/" + run + "/timeseries.csv").size(), 1000u) << run;
+}
+
+// ---- 4. A byte-order mark is not a header -------------------------------------
+
+TEST(ByteOrderMark, ARoadCsvWithOneGivesTheRunOfTheFileWithout) {
+  const std::string d = fresh_dir("bom");
+  write(d + "/plain.csv", "5,0.02\n10,0.05\n20,0\n");
+  write(d + "/bom.csv", "\xEF\xBB\xBF" "5,0.02\n10,0.05\n20,0\n");
+  write(d + "/trace.csv", "0.001\n0.003\n0.004\n");
+  write(d + "/trace_bom.csv", "\xEF\xBB\xBF" "0.001\n0.003\n0.004\n");
+  for (const char* name : {"plain", "bom"}) {
+    const std::string suffix = std::string(name) == "bom" ? "_bom" : "";
+    write(d + "/" + name + ".toml", "[run]\nduration = 1.0\n[road]\ntype = \"csv\"\nfile = \"" + std::string(name) +
+                                        ".csv\"\n[network.sensor]\ntrace = \"trace" + suffix + ".csv\"\n");
+    ASSERT_EQ(qcar("simulate " + d + "/" + name + ".toml --out " + d + "/out_" + name).exit_code, 0);
+  }
+  EXPECT_TRUE(read_file(d + "/out_plain/timeseries.csv") == read_file(d + "/out_bom/timeseries.csv"));
+  const auto a = nlohmann::json::parse(read_file(d + "/out_plain/summary.json"));
+  const auto b = nlohmann::json::parse(read_file(d + "/out_bom/summary.json"));
+  EXPECT_EQ(a["delay"]["network"]["sensor"]["applied"], b["delay"]["network"]["sensor"]["applied"]);
+}
+
+// ---- 7. A torn or edited sweep.csv is refused --------------------------------
+
+class TornSweep : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    d_ = fresh_dir(std::string("torn_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    for (int k = 0; k < 2; ++k)
+      ASSERT_EQ(qcar("sweep " + kPaper + kTwoShardSweep + " --shard " + std::to_string(k) + "/2 --out " + d_ +
+                     "/s" + std::to_string(k))
+                    .exit_code,
+                0);
+    csv_ = d_ + "/s1/sweep.csv";
+    text_ = read_file(csv_);
+  }
+  std::string d_, csv_, text_;
+};
+
+TEST_F(TornSweep, ATruncatedRowIsRefusedByMergeResumeAndReport) {
+  write(csv_, text_.substr(0, text_.size() - 30));
+  const Result merge = qcar("sweep --merge " + d_ + "/s0 " + d_ + "/s1 --out " + d_ + "/merged");
+  EXPECT_EQ(merge.exit_code, 2) << merge.output;
+  EXPECT_TRUE(has(merge, "sweep.csv:3: has")) << merge.output;
+  EXPECT_FALSE(fs::exists(d_ + "/merged/sweep.csv"));
+  const Result resume = qcar("sweep --resume " + d_ + "/s1");
+  EXPECT_EQ(resume.exit_code, 2) << resume.output;
+  EXPECT_TRUE(has(resume, "sweep.csv:3:")) << resume.output;
+  const Result report = qcar("report " + d_ + "/s1");
+  EXPECT_EQ(report.exit_code, 2) << report.output;
+  EXPECT_TRUE(has(report, "sweep.csv")) << report.output;
+  EXPECT_TRUE(has(report, "cut short")) << report.output;
+}
+
+TEST_F(TornSweep, AWrongHeaderOrAnEditedRunDirIsRefused) {
+  std::string header = text_;
+  header.replace(header.find("rms_body_acc"), 12, "rms_body_acx");
+  write(csv_, header);
+  const Result a = qcar("sweep --merge " + d_ + "/s0 " + d_ + "/s1 --out " + d_ + "/merged_a");
+  EXPECT_EQ(a.exit_code, 2) << a.output;
+  EXPECT_TRUE(has(a, "sweep.csv:1: the header is not this sweep's")) << a.output;
+  const Result report_a = qcar("report " + d_ + "/s1");
+  EXPECT_EQ(report_a.exit_code, 2) << report_a.output;
+  EXPECT_TRUE(has(report_a, "sweep.csv:1:")) << report_a.output;
+
+  std::string run_dir = text_;
+  run_dir.replace(run_dir.find("runs/0003"), 9, "runs/0001");
+  write(csv_, run_dir);
+  const Result b = qcar("sweep --merge " + d_ + "/s0 " + d_ + "/s1 --out " + d_ + "/merged_b");
+  EXPECT_EQ(b.exit_code, 2) << b.output;
+  EXPECT_TRUE(has(b, "run_dir is 'runs/0001', expected runs/0003")) << b.output;
+  const Result resume = qcar("sweep --resume " + d_ + "/s1");
+  EXPECT_EQ(resume.exit_code, 2) << resume.output;
+  const Result report_b = qcar("report " + d_ + "/s1");
+  EXPECT_EQ(report_b.exit_code, 2) << report_b.output;
+  EXPECT_TRUE(has(report_b, "run_dir 'runs/0001'")) << report_b.output;
+}
+
+}  // namespace
