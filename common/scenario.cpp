@@ -323,7 +323,7 @@ Scenario resolve(const ScenarioValues& values) {
   } else {
     if (r.number("controller.preview") < 0) {
       const auto& e = r.entry("controller.preview");
-      fail_value(e.origin, "controller.preview", e.value, "must be >= 0 s, or -1 for the modelled delay");
+      fail_value(e.origin, "controller.preview", e.value, "must be " + describe_allowed(*find_key("controller.preview")));
     }
     s.controller.preview_ns = r.whole_steps("controller.preview", s.run.step_ns);
   }
@@ -343,7 +343,7 @@ Scenario resolve(const ScenarioValues& values) {
   // it, always has records coming while the participants still hold grants.
   const ScenarioEntry& batch = values.entry("run.record_batch");
   if (s.run.record_batch == 0)
-    fail_value(batch.origin, "run.record_batch", batch.value, "must be -1 (derived) or 1..64 steps");
+    fail_value(batch.origin, "run.record_batch", batch.value, "must be " + describe_allowed(*find_key("run.record_batch")));
   if (s.run.record_batch > 1 && s.run.realtime)
     fail_value(batch.origin, "run.record_batch", batch.value,
                "needs run.pacing = \"lockstep\" (in real time every output is recorded as it comes)");

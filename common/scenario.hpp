@@ -36,6 +36,9 @@ struct KeySpec {
   bool min_exclusive = false;
   std::vector<std::string> choices = {};  // string keys with a fixed set
   std::size_t array_length = 0;           // kFloatArray
+  // What the docs and errors call allowed, where min and max alone would
+  // mislead (a hole in the range: record_batch 0, preview -1 < P < 0).
+  std::string allowed = "";
 };
 
 const std::vector<KeySpec>& scenario_keys();

@@ -80,7 +80,7 @@ std::vector<KeySpec> build_base_keys() {
        "records sample, so that each output crosses the network once per consumer rather than twice; 1: each "
        "output on its own, as before (and always in real-time pacing); -1: derived, run.lookahead / 4 within "
        "1..64 (docs/protocol.md, \"Records in batches\"). The numbers are the same",
-       -1, 64},
+       -1, 64, false, {}, 0, "-1 (derived) or 1..64 steps"},
       {"run.record_every", ValueType::kInteger, std::int64_t{1}, "rows",
        "Write every Nth row to timeseries.csv; 0 writes none (metrics still cover every step)", 0, kInf},
 
@@ -150,7 +150,7 @@ std::vector<KeySpec> build_base_keys() {
       {"controller.preview", ValueType::kFloat, -1.0, "s",
        "Preview horizon P of controller.road = preview (whole steps); past P the estimate; -1: the modelled "
        "delay D",
-       -1, 10},
+       -1, 10, false, {}, 0, "-1 (the modelled delay D), or 0 to 10 s (whole steps)"},
   };
 }
 
@@ -174,6 +174,7 @@ const char* type_name(ValueType type) {
 }
 
 std::string describe_allowed(const KeySpec& spec) {
+  if (!spec.allowed.empty()) return spec.allowed;
   std::ostringstream out;
   if (!spec.choices.empty()) {
     out << "one of";

@@ -64,6 +64,9 @@ write_shard_scripts() {
 # Slurm job array, SLURM_ARRAY_TASK_ID.
 set -euo pipefail
 k=\${1:-\${SLURM_ARRAY_TASK_ID:?shard.sh K, or run as a Slurm array task}}
+# Relative paths (the scenario, its data files) are the submitting folder's;
+# GNU parallel starts a job on another host in \$HOME.
+cd $(printf '%q' "$PWD")
 exec $(printf '%q' "$qcar") sweep $quoted --shard "\$k/$shards" --out $(printf '%q' "$work")/"\$k"
 EOF
   local dirs="" k

@@ -115,22 +115,24 @@ std::string ChildProcesses::describe_running(int lines) {
   return out;
 }
 
+bool ChildProcesses::wait_for_exit(double seconds) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  for (;;) {
+    std::vector<pollfd> fds;
+    for (auto& child : children_)
+      if (!reap(child, false) && child.pidfd >= 0) fds.push_back({child.pidfd, POLLIN, 0});
+    bool all = true;
+    for (auto& child : children_) all = all && child.reaped;
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (all || left.count() <= 0) return all;
+    if (fds.empty()) return false;  // no pidfd to wait on: go straight to signals
+    poll(fds.data(), fds.size(), static_cast<int>(left.count()) + 1);
+  }
+}
+
 void ChildProcesses::stop_all(double grace_s) {
   stop_watching();
-  const auto wait_all = [&](double seconds) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    for (;;) {
-      std::vector<pollfd> fds;
-      for (auto& child : children_)
-        if (!reap(child, false) && child.pidfd >= 0) fds.push_back({child.pidfd, POLLIN, 0});
-      bool all = true;
-      for (auto& child : children_) all = all && child.reaped;
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-      if (all || left.count() <= 0) return all;
-      if (fds.empty()) return false;  // no pidfd to wait on: go straight to signals
-      poll(fds.data(), fds.size(), static_cast<int>(left.count()) + 1);
-    }
-  };
+  const auto wait_all = [&](double seconds) { return wait_for_exit(seconds); };
   if (wait_all(grace_s)) return;
   for (auto& child : children_)
     if (!child.reaped) kill(child.pid, SIGTERM);

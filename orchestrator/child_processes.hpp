@@ -34,6 +34,9 @@ class ChildProcesses {
   // that failed (non-zero exit or killed by a signal), with its log's tail.
   void check_failures();
 
+  // Waits up to `seconds` for every child to exit; true if all have.
+  bool wait_for_exit(double seconds);
+
   // Waits up to grace_s for every child to exit, then SIGTERMs, and after
   // another grace_s SIGKILLs what is left. Returns when all are reaped.
   void stop_all(double grace_s);

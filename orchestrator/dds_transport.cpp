@@ -226,13 +226,13 @@ void DdsTransport::poll() {
     if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
     check_input_step(qcar_ROLE_CONTROLLER, s.sample_step, s.input_step);
     commands_.emplace(s.sample_step, from_wire(s));
-    sensor_link_ns_.add(s.input_latency_ns);
+    if (s.input_latency_ns >= 0) sensor_link_ns_.add(s.input_latency_ns);  // -1: no input yet
   });
   take_outputs<qcar_ForceSample>(qcar_ROLE_ACTUATOR, applied_reader_, [&](const qcar_ForceSample& s) {
     if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
     check_input_step(qcar_ROLE_ACTUATOR, s.sample_step, s.input_step);
     applied_.emplace(s.sample_step, from_wire(s));
-    command_link_ns_.add(s.input_latency_ns);
+    if (s.input_latency_ns >= 0) command_link_ns_.add(s.input_latency_ns);
   });
   check_statuses();
   for (const auto& [role, writer] : grant_writers_) {

@@ -51,15 +51,15 @@ void throw_output_error(const std::string& dir, const std::string& what, int err
   throw OutputError("--out " + dir + ": " + what + ": " + std::strerror(errno_value));
 }
 
-OutputDirectory::OutputDirectory(const std::string& dir) : dir_(dir) {
+OutputDirectory::OutputDirectory(const std::string& dir, const std::string& flag) : dir_(dir) {
   std::error_code ec;
   if (std::filesystem::is_symlink(dir_, ec) && !std::filesystem::exists(dir_, ec))
-    throw InputError("--out " + dir_ + ": is a symbolic link to " + std::filesystem::read_symlink(dir_, ec).string() +
+    throw InputError(flag + " " + dir_ + ": is a symbolic link to " + std::filesystem::read_symlink(dir_, ec).string() +
                      ", which does not exist; create that directory or choose another --out");
   std::filesystem::create_directories(dir_, ec);
-  if (ec) throw OutputError("--out " + dir_ + ": cannot create the directory: " + ec.message());
+  if (ec) throw OutputError(flag + " " + dir_ + ": cannot create the directory: " + ec.message());
   if (!std::filesystem::is_directory(dir_, ec))
-    throw InputError("--out " + dir_ + ": is not a directory");
+    throw InputError(flag + " " + dir_ + ": is not a directory");
   const std::string lock = dir_ + "/" + kLockFile;
   fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd_ < 0) throw_output_error(dir_, "cannot create " + std::string(kLockFile), errno);
@@ -71,8 +71,9 @@ OutputDirectory::OutputDirectory(const std::string& dir) : dir_(dir) {
     ::close(fd_);
     fd_ = -1;
     if (error != EWOULDBLOCK) throw_output_error(dir_, "cannot lock " + std::string(kLockFile), error);
-    throw InputError("--out " + dir_ + " is in use by another run (" + (n > 0 ? std::string(holder) : "unknown") +
-                     "): two runs must not write into one directory; wait for it or choose another --out");
+    throw InputError(flag + " " + dir_ + " is in use by another run (" + (n > 0 ? std::string(holder) : "unknown") +
+                     (flag == "--out" ? "): two runs must not write into one directory; wait for it or choose another --out"
+                                      : "): wait for it to finish"));
   }
   const std::string text = holder_text();
   if (::ftruncate(fd_, 0) != 0 || ::pwrite(fd_, text.data(), text.size(), 0) < 0) {

@@ -28,8 +28,9 @@ class OutputDirectory {
  public:
   // Creates DIR if needed and takes it. Throws InputError when another
   // process holds it (naming that process), OutputError when it cannot be
-  // created or locked.
-  explicit OutputDirectory(const std::string& dir);
+  // created or locked. `flag` names the option that gave DIR in messages
+  // (a merge takes its input shards with "--merge").
+  explicit OutputDirectory(const std::string& dir, const std::string& flag = "--out");
   ~OutputDirectory();
   OutputDirectory(const OutputDirectory&) = delete;
   OutputDirectory& operator=(const OutputDirectory&) = delete;

@@ -1,6 +1,12 @@
 #include "orchestrator/paper.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <cmath>
@@ -95,6 +101,12 @@ double settled_body_height(const std::string& run_dir) {
 
 }  // namespace
 
+// Every figure qcar paper promises, as qcar_report.py names them.
+constexpr const char* kPaperFigures[] = {
+    "fig2_road.png",      "fig3_body_disp.png", "fig4_body_disp_dbc.png", "fig5_body_acc.png",
+    "fig6_control.png",   "fig7_tire_load.png", "fig8_susp_travel.png",   "fig9_rms_vs_delay.png",
+    "mismatch.png",       "jitter.png",         "step_road.png",          "preview_horizon.png"};
+
 std::string report_script_path() {
   if (const char* env = std::getenv("QCAR_REPORT_SCRIPT")) return env;
   const std::string source = QCAR_REPORT_SCRIPT_SOURCE;
@@ -107,11 +119,25 @@ int run_report(const std::string& dir, std::string& log) {
   if (!std::filesystem::is_directory(dir, ec))
     throw InputError(dir + ": " + (std::filesystem::exists(dir, ec) ? "not a directory" : "no such directory"));
   const std::string log_path = dir + "/report.log";
+  // The log is the first thing written: a folder that takes no file fails here, named.
+  const int log_fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (log_fd < 0) throw OutputError(log_path + ": cannot create the report's log: " + std::strerror(errno));
+  ::close(log_fd);
   const char* python = std::getenv("QCAR_PYTHON");
   ChildProcesses report;
   report.spawn("qcar report", python != nullptr ? python : "/usr/bin/python3", {report_script_path(), dir},
                log_path);
-  report.stop_all(600.0);
+  // The figures take seconds: a signal to qcar stops the script too.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(600);
+  while (!report.wait_for_exit(0.05) && terminating_signal() == 0 && std::chrono::steady_clock::now() < deadline) {
+  }
+  if (const int sig = terminating_signal(); sig != 0) {
+    report.kill_all(sig);
+    report.stop_all(2.0);
+    log = tail_of_file(log_path, 40) + "qcar report: interrupted by " + signal_name(sig) + "\n";
+    return 128 + sig;
+  }
+  report.stop_all(1.0);  // past the deadline: TERM, then KILL
   log = tail_of_file(log_path, 40);
   return report.exit_code("qcar report");
 }
@@ -242,7 +268,7 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
      << "Where the body settles (t = 6 s) and the largest suspension travel (docs/road-aware-dbc.md).\n\n"
      << "| case | body height at t = 6 s (m) | peak susp travel (m) | rms body acc (m/s²) |\n|---|---|---|---|\n";
   for (std::size_t i = 0; i < step_road_cases().size(); ++i) {
-    char run[16];
+    char run[24];
     std::snprintf(run, sizeof run, "%04zu", i);
     const std::string run_dir = out + "/step_road/runs/" + run;
     md << "| " << step_road_cases()[i].label << " | ";
@@ -254,14 +280,28 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
     md << fmt("%.4f", settled_body_height(run_dir)) << " | " << fmt("%.4f", summary->peak_susp_travel) << " | "
        << fmt("%.4g", summary->rms_body_acc) << " |\n";
   }
-  md << "\n## Figures\n\n"
-     << "fig2_road.png, fig3_body_disp.png, fig4_body_disp_dbc.png, fig5_body_acc.png, fig6_control.png, "
-        "fig7_tire_load.png, fig8_susp_travel.png, fig9_rms_vs_delay.png, mismatch.png, jitter.png, "
-        "step_road.png, preview_horizon.png\n";
-  write_file_atomically(out, "summary.md", md.str());
-
+  md << "\n## Figures\n\n";
+  // Until the report has run, summary.md says so; then it lists what is there.
+  write_file_atomically(out, "summary.md", md.str() + "Being drawn by qcar report (not finished).\n");
   std::string log;
   const int rc = run_report(out, log);
+  std::string drawn, missing;
+  for (const char* figure : kPaperFigures)
+    (std::filesystem::exists(out + "/" + figure) ? drawn : missing) += std::string(figure) + ", ";
+  const auto list = [](std::string s) { return s.empty() ? std::string("none") : s.substr(0, s.size() - 2); };
+  if (rc > 128)
+    md << "**INTERRUPTED by " << signal_name(rc - 128) << " while drawing the figures.** ";
+  else if (rc != 0)
+    md << "**The report script failed (exit " << rc << "); see report.log.** ";
+  md << "Drawn: " << list(drawn) << ".";
+  if (!missing.empty()) md << " **Missing: " << list(missing) << ".**";
+  md << "\n";
+  write_file_atomically(out, "summary.md", md.str());
+  if (rc > 128) {
+    std::fprintf(stderr, "qcar paper: interrupted by %s while drawing the figures (%s/summary.md says which are missing)\n",
+                 signal_name(rc - 128).c_str(), out.c_str());
+    return rc;
+  }
   if (rc != 0)
     std::fprintf(stderr, "qcar paper: the report script failed (exit %d):\n%s", rc, log.c_str());
   else

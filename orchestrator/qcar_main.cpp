@@ -68,6 +68,8 @@ int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
       if (l.count > 0)
         std::printf("  %-8s latency  median %.1f us, p99 %.1f us, max %.1f us\n", link.c_str(), l.median_us,
                     l.p99_us, l.max_us);
+      else
+        std::printf("  %-8s latency  none (no sample carried an input)\n", link.c_str());
   }
   std::printf("  wrote %s/summary.json%s\n", request.out_dir.c_str(),
               scenario.run.record_every > 0 ? " and timeseries.csv" : "");
@@ -336,6 +338,11 @@ Subcommand add_sweep(CLI::App& app) {
                 throw qcar::InputError(
                     "--merge DIR... --out OUT takes the plan from the shards' sweep.json: give no scenario, --set, "
                     "--resume or --distributed");
+              for (const auto& d : *merge_dirs)
+                if (!d.empty() && d[0] == '-')
+                  throw qcar::InputError("--merge DIR...: '" + d +
+                                         "' is an option, not a shard directory; give the shard directories "
+                                         "right after --merge");
               if (options->out_dir.empty()) throw qcar::InputError("--merge DIR... needs --out OUT");
               return merge(*merge_dirs, options->out_dir);
             }
@@ -383,10 +390,11 @@ Subcommand add_report(CLI::App& app) {
       "  qcar report out/paper    # a qcar paper directory: every figure\n"
       "  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.002 --out out/s && qcar report out/s");
   return {rep, [=] {
+            qcar::catch_termination_signals();
             std::string log;
             const int rc = qcar::run_report(*dir, log);
             std::fputs(log.c_str(), rc == 0 ? stdout : stderr);
-            return rc == 0 ? 0 : rc == 2 ? kExitBadInput : kExitRunFailed;
+            return rc == 0 ? 0 : rc == 2 ? kExitBadInput : rc > 128 ? rc : kExitRunFailed;
           }};
 }
 

@@ -258,7 +258,10 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     transport["rejected_samples"] = rejected_json(d.rejected);
     auto& links = transport["latency_us"] = nlohmann::ordered_json::object();
     for (const auto& [name, l] : d.link_latency)
-      links[name] = {{"samples", l.count}, {"median", l.median_us}, {"p99", l.p99_us}, {"max", l.max_us}};
+      links[name] = l.count > 0 ? nlohmann::ordered_json{{"samples", l.count}, {"median", l.median_us},
+                                                         {"p99", l.p99_us}, {"max", l.max_us}}
+                                : nlohmann::ordered_json{{"samples", 0}, {"median", nullptr}, {"p99", nullptr},
+                                                         {"max", nullptr}};
   }
   return j.dump(2);
 }

@@ -569,7 +569,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
 
   // No shard may still be running while its runs move: take each one's lock.
   std::vector<std::unique_ptr<OutputDirectory>> shard_locks;
-  for (const std::string& dir : shard_dirs) shard_locks.push_back(std::make_unique<OutputDirectory>(dir));
+  for (const std::string& dir : shard_dirs) shard_locks.push_back(std::make_unique<OutputDirectory>(dir, "--merge"));
 
   SweepOptions options = plans[0].options;
   options.shard = {};

@@ -175,9 +175,11 @@ int main(int argc, char** argv) {
       if (g.action != qcar_ACTION_CONTROLLER_COMMAND) fail("a grant with an action a controller does not perform");
       const qcar_SensorSample* in = g.input_step >= 0 ? &sensors[g.input_step % BUFFERED] : NULL;
       if (in && in->sample_step != g.input_step) break; /* not here yet */
-      const double* x = in ? in->state : NULL;
+      /* Before its first sample a controller sees the state 0, as qcar-controller does (K * 0 is -0 for a negative gain). */
+      static const double no_state[4] = {0, 0, 0, 0};
+      const double* x = in ? in->state : no_state;
       /* Summed in the order qcar's Eigen build uses, so the run is bit for bit qcar-controller's. */
-      const double u = (sfc && x) ? (gain[0] * x[0] + gain[2] * x[2]) + (gain[1] * x[1] + gain[3] * x[3]) : 0.0;
+      const double u = sfc ? (gain[0] * x[0] + gain[2] * x[2]) + (gain[1] * x[1] + gain[3] * x[3]) : 0.0;
       qcar_ForceSample out = {status.run_id, g.grant_step, g.sim_time_ns, ++seq, dds_time(), u, g.input_step,
                               in ? dds_time() - in->send_time_ns : -1};
 #ifdef QCAR_TEST_MISREPORT_INPUT_STEP /* tests/: a copy that reports the step before, which qcar run must refuse */

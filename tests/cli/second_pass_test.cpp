@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -119,6 +120,16 @@ TEST_F(MergeDisk, AMergeThatFillsTheDiskLeavesTheShardsWholeAndARetrySucceeds) {
     EXPECT_GT(read_file(d + "/merged/runs/" + run + "/timeseries.csv").size(), 1000u) << run;
 }
 
+TEST_F(MergeDisk, AReportIntoAReadOnlyFolderNamesTheLogItCannotCreate) {
+  const std::string run = mount_point_ + "/run";
+  ASSERT_EQ(qcar("simulate " + kPaper + " --set run.duration=0.05 --out " + run).exit_code, 0);
+  ASSERT_EQ(::mount("tmpfs", mount_point_.c_str(), "tmpfs", MS_REMOUNT | MS_RDONLY, "size=1400k"), 0);
+  const Result r = qcar("report " + run);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_TRUE(has(r, run + "/report.log: cannot create the report's log: Read-only file system")) << r.output;
+  EXPECT_FALSE(has(r, "cannot start qcar report")) << r.output;
+}
+
 // ---- 4. A byte-order mark is not a header -------------------------------------
 
 TEST(ByteOrderMark, ARoadCsvWithOneGivesTheRunOfTheFileWithout) {
@@ -137,6 +148,48 @@ TEST(ByteOrderMark, ARoadCsvWithOneGivesTheRunOfTheFileWithout) {
   const auto a = nlohmann::json::parse(read_file(d + "/out_plain/summary.json"));
   const auto b = nlohmann::json::parse(read_file(d + "/out_bom/summary.json"));
   EXPECT_EQ(a["delay"]["network"]["sensor"]["applied"], b["delay"]["network"]["sensor"]["applied"]);
+}
+
+// ---- 5. qcar paper interrupted while drawing --------------------------------
+
+bool eventually(const std::function<bool()>& done, double seconds) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < until) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return done();
+}
+
+// Starts qcar paper as the leader of its own process group (setsid), and
+// signals it (or its whole group) once the report script has drawn a figure.
+void interrupt_paper_while_drawing(const std::string& name, bool whole_group) {
+  const std::string d = fresh_dir(name);
+  qcar::ChildProcesses children;
+  children.spawn("paper", "/usr/bin/setsid", {kBin + "/qcar", "paper", "--out", d + "/out"}, d + "/log");
+  const pid_t pid = children.pid("paper");
+  const auto drawing = [&] {
+    return read_file(d + "/out/summary.md").find("Being drawn") != std::string::npos &&
+           fs::exists(d + "/out/fig2_road.png");
+  };
+  ASSERT_TRUE(eventually(drawing, 60)) << read_file(d + "/log");
+  ASSERT_EQ(::kill(whole_group ? -pid : pid, SIGTERM), 0);
+  ASSERT_TRUE(children.wait_for_exit(10)) << "qcar paper went on after SIGTERM";
+  EXPECT_EQ(children.exit_code("paper"), 128 + SIGTERM) << read_file(d + "/log");
+  const std::string md = read_file(d + "/out/summary.md");
+  EXPECT_NE(md.find("**INTERRUPTED by SIGTERM while drawing the figures.**"), std::string::npos) << md;
+  EXPECT_NE(md.find("**Missing: "), std::string::npos) << md;
+  EXPECT_EQ(md.find("Being drawn"), std::string::npos) << md;
+  EXPECT_NE(read_file(d + "/log").find("interrupted by SIGTERM while drawing"), std::string::npos)
+      << read_file(d + "/log");
+}
+
+TEST(PaperInterrupted, ASignalToQcarAloneStopsTheDrawingAndSaysSo) {
+  interrupt_paper_while_drawing("paper_term", false);
+}
+
+TEST(PaperInterrupted, ASignalToTheProcessGroupIsAnInterruptionNotAScriptFailure) {
+  interrupt_paper_while_drawing("paper_term_group", true);
 }
 
 // ---- 7. A torn or edited sweep.csv is refused --------------------------------
@@ -193,6 +246,60 @@ TEST_F(TornSweep, AWrongHeaderOrAnEditedRunDirIsRefused) {
   const Result report_b = qcar("report " + d_ + "/s1");
   EXPECT_EQ(report_b.exit_code, 2) << report_b.output;
   EXPECT_TRUE(has(report_b, "run_dir 'runs/0001'")) << report_b.output;
+}
+
+// ---- 10. Smaller ---------------------------------------------------------------
+
+TEST(Smaller, OutAtADanglingSymlinkIsBadInputForSimulateAndMerge) {
+  const std::string d = fresh_dir("dangling");
+  fs::create_symlink(d + "/nowhere", d + "/link");
+  const Result sim = qcar("simulate " + kPaper + " --set run.duration=0.01 --out " + d + "/link");
+  EXPECT_EQ(sim.exit_code, 2) << sim.output;
+  EXPECT_TRUE(has(sim, "--out " + d + "/link: is a symbolic link to " + d + "/nowhere, which does not exist"))
+      << sim.output;
+  for (int k = 0; k < 2; ++k)
+    ASSERT_EQ(qcar("sweep " + kPaper + kTwoShardSweep + " --shard " + std::to_string(k) + "/2 --out " + d + "/s" +
+                   std::to_string(k))
+                  .exit_code,
+              0);
+  const Result merge = qcar("sweep --merge " + d + "/s0 " + d + "/s1 --out " + d + "/link");
+  EXPECT_EQ(merge.exit_code, 2) << merge.output;
+  EXPECT_TRUE(has(merge, "is a symbolic link")) << merge.output;
+}
+
+TEST(Smaller, MergeMessagesNameTheOptionThatWasWrong) {
+  const std::string d = fresh_dir("merge_messages");
+  const Result none = qcar("sweep --merge --out " + d + "/x");
+  EXPECT_EQ(none.exit_code, 2) << none.output;
+  EXPECT_FALSE(has(none, "needs --out OUT")) << none.output;
+  EXPECT_TRUE(has(none, "'--out' is an option, not a shard directory")) << none.output;
+  for (int k = 0; k < 2; ++k)
+    ASSERT_EQ(qcar("sweep " + kPaper + kTwoShardSweep + " --shard " + std::to_string(k) + "/2 --out " + d + "/s" +
+                   std::to_string(k))
+                  .exit_code,
+              0);
+  // A shard held (as a --resume of it holds it): the merge names it as --merge, not --out.
+  qcar::ChildProcesses holder;
+  holder.spawn("flock", "/usr/bin/flock", {d + "/s1/.qcar-lock", "sleep", "5"}, d + "/flock.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const Result held = qcar("sweep --merge " + d + "/s0 " + d + "/s1 --out " + d + "/merged");
+  EXPECT_EQ(held.exit_code, 2) << held.output;
+  EXPECT_TRUE(has(held, "--merge " + d + "/s1 is in use by another run")) << held.output;
+  EXPECT_FALSE(has(held, "error: --out")) << held.output;
+  holder.kill_all(SIGTERM);
+}
+
+TEST(Smaller, KeysWithAHoleInTheirRangeSayItInTheDocsAndTheErrors) {
+  const std::string docs = read_file(std::string(QCAR_SOURCE_DIR) + "/docs/scenario-keys.md");
+  EXPECT_TRUE(docs.find("| -1 (derived) or 1..64 |") != std::string::npos);
+  EXPECT_TRUE(docs.find("| -1 (the modelled delay D), or 0 to 10 s (whole steps) |") != std::string::npos);
+  const Result batch = qcar("simulate " + kPaper + " --set run.record_batch=0 --out /tmp/qcar_cli2_never");
+  EXPECT_EQ(batch.exit_code, 2);
+  EXPECT_TRUE(has(batch, "must be -1 (derived) or 1..64 steps")) << batch.output;
+  const Result preview = qcar("simulate " + kPaper +
+                              " --set controller.road=preview --set controller.preview=-0.5 --out /tmp/qcar_cli2_never");
+  EXPECT_EQ(preview.exit_code, 2);
+  EXPECT_TRUE(has(preview, "must be -1 (the modelled delay D), or 0 to 10 s (whole steps)")) << preview.output;
 }
 
 }  // namespace

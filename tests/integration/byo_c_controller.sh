@@ -2,7 +2,9 @@
 # The plain-C bring-your-own controller (examples/c-controller) takes
 # qcar-controller's place in an attached run, next to qcar-plant and
 # qcar-actuator, and gives the in-process result byte for byte: passive,
-# SFC without delay, and SFC with the paper's 35 ms delay (which diverges).
+# SFC without delay, SFC with the paper's 35 ms delay (which diverges), and
+# SFC behind a lossy 3 ms sensor link (its first commands have no sample:
+# the C controller must write qcar's -0, not 0).
 # It refuses a DBC run with an error the orchestrator names. A copy that
 # misreports input_step is refused by the orchestrator. The orchestrator
 # records qcar's participants from their records samples and the C
@@ -18,7 +20,8 @@ trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 source "$(dirname "$0")/attached-run-lib.sh"
 
 for case in "passive:--set controller.type=passive" "sfc0:--set controller.type=sfc --set actuator.delay=0" \
-            "sfc35:--set controller.type=sfc --set run.abort_above=0.2"; do
+            "sfc35:--set controller.type=sfc --set run.abort_above=0.2" \
+            "sfclossy:--set controller.type=sfc --set actuator.delay=0 --set network.sensor.delay=0.003 --set network.sensor.loss=bernoulli --set network.sensor.loss_probability=0.2"; do
   name=${case%%:*} sets=${case#*:}
   # shellcheck disable=SC2086
   attached_run "$bin/byo_controller" "$name" --set run.duration=1.5 $sets ||

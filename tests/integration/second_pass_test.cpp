@@ -89,4 +89,24 @@ TEST(RelativeDataFiles, AFailedRunPrintsNoMetricsForRowsItNeverRecorded) {
   EXPECT_NE(run.output.find("metrics           none"), std::string::npos) << run.output;
 }
 
+// ---- 10. A link latency with no sample is "none" ----------------------------
+
+TEST(LatencyPrintout, ALinkWithNoSampleSaysNoneNotMinusZero) {
+  const std::string d = fresh_dir("latency_none");
+  const Result run = sh(kBin + "/qcar run " + std::string(QCAR_SOURCE_DIR) +
+                        "/scenarios/paper.toml --set run.duration=0.001 --set network.sensor.delay=0.002 "
+                        "--set network.command.delay=0.002 --out " + d + "/out");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_EQ(run.output.find("-0.0 us"), std::string::npos) << run.output;
+  // Both links deliver nothing within 2 rows: every input_step is -1.
+  for (const char* link : {"sensor", "command"}) {
+    const std::string padded = (std::string(link) + "        ").substr(0, 8);  // as printed: %-8s
+    EXPECT_NE(run.output.find(padded + " latency  none (no sample carried an input)"), std::string::npos)
+        << run.output;
+    const auto summary = nlohmann::json::parse(read_file(d + "/out/summary.json"));
+    EXPECT_EQ(summary["transport"]["latency_us"][link]["samples"].get<int>(), 0) << link;
+    EXPECT_TRUE(summary["transport"]["latency_us"][link]["median"].is_null()) << link;
+  }
+}
+
 }  // namespace

@@ -29,6 +29,14 @@ timeout 300 bash "$source_dir/deploy/parallel-sweep.sh" --shards 3 --out "$work/
 cmp "$work/whole/sweep.csv" "$work/ssh/sweep.csv" || { echo "FAIL: the --sshlogin merge differs"; exit 1; }
 echo "ok: 3 shards through --sshlogin merge into the same bytes"
 
+# A relative scenario path: the recipe is run from the scenario's parent, and
+# each shard's job, as on a remote host, starts in another folder (/).
+(cd "$source_dir" && timeout 300 bash deploy/parallel-sweep.sh --shards 2 --out "$work/relative" --qcar "$bin/qcar" \
+  --scheduler-arg=--workdir=/ -- scenarios/paper.toml "${sweep[@]}") > "$work/relative.log" 2>&1 ||
+  { echo "FAIL: a relative scenario path failed in a shard started elsewhere"; cat "$work/relative.log"; exit 1; }
+cmp "$work/whole/sweep.csv" "$work/relative/sweep.csv" || { echo "FAIL: the relative-path merge differs"; exit 1; }
+echo "ok: a relative scenario path works from a shard that starts in another folder"
+
 # A qcar that fails as shard 2 of 4 (as a crashed node would): named at the merge.
 cat > "$work/failing-qcar" <<SH
 #!/usr/bin/env bash
