@@ -180,6 +180,19 @@ void DdsTransport::check_name_clash() {
 void DdsTransport::take_statuses() {
   take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
     if (s.run_id != run_id_) return;
+    const auto known = statuses_.find(s.role);
+    if (known != statuses_.end() && known->second.info.guid != hex_guid(s.guid)) {
+      // Two processes in one role: each would take the other's grants.
+      const ParticipantInfo& first = known->second.info;
+      const std::string both = first.host + " pid " + std::to_string(first.pid) + " and " + s.host + " pid " +
+                               std::to_string(s.pid);
+      // Refused at start-up; one that comes later (the two joined within
+      // milliseconds of each other) ends the run as soon as it is heard.
+      if (finishing_) return;
+      throw RunAborted((running_ ? "at step " + std::to_string(current_step_) + ": " : std::string()) +
+                       "two participants joined run '" + options_.run_name + "' as the " + role_name(s.role) + ": " +
+                       both + "; a run takes one per role: stop one of them");
+    }
     Status& st = statuses_[s.role];
     st.state = s.state;
     st.at_step = s.at_step;

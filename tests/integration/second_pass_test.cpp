@@ -2,6 +2,10 @@
 // processes over real DDS on loopback. Every command is bounded by a timeout.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -9,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command_helpers.hpp"
+#include "orchestrator/child_processes.hpp"
 
 namespace {
 
@@ -87,6 +92,32 @@ TEST(RelativeDataFiles, AFailedRunPrintsNoMetricsForRowsItNeverRecorded) {
   EXPECT_NE(run.output.find("rows              0 of"), std::string::npos) << run.output;
   EXPECT_EQ(run.output.find("rms body acc      0 m/s^2"), std::string::npos) << run.output;
   EXPECT_NE(run.output.find("metrics           none"), std::string::npos) << run.output;
+}
+
+// ---- 6. Two participants of one role ----------------------------------------
+
+TEST(DuplicateRole, ASecondControllerIsRefusedNamingBoth) {
+  const std::string d = fresh_dir("duplicate_role");
+  for (int attempt = 0; attempt < 3; ++attempt) {  // refused every time, not by luck of timing
+    const std::string run = "pass2-dup-" + std::to_string(::getpid()) + "-" + std::to_string(attempt);
+    qcar::ChildProcesses participants;
+    for (const char* name : {"plant", "actuator", "controller", "controller2"}) {
+      const std::string program = std::string("qcar-") + (std::string(name) == "controller2" ? "controller" : name);
+      participants.spawn(name, kBin + "/" + program, {"--run", run, "--config-timeout", "20"},
+                         d + "/" + name + std::to_string(attempt) + ".log");
+    }
+    const Result r = sh(kBin + "/qcar run " + std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml --attach --run " +
+                            run + " --discovery-timeout 20 --out " + d + "/out" + std::to_string(attempt),
+                        60);
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("two participants joined run '" + run + "' as the controller"), std::string::npos)
+        << r.output;
+    for (const char* name : {"controller", "controller2"})
+      EXPECT_NE(r.output.find(" pid " + std::to_string(participants.pid(name))), std::string::npos)
+          << name << ":\n" << r.output;
+    EXPECT_NE(r.output.find("a run takes one per role"), std::string::npos) << r.output;
+    participants.kill_all(SIGTERM);
+  }
 }
 
 // ---- 10. A link latency with no sample is "none" ----------------------------
