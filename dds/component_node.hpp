@@ -269,6 +269,7 @@ class ComponentNode final : public Member {
     if (!parked_writes_queue_.empty()) return;  // act_on_grants() writes them first: outputs keep their order
     take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
       if (g.run_id != run_id_ || g.role != role_) return;
+      check_aborted(g);
       grants_.push_back(g);
       if (g.action != qcar_ACTION_END) granted_through_ = std::max(granted_through_, g.grant_step);
     });
@@ -657,6 +658,7 @@ class ComponentNode final : public Member {
       bool end = false;
       take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
         if (g.run_id != run_id_ || g.role != role_) return;
+        check_aborted(g);
         if (g.action != qcar_ACTION_END)
           throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " +
                               role_name(role_) + " does not perform");

@@ -33,6 +33,9 @@ Member::Member(std::int32_t role, const NodeOptions& options)
   });
   grant_reader_ = participant_.reader(
       participant_.topic(&qcar_StepGrant_desc, role_info(role_).grant_topic), lockstep_qos().get());
+  // Only read when the orchestrator aborts, for its reason; optional like its writer.
+  progress_reader_ = participant_.optional_reader(participant_.topic(&qcar_RunProgress_desc, kProgressTopic),
+                                                  run_config_qos().get(), [](const char*) {});
   waiter_.attach_data(config_reader_);
   waiter_.attach_data(grant_reader_);
   watch_reader(grant_reader_);
@@ -43,7 +46,24 @@ Member::Member(std::int32_t role, const NodeOptions& options)
 
 Member::~Member() {
   // Let the last status reach the orchestrator before leaving.
-  dds_wait_for_acks(status_writer_, DDS_SECS(1));
+  if (!leave_at_once_) dds_wait_for_acks(status_writer_, DDS_SECS(1));
+}
+
+void Member::check_aborted(const qcar_StepGrant& grant) {
+  if (grant.action != qcar_ACTION_END || grant.input_step != kAbortedRunInputStep) return;
+  leave_at_once_ = true;
+  // Published just before the END, by another writer: it may be a moment behind.
+  std::string reason;
+  const dds_time_t deadline = dds_time() + DDS_MSECS(50);
+  while (progress_reader_ > 0 && reason.empty()) {
+    take_all<qcar_RunProgress>(progress_reader_, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
+      if (p.run_id == run_id_ && p.state == qcar_PROGRESS_FAILED) reason = p.message;
+    });
+    if (!reason.empty() || dds_time() >= deadline) break;
+    dds_sleepfor(DDS_MSECS(2));
+  }
+  throw RunEndedByOrchestrator("the orchestrator aborted the run at step " + std::to_string(grant.grant_step - 1) +
+                               ": " + (reason.empty() ? "see its summary.json" : reason.substr(0, reason.find('\n'))));
 }
 
 int Member::run() {
@@ -61,6 +81,10 @@ int Member::run() {
     report(qcar_STATE_EXITING, e.what());
     log("%s", e.what());
     return 128 + e.signal;
+  } catch (const RunEndedByOrchestrator& e) {
+    report(qcar_STATE_EXITING, e.what());
+    log("%s", e.what());
+    return 1;
   } catch (const InputError& e) {
     report(qcar_STATE_ERROR, e.what());
     log("error: %s", e.what());
@@ -100,8 +124,10 @@ void Member::wake_by(dds_time_t deadline) {
   if (!orchestrator_key_.empty()) {
     if (hears(grant_reader_, orchestrator_key_))
       orchestrator_seen_ = true;
-    else if (orchestrator_seen_)
+    else if (orchestrator_seen_) {
+      leave_at_once_ = true;
       throw RunAborted("the orchestrator disappeared (its grant writer is gone)");
+    }
   }
   for (dds_entity_t writer : watched_writers_) publication_matched(writer);  // resets the status trigger
   for (dds_entity_t reader : watched_readers_) subscription_matched(reader);

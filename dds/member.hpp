@@ -33,6 +33,13 @@
 
 namespace qcar::dds {
 
+// The orchestrator ended the run early (an ACTION_END with
+// kAbortedRunInputStep): the message says why, as the orchestrator does.
+class RunEndedByOrchestrator : public RunAborted {
+ public:
+  using RunAborted::RunAborted;
+};
+
 class Member {
  public:
   Member(const Member&) = delete;
@@ -90,6 +97,9 @@ class Member {
   static bool hears(dds_entity_t reader, const std::string& key);
   // Whether statuses tell identities (not in a secure run whose PKI predates that).
   bool knows_identities() const { return status_reader_ > 0; }
+  // Throws RunEndedByOrchestrator for `grant` when it is the END of an
+  // aborted run, naming the orchestrator's reason (its last progress).
+  void check_aborted(const qcar_StepGrant& grant);
 
   const std::int32_t role_;
   const NodeOptions options_;
@@ -104,6 +114,9 @@ class Member {
   // The run ended normally: the last outputs are worth waiting for. After a
   // failure a dead reader would hold the wait until its lease expires.
   bool served_ = false;
+  // Nobody waits for our last status: the orchestrator aborted or left, and a
+  // dead peer's reader would hold the wait for acknowledgements for its lease.
+  std::atomic<bool> leave_at_once_{false};
   RejectedSamples rejected_;
   // Guards what the listener thread and this one share (last_step_,
   // rejected_ and the role's own state).
@@ -118,7 +131,7 @@ class Member {
   void refresh_peers();
 
   SignalGuard signal_guard_{guard_, false};
-  dds_entity_t config_reader_ = 0, status_reader_ = 0;
+  dds_entity_t config_reader_ = 0, status_reader_ = 0, progress_reader_ = 0;
   std::mutex peers_mutex_;  // peers_ and status_reader_: the listeners check matches too
   std::map<std::pair<std::uint64_t, std::int32_t>, std::string> peers_;  // (run id, role) -> GUID
   std::vector<dds_entity_t> watched_writers_, watched_readers_;

@@ -39,4 +39,9 @@ inline constexpr const char* kRoadPreviewTopic = "qcar_road_preview";
 inline constexpr const char* kStatusTopic = "qcar_status";
 inline constexpr const char* kProgressTopic = "qcar_progress";
 
+// The input_step of an ACTION_END that ends a run the orchestrator aborted
+// (a normal END carries -1): leave at once, the grants before it will not
+// be served (docs/protocol.md, "When a run is aborted").
+inline constexpr std::int64_t kAbortedRunInputStep = -2;
+
 }  // namespace qcar::dds

@@ -591,6 +591,13 @@ void DdsTransport::plant_advance(const ForceSample&) {
   if (scenario_.run.realtime) release(3, qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, kNewestArrived);
 }
 
+void DdsTransport::abort_run() {
+  if (!running_ || finishing_) return;
+  finishing_ = true;
+  for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, kAbortedRunInputStep);
+  flush_grants();
+}
+
 void DdsTransport::finish() {
   finished_ns_ = wall_clock_ns();
   finishing_ = true;

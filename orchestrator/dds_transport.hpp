@@ -58,6 +58,10 @@ class DdsTransport final : public LockstepTransport {
   // Lockstep: grants the step's actions at once, ahead of it.
   void schedule(const StepSchedule& schedule) override;
 
+  // After a failed run: ends it for every participant still there, at once
+  // (an ACTION_END with kAbortedRunInputStep; publish the FAILED progress,
+  // which carries the reason, first).
+  void abort_run();
   // Grants ACTION_END to every role and waits (bounded) for their EXITING.
   void finish();
 

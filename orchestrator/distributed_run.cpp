@@ -144,6 +144,9 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     const std::int64_t rows = result.summary.outcome.rows;
     transport.publish_progress(result.summary.complete ? qcar_PROGRESS_COMPLETE : qcar_PROGRESS_FAILED, rows,
                                rows > 0 ? &watch_progress.last_row() : nullptr, result.summary.metrics, result.summary.error);
+    // The survivors of a failed run leave now, told why, not when they
+    // notice that we left.
+    if (!result.summary.complete) transport.abort_run();
   }
   result.signal = terminating_signal();
   result.summary.signal = result.signal;

@@ -40,6 +40,12 @@ inline double time_scale() {
   return scale >= 1.0 ? scale : 1.0;
 }
 
+// The pid of the process running `program` for run `run` (its --run), or 0.
+inline int find_process(const std::string& program, const std::string& run) {
+  const CommandResult r = run_command("pgrep -f -- '" + program + " .*[-]-run " + run + " ' || true", 10);
+  return std::atoi(r.output.c_str());
+}
+
 inline std::string read_file(const std::string& path) {
   std::ifstream in(path);
   std::stringstream s;

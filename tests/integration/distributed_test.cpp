@@ -151,10 +151,7 @@ TEST(Distributed, InjectedDelayJitterAndLossEqualInProcess) {
 std::string unique_run(const std::string& what) { return what + "-" + std::to_string(getpid()); }
 
 // pid of the process whose command line is `program ... --run RUN ...`; 0 when none.
-pid_t find_process(const std::string& program, const std::string& run) {
-  const Result r = sh("pgrep -f -- '" + program + " .*[-]-run " + run + " ' || true");
-  return static_cast<pid_t>(std::atoi(r.output.c_str()));
-}
+using qcar::testing::find_process;
 
 // A 600 s attached run of `run` in the background (stopped by the test),
 // its log in `log`.

@@ -120,6 +120,61 @@ TEST(DuplicateRole, ASecondControllerIsRefusedNamingBoth) {
   }
 }
 
+// ---- 8. After kill -9 of a participant, everyone leaves at once ---------------
+
+struct QuickExitCase {
+  const char* role;
+  const char* record_batch;
+};
+void PrintTo(const QuickExitCase& c, std::ostream* os) { *os << c.role << " record_batch " << c.record_batch; }
+class QuickExit : public ::testing::TestWithParam<QuickExitCase> {};
+
+// The survivors are told why (the orchestrator's ACTION_END of an aborted
+// run carries it) and leave without waiting on the dead peer, so qcar run
+// exits within a fraction of a second, not after the 1 s lease.
+TEST_P(QuickExit, AfterKillMinus9QcarRunExitsWithinHalfASecondAndTheSurvivorsAreToldWhy) {
+  const QuickExitCase c = GetParam();
+  const std::string d = fresh_dir(std::string("quick_") + c.role + c.record_batch);
+  const std::string run = "pass2-quick-" + std::to_string(::getpid()) + "-" + std::string(c.role).substr(5) +
+                          (std::string(c.record_batch) == "1" ? "-b1" : "");
+  qcar::ChildProcesses orchestrator;
+  orchestrator.spawn("qcar", kBin + "/qcar",
+                     {"run", std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml", "--run", run, "--set",
+                      "run.duration=600", "--set", "run.record_every=0", "--set",
+                      std::string("run.record_batch=") + c.record_batch, "--progress", "0.05", "--out", d + "/out"},
+                     d + "/qcar.log");
+  const auto stepping = [&] { return read_file(d + "/qcar.log").find("progress:") != std::string::npos; };
+  for (int i = 0; i < 1500 && !stepping(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_TRUE(stepping()) << read_file(d + "/qcar.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const int victim = qcar::testing::find_process(c.role, run);
+  ASSERT_GT(victim, 0);
+  const auto killed = std::chrono::steady_clock::now();
+  ASSERT_EQ(::kill(victim, SIGKILL), 0);
+  ASSERT_TRUE(orchestrator.wait_for_exit(10));
+  const double exit_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
+  std::printf("%s killed (record_batch %s): qcar run exited %.3f s later\n", c.role, c.record_batch, exit_s);
+  ::testing::Test::RecordProperty("exit_after_kill_s", std::to_string(exit_s));
+  EXPECT_EQ(orchestrator.exit_code("qcar"), 1) << read_file(d + "/qcar.log");
+  EXPECT_LT(exit_s, 0.5 * qcar::testing::time_scale());
+  for (const char* other : {"qcar-plant", "qcar-controller", "qcar-actuator"}) {
+    if (std::string(other) == c.role) continue;
+    const std::string log = read_file(d + "/out/logs/" + other + ".log");
+    EXPECT_NE(log.find("the orchestrator aborted the run at step "), std::string::npos) << other << ": " << log;
+    EXPECT_NE(log.find(std::string(c.role).substr(5)), std::string::npos) << other << " was not told which: " << log;
+    EXPECT_EQ(log.find("the orchestrator disappeared"), std::string::npos) << other << ": " << log;
+    EXPECT_EQ(qcar::testing::find_process(other, run), 0) << other << " is still running";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Roles, QuickExit,
+                         ::testing::Values(QuickExitCase{"qcar-plant", "-1"}, QuickExitCase{"qcar-controller", "-1"},
+                                           QuickExitCase{"qcar-actuator", "-1"}, QuickExitCase{"qcar-controller", "1"}),
+                         [](const auto& test) {
+                           return std::string(test.param.role).substr(5) +
+                                  (std::string(test.param.record_batch) == "1" ? "BatchOfOne" : "Batched");
+                         });
+
 // ---- 10. A link latency with no sample is "none" ----------------------------
 
 TEST(LatencyPrintout, ALinkWithNoSampleSaysNoneNotMinusZero) {
