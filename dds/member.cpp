@@ -33,9 +33,14 @@ Member::Member(std::int32_t role, const NodeOptions& options)
   });
   grant_reader_ = participant_.reader(
       participant_.topic(&qcar_StepGrant_desc, role_info(role_).grant_topic), lockstep_qos().get());
-  // Only read when the orchestrator aborts, for its reason; optional like its writer.
-  progress_reader_ = participant_.optional_reader(participant_.topic(&qcar_RunProgress_desc, kProgressTopic),
-                                                  run_config_qos().get(), [](const char*) {});
+  // Only read when the orchestrator aborts, for its reason. Optional like its
+  // writer: a secure run whose PKI predates it goes on without the reason.
+  try {
+    progress_reader_ = participant_.optional_reader(participant_.topic(&qcar_RunProgress_desc, kProgressTopic),
+                                                    run_config_qos().get(), [](const char*) {});
+  } catch (const DdsError&) {
+    progress_reader_ = 0;
+  }
   waiter_.attach_data(config_reader_);
   waiter_.attach_data(grant_reader_);
   watch_reader(grant_reader_);

@@ -140,6 +140,7 @@ void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const
 }
 
 void DdsTransport::publish_config() {
+  if (config_writer_ <= 0) return;  // withdrawn: the run is over
   const std::string toml = to_run_config_toml(scenario_.values);
   qcar_RunConfig c{};
   c.run_id = run_id_;
@@ -162,12 +163,15 @@ void DdsTransport::check_name_clash() {
     // Decided once per other run: only before our run starts may it stop us.
     const bool we_are_later = !running_ && c.send_time_ns <= config_first_published_ns_;
     other_runs_[c.run_id] = we_are_later;
-    char what[320];
+    char what[512];
     if (we_are_later) {
       std::snprintf(what, sizeof what,
                     "another orchestrator is already running run '%s' (run id %016llx): run names "
-                    "must be unique among the runs that share a DDS domain; choose another --run",
-                    options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id));
+                    "must be unique among the runs that share a DDS domain; choose another --run, or wait: "
+                    "an orchestrator gives its name up as its run ends, within %lld s of it even if its "
+                    "teardown hangs, and within its lease (%.3g s) if it dies",
+                    options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id),
+                    static_cast<long long>(kTeardownDeadline.count()), options_.lease_s > 0 ? options_.lease_s : 1.0);
       throw RunAborted(what);
     }
     std::fprintf(stderr,
@@ -589,6 +593,14 @@ ForceSample DdsTransport::actuator_apply(const StepSchedule& step) {
 void DdsTransport::plant_advance(const ForceSample&) {
   // Not awaited: the next sensor sample can only follow the advance.
   if (scenario_.run.realtime) release(3, qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, kNewestArrived);
+}
+
+void DdsTransport::withdraw_config() {
+  if (config_writer_ <= 0) return;
+  // Gone from the domain with its writer (transient-local data is the
+  // writer's): a new run of this name may start while we tear down.
+  dds_delete(config_writer_);
+  config_writer_ = 0;
 }
 
 void DdsTransport::abort_run() {

@@ -58,6 +58,9 @@ class DdsTransport final : public LockstepTransport {
   // Lockstep: grants the step's actions at once, ahead of it.
   void schedule(const StepSchedule& schedule) override;
 
+  // Takes the run configuration out of the domain once the run is over, so
+  // that a slow teardown does not hold the run name.
+  void withdraw_config();
   // After a failed run: ends it for every participant still there, at once
   // (an ACTION_END with kAbortedRunInputStep; publish the FAILED progress,
   // which carries the reason, first).

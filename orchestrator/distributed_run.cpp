@@ -124,6 +124,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     if (!running.empty()) result.summary.error += "\n" + running;
     result.summary.stability = analyse_stability(scenario);
     transport.publish_progress(qcar_PROGRESS_FAILED, 0, nullptr, RunMetrics{}, result.summary.error);
+    transport.withdraw_config();
   }
   if (started) {
     // execute_run records its own failures; only the shutdown can still throw.
@@ -147,6 +148,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     // The survivors of a failed run leave now, told why, not when they
     // notice that we left.
     if (!result.summary.complete) transport.abort_run();
+    transport.withdraw_config();
   }
   result.signal = terminating_signal();
   result.summary.signal = result.signal;

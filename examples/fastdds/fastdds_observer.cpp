@@ -7,7 +7,10 @@
 // extra reader at start-up could stand in for the controller in the plant's
 // match count (docs/protocol.md, "Participant life cycle"). Samples written
 // before its reader matched are not seen.
-// Exit codes: 0 samples received, 1 none or the run failed, 2 bad input.
+// A step missing between the first and the last seen (the reader dropped
+// it) is an error; Fast DDS's own lost and rejected counts are printed.
+// Exit codes: 0 samples received, none missing; 1 none, a gap, or the run
+// failed; 2 bad input.
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -21,6 +24,9 @@ using std::chrono::milliseconds;
 
 struct Observation {
   std::int64_t received = 0, first_step = -1, last_step = -1;
+  std::int64_t missed = 0;  // steps absent between the first and the last seen
+  std::int64_t first_missed = -1;
+  std::int64_t lost = 0, rejected = 0;  // as Fast DDS's reader counts them (lost: also before it matched)
   bool complete = false;  // saw the run's last step
 };
 
@@ -68,11 +74,20 @@ Observation observe(const Options& options, std::FILE* out, double timeout_s) {
       got = true;
       ++seen.received;
       if (seen.first_step < 0) seen.first_step = s.sample_step;
+      // One writer, reliable and in order: a step skipped was dropped on the way.
+      if (seen.last_step >= 0 && s.sample_step > seen.last_step + 1) {
+        if (seen.first_missed < 0) seen.first_missed = seen.last_step + 1;
+        seen.missed += s.sample_step - seen.last_step - 1;
+      }
       seen.last_step = s.sample_step;
       std::fprintf(out, "%lld,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", static_cast<long long>(s.sample_step),
                    s.state[0], s.state[1], s.state[2], s.state[3], s.road_height, s.road_vertical_speed);
       if (s.sample_step == config.last_step) seen.complete = true;
     }
+    fdds::SampleLostStatus lost;
+    fdds::SampleRejectedStatus rejected;
+    if (sensor_reader->get_sample_lost_status(lost) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) seen.lost = lost.total_count;
+    if (sensor_reader->get_sample_rejected_status(rejected) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) seen.rejected = rejected.total_count;
     if (seen.complete) return seen;
     // The run ended early (divergence): stop once the plant has left and
     // nothing more came for a second.
@@ -95,7 +110,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.footer(
       "It subscribes once the plant is READY, so it misses the first samples of a run.\n"
-      "Exit codes: 0 samples received, 1 none or the run failed, 2 bad input.\n"
+      "Exit codes: 0 samples received with no gap, 1 none, a gap or the run failed, 2 bad input.\n"
       "Example:\n"
       "  fastdds_observer --run lab1 --out sensor.csv &\n"
       "  qcar run scenarios/paper.toml --run lab1 --out out/lab1");
@@ -107,9 +122,21 @@ int main(int argc, char** argv) {
   }
   try {
     const Observation seen = observe(options, out.get(), timeout_s);
-    std::printf("fastdds_observer: %lld samples, steps %lld..%lld%s\n", static_cast<long long>(seen.received),
-                static_cast<long long>(seen.first_step), static_cast<long long>(seen.last_step),
-                seen.complete ? "" : " (the run's last step not seen)");
+    std::printf("fastdds_observer: %lld samples, steps %lld..%lld%s; lost %lld, rejected %lld\n",
+                static_cast<long long>(seen.received), static_cast<long long>(seen.first_step),
+                static_cast<long long>(seen.last_step), seen.complete ? "" : " (the run's last step not seen)",
+                static_cast<long long>(seen.lost), static_cast<long long>(seen.rejected));
+    // Fast DDS also counts as lost the writer's samples from before this
+    // reader matched: only a gap in the steps seen is an error.
+    if (seen.missed > 0) {
+      std::fprintf(stderr,
+                   "fastdds_observer: error: %lld sample(s) missing between steps %lld and %lld (the first: step "
+                   "%lld); Fast DDS counts %lld lost and %lld rejected: the CSV has gaps\n",
+                   static_cast<long long>(seen.missed), static_cast<long long>(seen.first_step),
+                   static_cast<long long>(seen.last_step), static_cast<long long>(seen.first_missed),
+                   static_cast<long long>(seen.lost), static_cast<long long>(seen.rejected));
+      return 1;
+    }
     return seen.received > 0 ? 0 : 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fastdds_observer: error: %s\n", e.what());

@@ -348,6 +348,7 @@ std::string joined(const std::vector<std::string>& dirs) {
 TEST(QcarSweep, ShardsMergeIntoTheUnshardedSweepByteForByte) {
   const std::string whole = out_dir("shard_whole"), merged = out_dir("shard_merged");
   std::filesystem::remove_all(merged);
+  std::filesystem::remove_all(merged + "_again");
   ASSERT_EQ(qcar("sweep " + kPaper + kShardedSweep + " --out " + whole).exit_code, 0);
   const auto dirs = run_shards("shard4", 4);
   const auto rows = read_csv(dirs[1] + "/sweep.csv");

@@ -175,6 +175,65 @@ INSTANTIATE_TEST_SUITE_P(Roles, QuickExit,
                                   (std::string(test.param.record_batch) == "1" ? "BatchOfOne" : "Batched");
                          });
 
+// ---- 9. An orchestrator in teardown does not hold its run name ---------------
+
+// The refusal of a name in use says how long to wait for it.
+TEST(RunName, TheRefusalOfANameInUseSaysHowLongItMayStayTaken) {
+  const std::string d = fresh_dir("name_wait");
+  const std::string run = "pass2-wait-" + std::to_string(::getpid());
+  const std::string paper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
+  qcar::ChildProcesses first;  // attached, with nobody to attach: it holds the name for 20 s
+  first.spawn("A", kBin + "/qcar", {"run", paper, "--attach", "--run", run, "--discovery-timeout", "20", "--out", d + "/a"},
+              d + "/a.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const Result b = sh(kBin + "/qcar run " + paper + " --run " + run + " --set run.duration=0.2 --out " + d + "/b", 60);
+  EXPECT_EQ(b.exit_code, 1) << b.output;
+  EXPECT_NE(b.output.find("another orchestrator is already running run '" + run + "'"), std::string::npos) << b.output;
+  EXPECT_NE(b.output.find("or wait: an orchestrator gives its name up as its run ends, within 5 s of it even if its "
+                          "teardown hangs, and within its lease (1 s) if it dies"),
+            std::string::npos)
+      << b.output;
+  first.kill_all(SIGTERM);
+}
+
+// The name is given up before the rest of the teardown.
+
+// Run A loses its plant (stopped: its lease runs out), and its teardown then
+// waits for the stopped process (grace, SIGTERM, grace, SIGKILL: about 2 s).
+// Run B of the same name starts meanwhile and runs.
+TEST(RunName, AFinishedRunInItsTeardownDoesNotHoldTheName) {
+  const std::string d = fresh_dir("name_in_teardown");
+  const std::string run = "pass2-teardown-" + std::to_string(::getpid());
+  const std::string paper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
+  qcar::ChildProcesses a;
+  a.spawn("A", kBin + "/qcar",
+          {"run", paper, "--run", run, "--set", "run.duration=600", "--set", "run.record_every=0", "--progress",
+           "0.05", "--out", d + "/a"},
+          d + "/a.log");
+  const auto stepping = [&] { return read_file(d + "/a.log").find("progress:") != std::string::npos; };
+  for (int i = 0; i < 1500 && !stepping(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_TRUE(stepping()) << read_file(d + "/a.log");
+  const int plant = qcar::testing::find_process("qcar-plant", run);
+  ASSERT_GT(plant, 0);
+  ASSERT_EQ(::kill(plant, SIGSTOP), 0);
+  const auto failed = [&] {
+    try {
+      const auto error = nlohmann::json::parse(read_file(d + "/a/summary.json"))["error"];
+      return error.is_string() && error.get<std::string>().find("lost the plant") != std::string::npos;
+    } catch (const std::exception&) {
+      return false;
+    }
+  };
+  for (int i = 0; i < 2000 && !failed(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_TRUE(failed()) << read_file(d + "/a.log");
+  ASSERT_FALSE(a.wait_for_exit(0.0)) << "A must still be in its teardown";
+  const Result b = sh(kBin + "/qcar run " + paper + " --run " + run + " --set run.duration=0.2 --out " + d + "/b", 60);
+  EXPECT_EQ(b.exit_code, 0) << b.output;
+  EXPECT_EQ(b.output.find("another orchestrator is already running"), std::string::npos) << b.output;
+  ::kill(plant, SIGCONT);
+  a.wait_for_exit(10);
+}
+
 // ---- 10. A link latency with no sample is "none" ----------------------------
 
 TEST(LatencyPrintout, ALinkWithNoSampleSaysNoneNotMinusZero) {
