@@ -399,6 +399,7 @@ void DdsTransport::wait_for(const std::function<bool()>& done, double timeout_s,
 void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t deadline, double timeout_s,
                               const std::string& what, std::int64_t wake_at) {
   const dds_time_t wait_started = dds_time();
+  bool flushed = false;
   for (;;) {
     poll();
     if (done()) return;
@@ -419,7 +420,11 @@ void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t de
     // (Without this, 5 of 22 runs with run.lookahead = 8 under stress-ng
     // stalled, and none with batching off; flushing at every wake-up cost
     // a third more per step.)
-    if (collecting_ && dds_time() - wait_started > kFlushAfter) flush_grants();
+    if (collecting_ && dds_time() - wait_started > kFlushAfter) {
+      if (!flushed) ++long_waits_;
+      flushed = true;
+      flush_grants();
+    }
     bool triggered = false;
     dds_take_guardcondition(guard_, &triggered);
     if (terminating_signal() != 0) throw Interrupted(terminating_signal());
@@ -641,6 +646,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
       r.participants.back().recorded_from = from_records ? role_info(role).records_topic : p.output_topic;
     }
   }
+  r.long_waits = long_waits_;
   r.link_latency = {{"sensor", sensor_link_ns_.stats()},
                     {"command", command_link_ns_.stats()},
                     {"applied", applied_link_ns_.stats()}};

@@ -89,6 +89,7 @@ class DdsTransport final : public LockstepTransport {
   void flush_grants();
   // A wait for an output longer than this flushes the grant writers (see wait_until()).
   static constexpr dds_duration_t kFlushAfter = DDS_MSECS(5);
+  std::int64_t long_waits_ = 0;  // waits that lasted past kFlushAfter (summary.json: waits_over_5ms)
   dds_duration_t collect_interval() const;
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
   // Drains every reader, then checks for errors and lost participants.

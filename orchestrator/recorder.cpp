@@ -255,6 +255,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
                                    {"p99", d.step_time.p99_us}, {"max", d.step_time.max_us}};
     transport["pacing"] = d.realtime ? "realtime" : "lockstep";
     if (d.realtime) transport["overruns"] = d.overruns;
+    if (!d.realtime) transport["waits_over_5ms"] = d.long_waits;
     transport["rejected_samples"] = rejected_json(d.rejected);
     auto& links = transport["latency_us"] = nlohmann::ordered_json::object();
     for (const auto& [name, l] : d.link_latency)

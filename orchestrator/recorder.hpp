@@ -83,6 +83,9 @@ struct DistributedReport {
   bool realtime = false;
   std::int64_t overruns = 0;  // real time: phases released more than a quarter step late
   RejectedSamples rejected;   // by the orchestrator's own readers
+  // Lockstep: waits for an output that outlasted 5 ms and so flushed the
+  // grant writers (a grant's retransmission waits in Cyclone's write batch).
+  std::int64_t long_waits = 0;
 };
 
 struct RunSummary {

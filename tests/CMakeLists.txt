@@ -124,6 +124,11 @@ add_test(NAME bench_smoke
 # Passes on the script's exit code alone: it fails (set -e) on any part that
 # fails, down to the last table's rows.
 set_tests_properties(bench_smoke PROPERTIES LABELS bench TIMEOUT ${qcar_timeout_300} RUN_SERIAL TRUE)
+# The UDP-drop measurement of #17 (bench/udp_drops.sh), one short run per machine state.
+add_test(NAME bench_udp_drops_smoke
+         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/udp_drops.sh $<TARGET_FILE_DIR:qcar> 1 0.5)
+set_tests_properties(bench_udp_drops_smoke PROPERTIES LABELS bench TIMEOUT ${qcar_timeout_120} RUN_SERIAL TRUE
+                     SKIP_RETURN_CODE 77)
 # The folders include each other one way only (docs/architecture.md).
 add_test(NAME folder_dependencies
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_folder_dependencies.py ${PROJECT_SOURCE_DIR})

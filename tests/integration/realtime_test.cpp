@@ -47,7 +47,14 @@ TEST(Realtime, TenMillisecondWallClockCommandDelayIsMeasured) {
 }
 
 // The same 10 ms, applied by qcar-link relays between the participants:
-// one more DDS hop per link, still near the modelled delay.
+// one more DDS hop per link, still near the modelled delay. What it bounds:
+// the mean effective delay of a 1 s run, within kDelayTolerance_s (3 steps)
+// of 45 ms. Each hop that misses its step's deadline adds one step to one
+// sample's delay; with every core busy a process waits for a core for up
+// to a scheduler slice, which delays some samples by a step, never most of
+// them. Measured (#17): idle +0.14..+0.46 ms in 6 runs; under stress-ng
+// --cpu 2, as in CI's loaded pass, +0.68..+1.03 ms in 12 runs: a third of
+// the bound.
 TEST(Realtime, QcarLinkRelaysATenMillisecondCommandDelay) {
   const auto s = run_realtime("relay10", "--set run.wall_clock_links=qcar-link --set network.command.delay=0.01");
   expect_effective_delay(s, 0.045);
