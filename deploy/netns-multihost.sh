@@ -27,3 +27,25 @@ cmp "$work/dds/timeseries.csv" "$work/sim/timeseries.csv"
 hosts_seen=$(grep -c '"host"' "$work/dds/summary.json")
 [ "$hosts_seen" -eq 3 ] || { echo "expected 3 participants in summary.json, saw $hosts_seen"; exit 1; }
 echo "netns multi-host run equals the in-process run byte for byte"
+
+# Data files relative to the scenario (#17): the orchestrator's host has them,
+# the participants' hosts start in / and have none; they use the copies the
+# run configuration carries.
+mkdir -p "$work/scn"
+printf 'distance,height\n0,0\n10,0.05\n20,0\n' > "$work/scn/road.csv"
+printf '0.001\n0.003\n0.002\n' > "$work/scn/sensor.csv"
+printf '[run]\nduration = 1.0\n[road]\ntype = "csv"\nfile = "road.csv"\n[network.sensor]\ntrace = "sensor.csv"\n' \
+  > "$work/scn/s.toml"
+run="netns-files-$$"
+for role in plant controller actuator; do
+  host=$role; [ "$role" = controller ] && host=ctrl; [ "$role" = actuator ] && host=act
+  in_host "$host" bash -c "cd / && exec timeout 60 $bin/qcar-$role --run $run" > "$work/logs/files-$role.log" 2>&1 &
+  track_pid $!
+done
+(cd "$work" && in_host orch timeout 60 "$bin/qcar" run scn/s.toml --attach --run "$run" --discovery-timeout 20 \
+  --out "$work/files-dds")
+for p in "${netns_pids[@]}"; do wait "$p"; done
+netns_pids=()
+(cd "$work" && "$bin/qcar" simulate scn/s.toml --out "$work/files-sim" > /dev/null)
+cmp "$work/files-dds/timeseries.csv" "$work/files-sim/timeseries.csv"
+echo "netns multi-host run with relative data files equals the in-process run byte for byte"
