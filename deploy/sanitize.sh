@@ -11,7 +11,7 @@ bash deploy/install-deps.sh
 CC=clang CXX=clang++ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DQCAR_FUZZ=ON \
   -DQCAR_FUZZ_SECONDS="${QCAR_FUZZ_SECONDS:-20}" -DQCAR_TEST_TIMEOUT_SCALE=4
 cmake --build build-sanitize -j2
-# Left out: the paper tests (QcarPaper., and Paper. whose runs all fail), a
+# Left out: the paper tests (QcarPaper., PaperInterrupted., and Paper. whose runs all fail), a
 # workload (every figure, sweep and margin) that under
 # the sanitizers outlasts its timeout and adds no coverage the others lack;
 # the soak smoke, whose memory bound ASan's quarantine makes meaningless;
@@ -24,7 +24,7 @@ cmake --build build-sanitize -j2
 # margin with a road term took 83 s here and timed out at 120 s in CI.
 export QCAR_TEST_TIME_SCALE=4
 ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' \
-  -E '^(QcarPaper\.|Paper\.|bench_soak_smoke$|deb_package$|install_smoke$)'
+  -E '^(QcarPaper\.|Paper\.|PaperInterrupted\.|bench_soak_smoke$|deb_package$|install_smoke$)'
 fuzz_log=build-sanitize/fuzz.log
 status=0
 ctest --test-dir build-sanitize -j2 -L fuzz -V > "$fuzz_log" 2>&1 || status=$?

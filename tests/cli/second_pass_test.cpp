@@ -18,6 +18,15 @@
 #include "command_helpers.hpp"
 #include "orchestrator/child_processes.hpp"
 
+// AddressSanitizer reserves terabytes of address space: no `ulimit -v` there.
+#if defined(__SANITIZE_ADDRESS__)
+#define QCAR_UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define QCAR_UNDER_ASAN 1
+#endif
+#endif
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -46,7 +55,12 @@ bool has(const Result& r, const std::string& text) { return r.output.find(text) 
 TEST(SweepPlan, ACrossProductBeyondAMillionRunsIsRefusedAtOnceNamingIt) {
   const std::string d = fresh_dir("huge_plan");
   // Bounded memory: the old planner grew past 20 GB on this plan.
-  const Result r = sh("bash -c 'ulimit -v 2000000; " + kBin + "/qcar sweep " + kPaper +
+#ifdef QCAR_UNDER_ASAN
+  const std::string memory_limit = "";
+#else
+  const std::string memory_limit = "ulimit -v 2000000; ";
+#endif
+  const Result r = sh("bash -c '" + memory_limit + kBin + "/qcar sweep " + kPaper +
                           " --vary road.height=0:0.999:0.001 --vary road.length=1:1000:1 --vary vehicle.speed=1:100:1"
                           " --shard 0/1000000 --out " + d + "/out'",
                       60);
