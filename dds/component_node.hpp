@@ -664,7 +664,8 @@ class ComponentNode final : public Member {
                               role_name(role_) + " does not perform");
         end = true;
       });
-      if (end) return;
+      // The END may be taken before the last samples that arrived ahead of it
+      // (another writer's): they are taken, and forwarded if due, first.
       const int64_t now = wall_clock_ns();
       take_all<InputWire>(input_reader_, [&](const InputWire& sample, const dds_sample_info_t&) {
         if (sample.run_id != run_id_) return void(++rejected_.wrong_run);
@@ -680,6 +681,7 @@ class ComponentNode final : public Member {
         pending_.erase(pending_.begin());
         ++relayed_;
       }
+      if (end) return;
       if (dds_time() >= idle_deadline) {
         char what[96];
         std::snprintf(what, sizeof what, "timed out after %.3g s without a sample or the end of the run",

@@ -41,7 +41,7 @@ inline constexpr const char* kProgressTopic = "qcar_progress";
 
 // The input_step of an ACTION_END that ends a run the orchestrator aborted
 // (a normal END carries -1): leave at once, the grants before it will not
-// be served (docs/protocol.md, "When a run is aborted").
+// be served (docs/protocol.md, "Participant life cycle", step 5).
 inline constexpr std::int64_t kAbortedRunInputStep = -2;
 
 }  // namespace qcar::dds

@@ -281,7 +281,10 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
        << fmt("%.4g", summary->rms_body_acc) << " |\n";
   }
   md << "\n## Figures\n\n";
-  // Until the report has run, summary.md says so; then it lists what is there.
+  // Until the report has run, summary.md says so; then it lists what is
+  // there, and an earlier paper's figures must not pass for this one's.
+  std::error_code ec;
+  for (const char* figure : kPaperFigures) std::filesystem::remove(out + "/" + figure, ec);
   write_file_atomically(out, "summary.md", md.str() + "Being drawn by qcar report (not finished).\n");
   std::string log;
   const int rc = run_report(out, log);
