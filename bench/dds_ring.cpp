@@ -53,6 +53,7 @@ struct Node {
   dds_entity_t reader = 0, writer = 0;
   bool first = false, batch = false;
   long laps = 0, sent = 0, returned = 0;
+  long taken = 0;  // samples taken from the reader
   std::vector<std::int64_t> return_ns;
   std::int64_t last_return = 0;
   bool done = false;
@@ -70,6 +71,7 @@ void forward(dds_entity_t reader, void* arg) {
   Node& n = *static_cast<Node*>(arg);
   const std::lock_guard<std::mutex> lock(n.mutex);
   take_all<qcar_ForceSample>(reader, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
+    ++n.taken;
     if (n.done) return;
     if (!n.first) {
       qcar_ForceSample out = s;
@@ -120,10 +122,25 @@ int run_node(const Ring& ring, int index) {
     if (n.batch) dds_write_flush(n.writer);
   }
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  // A token whose data-available call never came waits in the reader (seen
+  // once, under the sanitizers: 1999 of 2000 back, then a 120 s timeout).
+  // After a second without progress this thread takes what is there.
+  long rescued = 0, taken_before = -1;
+  auto last_progress = std::chrono::steady_clock::now();
   for (;;) {
     {
       const std::lock_guard<std::mutex> lock(n.mutex);
       if (n.done) break;
+      if (n.taken != taken_before) {
+        taken_before = n.taken;
+        last_progress = std::chrono::steady_clock::now();
+      }
+    }
+    if (std::chrono::steady_clock::now() - last_progress > std::chrono::seconds(1)) {
+      forward(n.reader, &n);
+      const std::lock_guard<std::mutex> lock(n.mutex);
+      if (n.taken != taken_before) ++rescued;
+      last_progress = std::chrono::steady_clock::now();
     }
     if (std::chrono::steady_clock::now() >= end) {
       std::fprintf(stderr, "qcar_dds_ring: node %d timed out after 120 s (%ld of %ld tokens back)\n", index,
@@ -133,6 +150,9 @@ int run_node(const Ring& ring, int index) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   dds_set_listener(n.reader, nullptr);
+  if (rescued > 0)
+    std::fprintf(stderr, "qcar_dds_ring: node %d took %ld time(s) a sample its listener was not called for\n", index,
+                 rescued);
   if (n.first) {
     // Past the first tenth (and the first window): discovery and warm-up.
     const std::size_t skip = std::min<std::size_t>(n.return_ns.size() / 2,

@@ -118,10 +118,10 @@ SweepAxis parse_vary(const std::string& text) {
     throw InputError("--vary " + text + ": expected START:STOP:STEP or a comma-separated list");
   }
   // Wrong types fail the whole sweep now; range and cross-key problems become rows.
+  ScenarioValues probe;  // one for all: building the key table per value took 16 s for a million
   for (const auto& v : values) {
-    if (terminating_signal() != 0) throw Interrupted(terminating_signal());  // a million values take seconds
+    if (terminating_signal() != 0) throw Interrupted(terminating_signal());
     for (const auto& key : axis.keys) {
-      ScenarioValues probe;
       try {
         apply_override(probe, key + "=" + v);
       } catch (const InputError& e) {
