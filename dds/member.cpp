@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <iterator>
+#include <optional>
+#include <vector>
 
 #include "common/errors.hpp"
 #include "dds/process.hpp"
@@ -52,6 +54,23 @@ Member::Member(std::int32_t role, const NodeOptions& options)
 Member::~Member() {
   // Let the last status reach the orchestrator before leaving.
   if (!leave_at_once_) dds_wait_for_acks(status_writer_, DDS_SECS(1));
+}
+
+void Member::check_for_aborted_end() {
+  // Read, not taken: the grants are the serving thread's.
+  constexpr std::size_t kMost = 4096;  // beyond the grants a lookahead keeps in flight
+  std::vector<void*> samples(kMost, nullptr);
+  std::vector<dds_sample_info_t> infos(kMost);
+  const dds_return_t n = dds_read(grant_reader_, samples.data(), infos.data(), kMost, kMost);
+  std::optional<qcar_StepGrant> end;
+  for (dds_return_t i = 0; i < n; ++i) {
+    const auto* g = static_cast<const qcar_StepGrant*>(samples[static_cast<std::size_t>(i)]);
+    if (infos[static_cast<std::size_t>(i)].valid_data && g->run_id == run_id_ && g->role == role_ &&
+        g->action == qcar_ACTION_END && g->input_step == kAbortedRunInputStep)
+      end = *g;
+  }
+  if (n > 0) dds_return_loan(grant_reader_, samples.data(), n);
+  if (end) check_aborted(*end);
 }
 
 void Member::check_aborted(const qcar_StepGrant& grant) {
@@ -131,6 +150,9 @@ void Member::wake_by(dds_time_t deadline) {
       orchestrator_seen_ = true;
     else if (orchestrator_seen_) {
       leave_at_once_ = true;
+      // Its END of an aborted run may still wait in our reader (it left right
+      // after sending it, and our listener is behind): that END says why.
+      check_for_aborted_end();
       throw RunAborted("the orchestrator disappeared (its grant writer is gone)");
     }
   }

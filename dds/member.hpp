@@ -100,6 +100,8 @@ class Member {
   // Throws RunEndedByOrchestrator for `grant` when it is the END of an
   // aborted run, naming the orchestrator's reason (its last progress).
   void check_aborted(const qcar_StepGrant& grant);
+  // check_aborted() for an END of an aborted run still unread in the grant reader.
+  void check_for_aborted_end();
 
   const std::int32_t role_;
   const NodeOptions options_;
