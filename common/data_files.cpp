@@ -1,6 +1,7 @@
 #include "common/data_files.hpp"
 
 #include <array>
+#include <cstdio>
 
 #include "common/errors.hpp"
 
@@ -15,6 +16,12 @@ std::uint64_t fnv1a64(const std::string& bytes) {
   std::uint64_t h = 14695981039346656037ull;
   for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
   return h;
+}
+
+std::string fnv1a64_hex(const std::string& bytes) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a64(bytes)));
+  return hex;
 }
 
 std::string base64_encode(const std::string& bytes) {

@@ -27,6 +27,8 @@ struct DataFile {
 };
 
 std::uint64_t fnv1a64(const std::string& bytes);
+// fnv1a64(bytes) as 16 hex digits, as the run configuration carries it.
+std::string fnv1a64_hex(const std::string& bytes);
 std::string base64_encode(const std::string& bytes);
 // Throws InputError naming `what` on a character outside the alphabet or a bad length.
 std::string base64_decode(const std::string& text, const std::string& what);

@@ -358,9 +358,7 @@ TimeNs NetworkLinkConfig::nominal_delay_ns(TimeNs step_ns) const {
 }
 
 std::uint64_t derive_seed(std::int64_t run_seed, const std::string& name) {
-  std::uint64_t h = 14695981039346656037ull;  // FNV-1a
-  for (unsigned char c : name) h = (h ^ c) * 1099511628211ull;
-  std::uint64_t z = static_cast<std::uint64_t>(run_seed) ^ h;  // splitmix64
+  std::uint64_t z = static_cast<std::uint64_t>(run_seed) ^ fnv1a64(name);  // splitmix64
   z += 0x9e3779b97f4a7c15ull;
   z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
   z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;

@@ -92,8 +92,7 @@ void read_data_files(ScenarioValues& values, const toml::table& files, const std
     if (!path || !bytes || !checksum || !encoded)
       throw InputError(where + ": needs path, bytes, fnv1a64 and base64");
     DataFile data{*path, base64_decode(*encoded, where)};
-    char hex[17];
-    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(fnv1a64(data.content)));
+    const std::string hex = fnv1a64_hex(data.content);
     if (static_cast<std::int64_t>(data.content.size()) != *bytes || *checksum != hex)
       throw InputError(where + ": the content of " + *path + " arrived altered (" +
                        std::to_string(data.content.size()) + " bytes, fnv1a64 " + hex + "; sent: " +
@@ -236,10 +235,9 @@ std::string to_run_config_toml(const ScenarioValues& values) {
   for (const auto& [key, file] : values.data_files) sent.set(key, file.path, "resolved");
   std::string out = to_toml(sent);
   for (const auto& [key, file] : values.data_files) {
-    char checksum[17];
-    std::snprintf(checksum, sizeof checksum, "%016llx", static_cast<unsigned long long>(fnv1a64(file.content)));
     out += std::string("\n[") + kDataFilesTable + "." + quote(key) + "]\npath = " + quote(file.path) +
-           "\nbytes = " + std::to_string(file.content.size()) + "\nfnv1a64 = \"" + checksum + "\"\nbase64 = \"" +
+           "\nbytes = " + std::to_string(file.content.size()) + "\nfnv1a64 = \"" + fnv1a64_hex(file.content) +
+           "\"\nbase64 = \"" +
            base64_encode(file.content) + "\"\n";
   }
   return out;

@@ -132,11 +132,10 @@ bool ChildProcesses::wait_for_exit(double seconds) {
 
 void ChildProcesses::stop_all(double grace_s) {
   stop_watching();
-  const auto wait_all = [&](double seconds) { return wait_for_exit(seconds); };
-  if (wait_all(grace_s)) return;
+  if (wait_for_exit(grace_s)) return;
   for (auto& child : children_)
     if (!child.reaped) kill(child.pid, SIGTERM);
-  if (wait_all(grace_s)) return;
+  if (wait_for_exit(grace_s)) return;
   for (auto& child : children_)
     if (!child.reaped) kill(child.pid, SIGKILL);
   for (auto& child : children_) reap(child, true);
