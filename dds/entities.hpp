@@ -15,6 +15,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/errors.hpp"
@@ -81,16 +82,18 @@ class Waiter {
   std::vector<dds_entity_t> conditions_;
 };
 
-// Takes every available sample of type T, calling f for each valid one.
-template <typename T, typename F>
-void take_all(dds_entity_t reader, F&& f) {
+namespace detail {
+// Calls f for each valid sample that `get` (dds_take, or a read of the
+// samples not read yet) loans, in batches until none is left.
+template <typename T, typename Get, typename F>
+void each_loaned(dds_entity_t reader, Get&& get, const char* call, F&& f) {
   constexpr int kBatch = 64;
   void* samples[kBatch];
   dds_sample_info_t infos[kBatch];
   for (;;) {
     samples[0] = nullptr;  // loan
-    const dds_return_t n = dds_take(reader, samples, infos, kBatch, kBatch);
-    check(n, "dds_take");
+    const dds_return_t n = get(samples, infos, kBatch);
+    check(n, call);
     // Returned even when f throws (a rejected sample ends the run).
     struct Loan {
       dds_entity_t reader;
@@ -104,6 +107,27 @@ void take_all(dds_entity_t reader, F&& f) {
       if (infos[i].valid_data) f(*static_cast<const T*>(samples[i]), infos[i]);
     if (n < kBatch) return;
   }
+}
+}  // namespace detail
+
+// Takes every available sample of type T, calling f for each valid one.
+template <typename T, typename F>
+void take_all(dds_entity_t reader, F&& f) {
+  detail::each_loaned<T>(
+      reader, [reader](void** s, dds_sample_info_t* i, int n) { return dds_take(reader, s, i, n, n); }, "dds_take",
+      std::forward<F>(f));
+}
+
+// Reads, without taking, every sample of type T not read before: for a
+// thread that must look at a reader another thread takes from.
+template <typename T, typename F>
+void read_unread(dds_entity_t reader, F&& f) {
+  detail::each_loaned<T>(
+      reader,
+      [reader](void** s, dds_sample_info_t* i, int n) {
+        return dds_read_mask(reader, s, i, n, n, DDS_NOT_READ_SAMPLE_STATE);
+      },
+      "dds_read_mask", std::forward<F>(f));
 }
 
 int32_t publication_matched(dds_entity_t writer);

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <iterator>
 #include <optional>
-#include <vector>
 
 #include "common/errors.hpp"
 #include "dds/process.hpp"
@@ -58,18 +57,11 @@ Member::~Member() {
 
 void Member::check_for_aborted_end() {
   // Read, not taken: the grants are the serving thread's.
-  constexpr std::size_t kMost = 4096;  // beyond the grants a lookahead keeps in flight
-  std::vector<void*> samples(kMost, nullptr);
-  std::vector<dds_sample_info_t> infos(kMost);
-  const dds_return_t n = dds_read(grant_reader_, samples.data(), infos.data(), kMost, kMost);
   std::optional<qcar_StepGrant> end;
-  for (dds_return_t i = 0; i < n; ++i) {
-    const auto* g = static_cast<const qcar_StepGrant*>(samples[static_cast<std::size_t>(i)]);
-    if (infos[static_cast<std::size_t>(i)].valid_data && g->run_id == run_id_ && g->role == role_ &&
-        g->action == qcar_ACTION_END && g->input_step == kAbortedRunInputStep)
-      end = *g;
-  }
-  if (n > 0) dds_return_loan(grant_reader_, samples.data(), n);
+  read_unread<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+    if (g.run_id == run_id_ && g.role == role_ && g.action == qcar_ACTION_END && g.input_step == kAbortedRunInputStep)
+      end = g;
+  });
   if (end) check_aborted(*end);
 }
 
