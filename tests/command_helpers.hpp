@@ -8,8 +8,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <string>
+#include <thread>
 
 namespace qcar::testing {
 
@@ -38,6 +40,16 @@ inline double time_scale() {
   const char* text = std::getenv("QCAR_TEST_TIME_SCALE");
   const double scale = text != nullptr ? std::atof(text) : 1.0;
   return scale >= 1.0 ? scale : 1.0;
+}
+
+// Whether done() holds within `seconds`, asked every 10 ms.
+inline bool eventually(const std::function<bool()>& done, double seconds = 10) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < until) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return done();
 }
 
 // The pid of the process running `program` for run `run` (its --run), or 0.

@@ -42,15 +42,7 @@ std::int64_t lines(const std::string& path) {
   return static_cast<std::int64_t>(std::count(text.begin(), text.end(), '\n'));
 }
 
-// Waits (bounded) until `done()`.
-bool eventually(const std::function<bool()>& done, double seconds = 10) {
-  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < until) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return done();
-}
+using qcar::testing::eventually;
 
 // A long in-process run into `out`, in the background; returns once it has
 // recorded rows (DIR may hold an earlier run's files until then).

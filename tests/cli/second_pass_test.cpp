@@ -166,14 +166,7 @@ TEST(ByteOrderMark, ARoadCsvWithOneGivesTheRunOfTheFileWithout) {
 
 // ---- 5. qcar paper interrupted while drawing --------------------------------
 
-bool eventually(const std::function<bool()>& done, double seconds) {
-  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < until) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return done();
-}
+using qcar::testing::eventually;
 
 // Starts qcar paper as the leader of its own process group (setsid), and
 // signals it (or its whole group) once the report script has drawn a figure.
@@ -209,7 +202,7 @@ TEST(PaperInterrupted, ASignalToTheProcessGroupIsAnInterruptionNotAScriptFailure
 // ---- 7. A torn or edited sweep.csv is refused --------------------------------
 
 class TornSweep : public ::testing::Test {
- protected:
+ public:
   void SetUp() override {
     d_ = fresh_dir(std::string("torn_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
     for (int k = 0; k < 2; ++k)
@@ -238,28 +231,28 @@ TEST_F(TornSweep, ATruncatedRowIsRefusedByMergeResumeAndReport) {
   EXPECT_TRUE(has(report, "cut short")) << report.output;
 }
 
-TEST_F(TornSweep, AWrongHeaderOrAnEditedRunDirIsRefused) {
-  std::string header = text_;
-  header.replace(header.find("rms_body_acc"), 12, "rms_body_acx");
-  write(csv_, header);
-  const Result a = qcar("sweep --merge " + d_ + "/s0 " + d_ + "/s1 --out " + d_ + "/merged_a");
-  EXPECT_EQ(a.exit_code, 2) << a.output;
-  EXPECT_TRUE(has(a, "sweep.csv:1: the header is not this sweep's")) << a.output;
-  const Result report_a = qcar("report " + d_ + "/s1");
-  EXPECT_EQ(report_a.exit_code, 2) << report_a.output;
-  EXPECT_TRUE(has(report_a, "sweep.csv:1:")) << report_a.output;
-
-  std::string run_dir = text_;
-  run_dir.replace(run_dir.find("runs/0003"), 9, "runs/0001");
-  write(csv_, run_dir);
-  const Result b = qcar("sweep --merge " + d_ + "/s0 " + d_ + "/s1 --out " + d_ + "/merged_b");
-  EXPECT_EQ(b.exit_code, 2) << b.output;
-  EXPECT_TRUE(has(b, "run_dir is 'runs/0001', expected runs/0003")) << b.output;
-  const Result resume = qcar("sweep --resume " + d_ + "/s1");
+// Shard 1's sweep.csv with `from` replaced by `to`: merge and report refuse
+// it with exit 2, each naming what it found; so does --resume.
+void expect_edit_refused(const TornSweep& t, const std::string& from, const std::string& to,
+                         const std::string& merge_says, const std::string& report_says) {
+  std::string edited = t.text_;
+  edited.replace(edited.find(from), from.size(), to);
+  write(t.csv_, edited);
+  const Result merge = qcar("sweep --merge " + t.d_ + "/s0 " + t.d_ + "/s1 --out " + t.d_ + "/merged_" + to);
+  EXPECT_EQ(merge.exit_code, 2) << merge.output;
+  EXPECT_TRUE(has(merge, merge_says)) << merge.output;
+  const Result resume = qcar("sweep --resume " + t.d_ + "/s1");
   EXPECT_EQ(resume.exit_code, 2) << resume.output;
-  const Result report_b = qcar("report " + d_ + "/s1");
-  EXPECT_EQ(report_b.exit_code, 2) << report_b.output;
-  EXPECT_TRUE(has(report_b, "run_dir 'runs/0001'")) << report_b.output;
+  const Result report = qcar("report " + t.d_ + "/s1");
+  EXPECT_EQ(report.exit_code, 2) << report.output;
+  EXPECT_TRUE(has(report, report_says)) << report.output;
+}
+
+TEST_F(TornSweep, AWrongHeaderOrAnEditedRunDirIsRefused) {
+  expect_edit_refused(*this, "rms_body_acc", "rms_body_acx", "sweep.csv:1: the header is not this sweep's",
+                      "sweep.csv:1:");
+  expect_edit_refused(*this, "runs/0003", "runs/0001", "run_dir is 'runs/0001', expected runs/0003",
+                      "run_dir 'runs/0001'");
 }
 
 // ---- 10. Smaller ---------------------------------------------------------------

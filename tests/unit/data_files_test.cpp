@@ -11,11 +11,13 @@
 #include "common/data_files.hpp"
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
+#include "test_support.hpp"
 
 namespace qcar {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::input_error;
 
 std::string folder(const std::string& name) {
   const std::string d = ::testing::TempDir() + "/qcar_data_files_" + name;
@@ -25,17 +27,6 @@ std::string folder(const std::string& name) {
 }
 
 void write(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
-
-template <typename F>
-std::string input_error(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no InputError thrown";
-  return "";
-}
 
 // A scenario in `d` whose road and both traces are relative to it.
 std::string relative_scenario(const std::string& d) {

@@ -9,6 +9,7 @@
 namespace qcar {
 namespace {
 
+using testing::input_error;
 using testing::scenario_with;
 
 std::string write_file(const std::string& name, const std::string& text) {
@@ -17,17 +18,6 @@ std::string write_file(const std::string& name, const std::string& text) {
   return path;
 }
 
-// Runs f, expects InputError, returns its message.
-template <typename F>
-std::string input_error(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no InputError thrown";
-  return "";
-}
 
 TEST(Scenario, DefaultsAreThePaperTableI) {
   const Scenario s = scenario_with({});
