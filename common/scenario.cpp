@@ -312,9 +312,10 @@ Scenario resolve(const ScenarioValues& values) {
   s.network.command = resolve_link(r, files, known, "command", s.run);
   s.controller.compensate_network = r.text("controller.compensate") == "network";
   const std::string road = r.text("controller.road");
-  s.controller.road = road == "estimate"  ? RoadTerm::kEstimate
-                      : road == "preview" ? RoadTerm::kPreview
-                                          : RoadTerm::kIgnore;
+  s.controller.road = road == "estimate"       ? RoadTerm::kEstimate
+                      : road == "estimate_raw" ? RoadTerm::kEstimateRaw
+                      : road == "preview"      ? RoadTerm::kPreview
+                                               : RoadTerm::kIgnore;
   if (s.controller.compensate_network)
     s.controller.model_delay_ns = s.actuator.delay_ns + s.network.sensor.nominal_delay_ns(s.run.step_ns) +
                                   s.network.command.nominal_delay_ns(s.run.step_ns);

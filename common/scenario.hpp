@@ -154,7 +154,9 @@ struct ActuatorConfig {
 enum class ControllerType { kPassive, kSfc, kDbc };
 enum class PredictorForm { kExact, kOde };
 // What the DBC's prediction does with the road (controller.road).
-enum class RoadTerm { kIgnore, kEstimate, kPreview };
+// kEstimate separates the road from actuator error in the residual;
+// kEstimateRaw takes the whole residual for road (docs/road-aware-dbc.md).
+enum class RoadTerm { kIgnore, kEstimate, kEstimateRaw, kPreview };
 
 struct ControllerConfig {
   ControllerType type;

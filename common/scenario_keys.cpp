@@ -143,10 +143,10 @@ std::vector<KeySpec> build_base_keys() {
        "network: the DBC models D = actuator.delay + nominal network delays instead of model_delay", -kInf, kInf,
        false, {"none", "network"}},
       {"controller.road", ValueType::kString, std::string("ignore"), "",
-       "The DBC's road term: ignore (the paper's), estimate (the one-step residual of its own model, held over "
-       "the horizon) or preview (the road ahead, measured by the plant); "
-       "docs/road-aware-dbc.md",
-       -kInf, kInf, false, {"ignore", "estimate", "preview"}},
+       "The DBC's road term: ignore (the paper's), estimate (the road's part of the one-step residual of its "
+       "own model, held over the horizon), estimate_raw (the whole residual, the first form; it "
+       "tolerates no delay mismatch) or preview (the road ahead, measured by the plant); docs/road-aware-dbc.md",
+       -kInf, kInf, false, {"ignore", "estimate", "estimate_raw", "preview"}},
       {"controller.preview", ValueType::kFloat, -1.0, "s",
        "Preview horizon P of controller.road = preview (whole steps); past P the estimate; -1: the modelled "
        "delay D",
@@ -286,6 +286,7 @@ const char* to_string(RoadTerm road) {
   switch (road) {
     case RoadTerm::kIgnore: return "ignore";
     case RoadTerm::kEstimate: return "estimate";
+    case RoadTerm::kEstimateRaw: return "estimate_raw";
     case RoadTerm::kPreview: return "preview";
   }
   return "?";

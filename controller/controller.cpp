@@ -62,9 +62,9 @@ class BacksteppingController final : public Controller {
         preview_steps_(s.controller.road == RoadTerm::kPreview ? s.controller.preview_ns / s.run.step_ns : -1),
         previewed_(static_cast<std::size_t>(std::clamp<std::int64_t>(preview_steps_, 0,
                                                                       static_cast<std::int64_t>(delay_steps_)))),
-        estimate_steps_(s.controller.road == RoadTerm::kEstimate   ? delay_steps_
-                        : s.controller.road == RoadTerm::kPreview ? delay_steps_ - previewed_
-                                                                  : 0),
+        estimate_steps_(static_cast<std::size_t>(road_estimator(s) ? road_estimator(s)->steps : 0)),
+        road_part_(s.controller.road == RoadTerm::kEstimateRaw ? Matrix4::Identity()
+                                                               : road_part_of_residual(s.vehicle, step_s_)),
         estimate_road_(estimate_steps_ > 0),
         realtime_preview_(preview_steps_ >= 0 && s.run.realtime),
         commands_(delay_steps_ + 1) {
@@ -74,8 +74,9 @@ class BacksteppingController final : public Controller {
     // S = sum_{i<e} Phi^i: a disturbance w per step, held for the last e
     // steps of the horizon, moves X_{k+d} by S w (e = d without preview).
     Matrix4 power = Matrix4::Identity();
-    horizon_sum_ = Matrix4::Zero();
-    for (std::size_t i = 0; i < estimate_steps_; ++i, power = power * phi_) horizon_sum_ += power;
+    Matrix4 horizon_sum = Matrix4::Zero();
+    for (std::size_t i = 0; i < estimate_steps_; ++i, power = power * phi_) horizon_sum += power;
+    horizon_sum_ = horizon_sum * road_part_;  // S Q: the road term is S Q r_k
     if (preview_steps_ >= 0) {
       road_step_.emplace(QuarterCarModel(s.vehicle), step_s_);
       power = Matrix4::Identity();
@@ -83,8 +84,9 @@ class BacksteppingController final : public Controller {
       // On the wall clock the previewed part varies per step: S_e for every e = 0..d.
       if (realtime_preview_) {
         estimate_sums_.assign(1, Matrix4::Zero());
+        Matrix4 sum = Matrix4::Zero();
         for (std::size_t e = 1; e <= delay_steps_; ++e)
-          estimate_sums_.push_back(estimate_sums_.back() + phi_powers_[e - 1]);
+          estimate_sums_.push_back((sum += phi_powers_[e - 1]) * road_part_);
       }
     }
     if (form_ == PredictorForm::kOde)
@@ -129,7 +131,7 @@ class BacksteppingController final : public Controller {
     RowVector4 j = gain_ * transition_;
     Eigen::RowVectorXd h = Eigen::RowVectorXd::Zero(n);
     for (Eigen::Index i = 0; i < d; ++i) h(i) = gain_ * exact_.kernel()[static_cast<std::size_t>(i)];
-    if (estimate_road_) {  // + K S (X_k - Phi X_{k-1} - Gamma U_{k-1-d})
+    if (estimate_road_) {  // + K S Q (X_k - Phi X_{k-1} - Gamma U_{k-1-d}), horizon_sum_ = S Q
       j += gain_ * horizon_sum_;
       h(d) = -(gain_ * horizon_sum_ * gamma_)(0);
       h.segment<4>(d + 1) = -gain_ * horizon_sum_ * phi_;
@@ -161,8 +163,9 @@ class BacksteppingController final : public Controller {
  private:
   // controller.road = "estimate" (docs/road-aware-dbc.md): what the model
   // misses over the last step, r_k = X_k - Phi X_{k-1} - Gamma u_{k-1} with
-  // u_{k-1} = U_{k-1-d} (the modelled delay), taken as the road's effect
-  // and held over the horizon: S r_k. None before the second sample.
+  // u_{k-1} = U_{k-1-d} (the modelled delay); its road part Q r_k (all of
+  // it, Q = I, with estimate_raw) held over the horizon: S Q r_k, with
+  // horizon_sum_ = S Q. None before the second sample.
   Vector4 road_correction(const Vector4& x) {
     const bool first = next_step_ == 0;
     const Vector4 r = residual(x);
@@ -232,6 +235,7 @@ class BacksteppingController final : public Controller {
   std::int64_t preview_steps_;  // P in steps; -1 without preview
   std::size_t previewed_;       // p = min(P, d): the horizon's previewed steps
   std::size_t estimate_steps_;  // the rest, held at the estimate (all of it with road = estimate)
+  Matrix4 road_part_;           // Q, the road's part of the residual: I with estimate_raw
   bool estimate_road_;
   bool realtime_preview_;  // the preview on the wall clock: whatever has arrived
   std::vector<Matrix4> estimate_sums_;  // realtime_preview_: S_e = sum_{i<e} Phi^i, e = 0..d
@@ -256,6 +260,25 @@ Vector4 previewed_road_term(const std::vector<Matrix4>& phi_powers, std::size_t 
   return sum;
 }
 
+Matrix4 road_part_of_residual(const VehicleParams& vehicle, double step_s) {
+  const QuarterCarModel model(vehicle);
+  const ExactStep step(model, step_s);
+  const Vector4 gamma = zero_order_hold(model.a(), model.b(), step_s).gamma;
+  // W's columns (tyre stiffness, tyre damping) both lie along the wheel's
+  // acceleration, so R_i's first column spans the road's response to s^i/i!.
+  // Unit columns: the R_i scale as h^{i+1}, and l^T (Gamma's coordinate)
+  // does not depend on the other columns' lengths.
+  Matrix4 basis;
+  basis.col(0) = gamma.normalized();
+  for (Eigen::Index i = 0; i < 3; ++i)
+    basis.col(i + 1) = step.road_response(static_cast<std::size_t>(i)).col(0).normalized();
+  const Eigen::FullPivLU<Matrix4> lu(basis);
+  QCAR_DEMAND(lu.isInvertible());
+  // The first row of basis^{-1} gives Gamma.normalized()'s coordinate.
+  const Eigen::Matrix<double, 1, 4> coordinate = lu.inverse().row(0) / gamma.norm();
+  return Matrix4::Identity() - gamma * coordinate;
+}
+
 ExactPredictor::ExactPredictor(const Matrix4& phi, const Vector4& gamma, std::size_t delay_steps)
     : phi_(phi), gamma_(gamma), history_(delay_steps) {
   Matrix4 phi_power = Matrix4::Identity();
@@ -277,6 +300,25 @@ Vector4 ExactPredictor::naive_sum() const {
   Vector4 sum = Vector4::Zero();
   for (std::size_t j = 1; j <= history_.capacity(); ++j) sum += kernel_[j - 1] * history_.at(j);
   return sum;
+}
+
+std::optional<RoadEstimator> road_estimator(const Scenario& s) {
+  if (s.controller.type != ControllerType::kDbc) return std::nullopt;
+  const std::int64_t d = s.controller.model_delay_ns / s.run.step_ns;
+  std::int64_t steps = 0;
+  switch (s.controller.road) {
+    case RoadTerm::kIgnore: return std::nullopt;
+    case RoadTerm::kEstimateRaw:
+      if (d == 0) return std::nullopt;
+      return RoadEstimator{"estimate_raw", "the one-step residual of the model, all of it taken for road", d};
+    case RoadTerm::kEstimate: steps = d; break;
+    case RoadTerm::kPreview: steps = d - std::min(d, s.controller.preview_ns / s.run.step_ns); break;
+  }
+  if (steps == 0) return std::nullopt;
+  return RoadEstimator{"estimate",
+                       "the road's part of the one-step residual of the model: its component along the "
+                       "actuator's input direction removed",
+                       steps};
 }
 
 std::unique_ptr<Controller> make_controller(const Scenario& s) {

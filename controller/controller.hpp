@@ -12,6 +12,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "common/linear.hpp"
@@ -40,6 +41,15 @@ class Controller {
 
 std::unique_ptr<Controller> make_controller(const Scenario& scenario);
 
+// The DBC's road estimate, as summary.json names it: none without one (not
+// the DBC, controller.road = ignore, or a preview over the whole horizon).
+struct RoadEstimator {
+  const char* key;     // controller.road's form: estimate or estimate_raw
+  const char* method;  // in words
+  std::int64_t steps;  // the horizon's steps it covers (in real-time pacing, at least)
+};
+std::optional<RoadEstimator> road_estimator(const Scenario& scenario);
+
 // Fixed-capacity history of past commands: at(j) is U_{k-j}, j = 1..capacity.
 class CommandHistory {
  public:
@@ -63,6 +73,16 @@ class CommandHistory {
 // road samples at t_j and t_{j+1}; docs/road-aware-dbc.md).
 Vector4 previewed_road_term(const std::vector<Matrix4>& phi_powers, std::size_t p, std::int64_t k,
                             const std::function<Vector4(std::int64_t)>& w);
+
+// controller.road = "estimate": the road's part of the one-step residual
+// r_k = X_k - Phi X_{k-1} - Gamma U_{k-1-d} is Q r_k, Q = I - Gamma l^T.
+// l^T r is r's coordinate along Gamma (the actuator's one-step input) in the
+// basis {Gamma, R_0, R_1, R_2}, R_i the response to the road's forcing
+// s^i/i! over the step (the road acts on the wheel only, B on both masses):
+// an error of the applied force, whatever its cause (a wrong delay, a late
+// sample), lies along Gamma and Q removes it, Q Gamma = 0, while Q R_i = R_i
+// keeps a road quadratic over the step whole (docs/road-aware-dbc.md).
+Matrix4 road_part_of_residual(const VehicleParams& vehicle, double step_s);
 
 // The exact predictor term for piecewise-constant U,
 //   z_k = sum_{j=1..d} Phi^{j-1} Gamma U_{k-j},

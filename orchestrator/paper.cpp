@@ -105,7 +105,8 @@ double settled_body_height(const std::string& run_dir) {
 constexpr const char* kPaperFigures[] = {
     "fig2_road.png",      "fig3_body_disp.png", "fig4_body_disp_dbc.png", "fig5_body_acc.png",
     "fig6_control.png",   "fig7_tire_load.png", "fig8_susp_travel.png",   "fig9_rms_vs_delay.png",
-    "mismatch.png",       "jitter.png",         "step_road.png",          "preview_horizon.png"};
+    "mismatch.png",       "jitter.png",         "step_road.png",          "preview_horizon.png",
+    "actuator_mismatch.png"};
 
 std::string report_script_path() {
   if (const char* env = std::getenv("QCAR_REPORT_SCRIPT")) return env;
@@ -202,6 +203,14 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
         {axis({"network.command.delay"}, mismatch_delays),
          axis({"controller.type", "controller.compensate"}, {{"dbc", "none"}, {"dbc", "network"}, {"sfc", "none"}})},
         {"run.record_every=0", "network.command.max_delay=0.2"});
+  // The study users run: the actual actuator delay off the modelled 35 ms,
+  // for the paper's DBC and both road estimates (docs/road-aware-dbc.md).
+  std::vector<std::vector<std::string>> actual_delays;
+  for (int ms = 0; ms <= 90; ms += ms >= 30 && ms < 40 ? 1 : 5) actual_delays.push_back({fmt("%g", ms * 1e-3)});
+  sweep("actuator_mismatch",
+        {axis({"actuator.delay"}, actual_delays),
+         axis({"controller.road"}, {{"ignore"}, {"estimate_raw"}, {"estimate"}})},
+        {"run.record_every=0", "controller.type=dbc", "controller.model_delay=0.035"});
   sweep("jitter",
         {axis({"network.command.jitter", "network.command.jitter_mean"},
               {{"none", "0"}, {"exponential", "0.002"}, {"exponential", "0.005"}, {"exponential", "0.01"}}),
@@ -210,17 +219,26 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
   if (terminating_signal() != 0) return 128 + terminating_signal();
 
   // Margins for the summary.
-  auto sfc = options.overrides, dbc = options.overrides;
-  sfc.push_back("controller.type=sfc");
-  dbc.push_back("controller.type=dbc");
-  const Scenario sfc_s = load_scenario(options.scenario_path, sfc);
-  const Scenario dbc_s = load_scenario(options.scenario_path, dbc);
+  const auto with = [&](std::vector<std::string> extra) {
+    auto overrides = options.overrides;
+    overrides.insert(overrides.end(), extra.begin(), extra.end());
+    return load_scenario(options.scenario_path, overrides);
+  };
+  const Scenario sfc_s = with({"controller.type=sfc"});
   const double h_ms = to_seconds(sfc_s.run.step_ns) * 1e3;
   const auto sfc_scan = discrete_delay_margin(sfc_s, 200);
   const auto continuous = continuous_sfc_delay_margin(sfc_s);
-  const auto dbc_scan = discrete_delay_margin(dbc_s, 200);
-  const std::int64_t dbc_sensor = extra_link_delay_tolerated(dbc_s, "sensor", 200);
-  const std::int64_t dbc_command = extra_link_delay_tolerated(dbc_s, "command", 200);
+  // "- **LABEL, D fixed at 35 ms:** stable for actuator delays a–b ms; extra network delay tolerated ..."
+  const auto dbc_margins = [&](const std::string& label, const Scenario& dbc_s) {
+    const auto scan = discrete_delay_margin(dbc_s, 200);
+    if (!scan.around_scenario) return "- **" + label + ":** unstable at the scenario's delay.\n";
+    const auto ms = [&](std::int64_t steps) { return fmt("%g", static_cast<double>(steps) * h_ms); };
+    return "- **" + label + ", D fixed at " + fmt("%g", to_seconds(dbc_s.controller.model_delay_ns) * 1e3) +
+           " ms:** stable for actuator delays " + ms(scan.around_scenario->first_steps) + "–" +
+           ms(scan.around_scenario->last_steps) + " ms; extra network delay tolerated " +
+           ms(extra_link_delay_tolerated(dbc_s, "sensor", 200)) + " ms on the sensor link, " +
+           ms(extra_link_delay_tolerated(dbc_s, "command", 200)) + " ms on the command link.\n";
+  };
 
   std::ostringstream md;
   md << "# qcar paper: quarter car with actuator delay\n\n";
@@ -258,12 +276,10 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner) {
     md << " Continuous time: phase margin " << fmt("%.3g", continuous.phase_margin_deg) << "° at "
        << fmt("%.4g", continuous.crossover_rad_per_s) << " rad/s, delay margin "
        << fmt("%.4g", continuous.delay_margin_s * 1e3) << " ms.\n";
-  if (dbc_scan.around_scenario)
-    md << "- **DBC, D fixed at " << fmt("%g", to_seconds(dbc_s.controller.model_delay_ns) * 1e3)
-       << " ms:** stable for actuator delays " << fmt("%g", static_cast<double>(dbc_scan.around_scenario->first_steps) * h_ms) << "–"
-       << fmt("%g", static_cast<double>(dbc_scan.around_scenario->last_steps) * h_ms) << " ms; extra network delay tolerated "
-       << fmt("%g", static_cast<double>(dbc_sensor) * h_ms) << " ms on the sensor link, " << fmt("%g", static_cast<double>(dbc_command) * h_ms)
-       << " ms on the command link.\n";
+  md << dbc_margins("DBC", with({"controller.type=dbc"}))
+     << dbc_margins("DBC with the road estimate", with({"controller.type=dbc", "controller.road=estimate"}))
+     << dbc_margins("DBC with the raw road estimate (`estimate_raw`)",
+                    with({"controller.type=dbc", "controller.road=estimate_raw"}));
   md << "\n## Beyond the paper: the 0.05 m step road\n\n"
      << "Where the body settles (t = 6 s) and the largest suspension travel (docs/road-aware-dbc.md).\n\n"
      << "| case | body height at t = 6 s (m) | peak susp travel (m) | rms body acc (m/s²) |\n|---|---|---|---|\n";

@@ -8,8 +8,9 @@ DIR may be:
   - a sweep (sweep.csv): the metric against the first varied key, one line
     per combination of the others;
   - a `qcar paper` directory (cases/, fig9/, mismatch/, jitter/, step_road/,
-    preview_horizon/): the paper's figures 2-9 plus the delay-mismatch,
-    jitter, step-road and preview-horizon figures.
+    preview_horizon/, actuator_mismatch/): the paper's figures 2-9 plus the
+    network-delay mismatch, jitter, step-road, preview-horizon and
+    actuator-delay mismatch figures.
 Figures are written into DIR; the names written are printed.
 """
 import csv
@@ -44,6 +45,7 @@ COLOURS = {
     "sfc": "#1f77b4",
     "dbc": "#ff7f0e",
     "dbc-estimate": "#2ca02c",
+    "dbc-estimate_raw": "#8c564b",
     "dbc-preview": "#d62728",
     "dbc-network": "#9467bd",
 }
@@ -209,6 +211,13 @@ def plot_cases(case_dir, out_dir, written):
         save(fig, out_dir, "fig6_control.png", written)
 
 
+ROAD_LABELS = {
+    "estimate": "road estimate",
+    "estimate_raw": "raw road estimate (whole residual)",
+    "preview": "road preview",
+}
+
+
 def controller_label(row, group_keys):
     """A legend entry a reader understands ("DBC, road preview"), and its colour."""
     kind = row.get("controller.type", "")
@@ -218,8 +227,8 @@ def controller_label(row, group_keys):
     if kind:
         parts.append({"sfc": "SFC", "dbc": "DBC", "passive": "passive"}.get(kind, kind))
         colour = COLOURS.get(kind)
-    if kind == "dbc" and road in ("estimate", "preview"):
-        parts.append(f"road {road}")
+    if kind == "dbc" and road in ROAD_LABELS:
+        parts.append(ROAD_LABELS[road])
         colour = COLOURS[f"dbc-{road}"]
     if kind == "dbc" and "controller.compensate" in group_keys:
         if compensate == "network":
@@ -296,6 +305,10 @@ def plot_sweep(sweep_dir, out_dir, written, name, title, metric="rms_body_acc", 
                 for r in rows:
                     r[key] = base_value(sweep_dir, key)
                 group_keys = [key] + group_keys if key == "controller.type" else group_keys + [key]
+    elif "controller.type" not in varied and base_value(sweep_dir, "controller.type") is not None:
+        # Only the road term varies: the legend still names the controller.
+        for r in rows:
+            r["controller.type"] = base_value(sweep_dir, "controller.type")
     groups = group_rows(rows, x_key, group_keys)
     fig, ax = plt.subplots(figsize=FIGSIZE)
     any_unstable = any_stopped = False
@@ -415,6 +428,10 @@ def main():
             plot_jitter(os.path.join(root, "jitter"), root, written)
         if os.path.exists(os.path.join(root, "step_road", "sweep.csv")):
             plot_step_road(os.path.join(root, "step_road"), root, written)
+        if os.path.exists(os.path.join(root, "actuator_mismatch", "sweep.csv")):
+            plot_sweep(os.path.join(root, "actuator_mismatch"), root, written, "actuator_mismatch.png",
+                       "Actual actuator delay vs the modelled D = 35 ms",
+                       x_label="actual actuator delay (ms)")
         if os.path.exists(os.path.join(root, "preview_horizon", "sweep.csv")):
             plot_sweep(os.path.join(root, "preview_horizon"), root, written, "preview_horizon.png",
                        "Road preview (D = 35 ms): RMS body acc. against P",

@@ -12,6 +12,7 @@
 
 #include "common/errors.hpp"
 #include "common/termination.hpp"
+#include "controller/controller.hpp"
 #include "qcar_version.hpp"
 
 namespace qcar {
@@ -232,6 +233,10 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
                     {"stable", analysed ? nlohmann::ordered_json(s.stability.stable) : nullptr},
                     {"lifted_states", s.stability.lifted_states}};
   if (!s.stability.note.empty()) j["stability"]["note"] = s.stability.note;
+  if (const auto estimator = road_estimator(scenario))
+    j["road_estimator"] = {{"name", estimator->key}, {"method", estimator->method}, {"steps", estimator->steps}};
+  else
+    j["road_estimator"] = nullptr;
   j["delay"] = delay_json(scenario, s.outcome);
   j["scenario"] = scenario_json(scenario.values);
   if (s.distributed) {

@@ -23,6 +23,9 @@ class ExactStep {
   Vector4 held(const Vector4& x, double force_N) const { return phi_ * x + gamma_u_ * force_N; }
   // w_k: the road's part alone.
   Vector4 road_effect(const RoadSample& start, const RoadSample& end) const;
+  // int_0^h e^{A(h-s)} s^i/i! ds W, i = 0..3: X_{k+1}'s response to the
+  // road's forcing W [x0; x0'] = s^i/i! [x0; x0'] over the step.
+  const Eigen::Matrix<double, 4, 2>& road_response(std::size_t i) const { return road_response_.at(i); }
 
  private:
   // Adds w_k to `x`, term by term (the order the plant's numbers have always had).
