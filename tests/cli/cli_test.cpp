@@ -169,21 +169,50 @@ TEST(QcarMargin, ReportsSfcDelayMargins) {
   EXPECT_NE(r.output.find("continuous SFC: crossover"), std::string::npos) << r.output;
 }
 
-// The road estimate's residual takes a delay mismatch for road: it holds
-// only at the modelled delay, where the paper's DBC holds from 0 to 89 ms.
-// The preview is exogenous and keeps the paper's tolerance.
+// The road estimate drops the residual's part along the actuator's input,
+// where a delay mismatch shows, and so holds as long as the paper's DBC:
+// 0..89 steps, 54 extra on either link (issue #18). So does the preview with
+// P < D, whose rest of the horizon is the estimate; the raw form holds only
+// at the modelled delay. The preview over all of D is exogenous.
 TEST(QcarMargin, ShowsTheRoadTermsDelayToleranceBesideThePapersDbc) {
-  const Result estimate = qcar("margin " + kPaper + " --set controller.road=estimate --max-delay-steps 100");
-  ASSERT_EQ(estimate.exit_code, 0) << estimate.output;
-  EXPECT_NE(estimate.output.find("stable around the scenario's delay: 35..35 steps"), std::string::npos)
-      << estimate.output;
-  EXPECT_NE(estimate.output.find("the paper's DBC (controller.road = ignore), for comparison: stable 0..89 steps"),
-            std::string::npos)
-      << estimate.output;
-  const Result preview = qcar("margin " + kPaper + " --set controller.road=preview --max-delay-steps 100");
-  ASSERT_EQ(preview.exit_code, 0) << preview.output;
-  EXPECT_NE(preview.output.find("stable around the scenario's delay: 0..89 steps"), std::string::npos)
-      << preview.output;
+  const auto expect_lines = [](const std::string& sets, const std::vector<std::string>& lines) {
+    const Result r = qcar("margin " + kPaper + " " + sets + " --max-delay-steps 100");
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    for (const auto& line : lines) EXPECT_NE(r.output.find(line), std::string::npos) << sets << ": " << line << "\n" << r.output;
+  };
+  const std::vector<std::string> papers = {
+      "stable around the scenario's delay: 0..89 steps",
+      "the paper's DBC (controller.road = ignore), for comparison: stable 0..89 steps",
+      "extra network delay tolerated on the sensor link: 54 steps",
+      "extra network delay tolerated on the command link: 54 steps"};
+  expect_lines("--set controller.road=estimate", papers);
+  expect_lines("--set controller.road=preview --set controller.preview=0.017", papers);
+  expect_lines("--set controller.road=preview", papers);
+  expect_lines("--set controller.road=estimate_raw",
+               {"stable around the scenario's delay: 35..35 steps",
+                "the paper's DBC (controller.road = ignore), for comparison: stable 0..89 steps",
+                "extra network delay tolerated on the sensor link: 0 steps",
+                "extra network delay tolerated on the command link: 0 steps"});
+}
+
+// summary.json names the road estimator a run used, and how much of the
+// horizon it covers; none without one.
+TEST(QcarSimulate, SummaryNamesTheRoadEstimator) {
+  const auto estimator = [](const std::string& name, const std::string& sets) {
+    return simulate("road_estimator_" + name, "--set run.duration=0.1 " + sets)["road_estimator"];
+  };
+  const auto separated = estimator("estimate", "--set controller.road=estimate");
+  EXPECT_EQ(separated["name"], "estimate");
+  EXPECT_EQ(separated["steps"], 35);
+  EXPECT_NE(separated["method"].get<std::string>().find("actuator's input direction removed"), std::string::npos);
+  const auto raw = estimator("raw", "--set controller.road=estimate_raw");
+  EXPECT_EQ(raw["name"], "estimate_raw");
+  EXPECT_NE(raw["method"].get<std::string>().find("all of it"), std::string::npos);
+  const auto remainder = estimator("preview17", "--set controller.road=preview --set controller.preview=0.017");
+  EXPECT_EQ(remainder["name"], "estimate");
+  EXPECT_EQ(remainder["steps"], 18);
+  EXPECT_TRUE(estimator("ignore", "").is_null());
+  EXPECT_TRUE(estimator("preview", "--set controller.road=preview").is_null());
 }
 
 TEST(QcarScenarioShow, PrintsEveryKeyResolved) {
@@ -456,7 +485,7 @@ TEST(QcarPaper, ProducesEveryFigureAndTheSummary) {
   for (const char* figure : {"fig2_road.png", "fig3_body_disp.png", "fig4_body_disp_dbc.png", "fig5_body_acc.png",
                              "fig6_control.png", "fig7_tire_load.png", "fig8_susp_travel.png",
                              "fig9_rms_vs_delay.png", "mismatch.png", "jitter.png", "step_road.png",
-                             "preview_horizon.png"}) {
+                             "preview_horizon.png", "actuator_mismatch.png"}) {
     const std::string png = read(dir + "/" + figure);
     EXPECT_GT(png.size(), 10000u) << figure;
     ASSERT_EQ(png.substr(1, 3), "PNG") << figure;
@@ -478,6 +507,20 @@ TEST(QcarPaper, ProducesEveryFigureAndTheSummary) {
   EXPECT_NE(md.find("| DBC with the road estimate | 0.0344 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| DBC with the road preview, P = D | 0.0344 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| SFC, D = 0 | 0.0344 |"), std::string::npos) << md;
+  // The road estimate keeps the paper's DBC's margins; the raw form has none.
+  EXPECT_NE(md.find("- **DBC with the road estimate, D fixed at 35 ms:** stable for actuator delays 0–89 ms; extra "
+                    "network delay tolerated 54 ms on the sensor link, 54 ms on the command link."),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("(`estimate_raw`), D fixed at 35 ms:** stable for actuator delays 35–35 ms; extra network "
+                    "delay tolerated 0 ms on the sensor link, 0 ms on the command link."),
+            std::string::npos)
+      << md;
+  // The mismatch study: the model at 35 ms, the actual delay off it.
+  const std::string mismatch = read(dir + "/actuator_mismatch/sweep.csv");
+  for (const char* row : {"0.03,estimate,ok,", "0.04,estimate,ok,", "0.03,estimate_raw,diverged,",
+                          "0.035,estimate_raw,ok,", "0.03,ignore,ok,"})
+    EXPECT_NE(mismatch.find(std::string("\n") + row), std::string::npos) << row << "\n" << mismatch;
 }
 
 TEST(QcarReport, DrawsARunAndRefusesAnEmptyDirectory) {

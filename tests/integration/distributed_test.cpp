@@ -107,6 +107,20 @@ TEST(Distributed, DbcWithTheRoadEstimateOverADelayedJitteredSensorLinkEqualsInPr
       "--set network.sensor.jitter_mean=0.002 --set run.duration=1.5");
 }
 
+// A 2 ms sensor link that the model leaves out (issue #18): the raw road
+// estimate diverged within 1.4 s; the estimate stays stable, the whole run,
+// over DDS byte for byte as in process.
+TEST(Distributed, DbcWithTheRoadEstimateStaysStableOverA2msSensorLinkAndEqualsInProcess) {
+  expect_distributed_equals_in_process("dbc35_estimate_sensor2ms",
+                                       "--set controller.road=estimate --set network.sensor.delay=0.002");
+  const auto summary = deterministic(dir("dbc35_estimate_sensor2ms_dds"));
+  EXPECT_FALSE(summary["diverged"].get<bool>());
+  EXPECT_EQ(summary["rows"].get<int>(), summary["steps"].get<int>() + 1);
+  EXPECT_TRUE(summary["stability"]["stable"].get<bool>());
+  EXPECT_EQ(summary["road_estimator"]["name"], "estimate");
+  EXPECT_LT(summary["metrics"]["rms_body_acc"].get<double>(), 0.6);
+}
+
 TEST(Distributed, ExactPlantIntegratorEqualsInProcess) {
   expect_distributed_equals_in_process("dbcexact", "--set plant.integrator=exact");
 }

@@ -1,5 +1,6 @@
 // controller.road = "estimate" (docs/road-aware-dbc.md): the DBC adds to its
-// prediction the one-step residual of its own model, held over the horizon.
+// prediction the road's part of the one-step residual of its own model,
+// held over the horizon; "estimate_raw" adds all of the residual.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,6 +9,8 @@
 #include <vector>
 
 #include "controller/controller.hpp"
+#include "plant/exact_step.hpp"
+#include "plant/quarter_car.hpp"
 #include "orchestrator/in_process_transport.hpp"
 #include "orchestrator/lockstep.hpp"
 #include "orchestrator/simulate.hpp"
@@ -27,9 +30,32 @@ RunSummary simulate(const Scenario& s, const std::string& name) {
   return simulate_in_process(s, dir);
 }
 
-TEST(RoadEstimate, LinearModelReproducesTheControlLaw) {
-  auto dbc = make_controller(
-      scenario_with({"controller.type=dbc", "controller.model_delay=0.012", "controller.road=estimate"}));
+// Q removes Gamma (the actuator's one-step input) and keeps the road's
+// responses R_0..R_2 (a road force quadratic over the step) whole.
+TEST(RoadEstimate, TheRoadPartOfTheResidualDropsGammaAndKeepsTheRoad) {
+  const Scenario s = scenario_with({});
+  const double h = to_seconds(s.run.step_ns);
+  const QuarterCarModel model(s.vehicle);
+  const Matrix4 q = road_part_of_residual(s.vehicle, h);
+  const Vector4 gamma = zero_order_hold(model.a(), model.b(), h).gamma;
+  EXPECT_LT((q * gamma).norm(), 1e-12 * gamma.norm());
+  const ExactStep step(model, h);
+  for (std::size_t i = 0; i < 3; ++i)
+    for (Eigen::Index c = 0; c < 2; ++c) {
+      const Vector4 road = step.road_response(i).col(c);
+      EXPECT_LT((q * road - road).norm(), 1e-9 * road.norm()) << "R_" << i << " column " << c;
+    }
+  EXPECT_LT((q * q - q).norm(), 1e-9 * q.norm());  // a projection
+  // A force error and a road force on the wheel together: Q finds the road.
+  const Vector4 road = step.road_response(0).col(0) * 0.01;
+  EXPECT_LT((q * (road + gamma * 250.0) - road).norm(), 1e-9 * road.norm());
+}
+
+class RoadEstimateForm : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(RoadEstimateForm, LinearModelReproducesTheControlLaw) {
+  auto dbc = make_controller(scenario_with(
+      {"controller.type=dbc", "controller.model_delay=0.012", std::string("controller.road=") + GetParam()}));
   const DiscreteLinearSystem sys = dbc->linear_model();
   ASSERT_EQ(sys.states(), 12 + 1 + 4);  // U_{k-1} .. U_{k-13}, X_{k-1}
   Eigen::VectorXd c = Eigen::VectorXd::Zero(sys.states());
@@ -45,6 +71,8 @@ TEST(RoadEstimate, LinearModelReproducesTheControlLaw) {
     EXPECT_NEAR(dbc->command(in).force_N, expected, kLinearModelTolerance_N) << "step " << k;
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Both, RoadEstimateForm, ::testing::Values("estimate", "estimate_raw"));
 
 // On a flat road the model misses nothing: the estimate stays zero and the
 // loop is the paper's DBC.
@@ -78,6 +106,22 @@ TEST(RoadEstimate, OnAStepRoadSettlesWhereSfcWithoutDelaySettles) {
   RecordProperty("settled_estimate_m", std::to_string(settled_estimate));
   EXPECT_GT(std::abs(settled_paper - settled_sfc0), 0.1) << "the paper's DBC no longer shows the bias";
   EXPECT_NEAR(settled_estimate, settled_sfc0, 1e-3);
+  EXPECT_NEAR(settled_estimate, 0.034375, 1e-3);
+}
+
+// ... and so it does with the actual delay 5 ms off the modelled 35 ms: in
+// steady state the residual is the road's alone, whatever the delay.
+TEST(RoadEstimate, OnAStepRoadSettlesThereWithAWrongDelayToo) {
+  for (const char* delay : {"actuator.delay=0.030", "actuator.delay=0.040"}) {
+    const Scenario s = scenario_with({"road.type=step", "road.height=0.05", "run.duration=6",
+                                      "controller.road=estimate", delay});
+    const RunSummary r = simulate(s, std::string("step_") + (delay + 15));
+    ASSERT_TRUE(r.complete) << delay;
+    EXPECT_FALSE(r.outcome.diverged) << delay;
+    const double settled = body_displacement(s).back();
+    RecordProperty(std::string("settled_m_") + (delay + 15), std::to_string(settled));
+    EXPECT_NEAR(settled, 0.034375, 1e-3) << delay;
+  }
 }
 
 // On the paper's bump the estimate's RMS body acceleration is at least 25 %
@@ -93,6 +137,61 @@ TEST(RoadEstimate, OnTheBumpCutsTheRmsBodyAccelerationByAQuarter) {
   RecordProperty("rms_tire_load_paper", std::to_string(paper.metrics.rms_tire_load));
   RecordProperty("rms_tire_load_estimate", std::to_string(estimate.metrics.rms_tire_load));
   EXPECT_LE(estimate.metrics.rms_body_acc, 0.75 * paper.metrics.rms_body_acc);
+  EXPECT_LE(estimate.metrics.rms_body_acc, 0.51);
+}
+
+// The mismatch study (issue #18): the model fixed at 35 ms, the actual delay
+// 30 or 40 ms. The estimate stays stable and below the paper's DBC; the raw
+// form, which takes the force error for road, diverges.
+TEST(RoadEstimate, OnTheBumpToleratesAWrongActuatorDelay) {
+  const struct {
+    const char* delay;
+    double limit;
+  } cases[] = {{"0.030", 0.45}, {"0.040", 0.60}};
+  for (const auto& c : cases) {
+    const std::string delay = std::string("actuator.delay=") + c.delay;
+    const RunSummary estimate =
+        simulate(scenario_with({"controller.road=estimate", delay}), std::string("bump_") + c.delay);
+    ASSERT_TRUE(estimate.complete) << delay;
+    RecordProperty(std::string("rms_body_acc_estimate_") + c.delay, std::to_string(estimate.metrics.rms_body_acc));
+    EXPECT_FALSE(estimate.outcome.diverged) << delay;
+    EXPECT_TRUE(estimate.stability.stable) << delay;
+    EXPECT_LE(estimate.metrics.rms_body_acc, c.limit) << delay;
+    const RunSummary raw =
+        simulate(scenario_with({"controller.road=estimate_raw", delay}), std::string("bump_raw_") + c.delay);
+    ASSERT_TRUE(raw.complete) << delay;
+    EXPECT_TRUE(raw.outcome.diverged) << delay;
+    EXPECT_FALSE(raw.stability.stable) << delay;
+  }
+}
+
+// A 2 ms sensor link the model leaves out delays every sample: the residual
+// then compares a state with the force of another step, an error along
+// Gamma that the estimate drops. The raw form diverges within 1.4 s.
+TEST(RoadEstimate, OnTheBumpToleratesADelayedSensorLink) {
+  const RunSummary estimate =
+      simulate(scenario_with({"controller.road=estimate", "network.sensor.delay=0.002"}), "sensor_link");
+  ASSERT_TRUE(estimate.complete);
+  RecordProperty("rms_body_acc_estimate_sensor_2ms", std::to_string(estimate.metrics.rms_body_acc));
+  EXPECT_FALSE(estimate.outcome.diverged);
+  EXPECT_TRUE(estimate.stability.stable);
+  EXPECT_LE(estimate.metrics.rms_body_acc, 0.6);
+  const RunSummary raw =
+      simulate(scenario_with({"controller.road=estimate_raw", "network.sensor.delay=0.002"}), "sensor_link_raw");
+  ASSERT_TRUE(raw.complete);
+  EXPECT_TRUE(raw.outcome.diverged);
+}
+
+// At the modelled delay the two forms agree: a residual that is all road
+// has (to a road quadratic over each step) no part along Gamma.
+TEST(RoadEstimate, AtTheModelledDelayBothFormsAgree) {
+  const auto separated = body_displacement(scenario_with({"controller.road=estimate"}));
+  const auto raw = body_displacement(scenario_with({"controller.road=estimate_raw"}));
+  ASSERT_EQ(separated.size(), raw.size());
+  double worst = 0;
+  for (std::size_t k = 0; k < raw.size(); ++k) worst = std::max(worst, std::abs(separated[k] - raw[k]));
+  RecordProperty("largest_body_disp_difference_m", std::to_string(worst));
+  EXPECT_LT(worst, 1e-9);
 }
 
 }  // namespace

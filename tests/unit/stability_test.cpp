@@ -108,6 +108,52 @@ TEST(Stability, CompensatingTheNetworkDelayRestoresThePrediction) {
   EXPECT_TRUE(analyse_stability(s).stable);
 }
 
+// The road estimate (issue #18) drops the residual's part along Gamma, where
+// a wrong delay or a late sample shows, so the loop keeps the paper's DBC's
+// tolerance: 0..89 steps of actuator delay, 54 extra steps on either link.
+// So does the preview with P < D, which estimates the rest of the horizon.
+// The raw form (the whole residual) holds at the modelled delay only.
+struct Tolerance {
+  std::int64_t first = -1, last = -1, sensor = -1, command = -1;
+};
+
+Tolerance tolerance(const Scenario& s) {
+  constexpr std::int64_t kScan = 95;  // the paper's DBC fails from 90 steps
+  Tolerance t;
+  const auto scan = discrete_delay_margin(s, kScan);
+  if (scan.around_scenario) {
+    t.first = scan.around_scenario->first_steps;
+    t.last = scan.around_scenario->last_steps;
+  }
+  t.sensor = extra_link_delay_tolerated(s, "sensor", 60);
+  t.command = extra_link_delay_tolerated(s, "command", 60);
+  return t;
+}
+
+TEST(Stability, TheRoadEstimateToleratesTheDelaysThePapersDbcDoes) {
+  const Tolerance paper = tolerance(scenario_with({"controller.type=dbc", "controller.road=ignore"}));
+  EXPECT_EQ(paper.first, 0);
+  EXPECT_EQ(paper.last, 89);
+  EXPECT_EQ(paper.sensor, 54);
+  EXPECT_EQ(paper.command, 54);
+  for (const std::vector<std::string>& road :
+       {std::vector<std::string>{"controller.road=estimate"},
+        std::vector<std::string>{"controller.road=preview", "controller.preview=0.017"}}) {
+    auto overrides = road;
+    overrides.push_back("controller.type=dbc");
+    const Tolerance t = tolerance(scenario_with(overrides));
+    EXPECT_EQ(t.first, paper.first) << road.back();
+    EXPECT_EQ(t.last, paper.last) << road.back();
+    EXPECT_EQ(t.sensor, paper.sensor) << road.back();
+    EXPECT_EQ(t.command, paper.command) << road.back();
+  }
+  const Tolerance raw = tolerance(scenario_with({"controller.type=dbc", "controller.road=estimate_raw"}));
+  EXPECT_EQ(raw.first, 35);
+  EXPECT_EQ(raw.last, 35);
+  EXPECT_EQ(raw.sensor, 0);
+  EXPECT_EQ(raw.command, 0);
+}
+
 TEST(Stability, DbcToleratesItsModelledDelay) {
   const Scenario s = scenario_with({"controller.type=dbc"});
   const auto report = discrete_delay_margin(s, 80);
