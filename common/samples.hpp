@@ -17,6 +17,11 @@ inline constexpr std::int64_t kNewestArrived = -2;
 struct SensorSample {
   std::int64_t step = 0;
   TimeNs time_ns = 0;
+  // The plant step the state was measured at: `step` as the plant sends it;
+  // at the controller, which acts at `step`, the sample a delayed link
+  // delivered (the same one again while it holds), -1 for none (the
+  // equilibrium before the first delivery).
+  std::int64_t measured_step = -1;
   std::array<double, 4> state{};  // x1, x2, x1', x2'
   double road_height_m = 0;
   double road_vertical_speed = 0;

@@ -67,6 +67,7 @@ class BacksteppingController final : public Controller {
                                                                : road_part_of_residual(s.vehicle, step_s_)),
         estimate_road_(estimate_steps_ > 0),
         realtime_preview_(preview_steps_ >= 0 && s.run.realtime),
+        road_(s.controller.road),
         commands_(delay_steps_ + 1) {
     const ZeroOrderHold zoh = zero_order_hold(a_, b_, step_s_);
     phi_ = zoh.phi;
@@ -101,9 +102,9 @@ class BacksteppingController final : public Controller {
     const Eigen::Map<const Vector4> state(x.state.data());
     Vector4 prediction = transition_ * state + z_;
     if (realtime_preview_) {
-      prediction += arrived_road(state, x.step);
+      prediction += arrived_road(state, x.measured_step, x.step);
     } else {
-      if (estimate_road_) prediction += road_correction(state);
+      if (estimate_road_) prediction += road_correction(state, x.measured_step);
       if (preview_steps_ >= 0) prediction += previewed_road(x.step);
     }
     const double u = gain_ * prediction;
@@ -166,18 +167,22 @@ class BacksteppingController final : public Controller {
   // u_{k-1} = U_{k-1-d} (the modelled delay); its road part Q r_k (all of
   // it, Q = I, with estimate_raw) held over the horizon: S Q r_k, with
   // horizon_sum_ = S Q. None before the second sample.
-  Vector4 road_correction(const Vector4& x) {
-    const bool first = next_step_ == 0;
-    const Vector4 r = residual(x);
-    return first ? Vector4::Zero() : Vector4(horizon_sum_ * r);
+  Vector4 road_correction(const Vector4& x, std::int64_t measured_step) {
+    return horizon_sum_ * residual(x, measured_step);
   }
 
-  // r_k (zero before the second sample); remembers X_k for the next one.
-  Vector4 residual(const Vector4& x) {
-    Vector4 r = Vector4::Zero();
-    if (next_step_ > 0) r = x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1);
+  // r_k; remembers X_k for the next one. The estimate takes a residual only
+  // from two samples measured one step apart: a held sample (a late one
+  // behind it) or a jump past lost ones would compare states that are not,
+  // so then it keeps the last residual. estimate_raw takes every pair, as
+  // it always did. Zero before the second sample.
+  Vector4 residual(const Vector4& x, std::int64_t measured_step) {
+    const bool one_step_apart = road_ == RoadTerm::kEstimateRaw ? next_step_ > 0
+                                                                : next_step_ > 0 && measured_step == previous_measured_ + 1;
+    if (one_step_apart) residual_ = x - phi_ * previous_x_ - gamma_ * commands_.at(delay_steps_ + 1);
     previous_x_ = x;
-    return r;
+    previous_measured_ = measured_step;
+    return residual_;
   }
 
   // controller.road = "preview": sum_{i<p} Phi^{d-1-i} w_{k+i} from the
@@ -199,8 +204,8 @@ class BacksteppingController final : public Controller {
 
   // Real-time pacing: the previews that have arrived, contiguous from k, for
   // q <= p steps, and the estimate over the other d - q.
-  Vector4 arrived_road(const Vector4& x, std::int64_t k) {
-    const Vector4 r = residual(x);
+  Vector4 arrived_road(const Vector4& x, std::int64_t measured_step, std::int64_t k) {
+    const Vector4 r = residual(x, measured_step);
     std::size_t q = 0;
     while (q < previewed_ && previews_.count(k + static_cast<std::int64_t>(q)) > 0 &&
            previews_.count(k + static_cast<std::int64_t>(q) + 1) > 0)
@@ -238,6 +243,7 @@ class BacksteppingController final : public Controller {
   Matrix4 road_part_;           // Q, the road's part of the residual: I with estimate_raw
   bool estimate_road_;
   bool realtime_preview_;  // the preview on the wall clock: whatever has arrived
+  RoadTerm road_;
   std::vector<Matrix4> estimate_sums_;  // realtime_preview_: S_e = sum_{i<e} Phi^i, e = 0..d
   std::int64_t shortened_previews_ = 0;  // commands that had less than p steps of preview
   std::optional<ExactStep> road_step_;  // w_j from two road samples
@@ -247,6 +253,8 @@ class BacksteppingController final : public Controller {
   Vector4 gamma_;
   CommandHistory commands_;  // U_{k-1} .. U_{k-1-d}: the estimate's u_{k-1}
   Vector4 previous_x_ = Vector4::Zero();
+  std::int64_t previous_measured_ = -1;  // the step previous_x_ was measured at
+  Vector4 residual_ = Vector4::Zero();   // the last residual taken
 };
 
 }  // namespace

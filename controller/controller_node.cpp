@@ -42,6 +42,7 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   std::optional<qcar_ForceSample> act(const qcar_StepGrant& g, const dds::Delivered<qcar_SensorSample>& in) override {
     SensorSample state = dds::from_wire(in.sample);
     state.step = g.grant_step;  // the state of in.step, used at this step
+    state.measured_step = in.step;  // -1: none, the equilibrium
     state.time_ns = g.sim_time_ns;
     ++commands_;
     return dds::force_output(controller_->command(state), in);

@@ -18,6 +18,7 @@ namespace qcar::dds {
 inline SensorSample from_wire(const qcar_SensorSample& w) {
   SensorSample s;
   s.step = w.sample_step;
+  s.measured_step = w.sample_step;
   s.time_ns = w.sim_time_ns;
   std::copy(std::begin(w.state), std::end(w.state), s.state.begin());
   s.road_height_m = w.road_height;

@@ -44,6 +44,7 @@ SensorSample QuarterCarPlant::sample(std::int64_t step) const {
   QCAR_DEMAND(step == step_);
   SensorSample out;
   out.step = step;
+  out.measured_step = step;
   out.time_ns = time_of(step);
   Eigen::Map<Vector4>(out.state.data()) = x_;
   out.road_height_m = road_at_step_.height_m;

@@ -190,6 +190,7 @@ class FastDdsController {
     }
     qcar::SensorSample in;  // -1: zero, the equilibrium
     in.step = g.grant_step;
+    in.measured_step = g.input_step;  // the road estimate pairs samples measured one step apart
     in.time_ns = g.sim_time_ns;
     std::int64_t latency_ns = -1;
     if (g.input_step >= 0) {

@@ -139,8 +139,9 @@ TEST(Realtime, TheRoadPreviewArrivesAheadOfEveryCommand) {
 
 // A 10 ms wall-clock sensor delay holds the last 10 ms of the horizon back:
 // every command previews 35 of its 45 steps and estimates the rest. (Its
-// comfort depends on the machine's load, through the estimate: 0.44 m/s²
-// idle, up to 0.88 under stress-ng; recorded, not asserted.)
+// comfort depends on the machine's load, through the estimate: 0.42 m/s²
+// idle, 0.45 to 0.53 under stress-ng; recorded, not asserted. The raw
+// estimate, which paired held samples too, gave 0.46 to 0.77 there.)
 TEST(Realtime, ALateRoadPreviewFallsBackToTheEstimatePastWhatHasArrived) {
   const auto s = run_realtime("preview_late", "--set controller.road=preview --set network.sensor.delay=0.01 "
                                               "--set controller.compensate=network");

@@ -66,6 +66,7 @@ TEST_P(RoadEstimateForm, LinearModelReproducesTheControlLaw) {
     c = sys.f * c + sys.g * x;
     SensorSample in;
     in.step = k;
+    in.measured_step = k;
     in.time_ns = k * 1'000'000;
     std::copy(x.data(), x.data() + 4, in.state.begin());
     EXPECT_NEAR(dbc->command(in).force_N, expected, kLinearModelTolerance_N) << "step " << k;
@@ -180,6 +181,24 @@ TEST(RoadEstimate, OnTheBumpToleratesADelayedSensorLink) {
       simulate(scenario_with({"controller.road=estimate_raw", "network.sensor.delay=0.002"}), "sensor_link_raw");
   ASSERT_TRUE(raw.complete);
   EXPECT_TRUE(raw.outcome.diverged);
+}
+
+// A jittered sensor link holds a sample while a late one is behind it, then
+// jumps: two such samples are not one step apart, and their residual is no
+// road. The estimate keeps its last residual over them and beats the
+// paper's DBC (0.63 against 0.87 m/s²); taking every pair (1.03) did not.
+TEST(RoadEstimate, OverAJitteredSensorLinkItPairsOnlySamplesMeasuredOneStepApart) {
+  const std::vector<std::string> link = {"network.sensor.delay=0.002", "network.sensor.jitter=exponential",
+                                         "network.sensor.jitter_mean=0.002"};
+  auto estimate = link;
+  estimate.push_back("controller.road=estimate");
+  const RunSummary paper = simulate(scenario_with(link), "jitter_paper");
+  const RunSummary estimated = simulate(scenario_with(estimate), "jitter_estimate");
+  ASSERT_TRUE(paper.complete && estimated.complete);
+  RecordProperty("rms_body_acc_paper", std::to_string(paper.metrics.rms_body_acc));
+  RecordProperty("rms_body_acc_estimate", std::to_string(estimated.metrics.rms_body_acc));
+  EXPECT_FALSE(estimated.outcome.diverged);
+  EXPECT_LT(estimated.metrics.rms_body_acc, 0.8 * paper.metrics.rms_body_acc);
 }
 
 // At the modelled delay the two forms agree: a residual that is all road
