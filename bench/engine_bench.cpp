@@ -7,6 +7,7 @@
 //                    O(D) sum it replaces, for D up to 500 steps
 //   Engine/*         the lockstep loop over the in-process transport, per
 //                    controller and plant integrator (steps/s)
+//   Engine_Road/*    the DBC's loop per controller.road: the estimate's cost
 //   Simulate/*       `qcar simulate` end to end (recording, metrics,
 //                    stability analysis; no timeseries rows)
 // bench/run.sh runs it and prints the table; --benchmark_min_time=0.01 for a smoke run.
@@ -121,12 +122,7 @@ BENCHMARK(Predictor_NaiveSum)->Arg(1)->Arg(35)->Arg(100)->Arg(500);
 
 // The lockstep loop, 20 s of the paper scenario per iteration (SFC without
 // delay: with the paper's 35 ms it diverges).
-void Engine(benchmark::State& state, const std::string& controller, const std::string& integrator,
-            std::int64_t delay_steps) {
-  const std::string delay = std::to_string(static_cast<double>(delay_steps) * 1e-3);
-  const Scenario s = paper_with({"controller.type=" + controller, "plant.integrator=" + integrator,
-                                 "run.duration=20", "actuator.delay=" + delay, "controller.model_delay=" + delay,
-                                 "run.abort_above=1e9"});
+void run_engine(benchmark::State& state, const Scenario& s) {
   std::int64_t rows = 0;
   for (auto _ : state) {
     InProcessTransport transport(s);
@@ -137,6 +133,23 @@ void Engine(benchmark::State& state, const std::string& controller, const std::s
   }
   state.SetItemsProcessed(rows);
 }
+void Engine(benchmark::State& state, const std::string& controller, const std::string& integrator,
+            std::int64_t delay_steps) {
+  const std::string delay = std::to_string(static_cast<double>(delay_steps) * 1e-3);
+  run_engine(state, paper_with({"controller.type=" + controller, "plant.integrator=" + integrator,
+                                "run.duration=20", "actuator.delay=" + delay, "controller.model_delay=" + delay,
+                                "run.abort_above=1e9"}));
+}
+// The DBC by road term, exact plant: what the road estimate adds per step.
+// Its separation Q is folded into S Q once, so estimate and estimate_raw
+// should cost the same 4x4 product per step.
+void Engine_Road(benchmark::State& state, const std::string& road) {
+  run_engine(state, paper_with({"controller.type=dbc", "plant.integrator=exact", "run.duration=20",
+                                "run.abort_above=1e9", "controller.road=" + road}));
+}
+BENCHMARK_CAPTURE(Engine_Road, ignore, "ignore")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(Engine_Road, estimate_raw, "estimate_raw")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(Engine_Road, estimate, "estimate")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, passive_exact, "passive", "exact", 35)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, sfc_exact, "sfc", "exact", 0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(Engine, dbc_exact, "dbc", "exact", 35)->Unit(benchmark::kMillisecond);
