@@ -447,13 +447,14 @@ TEST(Paper, EveryRunFailingIsAFailureEverywhere) {
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("qcar paper: FAILED"), std::string::npos) << r.output;
   const std::string md = read_file(out + "/summary.md");
-  EXPECT_NE(md.find("**FAILED: 9 part(s)"), std::string::npos) << md;  // 4 cases and 5 sweeps
+  EXPECT_NE(md.find("**FAILED: 10 part(s)"), std::string::npos) << md;  // 4 cases and 6 sweeps
   EXPECT_NE(md.find("| DBC with the road estimate | **did not complete** |"), std::string::npos) << md;
   EXPECT_NE(md.find("| passive | **FAILED**: the plant reported an error at step 0: CVode failed"), std::string::npos)
       << md;
   EXPECT_EQ(md.find("| passive | 0 "), std::string::npos) << "a failed case must not show zeros as metrics";
   EXPECT_FALSE(std::filesystem::exists(out + "/fig4_body_disp_dbc.png")) << "no figure from failed runs";
   EXPECT_FALSE(std::filesystem::exists(out + "/fig9_rms_vs_delay.png"));
+  EXPECT_FALSE(std::filesystem::exists(out + "/actuator_mismatch.png"));
 }
 
 // ---- B9. qcar report ---------------------------------------------------------
