@@ -166,6 +166,25 @@ TEST(RoadEstimate, OnTheBumpToleratesAWrongActuatorDelay) {
   }
 }
 
+// Actuator dynamics the model leaves out (a first-order lag; the transport
+// delay as a 20-cell upwind PDE, whose numerical diffusion smears it) make
+// the applied force differ from U_{k-d} too, still along Gamma, so the
+// estimate stays stable and below the paper's DBC. The raw form does not.
+TEST(RoadEstimate, OnTheBumpToleratesActuatorDynamicsTheModelLeavesOut) {
+  for (const char* dynamics : {"actuator.lag=0.005", "actuator.cells=20"}) {
+    const RunSummary paper = simulate(scenario_with({dynamics}), std::string("dyn_paper_") + (dynamics + 9));
+    const RunSummary estimate =
+        simulate(scenario_with({dynamics, "controller.road=estimate"}), std::string("dyn_") + (dynamics + 9));
+    const RunSummary raw =
+        simulate(scenario_with({dynamics, "controller.road=estimate_raw"}), std::string("dyn_raw_") + (dynamics + 9));
+    ASSERT_TRUE(paper.complete && estimate.complete && raw.complete) << dynamics;
+    RecordProperty(std::string("rms_body_acc_estimate_") + (dynamics + 9), std::to_string(estimate.metrics.rms_body_acc));
+    EXPECT_TRUE(estimate.stability.stable) << dynamics;
+    EXPECT_LT(estimate.metrics.rms_body_acc, 0.75 * paper.metrics.rms_body_acc) << dynamics;
+    EXPECT_FALSE(raw.stability.stable) << dynamics;
+  }
+}
+
 // A 2 ms sensor link the model leaves out delays every sample: the residual
 // then compares a state with the force of another step, an error along
 // Gamma that the estimate drops. The raw form diverges within 1.4 s.
