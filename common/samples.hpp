@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 
 #include "common/time.hpp"
 
@@ -13,15 +14,18 @@ namespace qcar {
 // the newest sample that has arrived by its deadline and reports which one.
 inline constexpr std::int64_t kNewestArrived = -2;
 
+// SensorSample::measured_step not given: the state was measured at `step`.
+inline constexpr std::int64_t kMeasuredAtStep = std::numeric_limits<std::int64_t>::min();
+
 // Plant -> controller: X(t_k) and the road at t_k.
 struct SensorSample {
   std::int64_t step = 0;
   TimeNs time_ns = 0;
-  // The plant step the state was measured at: `step` as the plant sends it;
-  // at the controller, which acts at `step`, the sample a delayed link
-  // delivered (the same one again while it holds), -1 for none (the
-  // equilibrium before the first delivery).
-  std::int64_t measured_step = -1;
+  // The plant step the state was measured at. At the controller, which acts
+  // at `step`, it names the sample a delayed link delivered (the same one
+  // again while the link holds it), or -1 for none (the equilibrium before
+  // the first delivery); the transports fill it in.
+  std::int64_t measured_step = kMeasuredAtStep;
   std::array<double, 4> state{};  // x1, x2, x1', x2'
   double road_height_m = 0;
   double road_vertical_speed = 0;

@@ -100,11 +100,12 @@ class BacksteppingController final : public Controller {
     if (form_ == PredictorForm::kExact) z_ = exact_.value();
     last_z_ = z_;
     const Eigen::Map<const Vector4> state(x.state.data());
+    const std::int64_t measured = x.measured_step == kMeasuredAtStep ? x.step : x.measured_step;
     Vector4 prediction = transition_ * state + z_;
     if (realtime_preview_) {
-      prediction += arrived_road(state, x.measured_step, x.step);
+      prediction += arrived_road(state, measured, x.step);
     } else {
-      if (estimate_road_) prediction += road_correction(state, x.measured_step);
+      if (estimate_road_) prediction += road_correction(state, measured);
       if (preview_steps_ >= 0) prediction += previewed_road(x.step);
     }
     const double u = gain_ * prediction;

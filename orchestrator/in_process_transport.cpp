@@ -36,8 +36,9 @@ SensorSample InProcessTransport::plant_sample(std::int64_t step) {
 
 ForceSample InProcessTransport::controller_command(const StepSchedule& step) {
   QCAR_DEMAND(step.sensor_source != kNewestArrived);  // real-time pacing runs over DDS only
-  SensorSample delivered;  // zero: the equilibrium, measured_step -1
-  if (step.sensor_source >= 0) delivered = held_sensor_.take(step.sensor_source, sensors_);  // measured_step: its own
+  SensorSample delivered;  // zero: the equilibrium, measured at no step
+  delivered.measured_step = -1;
+  if (step.sensor_source >= 0) delivered = held_sensor_.take(step.sensor_source, sensors_);  // measured at its step
   delivered.step = step.step;
   delivered.time_ns = step.step * step_ns_;
   // The plant measures the road P steps ahead: through k + P by step k.

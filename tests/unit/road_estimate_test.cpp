@@ -65,8 +65,7 @@ TEST_P(RoadEstimateForm, LinearModelReproducesTheControlLaw) {
     const double expected = (sys.h * c + sys.j * x)(0);
     c = sys.f * c + sys.g * x;
     SensorSample in;
-    in.step = k;
-    in.measured_step = k;
+    in.step = k;  // measured_step not given: measured at k
     in.time_ns = k * 1'000'000;
     std::copy(x.data(), x.data() + 4, in.state.begin());
     EXPECT_NEAR(dbc->command(in).force_N, expected, kLinearModelTolerance_N) << "step " << k;
