@@ -22,9 +22,14 @@ cmake --build build-sanitize -j2
 # bound a reaction time scale their bound (tests/command_helpers.hpp), and
 # every test's timeout is 4 times longer (QCAR_TEST_TIMEOUT_SCALE): qcar
 # margin with a road term took 83 s here and timed out at 120 s in CI.
+# Also left out: the two full delay-margin scans of the road estimates
+# (issue #18), some 1000 dense eigenvalue problems each, which run 65 times
+# slower instrumented (196 s for the unit test, and one qcar margin of the
+# CLI test outlasted its 240 s); the other Stability and QcarMargin tests
+# sanitize the same code.
 export QCAR_TEST_TIME_SCALE=4
 ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' \
-  -E '^(QcarPaper\.|Paper\.|PaperInterrupted\.|bench_soak_smoke$|deb_package$|install_smoke$)'
+  -E '^(QcarPaper\.|Paper\.|PaperInterrupted\.|bench_soak_smoke$|deb_package$|install_smoke$|Stability\.TheRoadEstimateToleratesTheDelaysThePapersDbcDoes$|QcarMargin\.ShowsTheRoadTermsDelayToleranceBesideThePapersDbc$)'
 fuzz_log=build-sanitize/fuzz.log
 status=0
 ctest --test-dir build-sanitize -j2 -L fuzz -V > "$fuzz_log" 2>&1 || status=$?
