@@ -62,9 +62,10 @@ class BacksteppingController final : public Controller {
         preview_steps_(s.controller.road == RoadTerm::kPreview ? s.controller.preview_ns / s.run.step_ns : -1),
         previewed_(static_cast<std::size_t>(std::clamp<std::int64_t>(preview_steps_, 0,
                                                                       static_cast<std::int64_t>(delay_steps_)))),
-        estimate_steps_(static_cast<std::size_t>(road_estimator(s) ? road_estimator(s)->steps : 0)),
-        road_part_(s.controller.road == RoadTerm::kEstimateRaw ? Matrix4::Identity()
-                                                               : road_part_of_residual(s.vehicle, step_s_)),
+        estimate_steps_(estimated_steps(s)),
+        road_part_(estimate_steps_ > 0 && s.controller.road != RoadTerm::kEstimateRaw
+                       ? road_part_of_residual(s.vehicle, step_s_)
+                       : Matrix4::Identity()),
         estimate_road_(estimate_steps_ > 0),
         realtime_preview_(preview_steps_ >= 0 && s.run.realtime),
         road_(s.controller.road),
@@ -218,6 +219,11 @@ class BacksteppingController final : public Controller {
     });
     previews_.erase(previews_.begin(), previews_.lower_bound(k + 1));
     return term;
+  }
+
+  static std::size_t estimated_steps(const Scenario& s) {
+    const auto estimator = road_estimator(s);
+    return estimator ? static_cast<std::size_t>(estimator->steps) : 0;
   }
 
   static ExactPredictor make_exact(const Matrix4& a, const Vector4& b, double h, std::size_t d) {
