@@ -26,10 +26,11 @@ cmake --build build-sanitize -j2
 # (issue #18), some 1000 dense eigenvalue problems each, which run 65 times
 # slower instrumented (196 s for the unit test, and one qcar margin of the
 # CLI test outlasted its 240 s); the other Stability and QcarMargin tests
-# sanitize the same code.
+# sanitize the same code. And golden_timeseries: its hashes are the Release
+# build's (gcc), which clang's instrumented build need not round alike.
 export QCAR_TEST_TIME_SCALE=4
 ctest --test-dir build-sanitize --output-on-failure -j2 --timeout 300 -L 'unit|cli|integration|bench' \
-  -E '^(QcarPaper\.|Paper\.|PaperInterrupted\.|bench_soak_smoke$|deb_package$|install_smoke$|Stability\.TheRoadEstimateToleratesTheDelaysThePapersDbcDoes$|QcarMargin\.ShowsTheRoadTermsDelayToleranceBesideThePapersDbc$)'
+  -E '^(QcarPaper\.|Paper\.|PaperInterrupted\.|bench_soak_smoke$|deb_package$|install_smoke$|Stability\.TheRoadEstimateToleratesTheDelaysThePapersDbcDoes$|QcarMargin\.ShowsTheRoadTermsDelayToleranceBesideThePapersDbc$|golden_timeseries$)'
 fuzz_log=build-sanitize/fuzz.log
 status=0
 ctest --test-dir build-sanitize -j2 -L fuzz -V > "$fuzz_log" 2>&1 || status=$?

@@ -86,6 +86,14 @@ while(QCAR_ROOT_TESTS)
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_120} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endwhile()
 
+# The golden byte-identity test (#19): timeseries.csv of the paper's cases and
+# one of each kind of model, simulate and run over DDS, and a sharded sweep,
+# against the SHA-256s in tests/integration/golden/ (record them with --update).
+add_test(NAME golden_timeseries
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/golden_timeseries.sh $<TARGET_FILE_DIR:qcar>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/golden_timeseries_work)
+set_tests_properties(golden_timeseries PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_180})
+
 # A sharded sweep run by GNU parallel, locally and through --sshlogin (deploy/parallel-sweep.sh).
 add_test(NAME sweep_gnu_parallel
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/sweep_gnu_parallel.sh $<TARGET_FILE_DIR:qcar>
