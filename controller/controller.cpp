@@ -320,20 +320,20 @@ Vector4 ExactPredictor::naive_sum() const {
 std::optional<RoadEstimator> road_estimator(const Scenario& s) {
   if (s.controller.type != ControllerType::kDbc) return std::nullopt;
   const std::int64_t d = s.controller.model_delay_ns / s.run.step_ns;
-  std::int64_t steps = 0;
+  RoadEstimator estimator{"estimate",
+                          "the road's part of the one-step residual of the model: its component along the "
+                          "actuator's input direction removed",
+                          d};
   switch (s.controller.road) {
     case RoadTerm::kIgnore: return std::nullopt;
     case RoadTerm::kEstimateRaw:
-      if (d == 0) return std::nullopt;
-      return RoadEstimator{"estimate_raw", "the one-step residual of the model, all of it taken for road", d};
-    case RoadTerm::kEstimate: steps = d; break;
-    case RoadTerm::kPreview: steps = d - std::min(d, s.controller.preview_ns / s.run.step_ns); break;
+      estimator = {"estimate_raw", "the one-step residual of the model, all of it taken for road", d};
+      break;
+    case RoadTerm::kEstimate: break;
+    case RoadTerm::kPreview: estimator.steps = d - std::min(d, s.controller.preview_ns / s.run.step_ns); break;
   }
-  if (steps == 0) return std::nullopt;
-  return RoadEstimator{"estimate",
-                       "the road's part of the one-step residual of the model: its component along the "
-                       "actuator's input direction removed",
-                       steps};
+  if (estimator.steps == 0) return std::nullopt;
+  return estimator;
 }
 
 std::unique_ptr<Controller> make_controller(const Scenario& s) {

@@ -298,17 +298,19 @@ def plot_sweep(sweep_dir, out_dir, written, name, title, metric="rms_body_acc", 
     if left_out:
         title += f"\n{left_out} of {left_out + len(rows)} runs not drawn (failed, invalid, interrupted or pending)"
     group_keys = [k for k in varied[1:] if k != "controller.model_delay"]
+    # What the base scenario fixes (sweep.json is read once per key, not per row).
+    base = {key: base_value(sweep_dir, key) for key in ("controller.type", "controller.road") if key not in varied}
+    base = {key: v for key, v in base.items() if v is not None}
     if not any(k.startswith("controller.") for k in group_keys):
         # One controller for the whole sweep: name it (and colour it) from the base scenario.
-        for key in ("controller.type", "controller.road"):
-            if key not in varied and base_value(sweep_dir, key) is not None:
-                for r in rows:
-                    r[key] = base_value(sweep_dir, key)
-                group_keys = [key] + group_keys if key == "controller.type" else group_keys + [key]
-    elif "controller.type" not in varied and base_value(sweep_dir, "controller.type") is not None:
+        for key, v in base.items():
+            for r in rows:
+                r[key] = v
+            group_keys = [key] + group_keys if key == "controller.type" else group_keys + [key]
+    elif "controller.type" in base:
         # Only the road term varies: the legend still names the controller.
         for r in rows:
-            r["controller.type"] = base_value(sweep_dir, "controller.type")
+            r["controller.type"] = base["controller.type"]
     groups = group_rows(rows, x_key, group_keys)
     fig, ax = plt.subplots(figsize=FIGSIZE)
     any_unstable = any_stopped = False
