@@ -58,6 +58,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
                    partition_for(options.run_name)),
       waiter_(participant_),
       guard_(participant_.guard_condition()) {
+  joined_domain_ns_ = wall_clock_ns();
   const Qos lockstep = lockstep_qos();
   const dds_entity_t config_topic = participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic);
   config_writer_ = participant_.writer(config_topic, run_config_qos().get());
@@ -476,19 +477,26 @@ void DdsTransport::await_participants() {
     return true;
   };
   const std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(options_.discovery_timeout_s * 1e9);
+  const std::int64_t heard_the_domain_at = joined_domain_ns_ + kNameClashListenNs;
+  const auto may_start = [&] { return wall_clock_ns() >= heard_the_domain_at && ready(); };
   try {
+    std::int64_t republish_at = wall_clock_ns() + 500'000'000;
     for (;;) {
-      const std::int64_t republish_at = wall_clock_ns() + 500'000'000;
-      wait_until([&] { return ready() || (!joined() && wall_clock_ns() >= republish_at); }, deadline,
-                 options_.discovery_timeout_s, "for the participants of run '" + options_.run_name + "'",
-                 republish_at);
-      if (ready()) break;
-      publish_config();
+      // Each wake-up is in the future: a wait whose wake-up has passed would spin.
+      const std::int64_t now = wall_clock_ns();
+      const std::int64_t wake_at = now < heard_the_domain_at ? std::min(republish_at, heard_the_domain_at) : republish_at;
+      wait_until([&] { return may_start() || wall_clock_ns() >= wake_at; }, deadline, options_.discovery_timeout_s,
+                 "for the participants of run '" + options_.run_name + "'", wake_at);
+      if (may_start()) break;
+      if (wall_clock_ns() < republish_at) continue;
+      republish_at = wall_clock_ns() + 500'000'000;
+      if (!joined()) publish_config();
     }
   } catch (const RunAborted& e) {
     const std::string who = missing();
     throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));
   }
+  may_start_ns_ = wall_clock_ns();
   running_ = true;
   if (!scenario_.run.realtime) {
     // Lockstep: the participants run ahead on the grants; the outputs are
@@ -654,6 +662,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   const std::int64_t end = last_row_ns_ > 0 ? last_row_ns_ : finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
+  r.start_up_s = may_start_ns_ > 0 ? static_cast<double>(may_start_ns_ - joined_domain_ns_) / 1e9 : 0.0;
   if (!scenario_.run.realtime) r.step_time = step_time_ns_.stats();
   r.realtime = scenario_.run.realtime;
   r.overruns = overruns_;

@@ -102,6 +102,14 @@ class DdsTransport final : public LockstepTransport {
   // Another orchestrator under our run name (docs/protocol.md, "Run names"):
   // before the run starts, the later of the two refuses (RunAborted).
   void check_name_clash();
+  // The run starts no sooner than this after our participant joined the
+  // domain, so that an orchestrator already holding the name is heard
+  // first even when our participants are ready at once (discovery of a
+  // running peer takes 5-18 ms here). A spawned run's participants take
+  // about 0.1 s to be ready.
+  static constexpr std::int64_t kNameClashListenNs = 300'000'000;
+  std::int64_t joined_domain_ns_ = 0;
+  std::int64_t may_start_ns_ = 0;  // when await_participants() let the run start
   // Whether an output sample may be recorded (else counted in rejected_);
   // RunAborted when it holds a non-finite value.
   template <typename Wire, typename Sample>

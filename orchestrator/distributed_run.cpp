@@ -115,6 +115,10 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
       // A child that dies wakes the orchestrator's wait at once (it then
       // checks its children), rather than when DDS notices the lost peer.
       children.notify_on_exit([guard = transport.guard()] { dds_set_guardcondition(guard, true); });
+    } else {
+      // Attached, qcar run may wait long and quietly: say for what.
+      std::fprintf(stderr, "qcar: waiting up to %g s for the participants of run '%s' (start each with --run %s)\n",
+                   request.dds.discovery_timeout_s, request.dds.run_name.c_str(), request.dds.run_name.c_str());
     }
     transport.await_participants();
     started = true;

@@ -255,6 +255,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     transport["run_id"] = run_id;  // hex string: 64 bits exceed a JSON double
     transport["wall_time_s"] = d.wall_time_s;
     transport["wall_time_per_step_us"] = d.wall_time_per_step_us;
+    transport["start_up_s"] = d.start_up_s;
     if (d.step_time.count > 0)
       transport["step_time_us"] = {{"samples", d.step_time.count}, {"median", d.step_time.median_us},
                                    {"p99", d.step_time.p99_us}, {"max", d.step_time.max_us}};

@@ -77,6 +77,9 @@ struct DistributedReport {
   std::vector<std::pair<std::string, LatencyStats>> link_latency;  // link name, stats
   double wall_time_s = 0;
   double wall_time_per_step_us = 0;
+  // From joining the DDS domain to the run's start: discovery, the
+  // participants' start-up, and at least the name-clash listening time.
+  double start_up_s = 0;
   // Lockstep: the plant's wall-clock time from one sensor sample to the
   // next, per step (the orchestrator sees its outputs in bursts).
   LatencyStats step_time;

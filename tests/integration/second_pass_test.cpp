@@ -185,15 +185,43 @@ TEST(RunName, TheRefusalOfANameInUseSaysHowLongItMayStayTaken) {
   qcar::ChildProcesses first;  // attached, with nobody to attach: it holds the name for 20 s
   first.spawn("A", kBin + "/qcar", {"run", paper, "--attach", "--run", run, "--discovery-timeout", "20", "--out", d + "/a"},
               d + "/a.log");
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  // Its configuration is out once it says what it waits for.
+  const auto waiting = [&] { return read_file(d + "/a.log").find("qcar: waiting up to 20 s") != std::string::npos; };
+  for (int i = 0; i < 1500 && !waiting(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ASSERT_TRUE(waiting()) << read_file(d + "/a.log");
   const Result b = sh(kBin + "/qcar run " + paper + " --run " + run + " --set run.duration=0.2 --out " + d + "/b", 60);
-  EXPECT_EQ(b.exit_code, 1) << b.output;
+  EXPECT_EQ(b.exit_code, 1) << b.output << "\nA:\n" << read_file(d + "/a.log");
   EXPECT_NE(b.output.find("another orchestrator is already running run '" + run + "'"), std::string::npos) << b.output;
   EXPECT_NE(b.output.find("or wait: an orchestrator gives its name up as its run ends, within 5 s of it even if its "
                           "teardown hangs, and within its lease (1 s) if it dies"),
             std::string::npos)
       << b.output;
   first.kill_all(SIGTERM);
+}
+
+// Participants already waiting are ready within milliseconds of an attached
+// orchestrator's configuration, sooner than it can be sure to have heard
+// another orchestrator under the name: the run still waits for that.
+TEST(RunName, AnOrchestratorListensForTheNameBeforeItsRunStarts) {
+  const std::string d = fresh_dir("name_listen");
+  const std::string run = "pass2-listen-" + std::to_string(::getpid());
+  qcar::ChildProcesses participants;
+  for (const char* program : {"qcar-plant", "qcar-controller", "qcar-actuator"})
+    participants.spawn(program, kBin + "/" + program, {"--run", run, "--config-timeout", "30"},
+                       d + "/" + program + ".log");
+  for (const char* program : {"qcar-plant", "qcar-controller", "qcar-actuator"})
+    for (int i = 0; i < 500 && qcar::testing::find_process(program, run) == 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // their DDS participants are up
+  const Result r = sh(kBin + "/qcar run " + std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml --attach --run " +
+                          run + " --set run.duration=0.2 --out " + d + "/out",
+                      60);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto summary = nlohmann::json::parse(read_file(d + "/out/summary.json"));
+  ASSERT_TRUE(summary["transport"]["start_up_s"].is_number()) << summary["transport"].dump();
+  EXPECT_GE(summary["transport"]["start_up_s"].get<double>(), 0.3);
+  EXPECT_GE(r.seconds, 0.3);
+  participants.stop_all(5.0);
 }
 
 // The name is given up before the rest of the teardown.
