@@ -47,7 +47,13 @@ add_subdirectory(dds)
 add_subdirectory(plant)
 add_subdirectory(actuator)
 add_subdirectory(controller)
+add_subdirectory(engine)
+add_subdirectory(analysis)
+add_subdirectory(results)
+add_subdirectory(studies)
 add_subdirectory(orchestrator)
+add_subdirectory(link)
+add_subdirectory(cli)
 
 # The DDS-free component libraries and the IDL types, for other CMake
 # projects: find_package(qcar) gives qcar::common, qcar::plant,
@@ -81,7 +87,8 @@ install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml
 install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participant.env
         DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/systemd COMPONENT runtime)
 install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios COMPONENT runtime)
-install(PROGRAMS orchestrator/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
+install(PROGRAMS studies/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
+install(FILES studies/qcar_report_data.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
 install(FILES README.md docs/architecture.md docs/road-aware-dbc.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md deploy/netem-recipes.md
         DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
 

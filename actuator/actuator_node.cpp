@@ -6,7 +6,7 @@
 #include <optional>
 
 #include "actuator/transport_delay.hpp"
-#include "dds/component_node.hpp"
+#include "dds/participant_main.hpp"
 
 namespace qcar {
 namespace {

@@ -19,9 +19,9 @@
 
 #include "common/linear.hpp"
 #include "controller/controller.hpp"
-#include "orchestrator/in_process_transport.hpp"
-#include "orchestrator/lockstep.hpp"
-#include "orchestrator/simulate.hpp"
+#include "engine/in_process_transport.hpp"
+#include "engine/lockstep.hpp"
+#include "results/recorded_run.hpp"
 #include "plant/plant.hpp"
 #include "plant/quarter_car.hpp"
 

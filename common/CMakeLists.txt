@@ -1,4 +1,5 @@
 add_library(qcar_common STATIC
+  child_processes.cpp
   csv.cpp
   data_files.cpp
   run_name.cpp

@@ -8,7 +8,7 @@
 //                   or a component's output is not a number;
 //     ProtocolError a peer's grant or sample breaks docs/protocol.md;
 //     DdsError      (dds/) a failing Cyclone DDS call;
-//     OutputError   (orchestrator/) a result that cannot be written.
+//     OutputError   (results/) a result that cannot be written.
 // QCAR_DEMAND is not an error but a broken internal invariant: it aborts.
 #pragma once
 
@@ -56,6 +56,19 @@ class Interrupted : public Error {
   explicit Interrupted(int sig);
   int signal;
 };
+
+// The exit codes of every qcar program (README, "Exit codes"): 0 done, 1
+// the run failed, 2 bad input, 128+N stopped by signal N.
+constexpr int kExitFailed = 1;
+constexpr int kExitBadInput = 2;
+constexpr int exit_code_for_signal(int sig) { return 128 + sig; }
+
+// The exit code that `e` ends a program with.
+inline int exit_code_for(const std::exception& e) {
+  if (dynamic_cast<const InputError*>(&e) != nullptr) return kExitBadInput;
+  if (const auto* i = dynamic_cast<const Interrupted*>(&e)) return exit_code_for_signal(i->signal);
+  return kExitFailed;
+}
 
 [[noreturn]] inline void demand_failed(const char* condition, const char* file, int line) {
   std::fprintf(stderr, "qcar: internal invariant violated: %s at %s:%d\n", condition, file, line);

@@ -100,6 +100,13 @@ LinkDraw NetworkLink::draw() {
   return {lost, draw_extra_delay_s()};
 }
 
+std::optional<std::int64_t> NetworkLink::draw_wall_clock_delay_ns(double realtime_scale) {
+  const LinkDraw d = draw();
+  const double delay_s = to_seconds(config_.delay_ns) + d.extra_delay_s;
+  if (d.lost || delay_s > to_seconds(config_.max_delay_ns)) return std::nullopt;
+  return static_cast<std::int64_t>(delay_s * realtime_scale * 1e9);
+}
+
 void NetworkLink::send(std::int64_t stamp) {
   ++stats_.sent;
   const LinkDraw d = draw();

@@ -65,6 +65,10 @@ class NetworkLink {
   // The next sample's loss and delay. send() uses it in virtual time; in
   // real-time pacing the receiver applies it on the wall clock.
   LinkDraw draw();
+  // Real-time pacing: the next sample's wall-clock delay (ns, scaled by
+  // run.realtime_scale), the constant delay plus its draw; nullopt when it
+  // is lost or later than max_delay. Receivers and qcar-link apply it.
+  std::optional<std::int64_t> draw_wall_clock_delay_ns(double realtime_scale);
 
   // The producer made sample `stamp` at step `stamp`.
   void send(std::int64_t stamp);

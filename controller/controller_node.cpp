@@ -4,7 +4,7 @@
 #include <optional>
 
 #include "controller/controller.hpp"
-#include "dds/component_node.hpp"
+#include "dds/participant_main.hpp"
 
 namespace qcar {
 namespace {

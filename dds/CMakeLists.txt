@@ -9,8 +9,13 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_
 add_library(qcar_dds STATIC
   config.cpp
   entities.cpp
+  grant_server.cpp
+  identity.cpp
   member.cpp
   node_options.cpp
+  parked_writes.cpp
+  preview_buffer.cpp
+  records_batcher.cpp
   process.cpp
   roles.cpp
   signals.cpp)

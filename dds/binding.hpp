@@ -1,12 +1,10 @@
-// What a role declares to be served over DDS by the generic node
-// (dds/component_node.hpp), in the manner of Drake's port declarations: the
-// wire type and topic of its input and of its output, whose samples it
-// hears and who must hear it, its lead, and its step. A component's own
-// folder holds its binding next to its main (plant/plant_node.cpp, ...).
-//
-// A binding either acts on step grants (a component: each grant names the
-// input it consumes, and the step may produce an output) or forwards every
-// input sample on the wall clock (a relay, qcar-link).
+// What a component declares to be served over DDS by the generic node
+// (dds/component_node.hpp): the wire type and topic of its input and of its
+// output, whose samples it hears and who must hear it (its peers, by role),
+// its lead, and its step. A component's own folder holds its binding next
+// to its main (plant/plant_node.cpp, ...). Each grant names the input it
+// consumes, and the step may produce an output. A relay declares less
+// (dds/relay_node.hpp).
 #pragma once
 
 #include <cstdint>
@@ -114,12 +112,6 @@ class Binding {
   virtual void on_preview(const RoadPreviewSample&) {}
   // What the role adds to its exit message (its status's last words).
   virtual std::string exit_note() const { return ""; }
-
-  // A relay: forwards instead of acting on grants.
-  virtual bool forwards() const { return false; }
-  // The wall-clock delay (ns) after which a received sample is republished
-  // unchanged; nullopt: it is lost.
-  virtual std::optional<std::int64_t> forward_delay_ns(const InputWire&) { return std::nullopt; }
 };
 
 }  // namespace qcar::dds

@@ -97,6 +97,11 @@ Qos reliable_xcdr1(dds_history_kind_t history, int32_t depth, int32_t late_joine
 }  // namespace
 
 Qos lockstep_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_ALL, 0, 0); }
+Qos nonblocking_lockstep_qos() {
+  Qos qos = lockstep_qos();
+  dds_qset_reliability(qos.get(), DDS_RELIABILITY_RELIABLE, 0);
+  return qos;
+}
 Qos run_config_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_LAST, 1, 1); }
 Qos status_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_ALL, 0, 16); }
 

@@ -159,31 +159,4 @@ int32_t subscription_matched(dds_entity_t reader) {
   return static_cast<int32_t>(s.current_count);
 }
 
-std::string hex_guid(const std::uint8_t* v) {
-  char hex[33];
-  for (int i = 0; i < 16; ++i) std::snprintf(hex + 2 * i, 3, "%02x", v[i]);
-  return hex;
-}
-
-bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user_data) {
-  if (guid.empty()) return false;
-  dds_instance_handle_t handles[64];
-  const dds_return_t n = dds_get_matched_publications(reader, handles, 64);
-  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
-    dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, handles[i]);
-    if (e == nullptr) continue;  // gone meanwhile
-    bool ok = hex_guid(e->participant_key.v) == guid;
-    if (ok && user_data != nullptr) {
-      void* value = nullptr;
-      size_t size = 0;
-      ok = dds_qget_userdata(e->qos, &value, &size) && size == std::strlen(user_data) &&
-           std::memcmp(value, user_data, size) == 0;
-      dds_free(value);
-    }
-    dds_builtintopic_free_endpoint(e);
-    if (ok) return true;
-  }
-  return false;
-}
-
 }  // namespace qcar::dds

@@ -132,16 +132,6 @@ void read_unread(dds_entity_t reader, F&& f) {
 
 int32_t publication_matched(dds_entity_t writer);
 int32_t subscription_matched(dds_entity_t reader);
-// Whether `reader` has matched a writer of the participant whose GUID (as
-// hex_guid() gives it) is `guid`; with `user_data`, a writer whose QoS
-// carries exactly that user data.
-bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user_data = nullptr);
-
-// A participant's 16-byte GUID as 32 hex digits, as ParticipantStatus.guid
-// and summary.json give it; a matched endpoint's participant_key compares
-// equal to its participant's status GUID.
-std::string hex_guid(const std::uint8_t* v);
-
 // Wall clock, ns since the epoch, as carried in send_time_ns.
 inline int64_t wall_clock_ns() { return dds_time(); }
 

@@ -96,19 +96,19 @@ int Member::run() {
   } catch (const Interrupted& e) {
     report(qcar_STATE_EXITING, e.what());
     log("%s", e.what());
-    return 128 + e.signal;
+    return exit_code_for_signal(e.signal);
   } catch (const RunEndedByOrchestrator& e) {
     report(qcar_STATE_EXITING, e.what());
     log("%s", e.what());
-    return 1;
+    return kExitFailed;
   } catch (const InputError& e) {
     report(qcar_STATE_ERROR, e.what());
     log("error: %s", e.what());
-    return 2;
+    return kExitBadInput;
   } catch (const std::exception& e) {
     report(qcar_STATE_ERROR, e.what());
     log("error: %s", e.what());
-    return 1;
+    return kExitFailed;
   }
 }
 
@@ -138,7 +138,7 @@ void Member::wake_by(dds_time_t deadline) {
   // Our orchestrator's grant writer, by identity: another orchestrator's
   // under the run name (one that refuses for the clash) comes and goes.
   if (!orchestrator_key_.empty()) {
-    if (hears(grant_reader_, orchestrator_key_))
+    if (hears_writer(grant_reader_, orchestrator_key_))
       orchestrator_seen_ = true;
     else if (orchestrator_seen_) {
       leave_at_once_ = true;
@@ -215,15 +215,6 @@ void Member::report(std::int32_t state, const std::string& message) {
   dds_write(status_writer_, &s);
 }
 
-std::string Member::writer_participant(dds_entity_t reader, dds_instance_handle_t writer) {
-  std::string key;
-  if (dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, writer)) {
-    key = hex_guid(e->participant_key.v);
-    dds_builtintopic_free_endpoint(e);
-  }
-  return key;
-}
-
 void Member::refresh_peers() {
   if (status_reader_ < 0) return;
   const std::lock_guard<std::mutex> lock(peers_mutex_);
@@ -240,22 +231,6 @@ std::string Member::peer(std::int32_t role) {
   const auto it = peers_.find({run_id_, role});
   return it == peers_.end() ? std::string() : it->second;
 }
-
-bool Member::reaches(dds_entity_t writer, const std::vector<std::string>& keys) {
-  dds_instance_handle_t handles[64];
-  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
-  std::vector<std::string> matched;
-  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
-    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
-      matched.push_back(hex_guid(e->participant_key.v));
-      dds_builtintopic_free_endpoint(e);
-    }
-  for (const auto& key : keys)
-    if (key.empty() || std::find(matched.begin(), matched.end(), key) == matched.end()) return false;
-  return true;
-}
-
-bool Member::hears(dds_entity_t reader, const std::string& key) { return hears_writer(reader, key); }
 
 int run_member(const std::string& program, const std::function<std::unique_ptr<Member>()>& make) {
   std::unique_ptr<Member> member;

@@ -26,6 +26,7 @@
 #include "common/scenario.hpp"
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
+#include "dds/identity.hpp"
 #include "dds/node_options.hpp"
 #include "dds/roles.hpp"
 #include "dds/signals.hpp"
@@ -86,15 +87,9 @@ class Member {
   void stop_announcing() { announcing_ = false; }
   void report(std::int32_t state, const std::string& message);
 
-  // The GUID (as statuses carry it) of the participant that wrote a sample
-  // `reader` received; empty when that writer is gone.
-  static std::string writer_participant(dds_entity_t reader, dds_instance_handle_t writer);
-  // The GUID each role of our run reported; empty until it has.
+  // The GUID each role of our run reported; empty until it has
+  // (dds/identity.hpp matches endpoints against it).
   std::string peer(std::int32_t role);
-  // Whether `writer` has matched a reader of every participant in `keys`.
-  static bool reaches(dds_entity_t writer, const std::vector<std::string>& keys);
-  // Whether `reader` has matched a writer of participant `key`.
-  static bool hears(dds_entity_t reader, const std::string& key);
   // Whether statuses tell identities (not in a secure run whose PKI predates that).
   bool knows_identities() const { return status_reader_ > 0; }
   // Throws RunEndedByOrchestrator for `grant` when it is the END of an

@@ -9,8 +9,10 @@
 //
 // Every wait is bounded. A wait ends early, with RunAborted naming the role
 // and the step, when a participant reports STATE_ERROR, when its writer
-// unmatches (it died or left), on SIGINT/SIGTERM, or when `on_wake` throws
-// (the launcher's check of its child processes).
+// unmatches (it died or left), or when `on_wake` throws (the launcher's
+// check of its child processes); with Interrupted on SIGINT/SIGTERM. The
+// run's membership (configuration, statuses, start-up, report) is in
+// run_roster.cpp.
 #pragma once
 
 #include <cstdint>
@@ -24,16 +26,20 @@
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
 #include "dds/entities.hpp"
+#include "dds/identity.hpp"
 #include "dds/node_options.hpp"
 #include "qcar.h"
-#include "orchestrator/lockstep.hpp"
-#include "orchestrator/recorder.hpp"
+#include "engine/lockstep.hpp"
+#include "results/recorder.hpp"
 
 namespace qcar::dds {
 
 // The DDS options every process of the run shares, and the orchestrator's own.
 struct DistributedOptions : DdsOptions {
   std::string run_name;
+  // A name qcar made up (its pid and 32 random bits): no other orchestrator
+  // holds it, so the run need not listen for one (kNameClashListenNs).
+  bool run_name_is_fresh = false;
   double discovery_timeout_s = 10;
   double step_timeout_s = 10;
 };
@@ -185,7 +191,7 @@ class DdsTransport final : public LockstepTransport {
   std::int64_t started_ns_ = 0, finished_ns_ = 0, last_row_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;
-  std::map<dds_instance_handle_t, bool> producer_writers_;  // from_producer()'s answers
+  WriterVerdicts producer_writers_;  // from_producer()'s answers
 };
 
 }  // namespace qcar::dds

@@ -7,10 +7,11 @@
 #include <memory>
 #include <random>
 
+#include "common/errors.hpp"
 #include "dds/process.hpp"
 #include "dds/signals.hpp"
-#include "orchestrator/child_processes.hpp"
-#include "orchestrator/simulate.hpp"
+#include "common/child_processes.hpp"
+#include "results/recorded_run.hpp"
 
 namespace qcar::dds {
 namespace {
@@ -98,7 +99,10 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     throw InputError(scenario.values.entry("controller.road").origin +
                      ": controller.road = \"preview\" does not run with run.wall_clock_links = \"qcar-link\" yet: "
                      "the relays do not carry the road preview (the receivers' wall-clock links do)");
-  if (request.dds.run_name.empty()) request.dds.run_name = request.attach ? "qcar" : fresh_run_name();
+  if (request.dds.run_name.empty()) {
+    request.dds.run_name = request.attach ? "qcar" : fresh_run_name();
+    request.dds.run_name_is_fresh = !request.attach;
+  }
   RunRecorder recorder(scenario, request.out_dir);
   ChildProcesses children;
   auto owned_transport =
@@ -184,8 +188,8 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
 }
 
 int exit_code(const DistributedResult& result) {
-  if (result.signal != 0) return 128 + result.signal;
-  return result.summary.complete ? 0 : 1;
+  if (result.signal != 0) return exit_code_for_signal(result.signal);
+  return result.summary.complete ? 0 : kExitFailed;
 }
 
 }  // namespace qcar::dds

@@ -9,7 +9,7 @@
 
 #include "common/scenario.hpp"
 #include "orchestrator/dds_transport.hpp"
-#include "orchestrator/recorder.hpp"
+#include "results/recorder.hpp"
 
 namespace qcar::dds {
 

@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "common/errors.hpp"
 #include "common/scenario.hpp"
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
@@ -88,7 +89,7 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
     waiter.wait(kPollNs);
     if (terminating_signal() != 0) {
       if (terminal) std::fputc('\n', out);
-      return 128 + terminating_signal();
+      return exit_code_for_signal(terminating_signal());
     }
     take_all<qcar_RunConfig>(config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
       if (run_id) return;
@@ -126,12 +127,12 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
     if (orchestrator_seen && writers == 0) {
       std::fprintf(out, "%sqcar watch: the orchestrator of run '%s' left without reporting the end\n",
                    terminal ? "\n" : "", request.run_name.c_str());
-      return 1;
+      return kExitFailed;
     }
     if (now > deadline) {
       std::fprintf(out, "%sqcar watch: %s within %.3g s\n", terminal ? "\n" : "",
                    run_id ? "no progress" : ("no run '" + request.run_name + "' appeared").c_str(), request.timeout_s);
-      return 1;
+      return kExitFailed;
     }
   }
 }

@@ -1,4 +1,4 @@
-// The plant participant: the quarter car advanced over each lockstep
+// The plant's DDS-free library: the quarter car advanced over each lockstep
 // interval [t_k, t_{k+1}] with the applied force u_k held constant. The
 // plant is linear, so X = Xu + Xr: Xu the response to the held forces from
 // X(0), stepped exactly (Xu_{k+1} = Phi Xu_k + Gamma u_k), and Xr the

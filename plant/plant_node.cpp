@@ -5,7 +5,7 @@
 #include <optional>
 #include <vector>
 
-#include "dds/component_node.hpp"
+#include "dds/participant_main.hpp"
 #include "plant/plant.hpp"
 
 namespace qcar {

@@ -18,22 +18,26 @@ qcar_timeout(qcar_timeout_240 240)
 qcar_timeout(qcar_timeout_300 300)
 qcar_timeout(qcar_timeout_60 60)
 
+# Unit tests, a folder per folder of the code (tests/unit/<folder>/).
 add_executable(qcar_unit_tests
-  unit/actuator_test.cpp
-  unit/comfort_test.cpp
-  unit/latency_test.cpp
-  unit/lead_test.cpp
-  unit/controller_test.cpp
-  unit/data_files_test.cpp
-  unit/network_test.cpp
-  unit/plant_test.cpp
-  unit/road_estimate_test.cpp
-  unit/road_preview_test.cpp
-  unit/road_test.cpp
-  unit/scenario_test.cpp
-  unit/signals_test.cpp
-  unit/stability_test.cpp)
-target_link_libraries(qcar_unit_tests PRIVATE qcar_orchestrator qcar_dds qcar_warnings GTest::gtest_main)
+  unit/actuator/actuator_test.cpp
+  unit/analysis/stability_test.cpp
+  unit/common/data_files_test.cpp
+  unit/common/scenario_test.cpp
+  unit/controller/controller_test.cpp
+  unit/controller/road_estimate_test.cpp
+  unit/controller/road_preview_test.cpp
+  unit/dds/node_parts_test.cpp
+  unit/dds/signals_test.cpp
+  unit/engine/lead_test.cpp
+  unit/engine/network_test.cpp
+  unit/plant/plant_test.cpp
+  unit/plant/road_test.cpp
+  unit/results/comfort_test.cpp
+  unit/results/latency_test.cpp
+  unit/studies/sweep_test.cpp)
+target_include_directories(qcar_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)
+target_link_libraries(qcar_unit_tests PRIVATE qcar_studies qcar_dds qcar_warnings GTest::gtest_main)
 target_compile_definitions(qcar_unit_tests PRIVATE QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_120})
 
@@ -42,7 +46,7 @@ gtest_discover_tests(qcar_unit_tests PROPERTIES LABELS unit TIMEOUT ${qcar_timeo
 function(qcar_program_test target source label timeout)
   add_executable(${target} ${source})
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(${target} PRIVATE qcar_orchestrator qcar_warnings nlohmann_json::nlohmann_json
+  target_link_libraries(${target} PRIVATE qcar_results qcar_warnings nlohmann_json::nlohmann_json
                                           GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     QCAR_BIN="$<TARGET_FILE:qcar>" QCAR_BIN_DIR="$<TARGET_FILE_DIR:qcar>" QCAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

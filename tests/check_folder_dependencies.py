@@ -21,13 +21,24 @@ ALLOWED = {
     "common": set(),
     "idl": set(),
     "dds": {"common"},
+    "link": {"dds", "common"},
 }
-# What a folder must never include.
+# What a folder must never include. The DDS-free jobs stay DDS-free, and
+# nothing builds on the command line.
+# A component's folder holds its DDS-free library and its node's main,
+# which alone includes dds/.
+DDS = {"dds", "orchestrator", "idl"}
+RUNS = {"orchestrator", "engine", "results", "analysis", "studies"}
 FORBIDDEN = {
-    "plant": {"orchestrator"},
-    "actuator": {"orchestrator"},
-    "controller": {"orchestrator"},
+    "plant": RUNS,
+    "actuator": RUNS,
+    "controller": RUNS,
+    "engine": DDS | {"results", "analysis", "studies"},
+    "analysis": DDS | {"results", "studies"},
+    "results": DDS | {"studies"},
+    "studies": DDS,
 }
+EVERYONE_FORBIDDEN = {"cli"}
 
 
 def arrows(repo):
@@ -83,7 +94,7 @@ def main():
         if a in ALLOWED and b not in ALLOWED[a]:
             allowed = ", ".join(sorted(ALLOWED[a])) or "no other folder"
             problems.append(f"{a}/ includes {b}/ ({where}); it may include only {allowed}")
-        if b in FORBIDDEN.get(a, set()):
+        if b in FORBIDDEN.get(a, set()) or b in EVERYONE_FORBIDDEN:
             problems.append(f"{a}/ includes {b}/ ({where}), which it must not")
     for p in problems:
         print("error: " + p)

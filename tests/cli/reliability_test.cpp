@@ -16,7 +16,7 @@
 #include <thread>
 
 #include "command_helpers.hpp"
-#include "orchestrator/child_processes.hpp"
+#include "common/child_processes.hpp"
 
 namespace {
 

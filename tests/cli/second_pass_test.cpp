@@ -16,7 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command_helpers.hpp"
-#include "orchestrator/child_processes.hpp"
+#include "common/child_processes.hpp"
 
 // AddressSanitizer reserves terabytes of address space: no `ulimit -v` there.
 #if defined(__SANITIZE_ADDRESS__)

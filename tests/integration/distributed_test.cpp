@@ -22,7 +22,7 @@
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
 #include "dds/roles.hpp"
-#include "orchestrator/child_processes.hpp"
+#include "common/child_processes.hpp"
 #include "qcar.h"
 
 namespace {

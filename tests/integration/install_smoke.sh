@@ -15,7 +15,7 @@ cmake --install "$build" --prefix "$prefix" > "$work/install.log"
 for f in bin/qcar bin/qcar-plant bin/qcar-controller bin/qcar-actuator bin/qcar-link share/qcar/idl/qcar.idl \
          share/qcar/dds/cyclonedds-loopback.xml share/qcar/dds/cyclonedds-multihost.xml \
          share/qcar/scenarios/paper.toml share/qcar/systemd/qcar-participant@.service share/qcar/qcar_report.py \
-         lib/cmake/qcar/qcarConfig.cmake lib/cmake/qcar/qcarTargets.cmake include/qcar/qcar.h \
+         share/qcar/qcar_report_data.py lib/cmake/qcar/qcarConfig.cmake lib/cmake/qcar/qcarTargets.cmake include/qcar/qcar.h \
          include/qcar/controller/controller.hpp share/qcar/examples/c-controller/CMakeLists.txt; do
   [ -e "$prefix/$f" ] || { echo "FAIL: not installed: $f"; exit 1; }
 done

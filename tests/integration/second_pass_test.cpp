@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command_helpers.hpp"
-#include "orchestrator/child_processes.hpp"
+#include "common/child_processes.hpp"
 
 namespace {
 

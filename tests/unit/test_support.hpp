@@ -8,8 +8,8 @@
 
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
-#include "orchestrator/in_process_transport.hpp"
-#include "orchestrator/lockstep.hpp"
+#include "engine/in_process_transport.hpp"
+#include "engine/lockstep.hpp"
 
 namespace qcar::testing {
 

@@ -1,0 +1,68 @@
+#include "dds/identity.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+
+namespace qcar::dds {
+
+std::string hex_guid(const std::uint8_t* v) {
+  char hex[33];
+  for (int i = 0; i < 16; ++i) std::snprintf(hex + 2 * i, 3, "%02x", v[i]);
+  return hex;
+}
+
+std::string writer_participant(dds_entity_t reader, dds_instance_handle_t writer) {
+  std::string guid;
+  if (dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, writer)) {
+    guid = hex_guid(e->participant_key.v);
+    dds_builtintopic_free_endpoint(e);
+  }
+  return guid;
+}
+
+bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user_data) {
+  if (guid.empty()) return false;
+  dds_instance_handle_t handles[64];
+  const dds_return_t n = dds_get_matched_publications(reader, handles, 64);
+  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
+    dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, handles[i]);
+    if (e == nullptr) continue;  // gone meanwhile
+    bool ok = hex_guid(e->participant_key.v) == guid;
+    if (ok && user_data != nullptr) {
+      void* value = nullptr;
+      size_t size = 0;
+      ok = dds_qget_userdata(e->qos, &value, &size) && size == std::strlen(user_data) &&
+           std::memcmp(value, user_data, size) == 0;
+      dds_free(value);
+    }
+    dds_builtintopic_free_endpoint(e);
+    if (ok) return true;
+  }
+  return false;
+}
+
+bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids) {
+  dds_instance_handle_t handles[64];
+  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
+  std::vector<std::string> matched;
+  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
+    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
+      matched.push_back(hex_guid(e->participant_key.v));
+      dds_builtintopic_free_endpoint(e);
+    }
+  for (const auto& guid : guids)
+    if (guid.empty() || std::find(matched.begin(), matched.end(), guid) == matched.end()) return false;
+  return true;
+}
+
+bool WriterVerdicts::belongs(dds_entity_t reader, dds_instance_handle_t writer, const std::string& expected) {
+  const auto known = answers_.find(writer);
+  if (known != answers_.end()) return known->second;
+  const std::string guid = writer_participant(reader, writer);
+  const bool ok = !guid.empty() && guid == expected;
+  if (!guid.empty()) answers_[writer] = ok;
+  return ok;
+}
+
+}  // namespace qcar::dds

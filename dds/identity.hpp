@@ -1,0 +1,45 @@
+// Who is behind a DDS endpoint: a participant's GUID, the participant of a
+// matched writer or reader, and per-writer verdicts on whether a writer
+// belongs to an expected participant. Participants and the orchestrator
+// admit samples by these identities (docs/protocol.md, "Identity").
+#pragma once
+
+#include <dds/dds.h>
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace qcar::dds {
+
+// A participant's 16-byte GUID as 32 hex digits, as ParticipantStatus.guid
+// and summary.json give it; a matched endpoint's participant_key compares
+// equal to its participant's status GUID.
+std::string hex_guid(const std::uint8_t* v);
+
+// The GUID of the participant behind `writer`, matched by `reader`; empty
+// when it is gone.
+std::string writer_participant(dds_entity_t reader, dds_instance_handle_t writer);
+
+// Whether `reader` has matched a writer of the participant `guid`; with
+// `user_data`, a writer whose QoS carries exactly that user data.
+bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user_data = nullptr);
+
+// Whether `writer` has matched a reader of every participant in `guids`
+// (false if one of them is empty: not known yet).
+bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids);
+
+// Per-writer answers to "does this writer belong to the participant
+// `expected`?", kept once asked: a writer's participant never changes. An
+// answer is not kept while the writer is already gone (its participant
+// unknown).
+class WriterVerdicts {
+ public:
+  bool belongs(dds_entity_t reader, dds_instance_handle_t writer, const std::string& expected);
+
+ private:
+  std::map<dds_instance_handle_t, bool> answers_;
+};
+
+}  // namespace qcar::dds

@@ -1,0 +1,142 @@
+#include "engine/lockstep.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+
+#include "common/errors.hpp"
+
+namespace qcar {
+namespace {
+
+bool finite(const SensorSample& s) {
+  bool ok = std::isfinite(s.road_height_m) && std::isfinite(s.road_vertical_speed);
+  for (double v : s.state) ok = ok && std::isfinite(v);
+  return ok;
+}
+
+// A component's output that is not a number ends the run, in words that
+// match what a participant reports over DDS ("the controller reported an
+// error at step 252: its output for step 252 has a non-finite value:
+// force_n = -inf"), so that qcar simulate and qcar run stop alike and no
+// NaN is ever recorded.
+void require_finite_force(const char* role, std::int64_t step, double force) {
+  if (std::isfinite(force)) return;
+  char text[200];
+  std::snprintf(text, sizeof text,
+                "the %s reported an error at step %lld: its output for step %lld has a non-finite value: force_n = %g",
+                role, static_cast<long long>(step), static_cast<long long>(step), force);
+  throw RunAborted(text);
+}
+
+// on_row for each row.
+class RowFunction final : public LockstepObserver {
+ public:
+  explicit RowFunction(const std::function<void(const StepRecord&)>& f) : f_(f) {}
+  void on_row(const StepRecord& row, std::int64_t) override { f_(row); }
+
+ private:
+  const std::function<void(const StepRecord&)>& f_;
+};
+
+}  // namespace
+
+EffectiveDelayObserver::EffectiveDelayObserver(const Scenario& scenario, EffectiveDelay& into)
+    : actuator_steps_(scenario.actuator.delay_ns / scenario.run.step_ns),
+      delay_(into),
+      command_source_(actuator_steps_ + scenario.network.command.max_delay_ns / scenario.run.step_ns),
+      actuator_source_(actuator_steps_) {}
+
+void EffectiveDelayObserver::on_row(const StepRecord& row, std::int64_t) {
+  const std::int64_t k = row.sensor.step;
+  command_source_.push(k, row.command.source_step);
+  actuator_source_.push(k, row.applied.source_step);
+  // u_k is the command the actuator took d_a steps ago.
+  const std::int64_t* taken = actuator_source_.find(k - actuator_steps_);
+  if (taken == nullptr || *taken < 0) return;
+  const std::int64_t* origin = command_source_.find(*taken);
+  if (origin == nullptr || *origin < 0) return;
+  const std::int64_t age = k - *origin;
+  delay_.min_steps = delay_.count == 0 ? age : std::min(delay_.min_steps, age);
+  delay_.max_steps = delay_.count == 0 ? age : std::max(delay_.max_steps, age);
+  delay_.sum_steps += static_cast<double>(age);
+  ++delay_.count;
+}
+
+LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transport,
+                             const std::vector<LockstepObserver*>& observers, LockstepOutcome* progress) {
+  LockstepOutcome local;
+  LockstepOutcome& outcome = progress != nullptr ? *progress : local;
+  const EffectiveDelay effective = outcome.effective_delay;  // an observer's, filled as it goes
+  outcome = {};
+  outcome.effective_delay = effective;
+  const RunConfig& run = scenario.run;
+  NetworkLink sensor_link(scenario.network.sensor, run.step_ns);
+  NetworkLink command_link(scenario.network.command, run.step_ns);
+
+  const std::int64_t last = run.steps();
+  // The schedule of the steps announced but not yet run, with the link
+  // statistics as they stand once that step is run.
+  struct Planned {
+    StepSchedule schedule;
+    LinkStatistics sensor_link, command_link;
+  };
+  std::deque<Planned> planned;
+  std::int64_t next_to_plan = 0;
+  const auto plan_through = [&](std::int64_t through) {
+    for (; next_to_plan <= std::min(through, last); ++next_to_plan) {
+      const std::int64_t j = next_to_plan;
+      // Real-time pacing: the receivers take what has arrived on the wall clock.
+      StepSchedule sched{j, kNewestArrived, kNewestArrived, j < last};
+      if (!run.realtime) {
+        sensor_link.send(j);
+        sched.sensor_source = sensor_link.receive(j).stamp.value_or(-1);
+        command_link.send(j);
+        sched.command_source = command_link.receive(j).stamp.value_or(-1);
+      }
+      planned.push_back({sched, sensor_link.statistics(), command_link.statistics()});
+      transport.schedule(sched);
+    }
+  };
+
+  for (std::int64_t k = 0; k <= last; ++k) {
+    plan_through(k + run.lookahead_steps);
+    const Planned plan = planned.front();
+    planned.pop_front();
+    StepRecord row;
+    row.sensor = transport.plant_sample(k);
+    if (!finite(row.sensor)) {
+      outcome.diverged = true;
+      outcome.diverged_at_ns = row.sensor.time_ns;
+      break;
+    }
+    row.command = transport.controller_command(plan.schedule);
+    require_finite_force("controller", k, row.command.force_N);
+    row.applied = transport.actuator_apply(plan.schedule);
+    require_finite_force("actuator", k, row.applied.force_N);
+    for (LockstepObserver* observer : observers) observer->on_row(row, k + 1);
+    outcome.rows = k + 1;
+    outcome.sensor_link = plan.sensor_link;
+    outcome.command_link = plan.command_link;
+    if (std::abs(row.sensor.state[0]) > run.abort_above_m || std::abs(row.sensor.state[1]) > run.abort_above_m) {
+      outcome.diverged = true;
+      outcome.diverged_at_ns = row.sensor.time_ns;
+      break;
+    }
+    if (k < last) transport.plant_advance(row.applied);
+  }
+  return outcome;
+}
+
+LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transport,
+                             const std::function<void(const StepRecord&)>& on_row, LockstepOutcome* progress) {
+  LockstepOutcome local;
+  LockstepOutcome& outcome = progress != nullptr ? *progress : local;
+  outcome.effective_delay = {};
+  EffectiveDelayObserver effective(scenario, outcome.effective_delay);
+  RowFunction rows(on_row);
+  return run_lockstep(scenario, transport, {&effective, &rows}, &outcome);
+}
+
+}  // namespace qcar

@@ -1,0 +1,241 @@
+// The run's membership, for DdsTransport (dds_transport.hpp): its
+// configuration and the name clash, the participants' statuses and their
+// start-up, their liveness and errors, the progress for watchers, and the
+// report of who took part.
+#include <cstdio>
+#include <string>
+
+#include "dds/config.hpp"
+#include "dds/process.hpp"
+#include "dds/roles.hpp"
+#include "dds/wire.hpp"
+#include "orchestrator/dds_transport.hpp"
+
+namespace qcar::dds {
+
+void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const StepRecord* last,
+                                    const RunMetrics& metrics, const std::string& message) {
+  if (progress_writer_ < 0) return;
+  qcar_RunProgress p{};
+  p.run_id = run_id_;
+  p.seq_no = ++progress_seq_;
+  p.send_time_ns = wall_clock_ns();
+  if (progress_start_ns_ == 0) progress_start_ns_ = p.send_time_ns;
+  p.state = state;
+  p.rows = rows;
+  p.total_rows = scenario_.run.steps() + 1;
+  p.wall_elapsed_ns = p.send_time_ns - progress_start_ns_;
+  if (last != nullptr) {
+    p.sim_time_ns = last->sensor.time_ns;
+    p.body_disp = last->sensor.state[1];
+    p.susp_travel = last->sensor.state[1] - last->sensor.state[0];
+    p.force_cmd = last->command.force_N;
+    p.force_applied = last->applied.force_N;
+  }
+  p.rms_body_acc = metrics.rms_body_acc;
+  p.peak_body_disp = metrics.peak_body_disp;
+  p.peak_susp_travel = metrics.peak_susp_travel;
+  p.rms_tire_load = metrics.rms_tire_load;
+  std::snprintf(p.message, sizeof p.message, "%s", message.c_str());
+  // A watcher is not part of the run: its absence or slowness must not stop it.
+  dds_write(progress_writer_, &p);
+  dds_write_flush(progress_writer_);
+}
+
+void DdsTransport::publish_config() {
+  if (config_writer_ <= 0) return;  // withdrawn: the run is over
+  const std::string toml = to_run_config_toml(scenario_.values);
+  qcar_RunConfig c{};
+  c.run_id = run_id_;
+  c.seq_no = 1;
+  // The first publication's time, kept by the repeats: of two orchestrators
+  // under one run name, the earlier one goes on.
+  if (config_first_published_ns_ == 0) config_first_published_ns_ = wall_clock_ns();
+  c.send_time_ns = config_first_published_ns_;
+  c.step_ns = scenario_.run.step_ns;
+  c.last_step = scenario_.run.steps();
+  c.scenario_toml = const_cast<char*>(toml.c_str());
+  check(dds_write(config_writer_, &c), "dds_write(run config)");
+  dds_write_flush(config_writer_);
+}
+
+void DdsTransport::check_name_clash() {
+  if (config_reader_ < 0) return;
+  take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+    if (c.run_id == run_id_ || other_runs_.count(c.run_id) > 0) return;
+    // Decided once per other run: only before our run starts may it stop us.
+    const bool we_are_later = !running_ && c.send_time_ns <= config_first_published_ns_;
+    other_runs_[c.run_id] = we_are_later;
+    char what[512];
+    if (we_are_later) {
+      std::snprintf(what, sizeof what,
+                    "another orchestrator is already running run '%s' (run id %016llx): run names "
+                    "must be unique among the runs that share a DDS domain; choose another --run, or wait: "
+                    "an orchestrator gives its name up as its run ends, within %lld s of it even if its "
+                    "teardown hangs, and within its lease (%.3g s) if it dies",
+                    options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id),
+                    static_cast<long long>(kTeardownDeadline.count()), options_.lease_s > 0 ? options_.lease_s : 1.0);
+      throw RunAborted(what);
+    }
+    std::fprintf(stderr,
+                 "qcar: warning: another orchestrator started a run named '%s' (run id %016llx) after this one; it "
+                 "refuses to run, and this run goes on\n",
+                 options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id));
+  });
+}
+
+void DdsTransport::take_statuses() {
+  take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
+    if (s.run_id != run_id_) return;
+    const auto known = statuses_.find(s.role);
+    if (known != statuses_.end() && known->second.info.guid != hex_guid(s.guid)) {
+      // Two processes in one role: each would take the other's grants.
+      const ParticipantInfo& first = known->second.info;
+      const std::string both = first.host + " pid " + std::to_string(first.pid) + " and " + s.host + " pid " +
+                               std::to_string(s.pid);
+      // Refused at start-up; one that comes later (the two joined within
+      // milliseconds of each other) ends the run as soon as it is heard.
+      if (finishing_) return;
+      throw RunAborted((running_ ? "at step " + std::to_string(current_step_) + ": " : std::string()) +
+                       "two participants joined run '" + options_.run_name + "' as the " + role_name(s.role) + ": " +
+                       both + "; a run takes one per role: stop one of them");
+    }
+    Status& st = statuses_[s.role];
+    st.state = s.state;
+    st.at_step = s.at_step;
+    st.message = s.message;
+    st.info = {role_name(s.role),
+               s.host,
+               hex_guid(s.guid),
+               s.pid,
+               s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string(),
+               {s.rejected_wrong_run, s.rejected_duplicate, s.rejected_stale, s.rejected_unexpected},
+               /*recorded_from=*/std::string()};  // report() fills it in
+  });
+}
+
+// A participant that fails reports ERROR, waits for our acknowledgement and
+// leaves. Cyclone may deliver its writer's departure before that status
+// (another thread): wait briefly for its last words before calling it lost.
+bool DdsTransport::last_words_from(std::int32_t role) {
+  const dds_time_t deadline = dds_time() + DDS_MSECS(250);
+  for (;;) {
+    take_statuses();
+    const auto st = statuses_.find(role);
+    if (st != statuses_.end() && (st->second.state == qcar_STATE_ERROR || st->second.state == qcar_STATE_EXITING))
+      return true;
+    if (dds_time() >= deadline) return false;
+    dds_sleepfor(DDS_MSECS(5));
+  }
+}
+
+RunAborted DdsTransport::participant_error(std::int32_t role, const Status& st) {
+  return RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
+                    std::to_string(st.at_step) + ": " + st.message);
+}
+
+void DdsTransport::check_statuses() {
+  for (auto& [role, st] : statuses_) {
+    if (st.state == qcar_STATE_ERROR && finishing_) {
+      // After the last row: the participant was on a step granted ahead
+      // that the run did not reach; it left, and the rows stand.
+      st.info.exit_message = "error after the run's last row: " + st.message;
+      continue;
+    }
+    // A participant runs up to run.lookahead steps ahead of the rows;
+    // its error at such a step counts once the run reaches that step.
+    if (st.state == qcar_STATE_ERROR && (st.at_step <= current_step_ || !running_))
+      throw participant_error(role, st);
+    if (st.state == qcar_STATE_EXITING && !finishing_)
+      throw RunAborted(std::string("the ") + role_name(role) + " left the run at step " + std::to_string(st.at_step) +
+                       (st.message.empty() ? "" : ": " + st.message));
+  }
+}
+
+void DdsTransport::await_participants() {
+  auto missing = [&] {
+    std::string names;
+    for (std::int32_t role : roles_) {
+      const auto it = statuses_.find(role);
+      if (it != statuses_.end() && it->second.state == qcar_STATE_READY) continue;
+      names += std::string(names.empty() ? "" : ", ") + role_info(role).program +
+               (it == statuses_.end() ? " (never seen)" : " (joined, waiting for its peers)");
+    }
+    return names;
+  };
+  const auto ready = [&] {
+    if (!missing().empty()) return false;
+    for (const auto& [role, writer] : grant_writers_)
+      if (publication_matched(writer) < 1) return false;
+    // Losing a producer is detected by its writer unmatching: it must have
+    // matched first, by identity (a stranger's writer must not pass for the
+    // producer's). One that records in batches says so on its output
+    // writer; its records writer must have matched too.
+    for (const auto& [role, output_reader] : producer_readers()) {
+      const std::string& guid = statuses_.at(role).info.guid;
+      if (!hears_writer(output_reader, guid)) return false;
+      records_from_[role] = records_readers_.at(role) > 0 && hears_writer(output_reader, guid, kRecordsUserData);
+      if (records_from_[role] && !hears_writer(records_readers_.at(role), guid)) return false;
+    }
+    return true;
+  };
+  // The configuration is re-published every 0.5 s until every role has
+  // joined: a participant that missed it must not stall the start.
+  const auto joined = [&] {
+    for (std::int32_t role : roles_)
+      if (statuses_.count(role) == 0) return false;
+    return true;
+  };
+  const std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(options_.discovery_timeout_s * 1e9);
+  const std::int64_t heard_the_domain_at = joined_domain_ns_ + (options_.run_name_is_fresh ? 0 : kNameClashListenNs);
+  const auto may_start = [&] { return wall_clock_ns() >= heard_the_domain_at && ready(); };
+  try {
+    std::int64_t republish_at = wall_clock_ns() + 500'000'000;
+    for (;;) {
+      // Each wake-up is in the future: a wait whose wake-up has passed would spin.
+      const std::int64_t now = wall_clock_ns();
+      const std::int64_t wake_at = now < heard_the_domain_at ? std::min(republish_at, heard_the_domain_at) : republish_at;
+      wait_until([&] { return may_start() || wall_clock_ns() >= wake_at; }, deadline, options_.discovery_timeout_s,
+                 "for the participants of run '" + options_.run_name + "'", wake_at);
+      if (may_start()) break;
+      if (wall_clock_ns() < republish_at) continue;
+      republish_at = wall_clock_ns() + 500'000'000;
+      if (!joined()) publish_config();
+    }
+  } catch (const RunAborted& e) {
+    const std::string who = missing();
+    throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));
+  }
+  may_start_ns_ = wall_clock_ns();
+  running_ = true;
+  if (!scenario_.run.realtime) {
+    // Lockstep: the participants run ahead on the grants; the outputs are
+    // collected on a timer rather than waking on each of them.
+    for (dds_entity_t r : {sensor_reader_, command_reader_, applied_reader_}) waiter_.detach_data(r);
+    collecting_ = true;
+    // A producer that records in batches sends each output to the
+    // orchestrator only in its records: reading its output topic as well
+    // would have every sample sent to us twice.
+    for (const auto& [role, output_reader] : producer_readers())
+      if (records_from_[role]) check(dds_delete(output_reader), "dds_delete(output reader)");
+  }
+  // Real time: step 0 is released a little after everyone is ready.
+  started_ns_ = wall_clock_ns() + (scenario_.run.realtime ? 20'000'000 : 0);
+}
+
+void DdsTransport::withdraw_config() {
+  if (config_writer_ <= 0) return;
+  // Gone from the domain with its writer (transient-local data is the
+  // writer's): a new run of this name may start while we tear down.
+  dds_delete(config_writer_);
+  config_writer_ = 0;
+}
+
+void DdsTransport::abort_run() {
+  if (!running_ || finishing_) return;
+  finishing_ = true;
+  for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, kAbortedRunInputStep);
+  flush_grants();
+}
+
+}  // namespace qcar::dds

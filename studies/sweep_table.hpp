@@ -1,0 +1,68 @@
+// A sweep directory's files, shared by the sweep's execution (sweep.cpp)
+// and its merge (sweep_merge.cpp): the plan, sweep.json, and the table,
+// sweep.csv, whose rows hold each run's status and results.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "common/scenario.hpp"
+#include "results/recorder.hpp"
+#include "studies/sweep.hpp"
+
+namespace qcar::sweep_table {
+
+inline constexpr const char* kPlanFile = "sweep.json";
+
+// "K/N".
+std::string shard_name(const SweepShard& s);
+// Run i's directory inside the sweep's: "runs/0012".
+std::string run_dir_name(std::size_t i);
+// The indices of the runs in `shard`, of `runs` in all, in order.
+std::vector<std::size_t> runs_of(const SweepShard& shard, std::size_t runs);
+
+// One CSV field, quoted when it must be (quotes doubled).
+std::string csv_field(const std::string& text);
+// The fields of one CSV line as csv_field() writes them.
+std::vector<std::string> csv_fields(const std::string& line);
+
+// A run's row without its varied values: its status, then its results from
+// `s` (none when `s` or `scenario` is null), then its directory.
+std::string result_row(const Scenario* scenario, const RunSummary* s, const std::string& status,
+                       const std::string& run_dir);
+
+// What a row's status says of its run.
+enum class Outcome { kOk, kFailed, kDiverged, kInvalid, kNotDone };
+Outcome outcome_of(const std::string& status);
+// A row's outcome; an empty row never started.
+Outcome row_outcome(const std::string& row);
+// A row that --resume keeps: its run is done and would come out the same.
+bool is_done(const std::string& status);
+// Counts one run of `o` into `result`.
+void tally(SweepResult& result, Outcome o);
+
+std::string plan_json(const SweepOptions& o, const std::string& base_toml);
+
+// A sweep directory's plan, as sweep.json holds it.
+struct Plan {
+  SweepOptions options;
+  std::string base_toml;
+};
+// InputError, naming `flag` ("--resume", "--merge"), when DIR has no
+// readable plan.
+Plan read_plan(const std::string& dir, const std::string& flag);
+
+// sweep.csv's first line for `options`.
+std::string csv_header(const SweepOptions& options);
+// The rows of DIR/sweep.csv, without their varied values, one per run of
+// `mine` (the shard's runs, in order; empty for a row not written yet).
+// InputError naming the file and line for a header that is not this
+// sweep's, a row torn or edited, or a row too many.
+std::vector<std::string> read_rows(const std::string& dir, const SweepOptions& options, const CrossProduct& points,
+                                   const std::vector<std::size_t>& mine, const std::string& flag);
+// One row per planned run of the shard, in combination order; an empty row
+// is pending.
+std::string sweep_csv(const SweepOptions& options, const CrossProduct& points, const std::vector<std::string>& rows);
+
+}  // namespace qcar::sweep_table

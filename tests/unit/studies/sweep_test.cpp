@@ -1,0 +1,158 @@
+// The sweep's plan (axes, cross product, shards) and its tables (merge,
+// resume), with real in-process runs of a short scenario.
+#include "studies/sweep.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "results/recorded_run.hpp"
+#include "test_support.hpp"
+
+namespace qcar {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string read(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+std::string fresh_dir(const std::string& name) {
+  const std::string dir = (fs::temp_directory_path() / ("qcar_sweep_unit_" + name)).string();
+  fs::remove_all(dir);
+  return dir;
+}
+
+RunSummary run_in_process(const Scenario& s, const std::string& dir) { return simulate_in_process(s, dir); }
+
+// A short sweep of the paper scenario: 3 delays x 2 controllers = 6 runs.
+SweepOptions six_runs(const std::string& out_dir) {
+  SweepOptions o;
+  o.scenario_path = testing::paper_scenario_path();
+  o.base_overrides = {"run.duration=0.05", "run.record_every=0"};
+  o.varies = {"actuator.delay=0.01:0.03:0.01", "controller.type=sfc,dbc"};
+  o.out_dir = out_dir;
+  o.jobs = 2;
+  return o;
+}
+
+TEST(SweepPlan, ARangeIsInclusiveAndAListKeepsItsOrder) {
+  const SweepAxis range = parse_vary("actuator.delay=0:0.002:0.001");
+  ASSERT_EQ(range.keys, std::vector<std::string>{"actuator.delay"});
+  ASSERT_EQ(range.tuples.size(), 3u);
+  const SweepAxis list = parse_vary("controller.type=dbc,sfc,passive");
+  ASSERT_EQ(list.tuples.size(), 3u);
+  EXPECT_EQ(list.tuples[0][0], "dbc");
+  EXPECT_EQ(list.tuples[2][0], "passive");
+}
+
+TEST(SweepPlan, KeysVariedTogetherTakeOneValueEach) {
+  const SweepAxis joint = parse_vary("actuator.delay,controller.model_delay=0.01,0.02");
+  ASSERT_EQ(joint.keys.size(), 2u);
+  ASSERT_EQ(joint.tuples.size(), 2u);
+  EXPECT_EQ(joint.tuples[1].size(), 2u);
+  EXPECT_EQ(joint.tuples[1][0], joint.tuples[1][1]);
+}
+
+TEST(SweepPlan, AMalformedOrUnknownVaryIsNamed) {
+  EXPECT_NE(testing::input_error([] { parse_vary("actuator.delay"); }).find("actuator.delay"), std::string::npos);
+  EXPECT_NE(testing::input_error([] { parse_vary("no.such_key=1,2"); }).find("no.such_key"), std::string::npos);
+  EXPECT_NE(testing::input_error([] { parse_vary("actuator.delay=0:1:0"); }).find("actuator.delay"),
+            std::string::npos);
+}
+
+TEST(SweepPlan, TheFirstAxisVariesSlowest) {
+  const CrossProduct plan({parse_vary("actuator.delay=0.01,0.02"), parse_vary("controller.type=sfc,dbc,passive")});
+  ASSERT_EQ(plan.size(), 6u);
+  EXPECT_EQ(plan[0].overrides, (std::vector<std::string>{"actuator.delay=0.01", "controller.type=sfc"}));
+  EXPECT_EQ(plan[1].overrides, (std::vector<std::string>{"actuator.delay=0.01", "controller.type=dbc"}));
+  EXPECT_EQ(plan[3].overrides, (std::vector<std::string>{"actuator.delay=0.02", "controller.type=sfc"}));
+}
+
+TEST(SweepPlan, APlanBeyondTheBoundIsRefusedBeforeAnyRun) {
+  // 1001 x 1001 > kMaxSweepRuns
+  const std::string message = testing::input_error([] {
+    CrossProduct({parse_vary("actuator.delay=0:1:0.001"), parse_vary("controller.model_delay=0:1:0.001")});
+  });
+  EXPECT_NE(message.find(std::to_string(kMaxSweepRuns)), std::string::npos) << message;
+}
+
+TEST(SweepShards, EachRunBelongsToExactlyOneSlice) {
+  std::set<std::size_t> seen;
+  for (int k = 0; k < 3; ++k) {
+    const SweepShard shard = parse_shard(std::to_string(k) + "/3");
+    for (std::size_t i = 0; i < 10; ++i)
+      if (shard.contains(i)) EXPECT_TRUE(seen.insert(i).second) << i;
+  }
+  EXPECT_EQ(seen.size(), 10u);
+}
+
+TEST(SweepShards, ABadSliceIsNamed) {
+  for (const char* bad : {"3/3", "0/0", "-1/2", "a/b", "1", "1/2/3"})
+    EXPECT_NE(testing::input_error([&] { parse_shard(bad); }).find(bad), std::string::npos) << bad;
+}
+
+TEST(SweepMerge, TheMergedShardsEqualTheWholeSweepByteForByte) {
+  const std::string whole = fresh_dir("whole");
+  const SweepResult all = run_sweep(six_runs(whole), run_in_process);
+  ASSERT_EQ(all.runs, 6u);
+  ASSERT_EQ(all.failed + all.not_done, 0u);
+  std::vector<std::string> shards;
+  for (int k = 0; k < 2; ++k) {
+    shards.push_back(fresh_dir("shard" + std::to_string(k)));
+    SweepOptions o = six_runs(shards.back());
+    o.shard = parse_shard(std::to_string(k) + "/2");
+    const SweepResult part = run_sweep(o, run_in_process);
+    EXPECT_EQ(part.runs, 3u);
+  }
+  const std::string merged = fresh_dir("merged");
+  const SweepResult m = merge_sweeps(shards, merged);
+  EXPECT_EQ(m.runs, 6u);
+  EXPECT_EQ(m.diverged, all.diverged);
+  EXPECT_EQ(read(merged + "/sweep.csv"), read(whole + "/sweep.csv"));
+  EXPECT_TRUE(fs::exists(merged + "/runs/0005/summary.json"));
+}
+
+TEST(SweepMerge, AMissingSliceIsRefusedBeforeAnythingIsWritten) {
+  const std::string shard = fresh_dir("lone_shard");
+  SweepOptions o = six_runs(shard);
+  o.shard = parse_shard("0/2");
+  run_sweep(o, run_in_process);
+  const std::string merged = fresh_dir("lone_merged");
+  const std::string message = testing::input_error([&] { merge_sweeps({shard}, merged); });
+  EXPECT_NE(message.find("1/2"), std::string::npos) << message;
+  EXPECT_FALSE(fs::exists(merged + "/sweep.csv"));
+  EXPECT_TRUE(fs::exists(shard + "/runs/0000/summary.json")) << "the shard's runs stay where they were";
+}
+
+TEST(SweepResume, AFailedRunRunsAgainAndTheTableEqualsAnUninterruptedSweep) {
+  const std::string whole = fresh_dir("resume_whole");
+  run_sweep(six_runs(whole), run_in_process);
+  const std::string dir = fresh_dir("resume");
+  int calls = 0;
+  const SweepRunner failing_once = [&](const Scenario& s, const std::string& out) {
+    if (++calls == 1) throw Error("injected failure");
+    return run_in_process(s, out);
+  };
+  SweepOptions o = six_runs(dir);
+  o.jobs = 1;  // the first call is run 0
+  const SweepResult first = run_sweep(o, failing_once);
+  EXPECT_EQ(first.failed, 1u);
+  EXPECT_NE(read(dir + "/sweep.csv").find("failed: injected failure"), std::string::npos);
+  const SweepResult again = resume_sweep(dir, 1, false, run_in_process);
+  EXPECT_EQ(again.failed, 0u);
+  EXPECT_EQ(again.resumed, 5u);
+  EXPECT_EQ(read(dir + "/sweep.csv"), read(whole + "/sweep.csv"));
+}
+
+}  // namespace
+}  // namespace qcar
