@@ -101,14 +101,10 @@ int Member::run() {
     report(qcar_STATE_EXITING, e.what());
     log("%s", e.what());
     return kExitFailed;
-  } catch (const InputError& e) {
-    report(qcar_STATE_ERROR, e.what());
-    log("error: %s", e.what());
-    return kExitBadInput;
   } catch (const std::exception& e) {
     report(qcar_STATE_ERROR, e.what());
     log("error: %s", e.what());
-    return kExitFailed;
+    return exit_code_for(e);  // 2 for bad input
   }
 }
 

@@ -109,7 +109,7 @@ SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, co
   std::vector<std::string> rows(points.size());
   std::size_t kept = 0;
   for (std::size_t m = 0; m < mine.size(); ++m) {
-    if (written[m].empty() || !is_done(csv_fields(written[m]).front())) continue;
+    if (!is_done(row_outcome(written[m]))) continue;
     rows[mine[m]] = written[m];
     ++kept;
   }

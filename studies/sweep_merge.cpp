@@ -145,8 +145,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
     const std::vector<std::string> written = read_rows(shard_dirs[d], plans[d].options, points, mine, "--merge");
     std::size_t not_done = 0;
     for (std::size_t m = 0; m < mine.size(); ++m) {
-      const std::string status = written[m].empty() ? "" : csv_fields(written[m]).front();
-      if (written[m].empty() || outcome_of(status) == Outcome::kNotDone) ++not_done;
+      if (row_outcome(written[m]) == Outcome::kNotDone) ++not_done;
       rows[mine[m]] = written[m];
     }
     if (not_done > 0)
@@ -164,7 +163,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
   std::string lost;
   std::size_t lost_count = 0;
   for (std::size_t i = 0; i < points.size(); ++i) {
-    const Outcome o = outcome_of(csv_fields(rows[i]).front());
+    const Outcome o = row_outcome(rows[i]);
     if ((o == Outcome::kOk || o == Outcome::kDiverged) &&
         !std::filesystem::is_directory(std::filesystem::path(shard_of(i)) / run_dir_name(i)) && lost_count++ < 4)
       lost += (lost.empty() ? "" : ", ") + shard_of(i) + "/" + run_dir_name(i);

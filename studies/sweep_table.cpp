@@ -19,14 +19,15 @@ constexpr const char* kResultColumns =
     "spectral_radius,delay_modelled,delay_actuator,delay_sensor_mean,delay_command_mean,lost_sensor,"
     "lost_command,delay_effective_mean,delay_mismatch,run_dir";
 
-}  // namespace
-
+// One CSV field, quoted when it must be (quotes doubled).
 std::string csv_field(const std::string& text) {
   if (text.find_first_of(",\"\n") == std::string::npos) return text;
   std::string quoted = "\"";
   for (char c : text) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
   return quoted + "\"";
 }
+
+}  // namespace
 
 std::string result_row(const Scenario* scenario, const RunSummary* s, const std::string& status,
                        const std::string& run_dir) {
@@ -70,6 +71,8 @@ std::vector<std::size_t> runs_of(const SweepShard& shard, std::size_t runs) {
   return mine;
 }
 
+namespace {
+
 // The fields of one CSV line as csv_field() writes them (quotes doubled).
 std::vector<std::string> csv_fields(const std::string& line) {
   std::vector<std::string> fields(1);
@@ -98,11 +101,9 @@ Outcome outcome_of(const std::string& status) {
   return Outcome::kNotDone;  // pending or interrupted
 }
 
-// A row that --resume keeps: its run is done and would come out the same.
-bool is_done(const std::string& status) {
-  const Outcome o = outcome_of(status);
-  return o == Outcome::kOk || o == Outcome::kDiverged || o == Outcome::kInvalid;
-}
+}  // namespace
+
+bool is_done(Outcome o) { return o == Outcome::kOk || o == Outcome::kDiverged || o == Outcome::kInvalid; }
 
 std::string plan_json(const SweepOptions& o, const std::string& base_toml) {
   nlohmann::ordered_json j;
@@ -144,6 +145,8 @@ Plan read_plan(const std::string& dir, const std::string& flag) {
   return plan;
 }
 
+namespace {
+
 // sweep.csv's first line for `options`.
 std::string csv_header(const SweepOptions& options) {
   std::string text;
@@ -151,6 +154,8 @@ std::string csv_header(const SweepOptions& options) {
     for (const auto& key : axis.keys) text += key + ",";
   return text + kResultColumns;
 }
+
+}  // namespace
 
 // The rows of DIR/sweep.csv, without their varied values, one per run of
 // `mine` (the shard's runs, in order; empty for a row not written yet).

@@ -22,11 +22,6 @@ std::string run_dir_name(std::size_t i);
 // The indices of the runs in `shard`, of `runs` in all, in order.
 std::vector<std::size_t> runs_of(const SweepShard& shard, std::size_t runs);
 
-// One CSV field, quoted when it must be (quotes doubled).
-std::string csv_field(const std::string& text);
-// The fields of one CSV line as csv_field() writes them.
-std::vector<std::string> csv_fields(const std::string& line);
-
 // A run's row without its varied values: its status, then its results from
 // `s` (none when `s` or `scenario` is null), then its directory.
 std::string result_row(const Scenario* scenario, const RunSummary* s, const std::string& status,
@@ -34,11 +29,10 @@ std::string result_row(const Scenario* scenario, const RunSummary* s, const std:
 
 // What a row's status says of its run.
 enum class Outcome { kOk, kFailed, kDiverged, kInvalid, kNotDone };
-Outcome outcome_of(const std::string& status);
-// A row's outcome; an empty row never started.
+// A row's outcome, from its status; an empty row never started.
 Outcome row_outcome(const std::string& row);
-// A row that --resume keeps: its run is done and would come out the same.
-bool is_done(const std::string& status);
+// A run that --resume keeps: it is done and would come out the same.
+bool is_done(Outcome o);
 // Counts one run of `o` into `result`.
 void tally(SweepResult& result, Outcome o);
 
@@ -53,8 +47,6 @@ struct Plan {
 // readable plan.
 Plan read_plan(const std::string& dir, const std::string& flag);
 
-// sweep.csv's first line for `options`.
-std::string csv_header(const SweepOptions& options);
 // The rows of DIR/sweep.csv, without their varied values, one per run of
 // `mine` (the shard's runs, in order; empty for a row not written yet).
 // InputError naming the file and line for a header that is not this
