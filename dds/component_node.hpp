@@ -164,10 +164,7 @@ class ComponentNode final : public GrantServer {
         return;
       }
       act(grant);
-      if (!parked_.empty()) {
-        dds_set_guardcondition(guard_, true);
-        return;
-      }
+      if (!parked_.empty()) return;  // serve() retries it first, woken by the listener
     }
   }
 
@@ -202,10 +199,7 @@ class ComponentNode final : public GrantServer {
         if (consumed_through_ < grant.grant_step) ++published_ahead_;
         if (std::optional<OutputWire> out = binding_->output(grant)) publish(*out);
         progress = true;
-        if (!parked_.empty()) {
-          dds_set_guardcondition(guard_, true);
-          break;
-        }
+        if (!parked_.empty()) break;
       }
       while (!grants_.empty() && grants_.front().action != qcar_ACTION_END &&
              grants_.front().grant_step <= std::min(consumed_through_, last_step_))

@@ -113,7 +113,9 @@ void GrantServer::on_data_available(dds_entity_t, void* arg) {
   } catch (...) {
     node.failure_ = std::current_exception();
   }
-  if (node.failure_ || node.ended_) dds_set_guardcondition(node.guard_, true);
+  // A write parked here is the node thread's to retry: wake it, or it sleeps
+  // to the next grant, and after the last one to the grant timeout.
+  if (node.failure_ || node.ended_ || !node.parked_.empty()) dds_set_guardcondition(node.guard_, true);
 }
 
 bool GrantServer::may_write() {
