@@ -29,11 +29,11 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   std::int64_t lead_steps() const override { return controller_->lead_steps(); }
   dds::PreviewPort preview_port() const override { return preview_; }
   void on_preview(const RoadPreviewSample& s) override { controller_->preview(s); }
-  std::string exit_note() const override {
-    if (!preview_.reads || !realtime_) return "";
-    return "road preview: " + std::to_string(controller_->shortened_previews()) + " of " + std::to_string(commands_) +
-           " commands had less than " + std::to_string(preview_.horizon_steps) +
-           " steps of it arrived (the estimate covered the rest)";
+  dds::ExitCounts exit_counts() const override {
+    if (!preview_.reads || !realtime_) return {};
+    return {{"preview_short", controller_->shortened_previews()},
+            {"preview_commands", commands_},
+            {"preview_horizon", preview_.horizon_steps}};
   }
 
   bool performs(std::int32_t action) const override { return action == qcar_ACTION_CONTROLLER_COMMAND; }

@@ -9,6 +9,8 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_
 add_library(qcar_dds STATIC
   config.cpp
   entities.cpp
+  exit_counts.cpp
+  grant_cursors.cpp
   grant_server.cpp
   identity.cpp
   member.cpp

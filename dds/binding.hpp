@@ -14,6 +14,7 @@
 
 #include "common/network_link.hpp"
 #include "common/scenario.hpp"
+#include "dds/exit_counts.hpp"
 #include "dds/wire.hpp"
 #include "qcar.h"
 
@@ -110,8 +111,8 @@ class Binding {
   virtual PreviewPort preview_port() const { return {}; }
   virtual std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant&) { return {}; }
   virtual void on_preview(const RoadPreviewSample&) {}
-  // What the role adds to its exit message (its status's last words).
-  virtual std::string exit_note() const { return ""; }
+  // What the role counted, for its last status (dds/exit_counts.hpp).
+  virtual ExitCounts exit_counts() const { return {}; }
 };
 
 }  // namespace qcar::dds

@@ -29,6 +29,7 @@
 #include "dds/grant_server.hpp"
 #include "dds/input_buffer.hpp"
 #include "dds/member.hpp"
+#include "dds/grant_cursors.hpp"
 #include "dds/parked_writes.hpp"
 #include "dds/preview_buffer.hpp"
 #include "dds/records_batcher.hpp"
@@ -50,17 +51,18 @@ class ComponentNode final : public GrantServer {
     if (records_.active()) dds_wait_for_acks(records_.writer(), DDS_SECS(1));
   }
 
-  std::string exit_message() const override {
-    std::string message = binding_->exit_note();
-    if (records_.active())
-      message += (message.empty() ? "" : "; ") + std::string("recorded in ") + std::to_string(records_.sent()) +
-                 " records sample(s) of up to " + std::to_string(records_.batch()) + " steps";
-    if (lead_ > 0)
-      message += (message.empty() ? "" : "; ") + std::string("pipelined with lead ") + std::to_string(lead_) +
-                 ": published " + std::to_string(published_ahead_) + " output(s) ahead of their grant's input";
-    if (parked_.parked_count() == 0) return message;
-    return (message.empty() ? "" : message + "; ") + "held back " + std::to_string(parked_.parked_count()) +
-           " output(s) until their readers had acknowledged enough (the writer's history was full)";
+  ExitCounts exit_counts() const override {
+    ExitCounts counts = binding_->exit_counts();
+    if (records_.active()) {
+      counts.emplace_back("records_samples", records_.sent());
+      counts.emplace_back("records_batch", records_.batch());
+    }
+    if (cursors_.lead() > 0) {
+      counts.emplace_back("pipeline_lead", cursors_.lead());
+      counts.emplace_back("published_ahead", cursors_.published_ahead());
+    }
+    if (parked_.parked_count() > 0) counts.emplace_back("held_back", parked_.parked_count());
+    return counts;
   }
 
  private:
@@ -92,7 +94,7 @@ class ComponentNode final : public GrantServer {
       }
     }
     ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
-    lead_ = scenario_->run.pipelined && binding_->pipelines() ? binding_->lead_steps() : 0;
+    cursors_.set_lead(scenario_->run.pipelined && binding_->pipelines() ? binding_->lead_steps() : 0);
     if (input_.link != nullptr) {
       const NetworkLinkConfig& link = *input_.link;
       const TimeNs step_ns = scenario_->run.step_ns;
@@ -144,67 +146,52 @@ class ComponentNode final : public GrantServer {
     take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
       if (g.run_id != run_id_ || g.role != role_) return;
       check_aborted(g);
-      grants_.push_back(g);
-      if (g.action != qcar_ACTION_END) granted_through_ = std::max(granted_through_, g.grant_step);
+      cursors_.add(g);
     });
     drain_inputs();
     if (preview_.reads) drain_previews();
-    if (lead_ > 0) return act_pipelined();
-    while (!grants_.empty() && input_ready(grants_.front())) {
-      const qcar_StepGrant grant = grants_.front();
-      grants_.pop_front();
+    if (cursors_.lead() > 0) return act_pipelined();
+    while (!cursors_.empty() && input_ready(cursors_.front())) {
+      const qcar_StepGrant grant = cursors_.front();
       stop_announcing();  // a grant: the orchestrator has seen us READY
       last_activity_ = dds_time();
       if (grant.action == qcar_ACTION_END) {
+        cursors_.pop_front();
         ended_ = true;
         return;
       }
-      if (!may_write()) {
-        grants_.push_front(grant);
-        return;
-      }
+      if (!may_write()) return;
+      cursors_.pop_front();
       act(grant);
       if (!parked_.empty()) return;  // serve() retries it first, woken by the listener
     }
   }
 
-  // Pipelining (lead_ > 0; docs/protocol.md, "Pipelining"): two cursors
-  // over the grants. Each grant's input is consumed as it arrives, in grant
-  // order (consumed_through_), and grant k's output is published once the
-  // inputs through k - lead are consumed (last_step_), usually before its
-  // own. grants_ holds the grants one of the two has yet to pass, from step
-  // min(consumed_through_, last_step_) + 1 on. Called with state_mutex_ held.
+  // Pipelining (lead > 0; dds/grant_cursors.hpp): each grant's input is
+  // consumed as it arrives, and each output published once the inputs it
+  // depends on are in. Called with state_mutex_ held.
   void act_pipelined() {
     for (bool progress = true; progress;) {
       progress = false;
-      const int64_t base = std::min(consumed_through_, last_step_) + 1;
-      for (std::size_t c = static_cast<std::size_t>(consumed_through_ + 1 - base);
-           c < grants_.size() && grants_[c].action != qcar_ACTION_END && input_ready(grants_[c]); ++c) {
-        const qcar_StepGrant& g = grants_[c];
-        check_grant(g, consumed_through_ + 1);
-        binding_->consume(g, consume(g.grant_step, g.input_step));
-        consumed_through_ = g.grant_step;
+      for (const qcar_StepGrant* g; (g = cursors_.next_to_consume()) != nullptr && input_ready(*g);) {
+        check_grant(*g, cursors_.consumed_through() + 1);
+        binding_->consume(*g, consume(g->grant_step, g->input_step));
+        cursors_.consumed(g->grant_step);
         progress = true;
       }
-      for (std::size_t p = static_cast<std::size_t>(last_step_ + 1 - base);
-           p < grants_.size() && grants_[p].action != qcar_ACTION_END &&
-           grants_[p].grant_step - lead_ <= consumed_through_;
-           ++p) {
-        const qcar_StepGrant grant = grants_[p];
+      for (const qcar_StepGrant* next; (next = cursors_.next_to_publish()) != nullptr;) {
+        const qcar_StepGrant grant = *next;
         stop_announcing();  // a grant: the orchestrator has seen us READY
         last_activity_ = dds_time();
         if (!may_write()) return;
         check_grant(grant);
+        cursors_.published(grant.grant_step);
         last_step_ = grant.grant_step;
-        if (consumed_through_ < grant.grant_step) ++published_ahead_;
         if (std::optional<OutputWire> out = binding_->output(grant)) publish(*out);
         progress = true;
         if (!parked_.empty()) break;
       }
-      while (!grants_.empty() && grants_.front().action != qcar_ACTION_END &&
-             grants_.front().grant_step <= std::min(consumed_through_, last_step_))
-        grants_.pop_front();
-      if (!grants_.empty() && grants_.front().action == qcar_ACTION_END) {  // all before it done
+      if (cursors_.drop_done_and_reach_end()) {
         stop_announcing();
         last_activity_ = dds_time();
         ended_ = true;
@@ -233,7 +220,8 @@ class ComponentNode final : public GrantServer {
     // the producer does not wait for us. (docs/protocol.md)
     // Pipelining: a pipelined role consumes up to its lead behind its last
     // published step, and its consumer's inputs come up to that lead ahead.
-    const int64_t oldest = (lead_ > 0 ? consumed_through_ : last_step_) + 1 - inputs_.retention_steps();
+    const int64_t oldest =
+        (cursors_.lead() > 0 ? cursors_.consumed_through() : last_step_) + 1 - inputs_.retention_steps();
     const int64_t newest = scenario_->run.realtime                     ? scenario_->run.steps()
                            : ideal_links_ && !scenario_->run.pipelined ? last_step_ + 1
                                                                        : last_step_ + 2 + scenario_->run.lookahead_steps;
@@ -374,9 +362,8 @@ class ComponentNode final : public GrantServer {
   // not need them yet (records_due()).
   void send_records_if_due() override {
     if (records_.empty()) return;
-    for (const qcar_StepGrant& g : grants_)
-      if (g.action != qcar_ACTION_END && g.grant_step > last_step_) return;  // more to publish first
-    if (records_due(records_.oldest_step(), granted_through_, scenario_->run.lookahead_steps, scenario_->run.steps()))
+    if (cursors_.holds_grant_after(last_step_)) return;  // more to publish first
+    if (records_due(records_.oldest_step(), cursors_.granted_through(), scenario_->run.lookahead_steps, scenario_->run.steps()))
       send_records();
   }
 
@@ -410,16 +397,10 @@ class ComponentNode final : public GrantServer {
   InputPort input_;
   OutputPort output_port_;
   dds_entity_t input_reader_ = 0, output_writer_ = 0;
-  std::deque<qcar_StepGrant> grants_;
-  // Pipelining: the lead used (0: not pipelined), the last step whose input
-  // was consumed, and the outputs published before their own grant's input.
-  int64_t lead_ = 0;
-  int64_t consumed_through_ = -1;
-  int64_t published_ahead_ = 0;
+  GrantCursors cursors_;  // the grants held, and how far we are in them
   // Records in batches: the writer (0: none, the orchestrator reads the
   // output topic), the steps per records sample and the outputs not yet sent.
   RecordsBatcher<OutputWire> records_;
-  int64_t granted_through_ = -1;  // the last step granted to us
   InputBuffer<InputWire> inputs_;
   bool ideal_links_ = true;
   std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)

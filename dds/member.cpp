@@ -91,7 +91,7 @@ int Member::run() {
     report(qcar_STATE_READY, "");
     serve();
     served_ = true;
-    report(qcar_STATE_EXITING, exit_message());
+    report(qcar_STATE_EXITING, encode_exit_counts(exit_counts()));
     return 0;
   } catch (const Interrupted& e) {
     report(qcar_STATE_EXITING, e.what());

@@ -26,6 +26,7 @@
 #include "common/scenario.hpp"
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
+#include "dds/exit_counts.hpp"
 #include "dds/identity.hpp"
 #include "dds/node_options.hpp"
 #include "dds/roles.hpp"
@@ -58,7 +59,8 @@ class Member {
   virtual void await_matches() = 0;
   // Until ACTION_END.
   virtual void serve() = 0;
-  virtual std::string exit_message() const { return ""; }
+  // What it counted, said in its last status (dds/exit_counts.hpp).
+  virtual ExitCounts exit_counts() const { return {}; }
 
   // A writer or reader whose matched-status change should wake the waits.
   // wake_by() reads (and so resets) each one's status: a status left

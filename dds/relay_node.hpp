@@ -47,9 +47,8 @@ class RelayNode final : public Member {
     if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
   }
 
-  std::string exit_message() const override {
-    return "relayed " + std::to_string(relayed_) + " samples, dropped " + std::to_string(dropped_) +
-           (pending_.empty() ? "" : ", " + std::to_string(pending_.size()) + " still in flight at the end");
+  ExitCounts exit_counts() const override {
+    return {{"relayed", relayed_}, {"dropped", dropped_}, {"in_flight", static_cast<std::int64_t>(pending_.size())}};
   }
 
  private:

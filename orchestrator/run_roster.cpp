@@ -6,6 +6,7 @@
 #include <string>
 
 #include "dds/config.hpp"
+#include "dds/exit_counts.hpp"
 #include "dds/process.hpp"
 #include "dds/roles.hpp"
 #include "dds/wire.hpp"
@@ -104,11 +105,14 @@ void DdsTransport::take_statuses() {
     st.state = s.state;
     st.at_step = s.at_step;
     st.message = s.message;
+    const ExitReport last_words =
+        s.state == qcar_STATE_EXITING ? decode_exit_message(s.message) : ExitReport{};
     st.info = {role_name(s.role),
                s.host,
                hex_guid(s.guid),
                s.pid,
-               s.state == qcar_STATE_EXITING ? std::string(s.message) : std::string(),
+               last_words.message,
+               last_words.counts,
                {s.rejected_wrong_run, s.rejected_duplicate, s.rejected_stale, s.rejected_unexpected},
                /*recorded_from=*/std::string()};  // report() fills it in
   });

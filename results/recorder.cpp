@@ -245,6 +245,10 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     for (const auto& p : d.participants) {
       participants.push_back({{"name", p.role}, {"host", p.host}, {"pid", p.pid}, {"guid", p.guid}});
       if (!p.exit_message.empty()) participants.back()["exit_message"] = p.exit_message;
+      if (!p.counts.empty()) {
+        auto& counts = participants.back()["counts"] = nlohmann::ordered_json::object();
+        for (const auto& [name, value] : p.counts) counts[name] = value;
+      }
       if (!p.recorded_from.empty()) participants.back()["recorded_from"] = p.recorded_from;
       participants.back()["rejected_samples"] = rejected_json(p.rejected);
     }

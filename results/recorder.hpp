@@ -61,7 +61,9 @@ class LatencyHistogram {
 struct ParticipantInfo {
   std::string role, host, guid;
   std::int64_t pid = 0;
-  std::string exit_message;  // what it said when it left (a relay: how many samples it relayed and dropped)
+  std::string exit_message;  // what it said when it left, in words (its counts, or its own message)
+  // What it counted over the run (dds/exit_counts.hpp): "counts" in summary.json.
+  std::vector<std::pair<std::string, std::int64_t>> counts;
   RejectedSamples rejected;  // as of its last status
   // The topic its outputs were recorded from: its records topic when it
   // sent them in batches, else its output topic (empty: a relay).

@@ -27,6 +27,8 @@ add_executable(qcar_unit_tests
   unit/controller/controller_test.cpp
   unit/controller/road_estimate_test.cpp
   unit/controller/road_preview_test.cpp
+  unit/dds/exit_counts_test.cpp
+  unit/dds/grant_cursors_test.cpp
   unit/dds/grant_server_test.cpp
   unit/dds/node_parts_test.cpp
   unit/dds/signals_test.cpp

@@ -139,7 +139,7 @@ TEST(Distributed, FullWriterHistoryHoldsWritesBackAndEqualsInProcess) {
   const auto summary = nlohmann::json::parse(read(dir("tinywhc_dds") + "/summary.json"));
   int holding = 0;
   for (const auto& p : summary["participants"])
-    if (p.value("exit_message", "").find("held back") != std::string::npos) ++holding;
+    if (p.contains("counts") && p["counts"].value("held_back", 0) > 0) ++holding;
   EXPECT_GT(holding, 0) << "no participant found its writer history full: the test does not test that path";
 }
 
@@ -714,15 +714,21 @@ std::string exit_message_of(const std::string& out, const std::string& role) {
   return "(no " + role + " in summary.json)";
 }
 
-std::int64_t outputs_published_ahead(const std::string& out) {
-  const std::string message = exit_message_of(out, "actuator");
-  std::smatch m;
-  if (!std::regex_search(message, m, std::regex("published ([0-9]+) output\\(s\\) ahead"))) return -1;
-  return std::stoll(m[1]);
+// A participant's count NAME in summary.json, or -1 when it did not report it.
+std::int64_t count_of(const std::string& out, const std::string& role, const std::string& name) {
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  for (const auto& p : summary["participants"])
+    if (p["name"].get<std::string>() == role && p.contains("counts")) return p["counts"].value(name, std::int64_t{-1});
+  return -1;
 }
+
+std::int64_t outputs_published_ahead(const std::string& out) { return count_of(out, "actuator", "published_ahead"); }
 
 TEST(Pipelining, TheActuatorPublishesAheadOfItsInputAndTheRunIsExact) {
   expect_distributed_equals_in_process("pipelined", "--set run.duration=1");
+  EXPECT_EQ(count_of(dir("pipelined_dds"), "actuator", "pipeline_lead"), 35)
+      << exit_message_of(dir("pipelined_dds"), "actuator");
+  // Said in words, too.
   EXPECT_NE(exit_message_of(dir("pipelined_dds"), "actuator").find("pipelined with lead 35"), std::string::npos)
       << exit_message_of(dir("pipelined_dds"), "actuator");
   // Of 1001 outputs, all but a few (those whose command came first) leave ahead.
@@ -731,7 +737,7 @@ TEST(Pipelining, TheActuatorPublishesAheadOfItsInputAndTheRunIsExact) {
 
 TEST(Pipelining, TheOldScheduleWaitsForEachStepsCommandAndIsExactToo) {
   expect_distributed_equals_in_process("step_order", "--set run.duration=1 --set run.schedule=step_order");
-  EXPECT_EQ(exit_message_of(dir("step_order_dds"), "actuator").find("pipelined"), std::string::npos)
+  EXPECT_EQ(count_of(dir("step_order_dds"), "actuator", "pipeline_lead"), -1)
       << exit_message_of(dir("step_order_dds"), "actuator");
 }
 
@@ -744,7 +750,7 @@ TEST(Pipelining, AnUpwindActuatorWithLagAndLimitOverADelayedLossyCommandLinkIsEx
       "--set network.command.delay=0.01 --set network.command.loss=bernoulli "
       "--set network.command.loss_probability=0.1 --set run.duration=1");
   const std::string message = exit_message_of(dir("pipelined_upwind_dds"), "actuator");
-  EXPECT_NE(message.find("pipelined with lead"), std::string::npos) << message;
+  EXPECT_GT(count_of(dir("pipelined_upwind_dds"), "actuator", "pipeline_lead"), 0) << message;
   EXPECT_GT(outputs_published_ahead(dir("pipelined_upwind_dds")), 500) << message;
 }
 
@@ -752,18 +758,15 @@ TEST(Pipelining, AnUpwindActuatorWithLagAndLimitOverADelayedLossyCommandLinkIsEx
 TEST(Pipelining, AnActuatorWithoutDelayHasNoLeadAndWaitsForItsCommand) {
   expect_distributed_equals_in_process("pipelined_d0",
                                        "--set controller.type=sfc --set actuator.delay=0 --set run.duration=0.5");
-  EXPECT_EQ(exit_message_of(dir("pipelined_d0_dds"), "actuator").find("pipelined"), std::string::npos);
+  EXPECT_EQ(count_of(dir("pipelined_d0_dds"), "actuator", "pipeline_lead"), -1)
+      << exit_message_of(dir("pipelined_d0_dds"), "actuator");
 }
 
-// Records in batches (docs/protocol.md): "recorded in N records sample(s)
-// of up to B steps", or -1 when the participant says nothing of it.
+// Records in batches (docs/protocol.md): how many records samples the
+// participant sent, of up to how many steps; -1 when it sent none.
 std::int64_t records_samples_sent(const std::string& out, const std::string& role, std::int64_t* batch = nullptr) {
-  const std::string message = exit_message_of(out, role);
-  std::smatch m;
-  if (!std::regex_search(message, m, std::regex("recorded in ([0-9]+) records sample\\(s\\) of up to ([0-9]+) steps")))
-    return -1;
-  if (batch != nullptr) *batch = std::stoll(m[2]);
-  return std::stoll(m[1]);
+  if (batch != nullptr) *batch = count_of(out, role, "records_batch");
+  return count_of(out, role, "records_samples");
 }
 
 std::string recorded_from(const std::string& out, const std::string& role) {

@@ -76,8 +76,12 @@ TEST(Realtime, QcarLinkLosesWhatTheLockstepLinkLoses) {
   const int lost = lockstep_summary["delay"]["network"]["sensor"]["lost"].get<int>();
   EXPECT_GT(lost, 150);
   ASSERT_EQ(s["participants"].size(), 5u);
-  const std::string said = s["participants"][3]["exit_message"].get<std::string>();
-  EXPECT_EQ(said, "relayed " + std::to_string(1001 - lost) + " samples, dropped " + std::to_string(lost)) << said;
+  const auto& relay = s["participants"][3];
+  EXPECT_EQ(relay["counts"]["relayed"], 1001 - lost) << relay.dump();
+  EXPECT_EQ(relay["counts"]["dropped"], lost) << relay.dump();
+  EXPECT_EQ(relay["counts"]["in_flight"], 0) << relay.dump();
+  EXPECT_EQ(relay["exit_message"], "relayed " + std::to_string(1001 - lost) + " samples, dropped " + std::to_string(lost))
+      << relay.dump();
 }
 
 }  // namespace
@@ -108,13 +112,13 @@ TEST(Realtime, ThePrintedSummaryShowsTheNominalWallClockDelays) {
 
 namespace {
 
-// The controller's exit message: "road preview: N of M commands had less than P steps of it arrived ...".
+// The controller's counts: of how many commands, how many had less of the
+// preview arrived than their horizon; -1 when it did not count them.
 std::pair<long, long> shortened_previews(const nlohmann::json& s) {
   for (const auto& p : s["participants"]) {
-    if (p["name"] != "controller") continue;
-    long shortened = -1, commands = -1;
-    std::sscanf(p.value("exit_message", "").c_str(), "road preview: %ld of %ld", &shortened, &commands);
-    return {shortened, commands};
+    if (p["name"] != "controller" || !p.contains("counts")) continue;
+    const auto& counts = p["counts"];
+    return {counts.value("preview_short", -1L), counts.value("preview_commands", -1L)};
   }
   return {-1, -1};
 }

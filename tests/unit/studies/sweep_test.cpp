@@ -90,8 +90,11 @@ TEST(SweepShards, EachRunBelongsToExactlyOneSlice) {
   std::set<std::size_t> seen;
   for (int k = 0; k < 3; ++k) {
     const SweepShard shard = parse_shard(std::to_string(k) + "/3");
-    for (std::size_t i = 0; i < 10; ++i)
-      if (shard.contains(i)) EXPECT_TRUE(seen.insert(i).second) << i;
+    for (std::size_t i = 0; i < 10; ++i) {
+      if (shard.contains(i)) {
+        EXPECT_TRUE(seen.insert(i).second) << i;
+      }
+    }
   }
   EXPECT_EQ(seen.size(), 10u);
 }
