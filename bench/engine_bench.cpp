@@ -19,6 +19,7 @@
 
 #include "common/linear.hpp"
 #include "controller/controller.hpp"
+#include "controller/delay_predictor.hpp"
 #include "engine/in_process_transport.hpp"
 #include "engine/lockstep.hpp"
 #include "results/recorded_run.hpp"
@@ -61,11 +62,13 @@ void Floor_DiscreteUpdateWithPredictor(benchmark::State& state) {
   const Vector4 gamma = zoh.gamma;
   const Eigen::Matrix<double, 1, 4> gain(-5000, -5000, -300, -15500);
   ExactPredictor predictor(phi, gamma, 35);
+  CommandHistory history(35);
   const Matrix4 phi_d = predictor.phi_to_d();
   Vector4 x(0.01, 0.02, 0, 0);
   for (auto _ : state) {
     const double u = gain * (phi_d * x + predictor.value());
-    predictor.push(u);
+    predictor.push(u, history.at(35));
+    history.push(u);
     x = phi * x + gamma * u;
     benchmark::DoNotOptimize(x);
   }
@@ -101,10 +104,13 @@ BENCHMARK(Plant_Cvode);
 
 void Predictor_Recursive(benchmark::State& state) {
   const ZeroOrderHold zoh = paper_zoh();
-  ExactPredictor predictor(zoh.phi, zoh.gamma, static_cast<std::size_t>(state.range(0)));
+  const auto d = static_cast<std::size_t>(state.range(0));
+  ExactPredictor predictor(zoh.phi, zoh.gamma, d);
+  CommandHistory history(d);
   double u = 1.0;
   for (auto _ : state) {
-    predictor.push(u);
+    predictor.push(u, history.at(d));
+    history.push(u);
     u = -0.999 * u + predictor.value()(0);
     benchmark::DoNotOptimize(u);
   }
@@ -112,9 +118,14 @@ void Predictor_Recursive(benchmark::State& state) {
 }
 void Predictor_NaiveSum(benchmark::State& state) {
   const ZeroOrderHold zoh = paper_zoh();
-  ExactPredictor predictor(zoh.phi, zoh.gamma, static_cast<std::size_t>(state.range(0)));
-  for (int k = 0; k < 1000; ++k) predictor.push(std::sin(k));
-  for (auto _ : state) benchmark::DoNotOptimize(predictor.naive_sum());
+  const auto d = static_cast<std::size_t>(state.range(0));
+  ExactPredictor predictor(zoh.phi, zoh.gamma, d);
+  CommandHistory history(d);
+  for (int k = 0; k < 1000; ++k) {
+    predictor.push(std::sin(k), history.at(d));
+    history.push(std::sin(k));
+  }
+  for (auto _ : state) benchmark::DoNotOptimize(predictor.naive_sum(history));
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(Predictor_Recursive)->Arg(1)->Arg(35)->Arg(100)->Arg(500);

@@ -1,4 +1,4 @@
-add_library(qcar_controller STATIC controller.cpp)
+add_library(qcar_controller STATIC controller.cpp delay_predictor.cpp road_compensation.cpp)
 # The plant model supplies A and B for the predictor.
 target_link_libraries(qcar_controller PUBLIC qcar_common PRIVATE qcar_plant $<BUILD_INTERFACE:qcar_warnings>)
 

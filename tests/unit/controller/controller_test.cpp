@@ -2,6 +2,7 @@
 
 #include "common/linear.hpp"
 #include "controller/controller.hpp"
+#include "controller/delay_predictor.hpp"
 #include "engine/in_process_transport.hpp"
 #include "engine/lockstep.hpp"
 #include "test_support.hpp"
@@ -114,12 +115,15 @@ TEST_P(ExactPredictorDelay, RecursiveUpdateEqualsTheNaiveSum) {
   const QuarterCarModel model(s.vehicle);
   const ZeroOrderHold zoh = zero_order_hold(model.a(), model.b(), to_seconds(s.run.step_ns));
   ExactPredictor predictor(zoh.phi, zoh.gamma, d);
+  CommandHistory history(d);
   double worst = 0, largest = 0;
   for (int k = 0; k < 5000; ++k) {
-    const Vector4 naive = predictor.naive_sum();
+    const Vector4 naive = predictor.naive_sum(history);
     worst = std::max(worst, (predictor.value() - naive).cwiseAbs().maxCoeff());
     largest = std::max(largest, naive.cwiseAbs().maxCoeff());
-    predictor.push(2000.0 * std::sin(0.37 * k) + 500.0 * std::cos(0.011 * k * k));
+    const double u = 2000.0 * std::sin(0.37 * k) + 500.0 * std::cos(0.011 * k * k);
+    predictor.push(u, d > 0 ? history.at(d) : 0.0);
+    history.push(u);
   }
   if (d == 0) {
     EXPECT_EQ(largest, 0.0);

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "controller/controller.hpp"
+#include "controller/road_compensation.hpp"
 #include "plant/exact_step.hpp"
 #include "plant/quarter_car.hpp"
 #include "engine/in_process_transport.hpp"

@@ -9,6 +9,7 @@
 
 #include "common/linear.hpp"
 #include "controller/controller.hpp"
+#include "controller/road_compensation.hpp"
 #include "engine/in_process_transport.hpp"
 #include "engine/lockstep.hpp"
 #include "plant/quarter_car.hpp"
@@ -135,6 +136,34 @@ TEST(RoadPreview, AMissingPreviewSampleIsAProtocolError) {
   SensorSample x;
   EXPECT_THROW(dbc->command(x), ProtocolError);
 }
+
+// On the wall clock a preview may be late, and the estimate covers what has
+// not arrived. With P = D and no preview at all, it covers the whole
+// horizon: the commands are the new estimate's (controller.road =
+// "estimate"), not estimate_raw's, which took the actuator's error for road
+// and tolerates no delay mismatch (issue #18).
+TEST(RealTimePreview, WithNothingArrivedIsTheNewEstimateOverTheWholeHorizon) {
+  const Scenario late = scenario_with({"run.pacing=realtime", "controller.road=preview", "controller.preview=0.035"});
+  const Scenario estimate = scenario_with({"controller.road=estimate"});
+  const Scenario raw = scenario_with({"controller.road=estimate_raw"});
+  auto preview_late = make_controller(late);
+  auto new_estimate = make_controller(estimate);
+  auto raw_estimate = make_controller(raw);
+  double worst_new = 0, worst_raw = 0;
+  for (std::int64_t k = 0; k < 200; ++k) {
+    SensorSample x;
+    x.step = k;
+    x.time_ns = k * late.run.step_ns;
+    for (int i = 0; i < 4; ++i) x.state[i] = 0.01 * std::sin(0.05 * static_cast<double>(k) * (i + 1) + i);
+    const double u = preview_late->command(x).force_N;
+    worst_new = std::max(worst_new, std::abs(u - new_estimate->command(x).force_N));
+    worst_raw = std::max(worst_raw, std::abs(u - raw_estimate->command(x).force_N));
+  }
+  EXPECT_EQ(preview_late->shortened_previews(), 200);
+  EXPECT_LT(worst_new, 1e-9) << "raw differs by " << worst_raw;
+  EXPECT_GT(worst_raw, 1e-3) << "the case does not tell the two estimates apart";
+}
+
 
 }  // namespace
 }  // namespace qcar
