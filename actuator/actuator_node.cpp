@@ -14,19 +14,10 @@ namespace {
 class ActuatorBinding final : public dds::Binding<qcar_ForceSample, qcar_ForceSample> {
  public:
   std::int32_t role() const override { return qcar_ROLE_ACTUATOR; }
-  const char* output_topic() const override { return dds::kAppliedForceTopic; }
   void prepare(const Scenario& scenario) override {
     actuator_.emplace(scenario.actuator, scenario.run.step_ns);
     step_ns_ = scenario.run.step_ns;
-    relayed_ = scenario.run.link_processes;
-    link_ = &scenario.network.command;
   }
-  // With qcar-link relays the command link's relay republishes the controller's commands.
-  dds::InputPort input() const override {
-    return relayed_ ? dds::InputPort{dds::kForceCommandDeliveredTopic, qcar_ROLE_COMMAND_LINK, link_}
-                    : dds::InputPort{dds::kForceCommandTopic, qcar_ROLE_CONTROLLER, link_};
-  }
-  dds::OutputPort output() const override { return {qcar_ROLE_PLANT, true}; }
   std::int64_t lead_steps() const override { return actuator_->lead_steps(); }
   bool pipelines() const override { return actuator_->lead_steps() > 0; }
 
@@ -67,8 +58,6 @@ class ActuatorBinding final : public dds::Binding<qcar_ForceSample, qcar_ForceSa
   TimeNs step_ns_ = 0;
   std::map<std::int64_t, ForceSample> applied_;  // consumed, not yet published (pipelining)
   std::int64_t last_latency_ns_ = -1;
-  bool relayed_ = false;
-  const NetworkLinkConfig* link_ = nullptr;
 };
 
 }  // namespace

@@ -92,7 +92,7 @@ void forward(dds_entity_t reader, void* arg) {
 }
 
 int run_node(const Ring& ring, int index) {
-  Participant p(0, ring_config(ring), ring.partition);
+  RunPartition p(0, ring_config(ring), ring.partition);
   const Qos qos = lockstep_qos();
   const int expected_readers = ring.observer ? 2 : 1;
   Node n;
@@ -174,7 +174,7 @@ int run_node(const Ring& ring, int index) {
 }
 
 int run_observer(const Ring& ring) {
-  Participant p(0, ring_config(ring), ring.partition);
+  RunPartition p(0, ring_config(ring), ring.partition);
   const Qos qos = lockstep_qos();
   std::vector<dds_entity_t> readers;
   for (int i = 0; i < ring.hops; ++i)

@@ -47,7 +47,7 @@ struct ForceSample {
   double force_N = 0;
   // The step stamp of the input it was computed from (-1: zero, the
   // equilibrium), as the receiver actually used it.
-  std::int64_t source_step = -1;
+  std::int64_t input_step = -1;
 };
 
 }  // namespace qcar

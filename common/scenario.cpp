@@ -249,12 +249,16 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.record_every = r.integer("run.record_every");
   s.run.lookahead_steps = r.integer("run.lookahead");
   s.run.record_batch = r.integer("run.record_batch");
-  s.run.realtime = r.text("run.pacing") == "realtime";
-  s.run.pipelined = r.text("run.schedule") == "dependencies" && !s.run.realtime;
+  s.run.pacing = r.text("run.pacing") == "realtime" ? Pacing::kRealtime : Pacing::kLockstep;
+  // Pipelining is lockstep only: in real time there is no schedule to run ahead of.
+  s.run.schedule = r.text("run.schedule") == "dependencies" && s.run.pacing == Pacing::kLockstep
+                       ? Schedule::kDependencies
+                       : Schedule::kStepOrder;
   s.run.realtime_scale = r.number("run.realtime_scale");
   if (!r.text("run.security").empty()) s.run.security_dir = resolved_path(values, "run.security");
-  s.run.link_processes = r.text("run.wall_clock_links") == "qcar-link";
-  if (s.run.link_processes && !s.run.realtime)
+  s.run.wall_clock_links =
+      r.text("run.wall_clock_links") == "qcar-link" ? WallClockLinks::kQcarLink : WallClockLinks::kReceiver;
+  if (s.run.wall_clock_links == WallClockLinks::kQcarLink && s.run.pacing != Pacing::kRealtime)
     fail_value(r.entry("run.wall_clock_links").origin, "run.wall_clock_links", r.entry("run.wall_clock_links").value,
                "needs run.pacing = \"realtime\" (in lockstep pacing the orchestrator's delivery schedule applies "
                "the links)");
@@ -345,11 +349,12 @@ Scenario resolve(const ScenarioValues& values) {
   const ScenarioEntry& batch = values.entry("run.record_batch");
   if (s.run.record_batch == 0)
     fail_value(batch.origin, "run.record_batch", batch.value, "must be " + describe_allowed(*find_key("run.record_batch")));
-  if (s.run.record_batch > 1 && s.run.realtime)
+  if (s.run.record_batch > 1 && s.run.pacing == Pacing::kRealtime)
     fail_value(batch.origin, "run.record_batch", batch.value,
                "needs run.pacing = \"lockstep\" (in real time every output is recorded as it comes)");
   if (s.run.record_batch == -1)
-    s.run.record_batch = s.run.realtime ? 1 : std::clamp<std::int64_t>(s.run.lookahead_steps / 4, 1, 64);
+    s.run.record_batch =
+        s.run.pacing == Pacing::kRealtime ? 1 : std::clamp<std::int64_t>(s.run.lookahead_steps / 4, 1, 64);
   return s;
 }
 

@@ -89,6 +89,14 @@ std::string format_value(const Value& value);
 // The shortest %g text that reads back as the same double ("45.0" for 45).
 std::string format_double(double v);
 
+// run.pacing: the orchestrator's steps (lockstep) or the wall clock's.
+enum class Pacing { kLockstep, kRealtime };
+// run.schedule: may a role with a lead publish ahead of its input?
+enum class Schedule { kDependencies, kStepOrder };
+// run.wall_clock_links: in real time, the receivers apply the links'
+// delays, or a qcar-link relay process per link does.
+enum class WallClockLinks { kReceiver, kQcarLink };
+
 struct RunConfig {
   TimeNs duration_ns;
   TimeNs step_ns;
@@ -96,16 +104,16 @@ struct RunConfig {
   double abort_above_m;
   std::int64_t record_every;
   std::int64_t lookahead_steps;  // lockstep: steps granted ahead of the current one (run.lookahead = -1 resolved)
-  // run.schedule = "dependencies" in lockstep pacing: a role with a lead
-  // publishes ahead of its input (docs/protocol.md, "Pipelining").
-  bool pipelined;
+  // kDependencies: a role with a lead publishes ahead of its input
+  // (docs/protocol.md, "Pipelining"); resolved to kStepOrder in real time.
+  Schedule schedule;
   // Lockstep over DDS: steps of a participant's outputs sent to the
   // orchestrator in one records sample (run.record_batch = -1 resolved; 1:
   // each output to the orchestrator on its own, as in real-time pacing).
   std::int64_t record_batch;
-  bool realtime;          // run.pacing = "realtime"
+  Pacing pacing;
   double realtime_scale;  // wall seconds per simulated second
-  bool link_processes;    // run.wall_clock_links = "qcar-link": relay processes apply the links
+  WallClockLinks wall_clock_links;  // in real time, who applies the links' delays
   std::string security_dir;  // run.security, resolved; empty: off
   std::int64_t steps() const { return duration_ns / step_ns; }  // rows are 0..steps()
 };

@@ -12,20 +12,11 @@ namespace {
 class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_ForceSample> {
  public:
   std::int32_t role() const override { return qcar_ROLE_CONTROLLER; }
-  const char* output_topic() const override { return dds::kForceCommandTopic; }
   void prepare(const Scenario& scenario) override {
     controller_ = make_controller(scenario);
     if (controller_->preview_steps() >= 0) preview_ = {false, true, controller_->preview_steps(), qcar_ROLE_PLANT};
-    realtime_ = scenario.run.realtime;
-    relayed_ = scenario.run.link_processes;
-    link_ = &scenario.network.sensor;
+    realtime_ = scenario.run.pacing == Pacing::kRealtime;
   }
-  // With qcar-link relays the sensor link's relay republishes the plant's samples.
-  dds::InputPort input() const override {
-    return relayed_ ? dds::InputPort{dds::kSensorDeliveredTopic, qcar_ROLE_SENSOR_LINK, link_}
-                    : dds::InputPort{dds::kSensorTopic, qcar_ROLE_PLANT, link_};
-  }
-  dds::OutputPort output() const override { return {relayed_ ? qcar_ROLE_COMMAND_LINK : qcar_ROLE_ACTUATOR, true}; }
   std::int64_t lead_steps() const override { return controller_->lead_steps(); }
   dds::PreviewPort preview_port() const override { return preview_; }
   void on_preview(const RoadPreviewSample& s) override { controller_->preview(s); }
@@ -53,8 +44,6 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   dds::PreviewPort preview_;
   bool realtime_ = false;
   std::int64_t commands_ = 0;
-  bool relayed_ = false;
-  const NetworkLinkConfig* link_ = nullptr;
 };
 
 }  // namespace

@@ -84,7 +84,7 @@ class PreviewedRoad final : public RoadCompensation {
         previewed_(static_cast<std::size_t>(
             std::clamp<std::int64_t>(preview_steps_, 0, static_cast<std::int64_t>(delay_steps_)))),
         estimate_steps_(estimated_steps),
-        realtime_(s.run.realtime),
+        realtime_(s.run.pacing == Pacing::kRealtime),
         residual_(m, false),
         horizon_sum_(held_over(m.phi, estimated_steps, q)),
         road_step_(QuarterCarModel(m.vehicle), m.step_s) {
@@ -173,7 +173,7 @@ std::unique_ptr<RoadCompensation> make_road_compensation(const Scenario& s, cons
   // preview falls back to the estimate for what has not arrived, even with
   // P >= D (it used I there, estimate_raw's, until the test
   // RealTimePreview.WithNothingArrivedIsTheNewEstimateOverTheWholeHorizon).
-  const bool estimates = estimated_steps > 0 || (road == RoadTerm::kPreview && s.run.realtime);
+  const bool estimates = estimated_steps > 0 || (road == RoadTerm::kPreview && s.run.pacing == Pacing::kRealtime);
   const Matrix4 q = estimates && road != RoadTerm::kEstimateRaw ? road_part_of_residual(m.vehicle, m.step_s)
                                                                 : Matrix4::Identity();
   if (road == RoadTerm::kPreview) return std::make_unique<PreviewedRoad>(s, m, estimated_steps, q);

@@ -8,12 +8,13 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_
 # orchestrator (docs/architecture.md).
 add_library(qcar_dds STATIC
   config.cpp
+  connections.cpp
   entities.cpp
   exit_counts.cpp
   grant_cursors.cpp
   grant_server.cpp
   identity.cpp
-  member.cpp
+  participant.cpp
   node_options.cpp
   parked_writes.cpp
   preview_buffer.cpp

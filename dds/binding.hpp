@@ -1,7 +1,7 @@
 // What a component declares to be served over DDS by the generic node
-// (dds/component_node.hpp): the wire type and topic of its input and of its
-// output, whose samples it hears and who must hear it (its peers, by role),
-// its lead, and its step. A component's own folder holds its binding next
+// (dds/component_node.hpp): its role and the wire types of its input and
+// output (its topics and peers are the connection table's,
+// dds/connections.hpp), its lead, and its step. A component's own folder holds its binding next
 // to its main (plant/plant_node.cpp, ...). Each grant names the input it
 // consumes, and the step may produce an output. A relay declares less
 // (dds/relay_node.hpp).
@@ -14,27 +14,12 @@
 
 #include "common/network_link.hpp"
 #include "common/scenario.hpp"
+#include "dds/connections.hpp"
 #include "dds/exit_counts.hpp"
 #include "dds/wire.hpp"
 #include "qcar.h"
 
 namespace qcar::dds {
-
-// Where a role's input comes from, once the run configuration is known.
-struct InputPort {
-  const char* topic = "";
-  std::int32_t producer = 0;  // the role whose writer alone is heard (docs/protocol.md, "Identity")
-  // The network link it arrives over: how long samples stay usable, whether
-  // a missing one is held, and in real-time pacing the wall-clock delay the
-  // receiver applies. nullptr: ideal, kept one step.
-  const NetworkLinkConfig* link = nullptr;
-};
-
-// Where its output goes.
-struct OutputPort {
-  std::int32_t consumer = 0;         // whose reader must have matched before the first write
-  bool read_by_orchestrator = true;  // the orchestrator records it
-};
 
 // The road preview (controller.road = "preview"), a side channel from the
 // plant to the controller beside the lockstep: exogenous samples that run
@@ -72,14 +57,11 @@ class Binding {
   using Output = OutputWire;
   virtual ~Binding() = default;
 
+  // Its role; its topics and peers are its rows in dds/connections.hpp.
   virtual std::int32_t role() const = 0;
-  // Known before the run configuration: the writer exists from the start.
-  virtual const char* output_topic() const = 0;
   // Builds the component from the run configuration (InputError: this role
-  // cannot take part in such a run). The ports below may depend on it.
+  // cannot take part in such a run).
   virtual void prepare(const Scenario& scenario) = 0;
-  virtual InputPort input() const = 0;
-  virtual OutputPort output() const = 0;
   // How many steps past its last consumed input its output is already
   // determined (the component's own lead_steps()). With run.schedule =
   // "dependencies" a binding that pipelines() is served in two cursors: the

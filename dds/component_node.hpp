@@ -1,5 +1,5 @@
 // The one DDS node that serves every component's binding (dds/binding.hpp):
-// the life cycle (dds/member.hpp), the grant queue, the input buffers by
+// the life cycle (dds/participant.hpp), the grant queue, the input buffers by
 // step, the listeners, parked writes, the untrusted-sample checks and the
 // teardown. It knows no role: what differs between roles is the binding's.
 // (A relay, qcar-link, is served by dds/relay_node.hpp.)
@@ -28,7 +28,7 @@
 #include "dds/binding.hpp"
 #include "dds/grant_server.hpp"
 #include "dds/input_buffer.hpp"
-#include "dds/member.hpp"
+#include "dds/participant.hpp"
 #include "dds/grant_cursors.hpp"
 #include "dds/parked_writes.hpp"
 #include "dds/preview_buffer.hpp"
@@ -72,34 +72,36 @@ class ComponentNode final : public GrantServer {
   // output writer's user data.
   void prepare() override {
     binding_->prepare(*scenario_);
-    input_ = binding_->input();
-    output_port_ = binding_->output();
+    input_ = input_port(role_, *scenario_);
+    output_port_ = output_port(role_, *scenario_);
     create_output_writers();
-    input_reader_ = participant_.reader(participant_.topic(WireType<InputWire>::descriptor(), input_.topic),
+    input_reader_ = partition_.reader(partition_.topic(WireType<InputWire>::descriptor(), input_.topic),
                                         lockstep_qos().get());
     waiter_.attach_data(input_reader_);
     watch_reader(input_reader_);
     preview_ = binding_->preview_port();
-    previews_.configure(scenario_->run.realtime, preview_.horizon_steps);
+    previews_.configure(scenario_->run.pacing == Pacing::kRealtime, preview_.horizon_steps);
     if (preview_.publishes || preview_.reads) {
-      const dds_entity_t topic = participant_.topic(WireType<qcar_RoadPreview>::descriptor(), kRoadPreviewTopic);
+      const dds_entity_t topic = partition_.topic(WireType<qcar_RoadPreview>::descriptor(), kRoadPreviewTopic);
       if (preview_.publishes) {
-        preview_writer_ = participant_.writer(topic, nonblocking_lockstep_qos().get());  // written as the output
+        preview_writer_ = partition_.writer(topic, nonblocking_lockstep_qos().get());  // written as the output
         watch_writer(preview_writer_);
       }
       if (preview_.reads) {
-        preview_reader_ = participant_.reader(topic, lockstep_qos().get());
+        preview_reader_ = partition_.reader(topic, lockstep_qos().get());
         waiter_.attach_data(preview_reader_);
         watch_reader(preview_reader_);
       }
     }
     ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
-    cursors_.set_lead(scenario_->run.pipelined && binding_->pipelines() ? binding_->lead_steps() : 0);
+    cursors_.set_lead(
+        scenario_->run.schedule == Schedule::kDependencies && binding_->pipelines() ? binding_->lead_steps() : 0);
     if (input_.link != nullptr) {
       const NetworkLinkConfig& link = *input_.link;
       const TimeNs step_ns = scenario_->run.step_ns;
       inputs_.configure(link.max_delay_ns / step_ns + 1, link.hold_on_missing);
-      if (scenario_->run.realtime && !scenario_->run.link_processes) wall_link_.emplace(link, step_ns);
+      if (scenario_->run.pacing == Pacing::kRealtime && scenario_->run.wall_clock_links != WallClockLinks::kQcarLink)
+        wall_link_.emplace(link, step_ns);
     }
   }
 
@@ -222,8 +224,8 @@ class ComponentNode final : public GrantServer {
     // published step, and its consumer's inputs come up to that lead ahead.
     const int64_t oldest =
         (cursors_.lead() > 0 ? cursors_.consumed_through() : last_step_) + 1 - inputs_.retention_steps();
-    const int64_t newest = scenario_->run.realtime                     ? scenario_->run.steps()
-                           : ideal_links_ && !scenario_->run.pipelined ? last_step_ + 1
+    const int64_t newest = scenario_->run.pacing == Pacing::kRealtime                     ? scenario_->run.steps()
+                           : ideal_links_ && scenario_->run.schedule != Schedule::kDependencies ? last_step_ + 1
                                                                        : last_step_ + 2 + scenario_->run.lookahead_steps;
     take_all<InputWire>(input_reader_, [&](const InputWire& s, const dds_sample_info_t& info) {
       // Only the producer's writer is heard (docs/protocol.md, "Identity"):
@@ -244,9 +246,10 @@ class ComponentNode final : public GrantServer {
   void drain_previews() {
     const int64_t now = wall_clock_ns();
     // On the wall clock a step's preview may come late: it stays usable until its step.
-    const int64_t oldest = scenario_->run.realtime ? last_step_ + 1 : previews_.handed_on_through() + 1;
-    const int64_t ahead =
-        scenario_->run.realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps;
+    const int64_t oldest =
+        scenario_->run.pacing == Pacing::kRealtime ? last_step_ + 1 : previews_.handed_on_through() + 1;
+    const int64_t ahead = scenario_->run.pacing == Pacing::kRealtime ? scenario_->run.steps()
+                                                                     : last_step_ + 2 + scenario_->run.lookahead_steps;
     const int64_t newest = ahead + preview_.horizon_steps;
     take_all<qcar_RoadPreview>(preview_reader_, [&](const qcar_RoadPreview& s, const dds_sample_info_t& info) {
       if (s.run_id == run_id_ && !written_by(preview_reader_, info.publication_handle, preview_.peer, preview_writers_))
@@ -335,7 +338,7 @@ class ComponentNode final : public GrantServer {
     const char* records_topic = role_info(role_).records_topic;
     dds_entity_t records_writer = 0;
     if (batch > 1 && *records_topic != '\0') {
-      records_writer = participant_.optional_writer(
+      records_writer = partition_.optional_writer(
           WireType<typename RecordsBatcher<OutputWire>::RecordsWire>::descriptor(), records_topic,
           nonblocking_lockstep_qos().get(), [&](const char* why) {
             log("warning: cannot publish %s (%s), so each output goes to the orchestrator on its own; in secure "
@@ -345,7 +348,7 @@ class ComponentNode final : public GrantServer {
       if (records_writer > 0) watch_writer(records_writer);
     }
     records_.open(records_writer, batch, run_id_);
-    const dds_entity_t output = participant_.topic(WireType<OutputWire>::descriptor(), binding_->output_topic());
+    const dds_entity_t output = partition_.topic(WireType<OutputWire>::descriptor(), connection_from(role_).topic);
     // A component's write never blocks: it happens in the receive thread
     // (dds/grant_server.hpp), which must stay free to take the
     // acknowledgements a blocked writer waits for. A write the history
@@ -353,7 +356,7 @@ class ComponentNode final : public GrantServer {
     const Qos qos = nonblocking_lockstep_qos();
     // Tells the orchestrator to record us from the records topic, not from this one.
     if (records_.active()) dds_qset_userdata(qos.get(), kRecordsUserData, std::strlen(kRecordsUserData));
-    output_writer_ = participant_.writer(output, qos.get());
+    output_writer_ = partition_.writer(output, qos.get());
     watch_writer(output_writer_);
   }
 

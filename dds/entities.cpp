@@ -25,7 +25,7 @@ Qos partition_qos(const std::string& partition) {
 }
 
 // The domain and the one DDS participant of this process on it, created
-// with the first Participant's configuration and deleted with the last.
+// with the first RunPartition's configuration and deleted with the last.
 // One participant per process: Cyclone DDS 0.10.2 loses a newcomer's
 // endpoints for good in a process whose older participant is deleted while
 // the newcomer is being discovered (cyclonedds#1874), which is what two runs
@@ -63,39 +63,39 @@ std::shared_ptr<const dds_entity_t> acquire_participant(dds_domainid_t domain, c
 
 }  // namespace
 
-Participant::Participant(dds_domainid_t domain, const std::string& config, const std::string& partition)
+RunPartition::RunPartition(dds_domainid_t domain, const std::string& config, const std::string& partition)
     : shared_(acquire_participant(domain, config)), participant_(*shared_) {
   const Qos part = partition_qos(partition);
   publisher_ = check(dds_create_publisher(participant_, part.get(), nullptr), "dds_create_publisher");
   subscriber_ = check(dds_create_subscriber(participant_, part.get(), nullptr), "dds_create_subscriber");
 }
 
-Participant::~Participant() {
+RunPartition::~RunPartition() {
   // The readers and writers go with their subscriber and publisher.
   if (publisher_ > 0) dds_delete(publisher_);
   if (subscriber_ > 0) dds_delete(subscriber_);
   for (dds_entity_t e : owned_) dds_delete(e);
 }
 
-dds_entity_t Participant::topic(const dds_topic_descriptor_t* type, const char* name) {
+dds_entity_t RunPartition::topic(const dds_topic_descriptor_t* type, const char* name) {
   owned_.push_back(check(dds_create_topic(participant_, type, name, nullptr, nullptr), "dds_create_topic"));
   return owned_.back();
 }
 
-dds_entity_t Participant::guard_condition() {
+dds_entity_t RunPartition::guard_condition() {
   owned_.push_back(check(dds_create_guardcondition(participant_), "dds_create_guardcondition"));
   return owned_.back();
 }
 
-dds_entity_t Participant::writer(dds_entity_t topic, const dds_qos_t* qos) {
+dds_entity_t RunPartition::writer(dds_entity_t topic, const dds_qos_t* qos) {
   return check(dds_create_writer(publisher_, topic, qos, nullptr), "dds_create_writer");
 }
 
-dds_entity_t Participant::reader(dds_entity_t topic, const dds_qos_t* qos) {
+dds_entity_t RunPartition::reader(dds_entity_t topic, const dds_qos_t* qos) {
   return check(dds_create_reader(subscriber_, topic, qos, nullptr), "dds_create_reader");
 }
 
-dds_entity_t Participant::optional_writer(const dds_topic_descriptor_t* type, const char* name, const dds_qos_t* qos,
+dds_entity_t RunPartition::optional_writer(const dds_topic_descriptor_t* type, const char* name, const dds_qos_t* qos,
                                           const std::function<void(const char*)>& refused) {
   try {
     return writer(topic(type, name), qos);
@@ -105,7 +105,7 @@ dds_entity_t Participant::optional_writer(const dds_topic_descriptor_t* type, co
   }
 }
 
-dds_entity_t Participant::optional_reader(dds_entity_t topic, const dds_qos_t* qos,
+dds_entity_t RunPartition::optional_reader(dds_entity_t topic, const dds_qos_t* qos,
                                           const std::function<void(const char*)>& refused) {
   try {
     return reader(topic, qos);
@@ -115,8 +115,8 @@ dds_entity_t Participant::optional_reader(dds_entity_t topic, const dds_qos_t* q
   }
 }
 
-Waiter::Waiter(const Participant& participant)
-    : waitset_(check(dds_create_waitset(participant.handle()), "dds_create_waitset")) {}
+Waiter::Waiter(const RunPartition& partition)
+    : waitset_(check(dds_create_waitset(partition.dds_participant()), "dds_create_waitset")) {}
 
 Waiter::~Waiter() { dds_delete(waitset_); }
 

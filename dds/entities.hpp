@@ -1,9 +1,9 @@
 // The Cyclone DDS C API behind owning handles and bounded waits:
 //   - DdsError: a failing call, named, with dds_strretcode(-rc);
-//   - Participant: one run's share of the process's DDS participant (its
+//   - RunPartition: one run's share of the process's DDS participant (its
 //     own publisher and subscriber in its partition, its topics and guard
 //     conditions, all deleted with it), on a domain created with the
-//     first Participant's configuration;
+//     first RunPartition's configuration;
 //   - Waiter: a waitset whose every wait has a deadline;
 //   - take_all(): drains a reader through a loan;
 //   - the matched counts, and GUIDs as the statuses carry them.
@@ -29,14 +29,14 @@ class DdsError : public Error {
 
 dds_return_t check(dds_return_t rc, const char* call);
 
-class Participant {
+class RunPartition {
  public:
-  Participant(dds_domainid_t domain, const std::string& config, const std::string& partition);
-  ~Participant();
-  Participant(const Participant&) = delete;
-  Participant& operator=(const Participant&) = delete;
+  RunPartition(dds_domainid_t domain, const std::string& config, const std::string& partition);
+  ~RunPartition();
+  RunPartition(const RunPartition&) = delete;
+  RunPartition& operator=(const RunPartition&) = delete;
 
-  dds_entity_t handle() const { return participant_; }
+  dds_entity_t dds_participant() const { return participant_; }  // the process's, shared
 
   dds_entity_t topic(const dds_topic_descriptor_t* type, const char* name);
   dds_entity_t guard_condition();
@@ -52,7 +52,7 @@ class Participant {
 
  private:
   // The process's one DDS participant and its domain, deleted with the last
-  // Participant (left to Cyclone's exit handler, the domain's teardown
+  // RunPartition (left to Cyclone's exit handler, the domain's teardown
   // crashed now and then in the "gc" thread).
   std::shared_ptr<const dds_entity_t> shared_;
   dds_entity_t participant_ = 0;
@@ -64,7 +64,7 @@ class Participant {
 // Waits on a waitset; every attached entity is named by a token.
 class Waiter {
  public:
-  explicit Waiter(const Participant& participant);
+  explicit Waiter(const RunPartition& partition);
   ~Waiter();
   Waiter(const Waiter&) = delete;
   Waiter& operator=(const Waiter&) = delete;

@@ -10,14 +10,14 @@
 #include <exception>
 #include <vector>
 
-#include "dds/member.hpp"
+#include "dds/participant.hpp"
 #include "dds/parked_writes.hpp"
 
 namespace qcar::dds {
 
-class GrantServer : public Member {
+class GrantServer : public Participant {
  protected:
-  using Member::Member;
+  using Participant::Participant;
 
   // Until ACTION_END, or the failure a listener ended with.
   void serve() final;

@@ -15,7 +15,7 @@ namespace qcar::dds {
 template <typename InputWire, typename OutputWire>
 int serve(const std::string& program, const NodeOptions& options,
           std::function<std::unique_ptr<Binding<InputWire, OutputWire>>()> make_binding) {
-  return run_member(program, [&]() -> std::unique_ptr<Member> {
+  return run_participant(program, [&]() -> std::unique_ptr<Participant> {
     return std::make_unique<ComponentNode<InputWire, OutputWire>>(make_binding(), options);
   });
 }

@@ -15,33 +15,30 @@
 
 #include "common/errors.hpp"
 #include "dds/binding.hpp"
-#include "dds/member.hpp"
+#include "dds/participant.hpp"
 #include "dds/wire.hpp"
 
 namespace qcar::dds {
 
-// What a relay declares: its role and topics, whose samples it hears and
-// who must hear it, and each sample's delay.
+// What a relay declares: its role (its route is the connection it relays,
+// dds/connections.hpp) and each sample's delay.
 template <typename Wire>
 class RelayBinding {
  public:
   virtual ~RelayBinding() = default;
   virtual std::int32_t role() const = 0;
-  virtual const char* output_topic() const = 0;
   // From the run configuration (InputError: this run takes no relay).
   virtual void prepare(const Scenario& scenario) = 0;
-  virtual InputPort input() const = 0;
-  virtual OutputPort output() const = 0;
   // The wall-clock delay (ns) after which a received sample is republished
   // unchanged; nullopt: it is lost.
   virtual std::optional<std::int64_t> forward_delay_ns(const Wire& sample) = 0;
 };
 
 template <typename Wire>
-class RelayNode final : public Member {
+class RelayNode final : public Participant {
  public:
   RelayNode(std::unique_ptr<RelayBinding<Wire>> binding, const NodeOptions& options)
-      : Member(binding->role(), options), binding_(std::move(binding)) {}
+      : Participant(binding->role(), options), binding_(std::move(binding)) {}
 
   ~RelayNode() override {
     if (served_) dds_wait_for_acks(output_writer_, DDS_SECS(1));
@@ -54,14 +51,15 @@ class RelayNode final : public Member {
  private:
   void prepare() override {
     binding_->prepare(*scenario_);
-    input_ = binding_->input();
-    output_port_ = binding_->output();
+    input_ = relay_input_port(role_);
+    output_port_ = relay_output_port(role_);
     // Written from this thread, not a listener: a blocking write is fine.
-    output_writer_ = participant_.writer(
-        participant_.topic(WireType<Wire>::descriptor(), binding_->output_topic()), lockstep_qos().get());
+    output_writer_ = partition_.writer(
+        partition_.topic(WireType<Wire>::descriptor(), connection_relayed_by(role_).delivered_topic),
+        lockstep_qos().get());
     watch_writer(output_writer_);
     input_reader_ =
-        participant_.reader(participant_.topic(WireType<Wire>::descriptor(), input_.topic), lockstep_qos().get());
+        partition_.reader(partition_.topic(WireType<Wire>::descriptor(), input_.topic), lockstep_qos().get());
     waiter_.attach_data(input_reader_);
     watch_reader(input_reader_);
   }
@@ -138,7 +136,7 @@ class RelayNode final : public Member {
 template <typename Wire>
 int serve_relay(const std::string& program, const NodeOptions& options,
                 const std::function<std::unique_ptr<RelayBinding<Wire>>()>& make_binding) {
-  return run_member(program, [&]() -> std::unique_ptr<Member> {
+  return run_participant(program, [&]() -> std::unique_ptr<Participant> {
     return std::make_unique<RelayNode<Wire>>(make_binding(), options);
   });
 }

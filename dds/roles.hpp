@@ -1,7 +1,7 @@
 // The roles of a run and the topics they exchange (docs/protocol.md).
 // Adding a role: its ROLE_ constant in idl/qcar.idl (const long), one row in
-// kRoles (roles.cpp), and a binding served by dds/component_node.hpp (or
-// dds/relay_node.hpp).
+// kRoles (roles.cpp), its connections' rows (dds/connections.cpp), and a
+// binding served by dds/component_node.hpp (or dds/relay_node.hpp).
 #pragma once
 
 #include <cstdint>

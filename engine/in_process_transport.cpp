@@ -35,27 +35,28 @@ SensorSample InProcessTransport::plant_sample(std::int64_t step) {
 }
 
 ForceSample InProcessTransport::controller_command(const StepSchedule& step) {
-  QCAR_DEMAND(step.sensor_source != kNewestArrived);  // real-time pacing runs over DDS only
+  QCAR_DEMAND(step.sensor_input_step != kNewestArrived);  // real-time pacing runs over DDS only
   SensorSample delivered;  // zero: the equilibrium, measured at no step
   delivered.measured_step = -1;
-  if (step.sensor_source >= 0) delivered = held_sensor_.take(step.sensor_source, sensors_);  // measured at its step
+  if (step.sensor_input_step >= 0)
+    delivered = held_sensor_.take(step.sensor_input_step, sensors_);  // measured at its step
   delivered.step = step.step;
   delivered.time_ns = step.step * step_ns_;
   // The plant measures the road P steps ahead: through k + P by step k.
   if (const std::int64_t ahead = controller_->preview_steps(); ahead >= 0)
     for (const RoadPreviewSample& r : plant_.road_preview_through(step.step + ahead)) controller_->preview(r);
   ForceSample command = as_role("controller", step.step, [&] { return controller_->command(delivered); });
-  command.source_step = step.sensor_source;
+  command.input_step = step.sensor_input_step;
   commands_.push(step.step, command);
   return command;
 }
 
 ForceSample InProcessTransport::actuator_apply(const StepSchedule& step) {
-  QCAR_DEMAND(step.command_source != kNewestArrived);
+  QCAR_DEMAND(step.command_input_step != kNewestArrived);
   ForceSample delivered{step.step, step.step * step_ns_, 0.0};
-  if (step.command_source >= 0) delivered.force_N = held_command_.take(step.command_source, commands_).force_N;
+  if (step.command_input_step >= 0) delivered.force_N = held_command_.take(step.command_input_step, commands_).force_N;
   ForceSample applied = as_role("actuator", step.step, [&] { return actuator_.apply(delivered); });
-  applied.source_step = step.command_source;
+  applied.input_step = step.command_input_step;
   return applied;
 }
 

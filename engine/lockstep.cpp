@@ -45,17 +45,17 @@ class RowFunction final : public LockstepObserver {
 EffectiveDelayObserver::EffectiveDelayObserver(const Scenario& scenario, EffectiveDelay& into)
     : actuator_steps_(scenario.actuator.delay_ns / scenario.run.step_ns),
       delay_(into),
-      command_source_(actuator_steps_ + scenario.network.command.max_delay_ns / scenario.run.step_ns),
-      actuator_source_(actuator_steps_) {}
+      command_input_steps_(actuator_steps_ + scenario.network.command.max_delay_ns / scenario.run.step_ns),
+      applied_input_steps_(actuator_steps_) {}
 
 void EffectiveDelayObserver::on_row(const StepRecord& row, std::int64_t) {
   const std::int64_t k = row.sensor.step;
-  command_source_.push(k, row.command.source_step);
-  actuator_source_.push(k, row.applied.source_step);
+  command_input_steps_.push(k, row.command.input_step);
+  applied_input_steps_.push(k, row.applied.input_step);
   // u_k is the command the actuator took d_a steps ago.
-  const std::int64_t* taken = actuator_source_.find(k - actuator_steps_);
+  const std::int64_t* taken = applied_input_steps_.find(k - actuator_steps_);
   if (taken == nullptr || *taken < 0) return;
-  const std::int64_t* origin = command_source_.find(*taken);
+  const std::int64_t* origin = command_input_steps_.find(*taken);
   if (origin == nullptr || *origin < 0) return;
   const std::int64_t age = k - *origin;
   delay_.min_steps = delay_.count == 0 ? age : std::min(delay_.min_steps, age);
@@ -89,11 +89,11 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
       const std::int64_t j = next_to_plan;
       // Real-time pacing: the receivers take what has arrived on the wall clock.
       StepSchedule sched{j, kNewestArrived, kNewestArrived, j < last};
-      if (!run.realtime) {
+      if (run.pacing != Pacing::kRealtime) {
         sensor_link.send(j);
-        sched.sensor_source = sensor_link.receive(j).stamp.value_or(-1);
+        sched.sensor_input_step = sensor_link.receive(j).stamp.value_or(-1);
         command_link.send(j);
-        sched.command_source = command_link.receive(j).stamp.value_or(-1);
+        sched.command_input_step = command_link.receive(j).stamp.value_or(-1);
       }
       planned.push_back({sched, sensor_link.statistics(), command_link.statistics()});
       transport.schedule(sched);

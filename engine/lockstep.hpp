@@ -43,8 +43,8 @@ namespace qcar {
 // plant advances after it (every step but the last row).
 struct StepSchedule {
   std::int64_t step = 0;
-  std::int64_t sensor_source = -1;
-  std::int64_t command_source = -1;
+  std::int64_t sensor_input_step = -1;
+  std::int64_t command_input_step = -1;
   bool advance = false;
 };
 
@@ -55,10 +55,10 @@ class LockstepTransport {
   // the run may still end before it.
   virtual void schedule(const StepSchedule&) {}
   virtual SensorSample plant_sample(std::int64_t step) = 0;
-  // U_k from the sensor sample stamped `step.sensor_source`; the command's
-  // source_step says which one the controller used.
+  // U_k from the sensor sample stamped `step.sensor_input_step`; the command's
+  // input_step says which one the controller used.
   virtual ForceSample controller_command(const StepSchedule& step) = 0;
-  // u_k from the command stamped `step.command_source`.
+  // u_k from the command stamped `step.command_input_step`.
   virtual ForceSample actuator_apply(const StepSchedule& step) = 0;
   virtual void plant_advance(const ForceSample& applied) = 0;
 };
@@ -97,7 +97,7 @@ class EffectiveDelayObserver final : public LockstepObserver {
   EffectiveDelay& delay_;
   // Which sensor step each command came from, and which command step the
   // actuator took at each step.
-  StepWindow<std::int64_t> command_source_, actuator_source_;
+  StepWindow<std::int64_t> command_input_steps_, applied_input_steps_;
 };
 
 struct LockstepOutcome {

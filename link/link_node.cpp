@@ -6,8 +6,10 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "common/network_link.hpp"
+#include "dds/connections.hpp"
 #include "dds/relay_node.hpp"
 
 namespace qcar {
@@ -16,36 +18,23 @@ namespace {
 template <typename Wire>
 class LinkBinding final : public dds::RelayBinding<Wire> {
  public:
-  // Which link: its role, the producer's topic and role, what it
-  // republishes, the receiver, and its model in the scenario.
-  struct Route {
-    std::int32_t role;
-    const char* input_topic;
-    std::int32_t producer;
-    const char* output_topic;
-    std::int32_t consumer;
-    NetworkLinkConfig NetworkConfig::*model;
-  };
-  explicit LinkBinding(const Route& route) : route_(route) {}
+  // The relay of `connection` (dds/connections.hpp), which names its route and model.
+  explicit LinkBinding(const dds::Connection& connection) : connection_(connection) {}
 
-  std::int32_t role() const override { return route_.role; }
-  const char* output_topic() const override { return route_.output_topic; }
+  std::int32_t role() const override { return connection_.relay; }
   void prepare(const Scenario& scenario) override {
-    if (!scenario.run.link_processes)
+    if (!dds::relayed(connection_, scenario))
       throw InputError("the run does not use qcar-link relays (run.wall_clock_links = \"receiver\")");
-    const NetworkLinkConfig& config = scenario.network.*route_.model;
-    link_.emplace(config, scenario.run.step_ns);
+    link_.emplace(scenario.network.*connection_.model, scenario.run.step_ns);
     realtime_scale_ = scenario.run.realtime_scale;
   }
-  dds::InputPort input() const override { return {route_.input_topic, route_.producer, nullptr}; }
-  dds::OutputPort output() const override { return {route_.consumer, false}; }
 
   std::optional<std::int64_t> forward_delay_ns(const Wire&) override {
     return link_->draw_wall_clock_delay_ns(realtime_scale_);
   }
 
  private:
-  Route route_;
+  const dds::Connection& connection_;
   std::optional<NetworkLink> link_;
   double realtime_scale_ = 1;
 };
@@ -60,23 +49,22 @@ int main(int argc, char** argv) {
   CLI::App app{
       "qcar-link: relays one network link of a real-time qcar run (run.wall_clock_links = \"qcar-link\"), "
       "republishing each sample after the wall-clock delay its network.<link>.* model draws"};
+  std::vector<std::string> relayable;
+  for (const qcar::dds::Connection& c : qcar::dds::connections())
+    if (c.relay != 0) relayable.push_back(c.name);
   app.add_option("--link", link, "Which link: sensor (plant -> controller) or command (controller -> actuator)")
       ->required()
-      ->check(CLI::IsMember({"sensor", "command"}));
+      ->check(CLI::IsMember(relayable));
   qcar::dds::add_participant_options(app, options);
   app.footer(
       "Example:\n  qcar-link --link command --run lab1   # then: qcar run SCENARIO --attach --run lab1 --set "
       "run.pacing=realtime --set run.wall_clock_links=qcar-link --out DIR");
   if (const int code = qcar::dds::parse_command_line(app, argc, argv); code >= 0) return code;
-  if (link == "sensor")
-    return qcar::dds::serve_relay<qcar_SensorSample>("qcar-link", options, [] {
-      return std::make_unique<LinkBinding<qcar_SensorSample>>(LinkBinding<qcar_SensorSample>::Route{
-          qcar_ROLE_SENSOR_LINK, qcar::dds::kSensorTopic, qcar_ROLE_PLANT, qcar::dds::kSensorDeliveredTopic,
-          qcar_ROLE_CONTROLLER, &qcar::NetworkConfig::sensor});
-    });
-  return qcar::dds::serve_relay<qcar_ForceSample>("qcar-link", options, [] {
-    return std::make_unique<LinkBinding<qcar_ForceSample>>(LinkBinding<qcar_ForceSample>::Route{
-        qcar_ROLE_COMMAND_LINK, qcar::dds::kForceCommandTopic, qcar_ROLE_CONTROLLER,
-        qcar::dds::kForceCommandDeliveredTopic, qcar_ROLE_ACTUATOR, &qcar::NetworkConfig::command});
-  });
+  const qcar::dds::Connection& connection = *qcar::dds::connection_named(link);
+  // The wire type is the one choice the table cannot make: the sensor link carries SensorSamples.
+  if (connection.producer == qcar_ROLE_PLANT)
+    return qcar::dds::serve_relay<qcar_SensorSample>(
+        "qcar-link", options, [&] { return std::make_unique<LinkBinding<qcar_SensorSample>>(connection); });
+  return qcar::dds::serve_relay<qcar_ForceSample>(
+      "qcar-link", options, [&] { return std::make_unique<LinkBinding<qcar_ForceSample>>(connection); });
 }

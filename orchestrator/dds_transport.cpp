@@ -6,6 +6,7 @@
 #include <random>
 
 #include "dds/config.hpp"
+#include "dds/connections.hpp"
 #include "dds/process.hpp"
 #include "dds/roles.hpp"
 #include "dds/signals.hpp"
@@ -14,14 +15,6 @@
 namespace qcar::dds {
 namespace {
 
-// Who takes part: the three components, and the two relays when qcar-link
-// applies the links.
-std::vector<std::int32_t> roles_of(const Scenario& scenario) {
-  std::vector<std::int32_t> roles = {qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR};
-  if (scenario.run.link_processes) roles.insert(roles.end(), {qcar_ROLE_SENSOR_LINK, qcar_ROLE_COMMAND_LINK});
-  return roles;
-}
-
 std::uint64_t fresh_run_id() {
   std::random_device device;
   std::uint64_t id = 0;
@@ -29,16 +22,15 @@ std::uint64_t fresh_run_id() {
   return id;
 }
 
-// The producers the orchestrator records: their output topic, and the type
-// of their records samples (docs/protocol.md, "Records in batches").
-struct ProducerTopics {
+// The type of each recorded producer's records samples (docs/protocol.md,
+// "Records in batches"); its topics are the connection table's.
+struct ProducerRecords {
   std::int32_t role;
-  const char* output_topic;
   const dds_topic_descriptor_t* records_type;
 };
-const ProducerTopics kProducers[] = {{qcar_ROLE_PLANT, kSensorTopic, &qcar_SensorRecords_desc},
-                                     {qcar_ROLE_CONTROLLER, kForceCommandTopic, &qcar_ForceRecords_desc},
-                                     {qcar_ROLE_ACTUATOR, kAppliedForceTopic, &qcar_ForceRecords_desc}};
+const ProducerRecords kProducers[] = {{qcar_ROLE_PLANT, &qcar_SensorRecords_desc},
+                                      {qcar_ROLE_CONTROLLER, &qcar_ForceRecords_desc},
+                                      {qcar_ROLE_ACTUATOR, &qcar_ForceRecords_desc}};
 
 }  // namespace
 
@@ -47,25 +39,25 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
     : scenario_(scenario),
       options_(options),
       on_wake_(std::move(on_wake)),
-      roles_(roles_of(scenario)),
+      roles_(run_roles(scenario)),
       grant_batch_(std::max<std::int64_t>(1, scenario.run.lookahead_steps / 2)),
       run_id_(fresh_run_id()),
-      participant_(options.domain,
+      partition_(options.domain,
                    // Grants leave in batches (flush_grants()): a batch to one role in one packet.
                    with_write_batching(secured_config(with_lease(select_config(options.dds_config), options.lease_s),
                                                       options.security_dir,
                                   role_info(qcar_ROLE_ORCHESTRATOR).identity)),
                    partition_for(options.run_name)),
-      waiter_(participant_),
-      guard_(participant_.guard_condition()) {
+      waiter_(partition_),
+      guard_(partition_.guard_condition()) {
   joined_domain_ns_ = wall_clock_ns();
   const Qos lockstep = lockstep_qos();
-  const dds_entity_t config_topic = participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic);
-  config_writer_ = participant_.writer(config_topic, run_config_qos().get());
+  const dds_entity_t config_topic = partition_.topic(&qcar_RunConfig_desc, kRunConfigTopic);
+  config_writer_ = partition_.writer(config_topic, run_config_qos().get());
   // Sees our own configuration too, and any other orchestrator's under our
   // run name. Optional like the progress writer: a secure run whose PKI
   // predates it goes on without the check (its permissions keep strangers out).
-  config_reader_ = participant_.optional_reader(config_topic, run_config_qos().get(), [](const char* why) {
+  config_reader_ = partition_.optional_reader(config_topic, run_config_qos().get(), [](const char* why) {
     std::fprintf(stderr,
                  "qcar: warning: cannot read qcar_run_config (%s), so another orchestrator under this run name "
                  "goes unnoticed; in secure mode, run deploy/security/make-pki.sh DIR again\n",
@@ -73,10 +65,10 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   });
   for (std::int32_t role : roles_)
     grant_writers_[role] =
-        participant_.writer(participant_.topic(&qcar_StepGrant_desc, role_info(role).grant_topic), lockstep.get());
+        partition_.writer(partition_.topic(&qcar_StepGrant_desc, role_info(role).grant_topic), lockstep.get());
   // Only for watchers: a run goes on without it, e.g. in secure mode with a
   // PKI whose permissions predate the topic.
-  progress_writer_ = participant_.optional_writer(
+  progress_writer_ = partition_.optional_writer(
       &qcar_RunProgress_desc, kProgressTopic, run_config_qos().get(), [](const char* why) {
         std::fprintf(stderr,
                      "qcar: warning: cannot publish qcar_progress (%s), so qcar watch will not see this run; in "
@@ -84,16 +76,17 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
                      why);
       });
   status_reader_ =
-      participant_.reader(participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
-  sensor_reader_ = participant_.reader(participant_.topic(&qcar_SensorSample_desc, kSensorTopic), lockstep.get());
-  command_reader_ =
-      participant_.reader(participant_.topic(&qcar_ForceSample_desc, kForceCommandTopic), lockstep.get());
-  applied_reader_ =
-      participant_.reader(participant_.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
-  for (const ProducerTopics& p : kProducers) {
+      partition_.reader(partition_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
+  const auto output_reader = [&](const dds_topic_descriptor_t* type, std::int32_t producer) {
+    return partition_.reader(partition_.topic(type, connection_from(producer).topic), lockstep.get());
+  };
+  sensor_reader_ = output_reader(&qcar_SensorSample_desc, qcar_ROLE_PLANT);
+  command_reader_ = output_reader(&qcar_ForceSample_desc, qcar_ROLE_CONTROLLER);
+  applied_reader_ = output_reader(&qcar_ForceSample_desc, qcar_ROLE_ACTUATOR);
+  for (const ProducerRecords& p : kProducers) {
     dds_entity_t reader = -1;
     try {  // optional: a secure run whose PKI predates it records every output on its own
-      reader = participant_.optional_reader(participant_.topic(p.records_type, role_info(p.role).records_topic),
+      reader = partition_.optional_reader(partition_.topic(p.records_type, role_info(p.role).records_topic),
                                             lockstep.get(), [](const char*) {});
     } catch (const DdsError&) {
     }
@@ -111,7 +104,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
 
 DdsTransport::~DdsTransport() = default;
 
-void DdsTransport::poll() {
+void DdsTransport::collect_and_check() {
   check_name_clash();
   take_statuses();
   take_outputs<qcar_SensorSample>(qcar_ROLE_PLANT, sensor_reader_, [&](const qcar_SensorSample& s) {
@@ -209,7 +202,7 @@ bool DdsTransport::from_producer(dds_entity_t reader, dds_instance_handle_t writ
 // for an earlier step may still come and is not used.
 template <typename Wire, typename Sample>
 bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer) {
-  const bool realtime = scenario_.run.realtime;
+  const bool realtime = scenario_.run.pacing == Pacing::kRealtime;
   const std::int64_t oldest = realtime ? std::numeric_limits<std::int64_t>::min() : current_step_;
   const std::int64_t newest = realtime ? current_step_ : std::max(current_step_, granted_through_);
   if (!rejected_.admit(s.run_id == run_id_, received.count(s.sample_step) > 0, s.sample_step, oldest, newest))
@@ -222,7 +215,8 @@ bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& re
 }
 
 void DdsTransport::check_input_step(std::int32_t producer, std::int64_t step, std::int64_t input_step) {
-  if (scenario_.run.realtime) return;  // it names what was newest on the wall clock: nothing to compare with
+  if (scenario_.run.pacing == Pacing::kRealtime)
+    return;  // it names what was newest on the wall clock: nothing to compare with
   std::int64_t granted = step > 0 ? step - 1 : -1;  // the plant: the applied force of the advance before it
   if (producer != qcar_ROLE_PLANT) {
     auto& named = producer == qcar_ROLE_CONTROLLER ? granted_sensor_input_ : granted_command_input_;
@@ -254,7 +248,7 @@ void DdsTransport::wait_until(const std::function<bool()>& done, std::int64_t de
   const dds_time_t wait_started = dds_time();
   bool flushed = false;
   for (;;) {
-    poll();
+    collect_and_check();
     if (done()) return;
     const dds_time_t now = dds_time();
     if (now >= deadline) {
@@ -310,10 +304,10 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
 template <typename Sample>
 Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, const std::string& what) {
   const std::int64_t step = current_step_;
-  // Usually there already: one poll takes the records of many steps, and
-  // polling again for each output cost a fifth of the run's CPU. A
+  // Usually there already: one collection takes the records of many steps,
+  // and collecting again for each output cost a fifth of the run's CPU. A
   // participant's error still ends the run at its step: its output for that
-  // step never comes, so we wait, and the wait polls.
+  // step never comes, so we wait, and the wait collects and checks.
   if (received.count(step) == 0)
     wait_for([&] { return received.count(step) > 0; }, options_.step_timeout_s,
              "waiting for " + what + " of step " + std::to_string(step));
@@ -336,13 +330,13 @@ void DdsTransport::release(int phase, std::int32_t role, std::int32_t action, st
 }
 
 void DdsTransport::schedule(const StepSchedule& sched) {
-  if (scenario_.run.realtime) return;  // released on the wall clock instead, step by step
+  if (scenario_.run.pacing == Pacing::kRealtime) return;  // released on the wall clock instead, step by step
   const std::int64_t k = sched.step;
-  granted_sensor_input_[k] = sched.sensor_source;
-  granted_command_input_[k] = sched.command_source;
+  granted_sensor_input_[k] = sched.sensor_input_step;
+  granted_command_input_[k] = sched.command_input_step;
   if (k == 0) grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, 0, -1);
-  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, k, sched.sensor_source);
-  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, k, sched.command_source);
+  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, k, sched.sensor_input_step);
+  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, k, sched.command_input_step);
   granted_through_ = k;
   if (sched.advance) {
     grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, k, k);
@@ -368,17 +362,19 @@ void DdsTransport::flush_grants() {
 
 SensorSample DdsTransport::plant_sample(std::int64_t step) {
   current_step_ = step;
-  if (scenario_.run.realtime) release(0, qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, -1);
+  if (scenario_.run.pacing == Pacing::kRealtime) release(0, qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, -1);
   return await_output(sensors_, "the plant's sensor sample");
 }
 
 ForceSample DdsTransport::controller_command(const StepSchedule& step) {
-  if (scenario_.run.realtime) release(1, qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, step.sensor_source);
+  if (scenario_.run.pacing == Pacing::kRealtime)
+    release(1, qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, step.sensor_input_step);
   return await_output(commands_, "the controller's command");
 }
 
 ForceSample DdsTransport::actuator_apply(const StepSchedule& step) {
-  if (scenario_.run.realtime) release(2, qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, step.command_source);
+  if (scenario_.run.pacing == Pacing::kRealtime)
+    release(2, qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, step.command_input_step);
   ForceSample applied = await_output(applied_, "the actuator's applied force");
   last_row_ns_ = wall_clock_ns();  // the row is complete
   return applied;
@@ -386,7 +382,7 @@ ForceSample DdsTransport::actuator_apply(const StepSchedule& step) {
 
 void DdsTransport::plant_advance(const ForceSample&) {
   // Not awaited: the next sensor sample can only follow the advance.
-  if (scenario_.run.realtime) release(3, qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, kNewestArrived);
+  if (scenario_.run.pacing == Pacing::kRealtime) release(3, qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, kNewestArrived);
 }
 
 void DdsTransport::finish() {
@@ -413,11 +409,11 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
     const auto it = statuses_.find(role);
     if (it == statuses_.end()) continue;
     r.participants.push_back(it->second.info);
-    for (const ProducerTopics& p : kProducers) {
+    for (const ProducerRecords& p : kProducers) {
       if (p.role != role) continue;
       const auto batched = records_from_.find(role);
       const bool from_records = batched != records_from_.end() && batched->second;
-      r.participants.back().recorded_from = from_records ? role_info(role).records_topic : p.output_topic;
+      r.participants.back().recorded_from = from_records ? role_info(role).records_topic : connection_from(role).topic;
     }
   }
   r.long_waits = long_waits_;
@@ -429,8 +425,8 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
   r.start_up_s = may_start_ns_ > 0 ? static_cast<double>(may_start_ns_ - joined_domain_ns_) / 1e9 : 0.0;
-  if (!scenario_.run.realtime) r.step_time = step_time_ns_.stats();
-  r.realtime = scenario_.run.realtime;
+  if (scenario_.run.pacing != Pacing::kRealtime) r.step_time = step_time_ns_.stats();
+  r.realtime = scenario_.run.pacing == Pacing::kRealtime;
   r.overruns = overruns_;
   r.rejected = rejected_;
   return r;

@@ -98,8 +98,10 @@ class DdsTransport final : public LockstepTransport {
   std::int64_t long_waits_ = 0;  // waits that lasted past kFlushAfter (summary.json: waits_over_5ms)
   dds_duration_t collect_interval() const;
   void grant(std::int32_t role, std::int32_t action, std::int64_t step, std::int64_t input_step);
-  // Drains every reader, then checks for errors and lost participants.
-  void poll();
+  // Takes what has arrived on every reader, then checks: another
+  // orchestrator under our run name, participants' errors, lost ones
+  // (throws RunAborted for any of them).
+  void collect_and_check();
   void take_statuses();
   void check_statuses();  // RunAborted for a participant's error, or one that left
   // "the <role> reported an error at step N: <its message>"
@@ -157,7 +159,7 @@ class DdsTransport final : public LockstepTransport {
   // participants hold at least another half when a batch leaves.
   std::int64_t grant_batch_;
   std::uint64_t run_id_;
-  Participant participant_;
+  RunPartition partition_;
   Waiter waiter_;
   dds_entity_t guard_;
   dds_entity_t config_writer_, config_reader_, status_reader_, progress_writer_;

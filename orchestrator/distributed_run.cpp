@@ -6,9 +6,14 @@
 #include <filesystem>
 #include <memory>
 #include <random>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "common/errors.hpp"
+#include "dds/connections.hpp"
 #include "dds/process.hpp"
+#include "dds/roles.hpp"
 #include "dds/signals.hpp"
 #include "common/child_processes.hpp"
 #include "results/recorded_run.hpp"
@@ -29,7 +34,9 @@ std::string seconds_text(double s) {
   return text;
 }
 
-void start_participants(ChildProcesses& children, const RunRequest& request, bool link_processes,
+// The roles' programs (dds/roles.cpp), each run with the run's options; a
+// relay's log is named for its link (logs/qcar-link-sensor.log).
+void start_participants(ChildProcesses& children, const RunRequest& request, const std::vector<std::int32_t>& roles,
                         std::uint64_t run_id) {
   const std::string bin = executable_directory();
   const std::string logs = request.out_dir + "/logs";
@@ -55,16 +62,17 @@ void start_participants(ChildProcesses& children, const RunRequest& request, boo
     args.push_back("--secure");
     args.push_back(std::filesystem::absolute(request.dds.security_dir).string());
   }
-  for (const char* role : {"plant", "controller", "actuator"}) {
-    const std::string name = std::string("qcar-") + role;
-    children.spawn(name, bin + "/" + name, args, logs + "/" + name + ".log");
-  }
-  if (!link_processes) return;
-  for (const char* link : {"sensor", "command"}) {
-    std::vector<std::string> link_args = {"--link", link};
-    link_args.insert(link_args.end(), args.begin(), args.end());
-    const std::string name = std::string("qcar-link-") + link;
-    children.spawn(name, bin + "/qcar-link", link_args, logs + "/" + name + ".log");
+  for (std::int32_t role : roles) {
+    std::istringstream words(role_info(role).program);  // "qcar-plant", "qcar-link --link sensor"
+    std::string executable;
+    words >> executable;
+    std::vector<std::string> role_args;
+    for (std::string word; words >> word;) role_args.push_back(word);
+    role_args.insert(role_args.end(), args.begin(), args.end());
+    std::string name = executable;
+    for (const Connection& c : connections())
+      if (c.relay == role) name += std::string("-") + c.name;
+    children.spawn(name, bin + "/" + executable, role_args, logs + "/" + name + ".log");
   }
 }
 
@@ -95,7 +103,7 @@ class WatchProgress final : public LockstepObserver {
 
 DistributedResult run_distributed(const Scenario& scenario, RunRequest request) {
   if (scenario.controller.type == ControllerType::kDbc && scenario.controller.road == RoadTerm::kPreview &&
-      scenario.run.link_processes)
+      scenario.run.wall_clock_links == WallClockLinks::kQcarLink)
     throw InputError(scenario.values.entry("controller.road").origin +
                      ": controller.road = \"preview\" does not run with run.wall_clock_links = \"qcar-link\" yet: "
                      "the relays do not carry the road preview (the receivers' wall-clock links do)");
@@ -115,7 +123,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   try {
     transport.publish_config();
     if (!request.attach) {
-      start_participants(children, request, scenario.run.link_processes, transport.run_id());
+      start_participants(children, request, run_roles(scenario), transport.run_id());
       // A child that dies wakes the orchestrator's wait at once (it then
       // checks its children), rather than when DDS notices the lost peer.
       children.notify_on_exit([guard = transport.guard()] { dds_set_guardcondition(guard, true); });

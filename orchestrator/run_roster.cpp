@@ -212,7 +212,7 @@ void DdsTransport::await_participants() {
   }
   may_start_ns_ = wall_clock_ns();
   running_ = true;
-  if (!scenario_.run.realtime) {
+  if (scenario_.run.pacing != Pacing::kRealtime) {
     // Lockstep: the participants run ahead on the grants; the outputs are
     // collected on a timer rather than waking on each of them.
     for (dds_entity_t r : {sensor_reader_, command_reader_, applied_reader_}) waiter_.detach_data(r);
@@ -224,7 +224,7 @@ void DdsTransport::await_participants() {
       if (records_from_[role]) check(dds_delete(output_reader), "dds_delete(output reader)");
   }
   // Real time: step 0 is released a little after everyone is ready.
-  started_ns_ = wall_clock_ns() + (scenario_.run.realtime ? 20'000'000 : 0);
+  started_ns_ = wall_clock_ns() + (scenario_.run.pacing == Pacing::kRealtime ? 20'000'000 : 0);
 }
 
 void DdsTransport::withdraw_config() {

@@ -70,7 +70,7 @@ struct WatchSession {
     waiter.attach_data(progress_reader);
     waiter.attach_guard(guard);
   }
-  Participant participant;
+  RunPartition participant;
   dds_entity_t config_reader, progress_reader, guard;
   SignalGuard signals;
   Waiter waiter;

@@ -14,10 +14,8 @@ namespace {
 class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSample> {
  public:
   std::int32_t role() const override { return qcar_ROLE_PLANT; }
-  const char* output_topic() const override { return dds::kSensorTopic; }
   void prepare(const Scenario& scenario) override {
     plant_.emplace(scenario);
-    relayed_ = scenario.run.link_processes;
     // It measures the road ahead for a DBC that previews it.
     if (scenario.controller.type == ControllerType::kDbc && scenario.controller.road == RoadTerm::kPreview)
       preview_ = {true, false, scenario.controller.preview_ns / scenario.run.step_ns, qcar_ROLE_CONTROLLER};
@@ -28,8 +26,6 @@ class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSamp
     if (!preview_.publishes || g.action != qcar_ACTION_PLANT_SAMPLE) return {};
     return plant_->road_preview_through(g.grant_step + preview_.horizon_steps);
   }
-  dds::InputPort input() const override { return {dds::kAppliedForceTopic, qcar_ROLE_ACTUATOR, nullptr}; }
-  dds::OutputPort output() const override { return {relayed_ ? qcar_ROLE_SENSOR_LINK : qcar_ROLE_CONTROLLER, true}; }
   std::int64_t lead_steps() const override { return plant_->lead_steps(); }
 
   bool performs(std::int32_t action) const override {
@@ -56,7 +52,6 @@ class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSamp
 
  private:
   std::optional<QuarterCarPlant> plant_;
-  bool relayed_ = false;
   dds::PreviewPort preview_;
   std::int64_t last_input_step_ = -1;
   std::int64_t last_input_latency_ns_ = -1;

@@ -58,7 +58,7 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
 }
 
 RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir) {
-  if (scenario.run.realtime)
+  if (scenario.run.pacing == Pacing::kRealtime)
     throw InputError(scenario.values.entry("run.pacing").origin +
                      ": run.pacing = \"realtime\" releases steps on the wall clock over DDS: use qcar run");
   RunRecorder recorder(scenario, out_dir);
@@ -115,7 +115,7 @@ std::string human_summary(const Scenario& s, const RunSummary& r) {
   out += buffer;
   const auto& e = r.outcome.effective_delay;
   const double h = to_seconds(s.run.step_ns);
-  if (s.run.realtime) {
+  if (s.run.pacing == Pacing::kRealtime) {
     // Applied on the wall clock by the receivers or relays: the loop sees none of it.
     std::snprintf(buffer, sizeof buffer,
                   "  delay (s)         modelled %.6g, actuator %.6g, sensor link %.6g, command link %.6g (nominal, "

@@ -40,14 +40,14 @@ nlohmann::ordered_json rejected_json(const RejectedSamples& r) {
 
 nlohmann::ordered_json link_json(const NetworkLinkConfig& config, const LinkStatistics& stats, double h,
                                  const RunConfig& run) {
-  const bool realtime = run.realtime;
+  const bool realtime = run.pacing == Pacing::kRealtime;
   nlohmann::ordered_json j;
   j["nominal"] = to_seconds(config.nominal_delay_ns(static_cast<TimeNs>(std::llround(h * 1e9))));
   j["seed"] = std::to_string(config.seed);  // a string: 64-bit seeds exceed a JSON double
   // In real time the receiver or a qcar-link relay applies the model on the
   // wall clock; what it amounted to shows in "effective".
   j["applied_in"] = !realtime ? "virtual time, by the delivery schedule"
-                    : run.link_processes ? "wall clock, by the qcar-link relay"
+                    : run.wall_clock_links == WallClockLinks::kQcarLink ? "wall clock, by the qcar-link relay"
                                          : "wall clock, by the receiver";
   if (realtime) return j;
   j["sent"] = stats.sent;

@@ -88,7 +88,8 @@ class FastDdsController {
     } catch (const std::exception& e) {
       throw Failure{std::string("the run configuration was refused: ") + e.what(), true};
     }
-    if (scenario_->run.realtime) throw Failure{"this example implements lockstep pacing only (run.pacing)", true};
+    if (scenario_->run.pacing == qcar::Pacing::kRealtime)
+      throw Failure{"this example implements lockstep pacing only (run.pacing)", true};
     const auto& link = scenario_->network.sensor;
     retention_steps_ = link.max_delay_ns / scenario_->run.step_ns + 1;
     std::printf("fastdds_controller: joined run %llu (%s)\n", static_cast<unsigned long long>(config.run_id),

@@ -667,11 +667,11 @@ TEST(OneParticipantPerProcess, DroppingAnOlderOneNeverHidesANewcomerFromTheRest)
   constexpr int kRounds = 8;
   for (int round = 0; round < kRounds; ++round) {
     const std::string run = unique_run("newcomer" + std::to_string(round));
-    auto older = std::make_unique<Participant>(0, loopback_config_xml(), partition_for(run + "-older"));
+    auto older = std::make_unique<RunPartition>(0, loopback_config_xml(), partition_for(run + "-older"));
     const dds_entity_t participants =
-        check(dds_create_reader(older->handle(), DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, nullptr, nullptr),
+        check(dds_create_reader(older->dds_participant(), DDS_BUILTIN_TOPIC_DCPSPARTICIPANT, nullptr, nullptr),
               "dds_create_reader");
-    Participant newer(0, loopback_config_xml(), partition_for(run));
+    RunPartition newer(0, loopback_config_xml(), partition_for(run));
     const dds_entity_t config_writer =
         newer.writer(newer.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
     qcar::ChildProcesses plant;

@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
                  "ROLE]\n");
     return 2;
   }
-  Participant p(0, secured_config(select_config(""), secure, identity), partition_for(run));
+  RunPartition p(0, secured_config(select_config(""), secure, identity), partition_for(run));
   const Qos lockstep = lockstep_qos();
   // The writers first: with credentials of another role, access control
   // refuses them (exit 3, with Cyclone's reason).

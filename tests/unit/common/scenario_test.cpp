@@ -159,9 +159,9 @@ TEST(Scenario, TheDerivedRecordBatchIsAQuarterOfTheLookahead) {
 }
 
 TEST(Scenario, PipeliningIsTheLockstepDefaultAndNeverRealTime) {
-  EXPECT_TRUE(scenario_with({}).run.pipelined);
-  EXPECT_FALSE(scenario_with({"run.schedule=step_order"}).run.pipelined);
-  EXPECT_FALSE(scenario_with({"run.pacing=realtime"}).run.pipelined);
+  EXPECT_EQ(scenario_with({}).run.schedule, Schedule::kDependencies);
+  EXPECT_EQ(scenario_with({"run.schedule=step_order"}).run.schedule, Schedule::kStepOrder);
+  EXPECT_EQ(scenario_with({"run.pacing=realtime"}).run.schedule, Schedule::kStepOrder);
 }
 
 TEST(Scenario, FileErrorsGiveFileAndLine) {

@@ -66,7 +66,7 @@ TEST(GrantServer, AWriteParkedInTheListenerIsRetriedWithoutWaitingForAnotherGran
   std::atomic<bool> served{false};
   std::thread granting([&] {
     std::this_thread::sleep_for(std::chrono::milliseconds(200));  // serve() is asleep by now
-    Participant orchestrator(0, select_config(""), partition_for("grant-server-test-" + std::to_string(getpid())));
+    RunPartition orchestrator(0, select_config(""), partition_for("grant-server-test-" + std::to_string(getpid())));
     const dds_entity_t writer = orchestrator.writer(
         orchestrator.topic(&qcar_StepGrant_desc, role_info(qcar_ROLE_CONTROLLER).grant_topic), lockstep_qos().get());
     qcar_StepGrant grant{};

@@ -42,16 +42,16 @@ class RunEndedByOrchestrator : public RunAborted {
   using RunAborted::RunAborted;
 };
 
-class Member {
+class Participant {
  public:
-  Member(const Member&) = delete;
-  Member& operator=(const Member&) = delete;
-  virtual ~Member();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+  virtual ~Participant();
 
   int run();
 
  protected:
-  Member(std::int32_t role, const NodeOptions& options);
+  Participant(std::int32_t role, const NodeOptions& options);
 
   // After the configuration: build what the role needs from scenario_.
   virtual void prepare() = 0;
@@ -102,7 +102,7 @@ class Member {
 
   const std::int32_t role_;
   const NodeOptions options_;
-  Participant participant_;
+  RunPartition partition_;
   Waiter waiter_;
   const dds_entity_t guard_;
   dds_entity_t status_writer_ = 0, grant_reader_ = 0;
@@ -144,6 +144,6 @@ class Member {
 
 // Makes and runs one member, with the bounded teardown; the process's exit
 // code. `program` prefixes what is said on stderr.
-int run_member(const std::string& program, const std::function<std::unique_ptr<Member>()>& make);
+int run_participant(const std::string& program, const std::function<std::unique_ptr<Participant>()>& make);
 
 }  // namespace qcar::dds

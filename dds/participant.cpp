@@ -1,4 +1,4 @@
-#include "dds/member.hpp"
+#include "dds/participant.hpp"
 
 #include <unistd.h>
 
@@ -12,32 +12,32 @@
 
 namespace qcar::dds {
 
-Member::Member(std::int32_t role, const NodeOptions& options)
+Participant::Participant(std::int32_t role, const NodeOptions& options)
     : role_(role),
       options_(options),
-      participant_(options.dds.domain,
+      partition_(options.dds.domain,
                    secured_config(with_lease(select_config(options.dds.dds_config), options.dds.lease_s),
                                   options.dds.security_dir, role_info(role).identity),
                    partition_for(options.run_name)),
-      waiter_(participant_),
-      guard_(participant_.guard_condition()) {
+      waiter_(partition_),
+      guard_(partition_.guard_condition()) {
   config_reader_ =
-      participant_.reader(participant_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
-  const dds_entity_t status_topic = participant_.topic(&qcar_ParticipantStatus_desc, kStatusTopic);
-  status_writer_ = participant_.writer(status_topic, status_qos().get());
+      partition_.reader(partition_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+  const dds_entity_t status_topic = partition_.topic(&qcar_ParticipantStatus_desc, kStatusTopic);
+  status_writer_ = partition_.writer(status_topic, status_qos().get());
   // The other participants' statuses carry their GUIDs: matching is by
   // identity, not by count (docs/protocol.md, "Identity").
   // A secure run whose PKI predates identity matching: permissions keep
   // strangers out, so counting the matches is safe there.
-  status_reader_ = participant_.optional_reader(status_topic, status_qos().get(), [this](const char* why) {
+  status_reader_ = partition_.optional_reader(status_topic, status_qos().get(), [this](const char* why) {
     log("warning: cannot read qcar_status (%s): matching by count; run deploy/security/make-pki.sh DIR again", why);
   });
-  grant_reader_ = participant_.reader(
-      participant_.topic(&qcar_StepGrant_desc, role_info(role_).grant_topic), lockstep_qos().get());
+  grant_reader_ = partition_.reader(
+      partition_.topic(&qcar_StepGrant_desc, role_info(role_).grant_topic), lockstep_qos().get());
   // Only read when the orchestrator aborts, for its reason. Optional like its
   // writer: a secure run whose PKI predates it goes on without the reason.
   try {
-    progress_reader_ = participant_.optional_reader(participant_.topic(&qcar_RunProgress_desc, kProgressTopic),
+    progress_reader_ = partition_.optional_reader(partition_.topic(&qcar_RunProgress_desc, kProgressTopic),
                                                     run_config_qos().get(), [](const char*) {});
   } catch (const DdsError&) {
     progress_reader_ = 0;
@@ -50,12 +50,12 @@ Member::Member(std::int32_t role, const NodeOptions& options)
   waiter_.attach_guard(guard_);
 }
 
-Member::~Member() {
+Participant::~Participant() {
   // Let the last status reach the orchestrator before leaving.
   if (!leave_at_once_) dds_wait_for_acks(status_writer_, DDS_SECS(1));
 }
 
-void Member::check_for_aborted_end() {
+void Participant::check_for_aborted_end() {
   // Read, not taken: the grants are the serving thread's.
   std::optional<qcar_StepGrant> end;
   read_unread<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
@@ -65,7 +65,7 @@ void Member::check_for_aborted_end() {
   if (end) check_aborted(*end);
 }
 
-void Member::check_aborted(const qcar_StepGrant& grant) {
+void Participant::check_aborted(const qcar_StepGrant& grant) {
   if (grant.action != qcar_ACTION_END || grant.input_step != kAbortedRunInputStep) return;
   leave_at_once_ = true;
   // Published just before the END, by another writer: it may be a moment behind.
@@ -82,7 +82,7 @@ void Member::check_aborted(const qcar_StepGrant& grant) {
                                ": " + (reason.empty() ? "see its summary.json" : reason.substr(0, reason.find('\n'))));
 }
 
-int Member::run() {
+int Participant::run() {
   try {
     await_config();
     prepare();
@@ -108,22 +108,22 @@ int Member::run() {
   }
 }
 
-void Member::watch_writer(dds_entity_t writer) {
+void Participant::watch_writer(dds_entity_t writer) {
   waiter_.attach_status(writer, DDS_PUBLICATION_MATCHED_STATUS);
   watched_writers_.push_back(writer);
 }
 
-void Member::watch_reader(dds_entity_t reader) {
+void Participant::watch_reader(dds_entity_t reader) {
   waiter_.attach_status(reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
   watched_readers_.push_back(reader);
 }
 
-void Member::wait_until(dds_time_t deadline, const char* what) {
+void Participant::wait_until(dds_time_t deadline, const char* what) {
   wake_by(deadline);
   if (dds_time() >= deadline) throw RunAborted(std::string("timed out ") + what);
 }
 
-void Member::wake_by(dds_time_t deadline) {
+void Participant::wake_by(dds_time_t deadline) {
   const dds_time_t now = dds_time();
   const dds_time_t until = announcing_ ? std::min(deadline, next_announcement_) : deadline;
   if (now < until) waiter_.wait(until - now);
@@ -149,7 +149,7 @@ void Member::wake_by(dds_time_t deadline) {
   refresh_peers();
 }
 
-void Member::await_config() {
+void Participant::await_config() {
   const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
   std::map<uint64_t, std::string> seen;               // run id -> scenario
   std::map<uint64_t, std::string> orchestrator_keys;  // run id -> GUID of the config's writer
@@ -186,7 +186,7 @@ void Member::await_config() {
   log("joined run '%s' (run id %016llx)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
 }
 
-void Member::report(std::int32_t state, const std::string& message) {
+void Participant::report(std::int32_t state, const std::string& message) {
   const std::lock_guard<std::mutex> lock(state_mutex_);
   announcing_ = state == qcar_STATE_JOINED || state == qcar_STATE_READY;
   announced_state_ = state;
@@ -200,7 +200,7 @@ void Member::report(std::int32_t state, const std::string& message) {
   s.at_step = last_step_;
   s.pid = getpid();
   dds_guid_t guid;
-  if (dds_get_guid(participant_.handle(), &guid) == DDS_RETCODE_OK) std::copy(guid.v, guid.v + 16, s.guid);
+  if (dds_get_guid(partition_.dds_participant(), &guid) == DDS_RETCODE_OK) std::copy(guid.v, guid.v + 16, s.guid);
   copy_bounded(s.host, host_name());
   copy_bounded(s.message, message);
   s.rejected_wrong_run = rejected_.wrong_run;
@@ -211,7 +211,7 @@ void Member::report(std::int32_t state, const std::string& message) {
   dds_write(status_writer_, &s);
 }
 
-void Member::refresh_peers() {
+void Participant::refresh_peers() {
   if (status_reader_ < 0) return;
   const std::lock_guard<std::mutex> lock(peers_mutex_);
   take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& st, const dds_sample_info_t&) {
@@ -221,19 +221,19 @@ void Member::refresh_peers() {
   });
 }
 
-std::string Member::peer(std::int32_t role) {
+std::string Participant::peer(std::int32_t role) {
   refresh_peers();
   const std::lock_guard<std::mutex> lock(peers_mutex_);
   const auto it = peers_.find({run_id_, role});
   return it == peers_.end() ? std::string() : it->second;
 }
 
-int run_member(const std::string& program, const std::function<std::unique_ptr<Member>()>& make) {
-  std::unique_ptr<Member> member;
+int run_participant(const std::string& program, const std::function<std::unique_ptr<Participant>()>& make) {
+  std::unique_ptr<Participant> participant;
   int code = 0;
   try {
-    member = make();
-    code = member->run();
+    participant = make();
+    code = participant->run();
   } catch (const InputError& e) {
     std::fprintf(stderr, "%s: error: %s\n", program.c_str(), e.what());
     code = 2;
@@ -241,7 +241,7 @@ int run_member(const std::string& program, const std::function<std::unique_ptr<M
     std::fprintf(stderr, "%s: error: %s\n", program.c_str(), e.what());
     code = 1;
   }
-  leave_dds_within(kTeardownDeadline, program, code, [&] { member.reset(); });
+  leave_dds_within(kTeardownDeadline, program, code, [&] { participant.reset(); });
   return code;
 }
 
