@@ -10,8 +10,8 @@
 #include <exception>
 #include <vector>
 
-#include "dds/participant.hpp"
 #include "dds/parked_writes.hpp"
+#include "dds/participant.hpp"
 
 namespace qcar::dds {
 
