@@ -3,12 +3,15 @@
 // scenario's network links, and with qcar-link relays
 // (run.wall_clock_links = "qcar-link") through which relay and the topic it
 // republishes on. The participants' ports, the relays' routes, the DDS
-// transport's readers and the launcher's processes are all read from it:
-// a new component or link is a row here (and one in dds/roles.cpp) plus
-// its binding.
+// transport's readers and the launcher's processes are all read from it.
+// A relay for a link is its row's relay and delivered topic (and a role in
+// dds/roles.cpp); a new component's connections are rows here too, but the
+// lockstep loop and its transports still name each role's step
+// (docs/architecture.md, "Where a change goes").
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "common/network_link.hpp"
