@@ -707,19 +707,23 @@ TEST(OneParticipantPerProcess, DroppingAnOlderOneNeverHidesANewcomerFromTheRest)
 // publishes u_k once it holds the commands through k - lead, before command
 // k arrives; with "step_order" it waits for command k as before. Both are
 // the in-process run, byte for byte.
-std::string exit_message_of(const std::string& out, const std::string& role) {
+// The participant `role` of OUT/summary.json; null when it is not there.
+nlohmann::json participant_in(const std::string& out, const std::string& role) {
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
   for (const auto& p : summary["participants"])
-    if (p["name"].get<std::string>() == role) return p.value("exit_message", "");
-  return "(no " + role + " in summary.json)";
+    if (p["name"].get<std::string>() == role) return p;
+  return nullptr;
+}
+
+std::string exit_message_of(const std::string& out, const std::string& role) {
+  const nlohmann::json p = participant_in(out, role);
+  return p.is_null() ? "(no " + role + " in summary.json)" : p.value("exit_message", "");
 }
 
 // A participant's count NAME in summary.json, or -1 when it did not report it.
 std::int64_t count_of(const std::string& out, const std::string& role, const std::string& name) {
-  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
-  for (const auto& p : summary["participants"])
-    if (p["name"].get<std::string>() == role && p.contains("counts")) return p["counts"].value(name, std::int64_t{-1});
-  return -1;
+  const nlohmann::json p = participant_in(out, role);
+  return p.is_null() || !p.contains("counts") ? -1 : p["counts"].value(name, std::int64_t{-1});
 }
 
 std::int64_t outputs_published_ahead(const std::string& out) { return count_of(out, "actuator", "published_ahead"); }
@@ -770,10 +774,8 @@ std::int64_t records_samples_sent(const std::string& out, const std::string& rol
 }
 
 std::string recorded_from(const std::string& out, const std::string& role) {
-  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
-  for (const auto& p : summary["participants"])
-    if (p["name"].get<std::string>() == role) return p.value("recorded_from", "(none)");
-  return "(no " + role + ")";
+  const nlohmann::json p = participant_in(out, role);
+  return p.is_null() ? "(no " + role + ")" : p.value("recorded_from", "(none)");
 }
 
 // By default each participant sends the orchestrator its outputs a quarter
