@@ -268,21 +268,23 @@ int main(int argc, char** argv) {
       "  qcar-plant --run lab1 & qcar-actuator --run lab1 &\n"
       "  qcar run scenarios/paper.toml --attach --run lab1 --out out/fastdds");
   if (const int stop = parse_command_line(app, argc, argv); stop >= 0) return stop;
+  line_buffer_stdout();
   std::unique_ptr<FastDdsController> controller;
+  int exit_code = 0;
   try {
     controller = std::make_unique<FastDdsController>(options);
     controller->run();
     std::printf("fastdds_controller: run over\n");
-    return 0;
   } catch (const Failure& failure) {
     std::fprintf(stderr, "fastdds_controller: error: %s\n", failure.message.c_str());
     try {
       if (controller) controller->report_failure(failure);
     } catch (const Failure&) {
     }
-    return failure.bad_input ? 2 : 1;
+    exit_code = failure.bad_input ? 2 : 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fastdds_controller: error: %s\n", e.what());
-    return 1;
+    exit_code = 1;
   }
+  return finish_within("fastdds_controller", exit_code, [&] { controller.reset(); });
 }

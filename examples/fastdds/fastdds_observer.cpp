@@ -3,10 +3,13 @@
 // state and the road at full precision, for comparison with the run's
 // timeseries.csv (tests/integration/fastdds_interop.sh).
 //   fastdds_observer --run NAME --out FILE [--timeout SECONDS]
-// It subscribes to qcar_sensor only once the plant has reported READY: an
-// extra reader at start-up could stand in for the controller in the plant's
-// match count (docs/protocol.md, "Participant life cycle"). Samples written
-// before its reader matched are not seen.
+// It subscribes to qcar_sensor at once: the participants match their peers
+// by identity, so an observer present before the run neither counts nor
+// stalls it (docs/protocol.md, "Identity"). It says how many participants'
+// status writers it sees: once it sees those of an attached run's
+// participants, a run started then reaches it from its first sample. A
+// reader that joins mid-run misses what came before, and may miss samples
+// written while it joins (docs/interop-fastdds.md).
 // A step missing between the first and the last seen (the reader dropped
 // it) is an error; Fast DDS's own lost and rejected counts are printed.
 // Exit codes: 0 samples received, none missing; 1 none, a gap, or the run
@@ -30,43 +33,50 @@ struct Observation {
   bool complete = false;  // saw the run's last step
 };
 
-Observation observe(const Options& options, std::FILE* out, double timeout_s) {
-  Participant participant(options, "qcar-fastdds-observer");
+Observation observe(Participant& participant, std::FILE* out, double timeout_s) {
   fdds::DataReader* config_reader =
       participant.reader(participant.topic<RunConfig>("qcar_run_config", 1 << 20), config_reader_qos());
   fdds::DataReader* status_reader =
       participant.reader(participant.topic<ParticipantStatus>("qcar_status", 1024), status_reader_qos());
-  fdds::Topic* sensor_topic = participant.topic<SensorSample>("qcar_sensor", 256);
-  fdds::DataReader* sensor_reader = nullptr;
+  fdds::DataReader* sensor_reader =
+      participant.reader(participant.topic<SensorSample>("qcar_sensor", 256), lockstep_reader_qos());
   DataWaiter waiter;
   waiter.attach(config_reader);
   waiter.attach(status_reader);
+  waiter.attach(sensor_reader);
   const std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(timeout_s * 1e9);
 
   RunConfig config;
   Observation seen;
   bool plant_done = false;
+  int status_writers = 0;
   std::int64_t quiet_since = 0;
   std::fprintf(out, "step,wheel_disp,body_disp,wheel_vel,body_vel,road_disp,road_vel\n");
   for (;;) {
     if (wall_clock_ns() > deadline) return seen;
     waiter.wait(milliseconds(100));
+    // Said for a test or a user to start the run once the participants are
+    // known: a reader that joins mid-run may miss samples written while it joins.
+    fdds::SubscriptionMatchedStatus writers;
+    status_reader->get_subscription_matched_status(writers);
+    if (writers.current_count > status_writers) {
+      status_writers = writers.current_count;
+      std::printf("fastdds_observer: sees the status writers of %d participant(s)\n", status_writers);
+      std::fflush(stdout);
+    }
+    // Samples wait in the reader (keep-all) until the configuration names the run.
     if (config.run_id == 0) {
       if (!take_next(config_reader, config)) continue;
       std::printf("fastdds_observer: observing run %llu, steps 0..%lld\n",
                   static_cast<unsigned long long>(config.run_id), static_cast<long long>(config.last_step));
+      std::fflush(stdout);
     }
     ParticipantStatus status;
     while (take_next(status_reader, status)) {
       if (status.run_id != config.run_id || status.role != kRolePlant) continue;
       if (status.state == kStateError) throw std::runtime_error("the plant failed: " + status.message.value);
       if (status.state == kStateExiting) plant_done = true;
-      if (sensor_reader == nullptr && status.state != kStateJoined) {
-        sensor_reader = participant.reader(sensor_topic, lockstep_reader_qos());
-        waiter.attach(sensor_reader);
-      }
     }
-    if (sensor_reader == nullptr) continue;
     SensorSample s;
     bool got = false;
     while (take_next(sensor_reader, s)) {
@@ -109,7 +119,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.001, 3600.0))
       ->capture_default_str();
   app.footer(
-      "It subscribes once the plant is READY, so it misses the first samples of a run.\n"
+      "To see every sample, start the run once it sees the participants (attached runs).\n"
       "Exit codes: 0 samples received with no gap, 1 none, a gap or the run failed, 2 bad input.\n"
       "Example:\n"
       "  fastdds_observer --run lab1 --out sensor.csv &\n"
@@ -120,8 +130,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "fastdds_observer: error: --out %s: cannot open for writing\n", path.c_str());
     return 2;
   }
+  line_buffer_stdout();
+  std::unique_ptr<Participant> participant;
+  int exit_code = 0;
   try {
-    const Observation seen = observe(options, out.get(), timeout_s);
+    participant = std::make_unique<Participant>(options, "qcar-fastdds-observer");
+    const Observation seen = observe(*participant, out.get(), timeout_s);
     std::printf("fastdds_observer: %lld samples, steps %lld..%lld%s; lost %lld, rejected %lld\n",
                 static_cast<long long>(seen.received), static_cast<long long>(seen.first_step),
                 static_cast<long long>(seen.last_step), seen.complete ? "" : " (the run's last step not seen)",
@@ -135,11 +149,14 @@ int main(int argc, char** argv) {
                    static_cast<long long>(seen.missed), static_cast<long long>(seen.first_step),
                    static_cast<long long>(seen.last_step), static_cast<long long>(seen.first_missed),
                    static_cast<long long>(seen.lost), static_cast<long long>(seen.rejected));
-      return 1;
+      exit_code = 1;
+    } else {
+      exit_code = seen.received > 0 ? 0 : 1;
     }
-    return seen.received > 0 ? 0 : 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fastdds_observer: error: %s\n", e.what());
-    return 1;
+    exit_code = 1;
   }
+  std::fflush(out.get());
+  return finish_within("fastdds_observer", exit_code, [&] { participant.reset(); });
 }

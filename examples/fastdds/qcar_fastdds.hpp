@@ -18,6 +18,7 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
 
@@ -41,6 +42,17 @@ void add_options(CLI::App& app, Options& options);
 // Parses the command line; returns the exit code when the program should
 // stop now (0 after --help, 2 for bad input), or -1 to go on.
 int parse_command_line(CLI::App& app, int argc, char** argv);
+
+// Line-buffers stdout, so that a log shows how far a killed program got.
+void line_buffer_stdout();
+
+// Runs teardown (the deletion of the Fast DDS participant) and returns
+// exit_code, within limit: Fast DDS 2.9 can hang while deleting a
+// participant whose peers leave at the same moment (eProsima/Fast-DDS#2500,
+// #6193). The program's result is known by then, so past the limit it says
+// so on stderr and exits with exit_code at once.
+int finish_within(const char* program, int exit_code, const std::function<void()>& teardown,
+                  std::chrono::seconds limit = std::chrono::seconds(5));
 
 // A domain participant on 127.0.0.1 only, with one publisher and one
 // subscriber in the run's partition.

@@ -2,20 +2,32 @@
 # own plant and actuator, with a controller program of the test's choosing.
 #   bin=... work=... paper=... must be set.
 #   attached_run CONTROLLER NAME OVERRIDES...   runs it (CONTROLLER: a program's path); returns qcar run's status
+#   start_participants CONTROLLER NAME RUN      the first half: the three participants, in the background
+#   finish_attached_run NAME RUN OVERRIDES...   the second half: qcar run --attach, then the participants' exits
 #   same_as_simulate NAME OVERRIDES...          qcar simulate, then cmp of timeseries.csv
 # Every process is bounded by timeout, and the caller's EXIT trap should kill $(jobs -p).
 
 attached_run() {
   local controller=$1 name=$2; shift 2
-  local run="byo-$$-$name" pids=() p
-  timeout 60 "$bin/qcar-plant" --run "$run" > "$work/$name-plant.log" 2>&1 & pids+=($!)
-  timeout 60 "$bin/qcar-actuator" --run "$run" > "$work/$name-actuator.log" 2>&1 & pids+=($!)
-  timeout 60 "$controller" --run "$run" > "$work/$name-controller.log" 2>&1 & pids+=($!)
-  local status=0
+  start_participants "$controller" "$name" "byo-$$-$name"
+  finish_attached_run "$name" "byo-$$-$name" "$@"
+}
+
+participant_pids=()
+start_participants() {
+  local controller=$1 name=$2 run=$3
+  participant_pids=()
+  timeout 60 "$bin/qcar-plant" --run "$run" > "$work/$name-plant.log" 2>&1 & participant_pids+=($!)
+  timeout 60 "$bin/qcar-actuator" --run "$run" > "$work/$name-actuator.log" 2>&1 & participant_pids+=($!)
+  timeout 60 "$controller" --run "$run" > "$work/$name-controller.log" 2>&1 & participant_pids+=($!)
+}
+
+finish_attached_run() {
+  local name=$1 run=$2 status=0 p; shift 2
   timeout 60 "$bin/qcar" run "$paper" --attach --run "$run" --discovery-timeout 20 --step-timeout 10 "$@" \
     --out "$work/$name" > "$work/$name.log" 2>&1 || status=$?
   # After a good run every participant must also leave cleanly.
-  for p in "${pids[@]}"; do
+  for p in "${participant_pids[@]}"; do
     if ! wait "$p" && [ "$status" -eq 0 ]; then
       echo "FAIL: $name: a participant exited non-zero after the run:"; tail -n 5 "$work/$name"-*.log; status=1
     fi

@@ -6,8 +6,8 @@
 #    without the 35 ms delay, DBC with both predictor forms, and DBC with a
 #    delayed sensor link (the grants then name older, held samples).
 # 2. examples/fastdds/fastdds_observer subscribes to the sensor topic of a
-#    qcar run and every sample it receives equals the run's timeseries.csv:
-#    contiguous steps through the last one, at least 1000 of them.
+#    qcar run from before the run starts, and receives every sample, each
+#    equal to the run's timeseries.csv.
 #   fastdds_interop.sh BIN_DIR SOURCE_DIR WORK_DIR
 set -euo pipefail
 bin=$1 source_dir=$2 work=$3
@@ -44,11 +44,24 @@ for case in "passive:--set controller.type=passive" \
   same_as_simulate "$name" --set run.duration=1.5 $sets
 done
 
-# The observer joins a run of qcar's own participants.
+# The observer joins a run of qcar's own participants before it starts: once
+# it has discovered them, the plant's sensor writer matches its reader from
+# the first sample, and every sample must reach it. (Joining mid-run, it
+# once lost 20 samples written while it joined, on a loaded CI machine; see
+# docs/interop-fastdds.md.)
 run="fastdds-observed-$$"
 timeout 60 "$work/fastdds_observer" --run "$run" --out "$work/observed.csv" --timeout 50 > "$work/observer.log" 2>&1 &
 observer=$!
-timeout 60 "$bin/qcar" run "$paper" --run "$run" --set run.duration=30 --out "$work/observed" > "$work/observed.log" 2>&1 ||
+start_participants "$bin/qcar-controller" observed "$run"
+seen="sees the status writers of 3 participant"
+for _ in $(seq 300); do
+  grep -q "$seen" "$work/observer.log" && break
+  kill -0 "$observer" 2>/dev/null || break
+  sleep 0.1
+done
+grep -q "$seen" "$work/observer.log" ||
+  { echo "FAIL: the observer did not discover the 3 participants within 30 s"; cat "$work/observer.log"; exit 1; }
+finish_attached_run observed "$run" --set run.duration=30 ||
   { echo "FAIL: the observed run"; tail -n 5 "$work/observed.log"; exit 1; }
 wait "$observer" || { echo "FAIL: the observer"; cat "$work/observer.log"; exit 1; }
 cat "$work/observer.log"
@@ -63,14 +76,11 @@ for s in seen:
         if float(s[c]) != float(rows[k][c]):
             sys.exit(f"FAIL: step {k}: {c} is {s[c]} on the wire, {rows[k][c]} in timeseries.csv")
 steps = [int(s["step"]) for s in seen]
-if steps != list(range(steps[0], len(rows))):
-    sys.exit(f"FAIL: the observer's steps are not {steps[0]}..{len(rows) - 1} in order, each once")
-# It misses the samples written before its reader matched (it subscribes
-# once the plant is READY); 30 s of simulated time keep it well clear of
-# that, even on a loaded machine.
-if len(seen) < 1000:
-    sys.exit(f"FAIL: the observer saw only {len(seen)} of {len(rows)} samples")
-print(f"ok: the Fast DDS observer's {len(seen)} samples (steps {steps[0]}..{steps[-1]}) equal timeseries.csv")
+if steps != list(range(len(rows))):
+    missing = sorted(set(range(len(rows))) - set(steps))
+    sys.exit(f"FAIL: the observer's steps are not 0..{len(rows) - 1} in order, each once: "
+             f"{len(seen)} samples, {len(missing)} missing (the first: {missing[:5]})")
+print(f"ok: the Fast DDS observer saw every sample, steps 0..{steps[-1]}, each equal to timeseries.csv")
 PY
 
 # Bad command lines: exit 2, naming the option.
