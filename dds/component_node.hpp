@@ -114,10 +114,15 @@ class ComponentNode final : public GrantServer {
   // (docs/protocol.md, "Identity").
   bool matched() override {
     const bool orchestrator_reads = output_port_.read_by_orchestrator && !records_.active();
-    const int32_t output_readers = orchestrator_reads ? 2 : 1;
-    if (!knows_identities())  // an old secure PKI: permissions decide who may match
-      return publication_matched(output_writer_) >= output_readers && publication_matched(status_writer_) >= 1 &&
-             (!records_.active() || publication_matched(records_.writer()) >= 1) &&
+    // An old secure PKI: permissions decide who may match, and only the
+    // orchestrator's identity is known (from the run configuration). It
+    // also has a reader on our output topic while the run starts, to watch
+    // our writer: that one must not pass for the consumer's.
+    if (!knows_identities())
+      return reaches_one_besides(output_writer_, orchestrator_key_) &&
+             (!orchestrator_reads || reaches_all(output_writer_, {orchestrator_key_})) &&
+             reaches_all(status_writer_, {orchestrator_key_}) &&
+             (!records_.active() || reaches_all(records_.writer(), {orchestrator_key_})) &&
              subscription_matched(input_reader_) >= 1 &&
              (!preview_.publishes || publication_matched(preview_writer_) >= 1) &&
              (!preview_.reads || subscription_matched(preview_reader_) >= 1);

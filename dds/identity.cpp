@@ -42,7 +42,10 @@ bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user
   return false;
 }
 
-bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids) {
+namespace {
+
+// The participants of the readers `writer` has matched (at most 64).
+std::vector<std::string> reader_participants(dds_entity_t writer) {
   dds_instance_handle_t handles[64];
   const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
   std::vector<std::string> matched;
@@ -51,6 +54,18 @@ bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids) {
       matched.push_back(hex_guid(e->participant_key.v));
       dds_builtintopic_free_endpoint(e);
     }
+  return matched;
+}
+
+}  // namespace
+
+bool reaches_one_besides(dds_entity_t writer, const std::string& guid) {
+  const std::vector<std::string> matched = reader_participants(writer);
+  return std::any_of(matched.begin(), matched.end(), [&](const std::string& p) { return p != guid; });
+}
+
+bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids) {
+  const std::vector<std::string> matched = reader_participants(writer);
   for (const auto& guid : guids)
     if (guid.empty() || std::find(matched.begin(), matched.end(), guid) == matched.end()) return false;
   return true;

@@ -30,6 +30,11 @@ bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user
 // (false if one of them is empty: not known yet).
 bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids);
 
+// Whether `writer` has matched a reader of some participant other than
+// `guid`: where only the orchestrator's identity is known (an old secure
+// PKI), its reader must not pass for the consumer's.
+bool reaches_one_besides(dds_entity_t writer, const std::string& guid);
+
 // Per-writer answers to "does this writer belong to the participant
 // `expected`?", kept once asked: a writer's participant never changes. An
 // answer is not kept while the writer is already gone (its participant

@@ -115,3 +115,23 @@ grep -q "cannot read qcar_status" "$work/secure-old/logs/qcar-plant.log" ||
   { echo "no warning about qcar_status:"; cat "$work/secure-old/logs/qcar-plant.log"; exit 1; }
 echo "5. with permissions that predate qcar_progress, the clash check and identity matching, the run still equals"
 echo "   the unsecured one, and warns"
+
+# 6: with that PKI the participants match by count, and the orchestrator's
+# reader of the plant's sensor topic (it watches every producer's writer)
+# must not pass for the controller's: with no controller, the plant must
+# not become READY. (It did, when records in batches went to the
+# orchestrator: one matched reader was enough, the orchestrator's could be
+# it, and the plant's first sample could then miss the controller.)
+run="old-pki-$$"
+timeout 30 "$bin/qcar-plant" --run "$run" --secure "$work/pki-old" --config-timeout 20 > "$work/alone-plant.log" 2>&1 &
+plant=$!
+timeout 30 "$bin/qcar-actuator" --run "$run" --secure "$work/pki-old" --config-timeout 20 > "$work/alone-actuator.log" 2>&1 &
+actuator=$!
+status=0
+timeout 60 "$bin/qcar" run "$paper" --attach --run "$run" --secure "$work/pki-old" --discovery-timeout 4 \
+  --out "$work/secure-old-alone" > "$work/secure-old-alone.log" 2>&1 || status=$?
+wait "$plant" "$actuator" || true
+[ "$status" -eq 1 ] || { echo "the run without a controller exited $status, not 1:"; cat "$work/secure-old-alone.log"; exit 1; }
+grep -q "qcar-plant (joined, waiting for its peers)" "$work/secure-old-alone.log" ||
+  { echo "without a controller, the plant matched by count became READY:"; cat "$work/secure-old-alone.log"; exit 1; }
+echo "6. matching by count (that PKI), the plant waits for the controller's reader, not the orchestrator's"
