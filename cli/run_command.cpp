@@ -13,11 +13,11 @@
 namespace qcar::cli {
 namespace {
 
-int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
+int run(const ScenarioArgs& args, qcar::orchestrator::RunRequest request) {
   const qcar::Scenario scenario = qcar::load_scenario(args.path, args.overrides);
   if (request.dds.security_dir.empty()) request.dds.security_dir = scenario.run.security_dir;  // run.security
   request.bounded_teardown = true;  // this process does just this run
-  const auto result = qcar::dds::run_distributed(scenario, request);
+  const auto result = qcar::orchestrator::run_distributed(scenario, request);
   std::cout << qcar::human_summary(scenario, result.summary);
   if (const auto& d = result.summary.distributed) {
     std::printf("  run               %s, %zu participants\n", d->run_name.c_str(), d->participants.size());
@@ -31,14 +31,14 @@ int run(const ScenarioArgs& args, qcar::dds::RunRequest request) {
   }
   std::printf("  wrote %s/summary.json%s\n", request.out_dir.c_str(),
               scenario.run.record_every > 0 ? " and timeseries.csv" : "");
-  return qcar::dds::exit_code(result);
+  return qcar::orchestrator::exit_code(result);
 }
 
 }  // namespace
 
 Subcommand add_run(CLI::App& app) {
   auto args = std::make_shared<ScenarioArgs>();
-  auto request = std::make_shared<qcar::dds::RunRequest>();
+  auto request = std::make_shared<qcar::orchestrator::RunRequest>();
   auto* runc = app.add_subcommand("run", "Run plant, actuator and controller as separate processes over DDS");
   add_scenario_args(runc, *args, true);
   runc->add_option("--out", request->out_dir, "Output directory for timeseries.csv, summary.json and logs/")
@@ -74,7 +74,7 @@ Subcommand add_run(CLI::App& app) {
 }
 
 Subcommand add_watch(CLI::App& app) {
-  auto request = std::make_shared<qcar::dds::WatchRequest>();
+  auto request = std::make_shared<qcar::orchestrator::WatchRequest>();
   auto* wat =
       app.add_subcommand("watch", "Follow a running run over DDS: progress bar, step rate, ETA, latest metrics");
   wat->add_option("--run", request->run_name, "Run name, as given to qcar run --run")
@@ -97,7 +97,7 @@ Subcommand add_watch(CLI::App& app) {
       "  qcar run scenarios/paper.toml --run lab1 --set run.duration=600 --out out/long &\n"
       "  qcar watch --run lab1\n"
       "  qcar watch --run lab1 --interval 10 > watch.log   # one line every 10 s");
-  return {wat, [=] { return qcar::dds::watch_run(*request, stdout); }};
+  return {wat, [=] { return qcar::orchestrator::watch_run(*request, stdout); }};
 }
 
 }  // namespace qcar::cli

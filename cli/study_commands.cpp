@@ -22,9 +22,9 @@ qcar::SweepRunner make_runner(bool distributed) {
   if (!distributed)
     return [](const qcar::Scenario& s, const std::string& dir) { return qcar::simulate_in_process(s, dir); };
   return [](const qcar::Scenario& s, const std::string& dir) {
-    qcar::dds::RunRequest request;
+    qcar::orchestrator::RunRequest request;
     request.out_dir = dir;
-    return qcar::dds::run_distributed(s, request).summary;
+    return qcar::orchestrator::run_distributed(s, request).summary;
   };
 }
 

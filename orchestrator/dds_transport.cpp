@@ -12,7 +12,7 @@
 #include "dds/signals.hpp"
 #include "dds/wire.hpp"
 
-namespace qcar::dds {
+namespace qcar::orchestrator {
 namespace {
 
 std::uint64_t fresh_run_id() {
@@ -34,30 +34,29 @@ const ProducerRecords kProducers[] = {{qcar_ROLE_PLANT, &qcar_SensorRecords_desc
 
 }  // namespace
 
-DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& options,
-                           std::function<void()> on_wake)
+DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& options, std::function<void()> on_wake)
     : scenario_(scenario),
       options_(options),
       on_wake_(std::move(on_wake)),
-      roles_(run_roles(scenario)),
+      roles_(dds::run_roles(scenario)),
       grant_batch_(std::max<std::int64_t>(1, scenario.run.lookahead_steps / 2)),
       run_id_(fresh_run_id()),
       partition_(options.domain,
-                   // Grants leave in batches (flush_grants()): a batch to one role in one packet.
-                   with_write_batching(secured_config(with_lease(select_config(options.dds_config), options.lease_s),
-                                                      options.security_dir,
-                                  role_info(qcar_ROLE_ORCHESTRATOR).identity)),
-                   partition_for(options.run_name)),
+                 // Grants leave in batches (flush_grants()): a batch to one role in one packet.
+                 dds::with_write_batching(
+                     dds::secured_config(dds::with_lease(dds::select_config(options.dds_config), options.lease_s),
+                                         options.security_dir, dds::role_info(qcar_ROLE_ORCHESTRATOR).identity)),
+                 dds::partition_for(options.run_name)),
       waiter_(partition_),
       guard_(partition_.guard_condition()) {
-  joined_domain_ns_ = wall_clock_ns();
-  const Qos lockstep = lockstep_qos();
-  const dds_entity_t config_topic = partition_.topic(&qcar_RunConfig_desc, kRunConfigTopic);
-  config_writer_ = partition_.writer(config_topic, run_config_qos().get());
+  joined_domain_ns_ = dds::wall_clock_ns();
+  const dds::Qos lockstep = dds::lockstep_qos();
+  const dds_entity_t config_topic = partition_.topic(&qcar_RunConfig_desc, dds::kRunConfigTopic);
+  config_writer_ = partition_.writer(config_topic, dds::run_config_qos().get());
   // Sees our own configuration too, and any other orchestrator's under our
   // run name. Optional like the progress writer: a secure run whose PKI
   // predates it goes on without the check (its permissions keep strangers out).
-  config_reader_ = partition_.optional_reader(config_topic, run_config_qos().get(), [](const char* why) {
+  config_reader_ = partition_.optional_reader(config_topic, dds::run_config_qos().get(), [](const char* why) {
     std::fprintf(stderr,
                  "qcar: warning: cannot read qcar_run_config (%s), so another orchestrator under this run name "
                  "goes unnoticed; in secure mode, run deploy/security/make-pki.sh DIR again\n",
@@ -65,20 +64,20 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   });
   for (std::int32_t role : roles_)
     grant_writers_[role] =
-        partition_.writer(partition_.topic(&qcar_StepGrant_desc, role_info(role).grant_topic), lockstep.get());
+        partition_.writer(partition_.topic(&qcar_StepGrant_desc, dds::role_info(role).grant_topic), lockstep.get());
   // Only for watchers: a run goes on without it, e.g. in secure mode with a
   // PKI whose permissions predate the topic.
   progress_writer_ = partition_.optional_writer(
-      &qcar_RunProgress_desc, kProgressTopic, run_config_qos().get(), [](const char* why) {
+      &qcar_RunProgress_desc, dds::kProgressTopic, dds::run_config_qos().get(), [](const char* why) {
         std::fprintf(stderr,
                      "qcar: warning: cannot publish qcar_progress (%s), so qcar watch will not see this run; in "
                      "secure mode, run deploy/security/make-pki.sh DIR again to add it to the permissions\n",
                      why);
       });
   status_reader_ =
-      partition_.reader(partition_.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
+      partition_.reader(partition_.topic(&qcar_ParticipantStatus_desc, dds::kStatusTopic), dds::status_qos().get());
   const auto output_reader = [&](const dds_topic_descriptor_t* type, std::int32_t producer) {
-    return partition_.reader(partition_.topic(type, connection_from(producer).topic), lockstep.get());
+    return partition_.reader(partition_.topic(type, dds::connection_from(producer).topic), lockstep.get());
   };
   sensor_reader_ = output_reader(&qcar_SensorSample_desc, qcar_ROLE_PLANT);
   command_reader_ = output_reader(&qcar_ForceSample_desc, qcar_ROLE_CONTROLLER);
@@ -86,9 +85,9 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   for (const ProducerRecords& p : kProducers) {
     dds_entity_t reader = -1;
     try {  // optional: a secure run whose PKI predates it records every output on its own
-      reader = partition_.optional_reader(partition_.topic(p.records_type, role_info(p.role).records_topic),
-                                            lockstep.get(), [](const char*) {});
-    } catch (const DdsError&) {
+      reader = partition_.optional_reader(partition_.topic(p.records_type, dds::role_info(p.role).records_topic),
+                                          lockstep.get(), [](const char*) {});
+    } catch (const dds::DdsError&) {
     }
     records_readers_[p.role] = reader;
     if (reader > 0) waiter_.attach_status(reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
@@ -110,7 +109,7 @@ void DdsTransport::collect_and_check() {
   take_outputs<qcar_SensorSample>(qcar_ROLE_PLANT, sensor_reader_, [&](const qcar_SensorSample& s) {
     if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
     check_input_step(qcar_ROLE_PLANT, s.sample_step, s.input_step);
-    sensors_.emplace(s.sample_step, from_wire(s));
+    sensors_.emplace(s.sample_step, dds::from_wire(s));
     if (s.input_latency_ns >= 0) applied_link_ns_.add(s.input_latency_ns);
     if (s.sample_step == last_sensor_step_ + 1 && last_sensor_step_ >= 0)
       step_time_ns_.add(s.send_time_ns - last_sensor_send_ns_);
@@ -120,25 +119,25 @@ void DdsTransport::collect_and_check() {
   take_outputs<qcar_ForceSample>(qcar_ROLE_CONTROLLER, command_reader_, [&](const qcar_ForceSample& s) {
     if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
     check_input_step(qcar_ROLE_CONTROLLER, s.sample_step, s.input_step);
-    commands_.emplace(s.sample_step, from_wire(s));
+    commands_.emplace(s.sample_step, dds::from_wire(s));
     if (s.input_latency_ns >= 0) sensor_link_ns_.add(s.input_latency_ns);  // -1: no input yet
   });
   take_outputs<qcar_ForceSample>(qcar_ROLE_ACTUATOR, applied_reader_, [&](const qcar_ForceSample& s) {
     if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
     check_input_step(qcar_ROLE_ACTUATOR, s.sample_step, s.input_step);
-    applied_.emplace(s.sample_step, from_wire(s));
+    applied_.emplace(s.sample_step, dds::from_wire(s));
     if (s.input_latency_ns >= 0) command_link_ns_.add(s.input_latency_ns);
   });
   check_statuses();
   for (const auto& [role, writer] : grant_writers_) {
     // A relay has no writer the orchestrator reads: its grant reader tells it is gone.
     const bool relay = role == qcar_ROLE_SENSOR_LINK || role == qcar_ROLE_COMMAND_LINK;
-    if (publication_matched(writer) < 1 && relay && running_ && !finishing_)  // also resets the status trigger
-      throw RunAborted(std::string("lost the ") + role_name(role) + " relay (" + role_info(role).program +
+    if (dds::publication_matched(writer) < 1 && relay && running_ && !finishing_)  // also resets the status trigger
+      throw RunAborted(std::string("lost the ") + dds::role_name(role) + " relay (" + dds::role_info(role).program +
                        ") at step " + std::to_string(current_step_) + ": the process died or left");
   }
   for (const auto& [role, output_reader] : producer_readers()) {
-    if (subscription_matched(producer_reader(role, output_reader)) < 1 && running_ && !finishing_) {
+    if (dds::subscription_matched(producer_reader(role, output_reader)) < 1 && running_ && !finishing_) {
       if (last_words_from(role)) {  // it said why: its error (also at a step granted ahead), or that it left
         const Status& said = statuses_.at(role);
         if (said.state == qcar_STATE_ERROR) throw participant_error(role, said);
@@ -146,8 +145,9 @@ void DdsTransport::collect_and_check() {
       }
       // Gone, or alive but silent past its lease (stopped, or starved on a loaded machine).
       const auto st = statuses_.find(role);
-      const std::string alive = st == statuses_.end() ? "" : describe_if_alive(st->second.info.host, st->second.info.pid);
-      throw RunAborted(std::string("lost the ") + role_name(role) + " at step " + std::to_string(current_step_) +
+      const std::string alive =
+          st == statuses_.end() ? "" : dds::describe_if_alive(st->second.info.host, st->second.info.pid);
+      throw RunAborted(std::string("lost the ") + dds::role_name(role) + " at step " + std::to_string(current_step_) +
                        (alive.empty() ? " (its writer is gone: the process died or left)"
                                       : " (not responding: " + alive +
                                             "; its DDS lease ran out; on a loaded machine a longer --lease helps)"));
@@ -160,15 +160,16 @@ void DdsTransport::take_outputs(std::int32_t producer, dds_entity_t reader, cons
   // Another run's samples are counted as such by admit(), a stranger's as unexpected.
   if (records_from_[producer]) {
     const dds_entity_t records = records_readers_.at(producer);
-    using Records = typename WireType<Wire>::Records;
-    take_all<Records>(records, [&](const Records& batch, const dds_sample_info_t& info) {
-      if (batch.run_id != run_id_) return void(rejected_.wrong_run += std::max<std::uint32_t>(1, batch.samples._length));
+    using Records = typename dds::WireType<Wire>::Records;
+    dds::take_all<Records>(records, [&](const Records& batch, const dds_sample_info_t& info) {
+      if (batch.run_id != run_id_)
+        return void(rejected_.wrong_run += std::max<std::uint32_t>(1, batch.samples._length));
       if (!from_producer(records, info.publication_handle, producer)) return;
       for (std::uint32_t i = 0; i < batch.samples._length; ++i) record(batch.samples._buffer[i]);
     });
     return;
   }
-  take_all<Wire>(reader, [&](const Wire& s, const dds_sample_info_t& info) {
+  dds::take_all<Wire>(reader, [&](const Wire& s, const dds_sample_info_t& info) {
     if (s.run_id == run_id_ && !from_producer(reader, info.publication_handle, producer)) return;
     record(s);
   });
@@ -207,10 +208,10 @@ bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& re
   const std::int64_t newest = realtime ? current_step_ : std::max(current_step_, granted_through_);
   if (!rejected_.admit(s.run_id == run_id_, received.count(s.sample_step) > 0, s.sample_step, oldest, newest))
     return false;
-  const std::string bad = first_non_finite(s);
+  const std::string bad = dds::first_non_finite(s);
   if (!bad.empty())
-    throw ProtocolError(std::string("a sample on the ") + role_name(producer) + "'s output topic for step " +
-                     std::to_string(s.sample_step) + " has a non-finite value: " + bad);
+    throw ProtocolError(std::string("a sample on the ") + dds::role_name(producer) + "'s output topic for step " +
+                        std::to_string(s.sample_step) + " has a non-finite value: " + bad);
   return true;
 }
 
@@ -229,7 +230,7 @@ void DdsTransport::check_input_step(std::int32_t producer, std::int64_t step, st
   const char* input = producer == qcar_ROLE_PLANT ? "applied force" : producer == qcar_ROLE_CONTROLLER
                                                                            ? "sensor sample"
                                                                            : "command";
-  throw ProtocolError(std::string("the ") + role_name(producer) + "'s output for step " + std::to_string(step) +
+  throw ProtocolError(std::string("the ") + dds::role_name(producer) + "'s output for step " + std::to_string(step) +
                       " carries input_step " + std::to_string(input_step) + ", but " +
                       (producer == qcar_ROLE_PLANT ? "the advance before it consumed " : "its grant named ") + input +
                       " " + std::to_string(granted) +
@@ -294,11 +295,11 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
   g.grant_step = step;
   g.sim_time_ns = step * scenario_.run.step_ns;
   g.seq_no = ++grant_seq_;
-  g.send_time_ns = wall_clock_ns();
+  g.send_time_ns = dds::wall_clock_ns();
   g.role = role;
   g.action = action;
   g.input_step = input_step;
-  check(dds_write(grant_writers_.at(role), &g), "dds_write(step grant)");
+  dds::check(dds_write(grant_writers_.at(role), &g), "dds_write(step grant)");
 }
 
 template <typename Sample>
@@ -322,8 +323,8 @@ Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, cons
 void DdsTransport::release(int phase, std::int32_t role, std::int32_t action, std::int64_t input_step) {
   const double period_ns = static_cast<double>(scenario_.run.step_ns) * scenario_.run.realtime_scale;
   const auto due = started_ns_ + static_cast<std::int64_t>((static_cast<double>(current_step_) + phase / 4.0) * period_ns);
-  if (wall_clock_ns() > due + static_cast<std::int64_t>(period_ns / 4)) ++overruns_;
-  wait_for([&] { return wall_clock_ns() >= due; }, static_cast<double>(due - wall_clock_ns()) / 1e9 + 1.0,
+  if (dds::wall_clock_ns() > due + static_cast<std::int64_t>(period_ns / 4)) ++overruns_;
+  wait_for([&] { return dds::wall_clock_ns() >= due; }, static_cast<double>(due - dds::wall_clock_ns()) / 1e9 + 1.0,
            "waiting for the release of step " + std::to_string(current_step_), due);
   grant(role, action, current_step_, input_step);
   flush_grants();
@@ -350,7 +351,7 @@ void DdsTransport::schedule(const StepSchedule& sched) {
 // from the pace so far: they never run out of grants while we sleep.
 dds_duration_t DdsTransport::collect_interval() const {
   const std::int64_t steps = std::max<std::int64_t>(current_step_, 1);
-  const double step_ns = static_cast<double>(wall_clock_ns() - started_ns_) / static_cast<double>(steps);
+  const double step_ns = static_cast<double>(dds::wall_clock_ns() - started_ns_) / static_cast<double>(steps);
   const double interval = std::clamp(step_ns * static_cast<double>(grant_batch_) / 3.0, 20e3, 2e6);
   return current_step_ < 1 ? DDS_USECS(200) : static_cast<dds_duration_t>(interval);
 }
@@ -376,7 +377,7 @@ ForceSample DdsTransport::actuator_apply(const StepSchedule& step) {
   if (scenario_.run.pacing == Pacing::kRealtime)
     release(2, qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, step.command_input_step);
   ForceSample applied = await_output(applied_, "the actuator's applied force");
-  last_row_ns_ = wall_clock_ns();  // the row is complete
+  last_row_ns_ = dds::wall_clock_ns();  // the row is complete
   return applied;
 }
 
@@ -386,7 +387,7 @@ void DdsTransport::plant_advance(const ForceSample&) {
 }
 
 void DdsTransport::finish() {
-  finished_ns_ = wall_clock_ns();
+  finished_ns_ = dds::wall_clock_ns();
   finishing_ = true;
   for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, -1);
   flush_grants();
@@ -413,7 +414,8 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
       if (p.role != role) continue;
       const auto batched = records_from_.find(role);
       const bool from_records = batched != records_from_.end() && batched->second;
-      r.participants.back().recorded_from = from_records ? role_info(role).records_topic : connection_from(role).topic;
+      r.participants.back().recorded_from =
+          from_records ? dds::role_info(role).records_topic : dds::connection_from(role).topic;
     }
   }
   r.long_waits = long_waits_;
@@ -421,7 +423,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
                     {"command", command_link_ns_.stats()},
                     {"applied", applied_link_ns_.stats()}};
   // The steps' time: up to the last complete row, not the analysis after it.
-  const std::int64_t end = last_row_ns_ > 0 ? last_row_ns_ : finished_ns_ > 0 ? finished_ns_ : wall_clock_ns();
+  const std::int64_t end = last_row_ns_ > 0 ? last_row_ns_ : finished_ns_ > 0 ? finished_ns_ : dds::wall_clock_ns();
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
   r.start_up_s = may_start_ns_ > 0 ? static_cast<double>(may_start_ns_ - joined_domain_ns_) / 1e9 : 0.0;
@@ -432,4 +434,4 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   return r;
 }
 
-}  // namespace qcar::dds
+}  // namespace qcar::orchestrator

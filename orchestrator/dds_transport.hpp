@@ -32,10 +32,10 @@
 #include "engine/lockstep.hpp"
 #include "results/recorder.hpp"
 
-namespace qcar::dds {
+namespace qcar::orchestrator {
 
 // The DDS options every process of the run shares, and the orchestrator's own.
-struct DistributedOptions : DdsOptions {
+struct DistributedOptions : dds::DdsOptions {
   std::string run_name;
   // A name qcar made up (its pid and 32 random bits): no other orchestrator
   // holds it, so the run need not listen for one (kNameClashListenNs).
@@ -159,8 +159,8 @@ class DdsTransport final : public LockstepTransport {
   // participants hold at least another half when a batch leaves.
   std::int64_t grant_batch_;
   std::uint64_t run_id_;
-  RunPartition partition_;
-  Waiter waiter_;
+  dds::RunPartition partition_;
+  dds::Waiter waiter_;
   dds_entity_t guard_;
   dds_entity_t config_writer_, config_reader_, status_reader_, progress_writer_;
   std::int64_t config_first_published_ns_ = 0;  // RunConfig.send_time_ns: decides a name clash
@@ -193,7 +193,7 @@ class DdsTransport final : public LockstepTransport {
   std::int64_t started_ns_ = 0, finished_ns_ = 0, last_row_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;
-  WriterVerdicts producer_writers_;  // from_producer()'s answers
+  dds::WriterVerdicts producer_writers_;  // from_producer()'s answers
 };
 
-}  // namespace qcar::dds
+}  // namespace qcar::orchestrator

@@ -18,7 +18,7 @@
 #include "common/child_processes.hpp"
 #include "results/recorded_run.hpp"
 
-namespace qcar::dds {
+namespace qcar::orchestrator {
 namespace {
 
 std::string fresh_run_name() {
@@ -63,14 +63,14 @@ void start_participants(ChildProcesses& children, const RunRequest& request, con
     args.push_back(std::filesystem::absolute(request.dds.security_dir).string());
   }
   for (std::int32_t role : roles) {
-    std::istringstream words(role_info(role).program);  // "qcar-plant", "qcar-link --link sensor"
+    std::istringstream words(dds::role_info(role).program);  // "qcar-plant", "qcar-link --link sensor"
     std::string executable;
     words >> executable;
     std::vector<std::string> role_args;
     for (std::string word; words >> word;) role_args.push_back(word);
     role_args.insert(role_args.end(), args.begin(), args.end());
     std::string name = executable;
-    for (const Connection& c : connections())
+    for (const dds::Connection& c : dds::connections())
       if (c.relay == role) name += std::string("-") + c.name;
     children.spawn(name, bin + "/" + executable, role_args, logs + "/" + name + ".log");
   }
@@ -84,7 +84,7 @@ class WatchProgress final : public LockstepObserver {
   void on_row(const StepRecord& row, std::int64_t rows) override {
     last_row_ = row;
     if (rows % 64 != 1) return;  // the clock is read every 64 rows
-    const std::int64_t now = wall_clock_ns();
+    const std::int64_t now = dds::wall_clock_ns();
     if (now - last_published_ns_ < kPeriodNs) return;
     last_published_ns_ = now;
     transport_.publish_progress(qcar_PROGRESS_RUNNING, rows, &row, recorder_.metrics(), "");
@@ -116,14 +116,14 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   auto owned_transport =
       std::make_unique<DdsTransport>(scenario, request.dds, [&children] { children.check_failures(); });
   DdsTransport& transport = *owned_transport;
-  const SignalGuard signals(transport.guard(), !request.attach);
+  const dds::SignalGuard signals(transport.guard(), !request.attach);
 
   DistributedResult result;
   bool started = false;
   try {
     transport.publish_config();
     if (!request.attach) {
-      start_participants(children, request, run_roles(scenario), transport.run_id());
+      start_participants(children, request, dds::run_roles(scenario), transport.run_id());
       // A child that dies wakes the orchestrator's wait at once (it then
       // checks its children), rather than when DDS notices the lost peer.
       children.notify_on_exit([guard = transport.guard()] { dds_set_guardcondition(guard, true); });
@@ -184,7 +184,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   if (request.bounded_teardown) {
     // Should the deadline pass, the participants we started leave by
     // themselves once our lease expires.
-    leave_dds_within(kTeardownDeadline, "qcar", exit_code(result), [&] { owned_transport.reset(); });
+    dds::leave_dds_within(dds::kTeardownDeadline, "qcar", exit_code(result), [&] { owned_transport.reset(); });
   } else {
     owned_transport.reset();
   }
@@ -200,4 +200,4 @@ int exit_code(const DistributedResult& result) {
   return result.summary.complete ? 0 : kExitFailed;
 }
 
-}  // namespace qcar::dds
+}  // namespace qcar::orchestrator

@@ -11,7 +11,7 @@
 #include "orchestrator/dds_transport.hpp"
 #include "results/recorder.hpp"
 
-namespace qcar::dds {
+namespace qcar::orchestrator {
 
 struct RunRequest {
   DistributedOptions dds;
@@ -35,4 +35,4 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request);
 // 0 when complete, else 1.
 int exit_code(const DistributedResult& result);
 
-}  // namespace qcar::dds
+}  // namespace qcar::orchestrator

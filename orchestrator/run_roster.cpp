@@ -12,7 +12,7 @@
 #include "dds/wire.hpp"
 #include "orchestrator/dds_transport.hpp"
 
-namespace qcar::dds {
+namespace qcar::orchestrator {
 
 void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const StepRecord* last,
                                     const RunMetrics& metrics, const std::string& message) {
@@ -20,7 +20,7 @@ void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const
   qcar_RunProgress p{};
   p.run_id = run_id_;
   p.seq_no = ++progress_seq_;
-  p.send_time_ns = wall_clock_ns();
+  p.send_time_ns = dds::wall_clock_ns();
   if (progress_start_ns_ == 0) progress_start_ns_ = p.send_time_ns;
   p.state = state;
   p.rows = rows;
@@ -51,18 +51,18 @@ void DdsTransport::publish_config() {
   c.seq_no = 1;
   // The first publication's time, kept by the repeats: of two orchestrators
   // under one run name, the earlier one goes on.
-  if (config_first_published_ns_ == 0) config_first_published_ns_ = wall_clock_ns();
+  if (config_first_published_ns_ == 0) config_first_published_ns_ = dds::wall_clock_ns();
   c.send_time_ns = config_first_published_ns_;
   c.step_ns = scenario_.run.step_ns;
   c.last_step = scenario_.run.steps();
   c.scenario_toml = const_cast<char*>(toml.c_str());
-  check(dds_write(config_writer_, &c), "dds_write(run config)");
+  dds::check(dds_write(config_writer_, &c), "dds_write(run config)");
   dds_write_flush(config_writer_);
 }
 
 void DdsTransport::check_name_clash() {
   if (config_reader_ < 0) return;
-  take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+  dds::take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
     if (c.run_id == run_id_ || other_runs_.count(c.run_id) > 0) return;
     // Decided once per other run: only before our run starts may it stop us.
     const bool we_are_later = !running_ && c.send_time_ns <= config_first_published_ns_;
@@ -75,7 +75,8 @@ void DdsTransport::check_name_clash() {
                     "an orchestrator gives its name up as its run ends, within %lld s of it even if its "
                     "teardown hangs, and within its lease (%.3g s) if it dies",
                     options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id),
-                    static_cast<long long>(kTeardownDeadline.count()), options_.lease_s > 0 ? options_.lease_s : 1.0);
+                    static_cast<long long>(dds::kTeardownDeadline.count()),
+                    options_.lease_s > 0 ? options_.lease_s : 1.0);
       throw RunAborted(what);
     }
     std::fprintf(stderr,
@@ -86,10 +87,10 @@ void DdsTransport::check_name_clash() {
 }
 
 void DdsTransport::take_statuses() {
-  take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
+  dds::take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
     if (s.run_id != run_id_) return;
     const auto known = statuses_.find(s.role);
-    if (known != statuses_.end() && known->second.info.guid != hex_guid(s.guid)) {
+    if (known != statuses_.end() && known->second.info.guid != dds::hex_guid(s.guid)) {
       // Two processes in one role: each would take the other's grants.
       const ParticipantInfo& first = known->second.info;
       const std::string both = first.host + " pid " + std::to_string(first.pid) + " and " + s.host + " pid " +
@@ -98,18 +99,18 @@ void DdsTransport::take_statuses() {
       // milliseconds of each other) ends the run as soon as it is heard.
       if (finishing_) return;
       throw RunAborted((running_ ? "at step " + std::to_string(current_step_) + ": " : std::string()) +
-                       "two participants joined run '" + options_.run_name + "' as the " + role_name(s.role) + ": " +
-                       both + "; a run takes one per role: stop one of them");
+                       "two participants joined run '" + options_.run_name + "' as the " + dds::role_name(s.role) +
+                       ": " + both + "; a run takes one per role: stop one of them");
     }
     Status& st = statuses_[s.role];
     st.state = s.state;
     st.at_step = s.at_step;
     st.message = s.message;
-    const ExitReport last_words =
-        s.state == qcar_STATE_EXITING ? decode_exit_message(s.message) : ExitReport{};
-    st.info = {role_name(s.role),
+    const dds::ExitReport last_words =
+        s.state == qcar_STATE_EXITING ? dds::decode_exit_message(s.message) : dds::ExitReport{};
+    st.info = {dds::role_name(s.role),
                s.host,
-               hex_guid(s.guid),
+               dds::hex_guid(s.guid),
                s.pid,
                last_words.message,
                last_words.counts,
@@ -134,7 +135,7 @@ bool DdsTransport::last_words_from(std::int32_t role) {
 }
 
 RunAborted DdsTransport::participant_error(std::int32_t role, const Status& st) {
-  return RunAborted(std::string("the ") + role_name(role) + " reported an error at step " +
+  return RunAborted(std::string("the ") + dds::role_name(role) + " reported an error at step " +
                     std::to_string(st.at_step) + ": " + st.message);
 }
 
@@ -151,8 +152,8 @@ void DdsTransport::check_statuses() {
     if (st.state == qcar_STATE_ERROR && (st.at_step <= current_step_ || !running_))
       throw participant_error(role, st);
     if (st.state == qcar_STATE_EXITING && !finishing_)
-      throw RunAborted(std::string("the ") + role_name(role) + " left the run at step " + std::to_string(st.at_step) +
-                       (st.message.empty() ? "" : ": " + st.message));
+      throw RunAborted(std::string("the ") + dds::role_name(role) + " left the run at step " +
+                       std::to_string(st.at_step) + (st.message.empty() ? "" : ": " + st.message));
   }
 }
 
@@ -162,7 +163,7 @@ void DdsTransport::await_participants() {
     for (std::int32_t role : roles_) {
       const auto it = statuses_.find(role);
       if (it != statuses_.end() && it->second.state == qcar_STATE_READY) continue;
-      names += std::string(names.empty() ? "" : ", ") + role_info(role).program +
+      names += std::string(names.empty() ? "" : ", ") + dds::role_info(role).program +
                (it == statuses_.end() ? " (never seen)" : " (joined, waiting for its peers)");
     }
     return names;
@@ -170,16 +171,17 @@ void DdsTransport::await_participants() {
   const auto ready = [&] {
     if (!missing().empty()) return false;
     for (const auto& [role, writer] : grant_writers_)
-      if (publication_matched(writer) < 1) return false;
+      if (dds::publication_matched(writer) < 1) return false;
     // Losing a producer is detected by its writer unmatching: it must have
     // matched first, by identity (a stranger's writer must not pass for the
     // producer's). One that records in batches says so on its output
     // writer; its records writer must have matched too.
     for (const auto& [role, output_reader] : producer_readers()) {
       const std::string& guid = statuses_.at(role).info.guid;
-      if (!hears_writer(output_reader, guid)) return false;
-      records_from_[role] = records_readers_.at(role) > 0 && hears_writer(output_reader, guid, kRecordsUserData);
-      if (records_from_[role] && !hears_writer(records_readers_.at(role), guid)) return false;
+      if (!dds::hears_writer(output_reader, guid)) return false;
+      records_from_[role] =
+          records_readers_.at(role) > 0 && dds::hears_writer(output_reader, guid, dds::kRecordsUserData);
+      if (records_from_[role] && !dds::hears_writer(records_readers_.at(role), guid)) return false;
     }
     return true;
   };
@@ -190,27 +192,27 @@ void DdsTransport::await_participants() {
       if (statuses_.count(role) == 0) return false;
     return true;
   };
-  const std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(options_.discovery_timeout_s * 1e9);
+  const std::int64_t deadline = dds::wall_clock_ns() + static_cast<std::int64_t>(options_.discovery_timeout_s * 1e9);
   const std::int64_t heard_the_domain_at = joined_domain_ns_ + (options_.run_name_is_fresh ? 0 : kNameClashListenNs);
-  const auto may_start = [&] { return wall_clock_ns() >= heard_the_domain_at && ready(); };
+  const auto may_start = [&] { return dds::wall_clock_ns() >= heard_the_domain_at && ready(); };
   try {
-    std::int64_t republish_at = wall_clock_ns() + 500'000'000;
+    std::int64_t republish_at = dds::wall_clock_ns() + 500'000'000;
     for (;;) {
       // Each wake-up is in the future: a wait whose wake-up has passed would spin.
-      const std::int64_t now = wall_clock_ns();
+      const std::int64_t now = dds::wall_clock_ns();
       const std::int64_t wake_at = now < heard_the_domain_at ? std::min(republish_at, heard_the_domain_at) : republish_at;
-      wait_until([&] { return may_start() || wall_clock_ns() >= wake_at; }, deadline, options_.discovery_timeout_s,
+      wait_until([&] { return may_start() || dds::wall_clock_ns() >= wake_at; }, deadline, options_.discovery_timeout_s,
                  "for the participants of run '" + options_.run_name + "'", wake_at);
       if (may_start()) break;
-      if (wall_clock_ns() < republish_at) continue;
-      republish_at = wall_clock_ns() + 500'000'000;
+      if (dds::wall_clock_ns() < republish_at) continue;
+      republish_at = dds::wall_clock_ns() + 500'000'000;
       if (!joined()) publish_config();
     }
   } catch (const RunAborted& e) {
     const std::string who = missing();
     throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));
   }
-  may_start_ns_ = wall_clock_ns();
+  may_start_ns_ = dds::wall_clock_ns();
   running_ = true;
   if (scenario_.run.pacing != Pacing::kRealtime) {
     // Lockstep: the participants run ahead on the grants; the outputs are
@@ -221,10 +223,10 @@ void DdsTransport::await_participants() {
     // orchestrator only in its records: reading its output topic as well
     // would have every sample sent to us twice.
     for (const auto& [role, output_reader] : producer_readers())
-      if (records_from_[role]) check(dds_delete(output_reader), "dds_delete(output reader)");
+      if (records_from_[role]) dds::check(dds_delete(output_reader), "dds_delete(output reader)");
   }
   // Real time: step 0 is released a little after everyone is ready.
-  started_ns_ = wall_clock_ns() + (scenario_.run.pacing == Pacing::kRealtime ? 20'000'000 : 0);
+  started_ns_ = dds::wall_clock_ns() + (scenario_.run.pacing == Pacing::kRealtime ? 20'000'000 : 0);
 }
 
 void DdsTransport::withdraw_config() {
@@ -238,8 +240,8 @@ void DdsTransport::withdraw_config() {
 void DdsTransport::abort_run() {
   if (!running_ || finishing_) return;
   finishing_ = true;
-  for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, kAbortedRunInputStep);
+  for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, dds::kAbortedRunInputStep);
   flush_grants();
 }
 
-}  // namespace qcar::dds
+}  // namespace qcar::orchestrator

@@ -15,7 +15,7 @@
 #include "qcar.h"
 #include "dds/signals.hpp"
 
-namespace qcar::dds {
+namespace qcar::orchestrator {
 
 namespace {
 
@@ -58,11 +58,11 @@ std::string progress_line(const qcar_RunProgress& p, bool bar) {
 // The watcher's DDS entities, deleted together (with a deadline).
 struct WatchSession {
   explicit WatchSession(const WatchRequest& request)
-      : participant(request.domain, select_config(request.dds_config), partition_for(request.run_name)),
-        config_reader(
-            participant.reader(participant.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get())),
-        progress_reader(
-            participant.reader(participant.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get())),
+      : participant(request.domain, dds::select_config(request.dds_config), dds::partition_for(request.run_name)),
+        config_reader(participant.reader(participant.topic(&qcar_RunConfig_desc, dds::kRunConfigTopic),
+                                         dds::run_config_qos().get())),
+        progress_reader(participant.reader(participant.topic(&qcar_RunProgress_desc, dds::kProgressTopic),
+                                           dds::run_config_qos().get())),
         guard(participant.guard_condition()),
         signals(guard, false),
         waiter(participant) {
@@ -70,19 +70,19 @@ struct WatchSession {
     waiter.attach_data(progress_reader);
     waiter.attach_guard(guard);
   }
-  RunPartition participant;
+  dds::RunPartition participant;
   dds_entity_t config_reader, progress_reader, guard;
-  SignalGuard signals;
-  Waiter waiter;
+  dds::SignalGuard signals;
+  dds::Waiter waiter;
 };
 
 int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
   const dds_entity_t config_reader = session.config_reader, progress_reader = session.progress_reader;
-  Waiter& waiter = session.waiter;
+  dds::Waiter& waiter = session.waiter;
 
   const bool terminal = isatty(fileno(out)) != 0;
   std::optional<std::uint64_t> run_id;
-  std::int64_t deadline = wall_clock_ns() + static_cast<std::int64_t>(request.timeout_s * 1e9);
+  std::int64_t deadline = dds::wall_clock_ns() + static_cast<std::int64_t>(request.timeout_s * 1e9);
   std::int64_t next_line_ns = 0;
   bool orchestrator_seen = false;
   for (;;) {
@@ -91,19 +91,19 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
       if (terminal) std::fputc('\n', out);
       return exit_code_for_signal(terminating_signal());
     }
-    take_all<qcar_RunConfig>(config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+    dds::take_all<qcar_RunConfig>(config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
       if (run_id) return;
       run_id = c.run_id;
       std::fprintf(out, "%s\n", headline(request.run_name, c).c_str());
       std::fflush(out);
     });
     std::optional<qcar_RunProgress> latest;
-    take_all<qcar_RunProgress>(progress_reader, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
+    dds::take_all<qcar_RunProgress>(progress_reader, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
       if (run_id && p.run_id == *run_id) latest = p;
     });
-    const int32_t writers = subscription_matched(progress_reader);
+    const int32_t writers = dds::subscription_matched(progress_reader);
     orchestrator_seen = orchestrator_seen || writers > 0;
-    const std::int64_t now = wall_clock_ns();
+    const std::int64_t now = dds::wall_clock_ns();
     if (latest) {
       deadline = now + static_cast<std::int64_t>(request.timeout_s * 1e9);
       const bool done = latest->state != qcar_PROGRESS_RUNNING;
@@ -142,8 +142,8 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
 int watch_run(const WatchRequest& request, std::FILE* out) {
   auto session = std::make_unique<WatchSession>(request);
   const int code = follow(request, *session, out);
-  leave_dds_within(kTeardownDeadline, "qcar watch", code, [&] { session.reset(); });
+  dds::leave_dds_within(dds::kTeardownDeadline, "qcar watch", code, [&] { session.reset(); });
   return code;
 }
 
-}  // namespace qcar::dds
+}  // namespace qcar::orchestrator

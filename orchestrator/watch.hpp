@@ -10,9 +10,9 @@
 
 #include "dds/node_options.hpp"
 
-namespace qcar::dds {
+namespace qcar::orchestrator {
 
-struct WatchRequest : DdsOptions {  // the domain and configuration; no security, no lease of its own
+struct WatchRequest : dds::DdsOptions {  // the domain and configuration; no security, no lease of its own
   std::string run_name = "qcar";
   double timeout_s = 30;   // for the run to appear, and between two progress samples
   double interval_s = 1;   // without a terminal: a line this often
@@ -22,4 +22,4 @@ struct WatchRequest : DdsOptions {  // the domain and configuration; no security
 // went silent, or no run appeared within the timeout; 128+N on signal N.
 int watch_run(const WatchRequest& request, std::FILE* out);
 
-}  // namespace qcar::dds
+}  // namespace qcar::orchestrator
