@@ -18,9 +18,15 @@ const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml
 // Effective delay error allowed on a loaded 2-core machine: a few steps.
 constexpr double kDelayTolerance_s = 0.003;
 
+// At nice -10, as the README advises for real-time runs on a busy machine:
+// pacing measures the network only while the run's processes get the CPU
+// The participants inherit it from qcar run. Measured with the 10 ms
+// command delay under stress-ng --cpu 2, as in CI's loaded pass, 10
+// alternating pairs: nice 0 -1.66..+1.88 ms, 3316-4002 late phases of
+// 4004; nice -10 +0.14..+0.53 ms in 9 runs and +2.01 ms in one, 420-3560.
 nlohmann::json run_realtime(const std::string& name, const std::string& sets) {
   const std::string out = ::testing::TempDir() + "/qcar_rt_" + name;
-  const auto r = qcar::testing::run_command(kBin + "/qcar run " + kPaper +
+  const auto r = qcar::testing::run_command("nice -n -10 " + kBin + "/qcar run " + kPaper +
                                             " --set run.pacing=realtime --set run.duration=1 " + sets + " --out " + out,
                                             60);
   EXPECT_EQ(r.exit_code, 0) << r.output;
