@@ -4,7 +4,10 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <condition_variable>
 #include <csignal>
+#include <cstdio>
+#include <cstdlib>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
@@ -99,6 +102,27 @@ void run_termination_hooks() {
     [[maybe_unused]] const ssize_t n = ::write(g_wake_pipe[1], &byte, 1);
   }
   errno = saved;
+}
+
+void finish_within(std::chrono::seconds deadline, const std::string& timeout_message, int exit_code,
+                   const std::function<void()>& teardown) {
+  std::mutex mutex;
+  std::condition_variable finished;
+  bool done = false;
+  std::thread watchdog([&] {
+    std::unique_lock<std::mutex> lock(mutex);
+    if (finished.wait_for(lock, deadline, [&] { return done; })) return;
+    std::fprintf(stderr, "%s\n", timeout_message.c_str());
+    std::fflush(nullptr);
+    std::_Exit(exit_code);
+  });
+  teardown();
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    done = true;
+  }
+  finished.notify_one();
+  watchdog.join();
 }
 
 }  // namespace qcar

@@ -5,6 +5,8 @@
 // they have recorded.
 #pragma once
 
+#include <chrono>
+#include <functional>
 #include <string>
 
 #include "common/errors.hpp"  // Interrupted
@@ -29,5 +31,12 @@ void remove_termination_hook(int slot);
 // Has the watcher run every hook; async-signal-safe (for other handlers
 // that must wake the same waits, e.g. SIGCHLD). Needs catch_termination_signals().
 void run_termination_hooks();
+
+// Runs `teardown` (a process's last step, its outcome already decided and
+// reported) on this thread. If it has not returned within `deadline`, a
+// watchdog prints `timeout_message` on stderr and ends the process with
+// `exit_code` at once. `teardown` must not throw.
+void finish_within(std::chrono::seconds deadline, const std::string& timeout_message, int exit_code,
+                   const std::function<void()>& teardown);
 
 }  // namespace qcar

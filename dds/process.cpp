@@ -3,13 +3,10 @@
 #include <signal.h>
 #include <unistd.h>
 
-#include <condition_variable>
-#include <cstdio>
-#include <cstdlib>
 #include <fstream>
 #include <iterator>
-#include <mutex>
-#include <thread>
+
+#include "common/termination.hpp"
 
 namespace qcar::dds {
 
@@ -32,24 +29,10 @@ std::string host_name() {
 
 void leave_dds_within(std::chrono::seconds deadline, const std::string& program, int exit_code,
                       const std::function<void()>& teardown) {
-  std::mutex mutex;
-  std::condition_variable finished;
-  bool done = false;
-  std::thread watchdog([&] {
-    std::unique_lock<std::mutex> lock(mutex);
-    if (finished.wait_for(lock, deadline, [&] { return done; })) return;
-    std::fprintf(stderr, "%s: leaving DDS did not finish within %lld s (has the network interface gone?); exiting\n",
-                 program.c_str(), static_cast<long long>(deadline.count()));
-    std::fflush(nullptr);
-    std::_Exit(exit_code);
-  });
-  teardown();
-  {
-    const std::lock_guard<std::mutex> lock(mutex);
-    done = true;
-  }
-  finished.notify_one();
-  watchdog.join();
+  finish_within(deadline,
+                program + ": leaving DDS did not finish within " + std::to_string(deadline.count()) +
+                    " s (has the network interface gone?); exiting",
+                exit_code, teardown);
 }
 
 }  // namespace qcar::dds

@@ -286,5 +286,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "fastdds_controller: error: %s\n", e.what());
     exit_code = 1;
   }
-  return finish_within("fastdds_controller", exit_code, [&] { controller.reset(); });
+  return delete_participant_within("fastdds_controller", exit_code, [&] { controller.reset(); });
 }

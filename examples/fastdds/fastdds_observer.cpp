@@ -158,5 +158,5 @@ int main(int argc, char** argv) {
     exit_code = 1;
   }
   std::fflush(out.get());
-  return finish_within("fastdds_observer", exit_code, [&] { participant.reset(); });
+  return delete_participant_within("fastdds_observer", exit_code, [&] { participant.reset(); });
 }

@@ -5,13 +5,11 @@
 #include <fastrtps/utils/IPLocator.h>
 
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
-#include <future>
 #include <memory>
-#include <thread>
 
 #include "common/run_name.hpp"
+#include "common/termination.hpp"
 
 namespace qcar_fastdds {
 
@@ -74,24 +72,15 @@ int parse_command_line(CLI::App& app, int argc, char** argv) {
 
 void line_buffer_stdout() { std::setvbuf(stdout, nullptr, _IOLBF, 0); }
 
-int finish_within(const char* program, int exit_code, const std::function<void()>& teardown,
-                  std::chrono::seconds limit) {
+int delete_participant_within(const char* program, int exit_code, const std::function<void()>& teardown,
+                              std::chrono::seconds limit) {
   std::fflush(stdout);
   std::fflush(stderr);
-  std::promise<void> done;
-  std::future<void> finished = done.get_future();
-  std::thread deleting([&] {
-    teardown();
-    done.set_value();
-  });
-  if (finished.wait_for(limit) == std::future_status::ready) {
-    deleting.join();
-    return exit_code;
-  }
-  std::fprintf(stderr, "%s: warning: Fast DDS did not finish deleting its participant within %lld s; exiting anyway\n",
-               program, static_cast<long long>(limit.count()));
-  std::fflush(stderr);
-  std::_Exit(exit_code);
+  qcar::finish_within(limit,
+                      std::string(program) + ": warning: Fast DDS did not finish deleting its participant within " +
+                          std::to_string(limit.count()) + " s; exiting anyway",
+                      exit_code, teardown);
+  return exit_code;
 }
 
 Participant::Participant(const Options& options, const char* name) {

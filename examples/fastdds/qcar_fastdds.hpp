@@ -47,12 +47,12 @@ int parse_command_line(CLI::App& app, int argc, char** argv);
 void line_buffer_stdout();
 
 // Runs teardown (the deletion of the Fast DDS participant) and returns
-// exit_code, within limit: Fast DDS 2.9 can hang while deleting a
-// participant whose peers leave at the same moment (eProsima/Fast-DDS#2500,
-// #6193). The program's result is known by then, so past the limit it says
-// so on stderr and exits with exit_code at once.
-int finish_within(const char* program, int exit_code, const std::function<void()>& teardown,
-                  std::chrono::seconds limit = std::chrono::seconds(5));
+// exit_code, within limit (qcar::finish_within): Fast DDS 2.9 can hang
+// while deleting a participant whose peers leave at the same moment
+// (eProsima/Fast-DDS#2500, #6193). The program's result is known by then,
+// so past the limit it says so on stderr and exits with exit_code at once.
+int delete_participant_within(const char* program, int exit_code, const std::function<void()>& teardown,
+                              std::chrono::seconds limit = std::chrono::seconds(5));
 
 // A domain participant on 127.0.0.1 only, with one publisher and one
 // subscriber in the run's partition.
