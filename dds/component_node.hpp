@@ -100,7 +100,9 @@ class ComponentNode final : public GrantServer {
       const NetworkLinkConfig& link = *input_.link;
       const TimeNs step_ns = scenario_->run.step_ns;
       inputs_.configure(link.max_delay_ns / step_ns + 1, link.hold_on_missing);
-      if (scenario_->run.pacing == Pacing::kRealtime && scenario_->run.wall_clock_links != WallClockLinks::kQcarLink)
+      // On the wall clock the receiver delays what it takes, unless a
+      // qcar-link relay carries the link and delays it (the same rule).
+      if (scenario_->run.pacing == Pacing::kRealtime && !relayed(connection_into(role_), *scenario_))
         wall_link_.emplace(link, step_ns);
     }
   }
@@ -229,9 +231,10 @@ class ComponentNode final : public GrantServer {
     // published step, and its consumer's inputs come up to that lead ahead.
     const int64_t oldest =
         (cursors_.lead() > 0 ? cursors_.consumed_through() : last_step_) + 1 - inputs_.retention_steps();
-    const int64_t newest = scenario_->run.pacing == Pacing::kRealtime                     ? scenario_->run.steps()
-                           : ideal_links_ && scenario_->run.schedule != Schedule::kDependencies ? last_step_ + 1
-                                                                       : last_step_ + 2 + scenario_->run.lookahead_steps;
+    const int64_t newest = scenario_->run.pacing == Pacing::kRealtime ? scenario_->run.steps()
+                           : ideal_links_ && scenario_->run.schedule != Schedule::kDependencies
+                               ? last_step_ + 1
+                               : last_step_ + 2 + scenario_->run.lookahead_steps;
     take_all<InputWire>(input_reader_, [&](const InputWire& s, const dds_sample_info_t& info) {
       // Only the producer's writer is heard (docs/protocol.md, "Identity"):
       // a stranger's well-formed sample within the window would be used.
