@@ -229,6 +229,11 @@ NetworkLinkConfig resolve_link(Resolver& r, ScenarioValues& values, const std::m
 
 }  // namespace
 
+std::int64_t road_preview_steps(const Scenario& s) {
+  if (s.controller.type != ControllerType::kDbc || s.controller.road != RoadTerm::kPreview) return -1;
+  return s.controller.preview_ns / s.run.step_ns;
+}
+
 Scenario resolve(const ScenarioValues& values) {
   Resolver r(values);
   Scenario s;

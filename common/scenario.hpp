@@ -220,6 +220,10 @@ struct Scenario {
   NetworkConfig network;
 };
 
+// The road preview's horizon P in steps when the controller takes one (a
+// DBC with controller.road = "preview"), else -1.
+std::int64_t road_preview_steps(const Scenario& scenario);
+
 // Seed of a named random stream: run.seed mixed with the name (splitmix64 of FNV-1a).
 std::uint64_t derive_seed(std::int64_t run_seed, const std::string& stream_name);
 

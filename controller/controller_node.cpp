@@ -14,17 +14,15 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
   std::int32_t role() const override { return qcar_ROLE_CONTROLLER; }
   void prepare(const Scenario& scenario) override {
     controller_ = make_controller(scenario);
-    if (controller_->preview_steps() >= 0) preview_ = {false, true, controller_->preview_steps(), qcar_ROLE_PLANT};
     realtime_ = scenario.run.pacing == Pacing::kRealtime;
   }
   std::int64_t lead_steps() const override { return controller_->lead_steps(); }
-  dds::PreviewPort preview_port() const override { return preview_; }
   void on_preview(const RoadPreviewSample& s) override { controller_->preview(s); }
   dds::ExitCounts exit_counts() const override {
-    if (!preview_.reads || !realtime_) return {};
+    if (controller_->preview_steps() < 0 || !realtime_) return {};
     return {{"preview_short", controller_->shortened_previews()},
             {"preview_commands", commands_},
-            {"preview_horizon", preview_.horizon_steps}};
+            {"preview_horizon", controller_->preview_steps()}};
   }
 
   bool performs(std::int32_t action) const override { return action == qcar_ACTION_CONTROLLER_COMMAND; }
@@ -41,7 +39,6 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
 
  private:
   std::unique_ptr<Controller> controller_;
-  dds::PreviewPort preview_;
   bool realtime_ = false;
   std::int64_t commands_ = 0;
 };

@@ -21,16 +21,6 @@
 
 namespace qcar::dds {
 
-// The road preview (controller.road = "preview"), a side channel from the
-// plant to the controller beside the lockstep: exogenous samples that run
-// ahead (docs/protocol.md, "Road preview"). A role publishes or reads it.
-struct PreviewPort {
-  bool publishes = false;
-  bool reads = false;
-  std::int64_t horizon_steps = 0;  // P: acting on step k needs the samples through k + P
-  std::int32_t peer = 0;           // the reader's role (publishing) or the writer's (reading), by identity
-};
-
 // An input sample as a grant delivers it.
 template <typename Wire>
 struct Delivered {
@@ -87,11 +77,12 @@ class Binding {
   // run_id, seq_no and send_time_ns.
   virtual std::optional<OutputWire> act(const qcar_StepGrant& grant, const Delivered<InputWire>& input) = 0;
 
-  // The road preview. A publisher returns what to send before grant g's
-  // output; a reader is handed each sample, in step order, before the step
-  // that needs it.
-  virtual PreviewPort preview_port() const { return {}; }
-  virtual std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant&) { return {}; }
+  // The road preview, a second port beside the lockstep (its row in
+  // dds/connections.hpp, when the scenario uses it; docs/protocol.md, "Road
+  // preview"). Its publisher returns what to send before grant g's output,
+  // up to step `through`; its reader is handed each sample, in step order,
+  // before the step that needs it.
+  virtual std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant&, std::int64_t /*through*/) { return {}; }
   virtual void on_preview(const RoadPreviewSample&) {}
   // What the role counted, for its last status (dds/exit_counts.hpp).
   virtual ExitCounts exit_counts() const { return {}; }

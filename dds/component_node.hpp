@@ -79,15 +79,15 @@ class ComponentNode final : public GrantServer {
                                         lockstep_qos().get());
     waiter_.attach_data(input_reader_);
     watch_reader(input_reader_);
-    preview_ = binding_->preview_port();
-    previews_.configure(scenario_->run.pacing == Pacing::kRealtime, preview_.horizon_steps);
-    if (preview_.publishes || preview_.reads) {
-      const dds_entity_t topic = partition_.topic(WireType<qcar_RoadPreview>::descriptor(), kRoadPreviewTopic);
-      if (preview_.publishes) {
+    ahead_ = ahead_port(role_, *scenario_).value_or(AheadPort{});
+    previews_.configure(scenario_->run.pacing == Pacing::kRealtime, ahead_.horizon_steps);
+    if (ahead_.publishes || ahead_.reads) {
+      const dds_entity_t topic = partition_.topic(WireType<qcar_RoadPreview>::descriptor(), ahead_.topic);
+      if (ahead_.publishes) {
         preview_writer_ = partition_.writer(topic, nonblocking_lockstep_qos().get());  // written as the output
         watch_writer(preview_writer_);
       }
-      if (preview_.reads) {
+      if (ahead_.reads) {
         preview_reader_ = partition_.reader(topic, lockstep_qos().get());
         waiter_.attach_data(preview_reader_);
         watch_reader(preview_reader_);
@@ -126,20 +126,20 @@ class ComponentNode final : public GrantServer {
              reaches_all(status_writer_, {orchestrator_key_}) &&
              (!records_.active() || reaches_all(records_.writer(), {orchestrator_key_})) &&
              subscription_matched(input_reader_) >= 1 &&
-             (!preview_.publishes || publication_matched(preview_writer_) >= 1) &&
-             (!preview_.reads || subscription_matched(preview_reader_) >= 1);
+             (!ahead_.publishes || publication_matched(preview_writer_) >= 1) &&
+             (!ahead_.reads || subscription_matched(preview_reader_) >= 1);
     std::vector<std::string> readers = {peer(output_port_.consumer)};
     if (orchestrator_reads) readers.push_back(orchestrator_key_);
     return reaches_all(output_writer_, readers) && reaches_all(status_writer_, {orchestrator_key_}) &&
            (!records_.active() || reaches_all(records_.writer(), {orchestrator_key_})) &&
            hears_writer(input_reader_, peer(input_.producer)) &&
-           (!preview_.publishes || reaches_all(preview_writer_, {peer(preview_.peer)})) &&
-           (!preview_.reads || hears_writer(preview_reader_, peer(preview_.peer)));
+           (!ahead_.publishes || reaches_all(preview_writer_, {peer(ahead_.peer)})) &&
+           (!ahead_.reads || hears_writer(preview_reader_, peer(ahead_.peer)));
   }
 
   std::vector<dds_entity_t> listened_readers() const override {
     std::vector<dds_entity_t> readers = {grant_reader_, input_reader_};
-    if (preview_.reads) readers.push_back(preview_reader_);
+    if (ahead_.reads) readers.push_back(preview_reader_);
     return readers;
   }
 
@@ -158,7 +158,7 @@ class ComponentNode final : public GrantServer {
       cursors_.add(g);
     });
     drain_inputs();
-    if (preview_.reads) drain_previews();
+    if (ahead_.reads) drain_previews();
     if (cursors_.lead() > 0) return act_pipelined();
     while (!cursors_.empty() && input_ready(cursors_.front())) {
       const qcar_StepGrant grant = cursors_.front();
@@ -248,9 +248,9 @@ class ComponentNode final : public GrantServer {
     });
   }
 
-  // The road preview: each step once, from the plant's writer alone, at
-  // most as far ahead as the plant can be (it samples up to run.lookahead
-  // + 1 steps ahead of us, and sends P steps further).
+  // The road preview: each step once, from its producer's writer alone, at
+  // most as far ahead as the producer can be (it samples up to
+  // run.lookahead + 1 steps ahead of us, and sends P steps further).
   void drain_previews() {
     const int64_t now = wall_clock_ns();
     // On the wall clock a step's preview may come late: it stays usable until its step.
@@ -258,14 +258,14 @@ class ComponentNode final : public GrantServer {
         scenario_->run.pacing == Pacing::kRealtime ? last_step_ + 1 : previews_.handed_on_through() + 1;
     const int64_t ahead = scenario_->run.pacing == Pacing::kRealtime ? scenario_->run.steps()
                                                                      : last_step_ + 2 + scenario_->run.lookahead_steps;
-    const int64_t newest = ahead + preview_.horizon_steps;
+    const int64_t newest = ahead + ahead_.horizon_steps;
     take_all<qcar_RoadPreview>(preview_reader_, [&](const qcar_RoadPreview& s, const dds_sample_info_t& info) {
-      if (s.run_id == run_id_ && !written_by(preview_reader_, info.publication_handle, preview_.peer, preview_writers_))
+      if (s.run_id == run_id_ && !written_by(preview_reader_, info.publication_handle, ahead_.peer, preview_writers_))
         return void(++rejected_.unexpected);
       if (!rejected_.admit(s.run_id == run_id_, previews_.has(s.sample_step), s.sample_step, oldest, newest))
         return;
       require_finite(s, "a received road preview");
-      // In real time it crosses the sensor link's wall-clock model like the sensor samples.
+      // In real time it crosses our input link's wall-clock model, as the inputs do.
       if (const auto at = arrival(now)) previews_.add(s.sample_step, from_wire(s), *at);
     });
   }
@@ -281,7 +281,7 @@ class ComponentNode final : public GrantServer {
   }
 
   bool input_ready(const qcar_StepGrant& g) const {
-    if (preview_.reads && g.action != qcar_ACTION_END && !previews_.ready_for(g.grant_step))
+    if (ahead_.reads && g.action != qcar_ACTION_END && !previews_.ready_for(g.grant_step))
       return false;
     return !binding_->consumes(g.action) || inputs_.ready_for(g.input_step);
   }
@@ -310,10 +310,10 @@ class ComponentNode final : public GrantServer {
     last_step_ = g.grant_step;
     const Delivered<InputWire> in = binding_->consumes(g.action) ? consume(g.grant_step, g.input_step)
                                                                  : Delivered<InputWire>{};
-    if (preview_.reads)
+    if (ahead_.reads)
       previews_.hand_on(g.grant_step, wall_clock_ns(), [&](const RoadPreviewSample& p) { binding_->on_preview(p); });
-    if (preview_.publishes) {
-      for (const RoadPreviewSample& p : binding_->previews_for(g)) {
+    if (ahead_.publishes) {
+      for (const RoadPreviewSample& p : binding_->previews_for(g, g.grant_step + ahead_.horizon_steps)) {
         qcar_RoadPreview w{};
         to_wire(p, w);
         w.run_id = run_id_;
@@ -417,8 +417,8 @@ class ComponentNode final : public GrantServer {
   std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)
   uint64_t output_seq_ = 0;
   WriterVerdicts input_writers_;  // from_producer()'s answers
-  // The road preview (controller.road = "preview").
-  PreviewPort preview_;
+  // The road preview (controller.road = "preview"), our port beside the lockstep.
+  AheadPort ahead_;
   dds_entity_t preview_writer_ = 0, preview_reader_ = 0;
   PreviewBuffer previews_;
   uint64_t preview_seq_ = 0;

@@ -16,6 +16,7 @@ const std::vector<Connection>& connections() {
       {"command", qcar_ROLE_CONTROLLER, kForceCommandTopic, qcar_ROLE_ACTUATOR, &NetworkConfig::command,
        qcar_ROLE_COMMAND_LINK, kForceCommandDeliveredTopic},
       {"applied", qcar_ROLE_ACTUATOR, kAppliedForceTopic, qcar_ROLE_PLANT, nullptr, 0, ""},
+      {"preview", qcar_ROLE_PLANT, kRoadPreviewTopic, qcar_ROLE_CONTROLLER, nullptr, 0, "", road_preview_steps},
   };
   return table;
 }
@@ -24,7 +25,7 @@ namespace {
 
 const Connection& find(std::int32_t Connection::*end, std::int32_t role, const char* what) {
   for (const Connection& c : connections())
-    if (c.*end == role) return c;
+    if (c.ahead_steps == nullptr && c.*end == role) return c;
   throw Error(std::string("no connection ") + what + " role " + std::to_string(role));
 }
 
@@ -62,6 +63,17 @@ InputPort relay_input_port(std::int32_t relay) {
 }
 
 OutputPort relay_output_port(std::int32_t relay) { return {connection_relayed_by(relay).consumer, false}; }
+
+std::optional<AheadPort> ahead_port(std::int32_t role, const Scenario& scenario) {
+  for (const Connection& c : connections()) {
+    if (c.ahead_steps == nullptr || (c.producer != role && c.consumer != role)) continue;
+    const std::int64_t horizon = c.ahead_steps(scenario);
+    if (horizon < 0) continue;
+    const bool publishes = c.producer == role;
+    return AheadPort{c.topic, publishes ? c.consumer : c.producer, publishes, !publishes, horizon};
+  }
+  return std::nullopt;
+}
 
 std::vector<std::int32_t> run_roles(const Scenario& scenario) {
   std::vector<std::int32_t> roles;

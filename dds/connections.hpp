@@ -5,12 +5,14 @@
 // republishes on. The participants' ports, the relays' routes, the DDS
 // transport's readers and the launcher's processes are all read from it.
 // A relay for a link is its row's relay and delivered topic (and a role in
-// dds/roles.cpp); a new component's connections are rows here too, but the
-// lockstep loop and its transports still name each role's step
-// (docs/architecture.md, "Where a change goes").
+// dds/roles.cpp). A connection beside the lockstep that runs ahead of it
+// (the road preview) is a row too, with its horizon. A new component's
+// connections are rows here, but the lockstep loop and its transports
+// still name each role's step (docs/architecture.md, "Where a change goes").
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -28,14 +30,21 @@ struct Connection {
   NetworkLinkConfig NetworkConfig::*model;
   std::int32_t relay;           // the qcar-link relay that can carry it; 0: none
   const char* delivered_topic;  // what the relay republishes, for the consumer to read instead
+  // A connection beside the lockstep, whose samples run ahead of it: acting
+  // on step k needs them through k + ahead_steps(scenario); -1: the
+  // scenario does not use it. nullptr: a lockstep connection, whose sample
+  // a grant names.
+  std::int64_t (*ahead_steps)(const Scenario&) = nullptr;
 };
 
 // The lockstep's connections, one per producer: sensor (plant ->
-// controller), command (controller -> actuator), applied (actuator -> plant).
+// controller), command (controller -> actuator), applied (actuator ->
+// plant); and beside it the road preview (plant -> controller, with
+// controller.road = "preview").
 const std::vector<Connection>& connections();
 
-// The connection `role` produces on, consumes from, or relays; Error for
-// none (a role that is not in the table).
+// The lockstep connection `role` produces on, consumes from, or relays;
+// Error for none (a role that is not in the table).
 const Connection& connection_from(std::int32_t producer);
 const Connection& connection_into(std::int32_t consumer);
 const Connection& connection_relayed_by(std::int32_t relay);
@@ -69,6 +78,19 @@ OutputPort output_port(std::int32_t role, const Scenario& scenario);
 // A relay's: from the producer, to the consumer, on the delivered topic.
 InputPort relay_input_port(std::int32_t relay);
 OutputPort relay_output_port(std::int32_t relay);
+
+// A role's port on a connection beside the lockstep (the road preview):
+// it publishes or reads `topic`, whose other end is `peer`, by identity. In
+// real-time pacing a reader delays what it takes by its lockstep input's
+// wall-clock model, as it delays its input samples.
+struct AheadPort {
+  const char* topic = "";
+  std::int32_t peer = 0;
+  bool publishes = false, reads = false;
+  std::int64_t horizon_steps = 0;  // acting on step k needs the samples through k + horizon_steps
+};
+// The one the scenario uses for `role`, if any (a role has at most one).
+std::optional<AheadPort> ahead_port(std::int32_t role, const Scenario& scenario);
 
 // Who takes part in a run of `scenario`: every producer and consumer, and
 // the relays of the connections it relays.

@@ -102,8 +102,7 @@ class WatchProgress final : public LockstepObserver {
 }  // namespace
 
 DistributedResult run_distributed(const Scenario& scenario, RunRequest request) {
-  if (scenario.controller.type == ControllerType::kDbc && scenario.controller.road == RoadTerm::kPreview &&
-      scenario.run.wall_clock_links == WallClockLinks::kQcarLink)
+  if (road_preview_steps(scenario) >= 0 && scenario.run.wall_clock_links == WallClockLinks::kQcarLink)
     throw InputError(scenario.values.entry("controller.road").origin +
                      ": controller.road = \"preview\" does not run with run.wall_clock_links = \"qcar-link\" yet: "
                      "the relays do not carry the road preview (the receivers' wall-clock links do)");

@@ -16,15 +16,12 @@ class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSamp
   std::int32_t role() const override { return qcar_ROLE_PLANT; }
   void prepare(const Scenario& scenario) override {
     plant_.emplace(scenario);
-    // It measures the road ahead for a DBC that previews it.
-    if (scenario.controller.type == ControllerType::kDbc && scenario.controller.road == RoadTerm::kPreview)
-      preview_ = {true, false, scenario.controller.preview_ns / scenario.run.step_ns, qcar_ROLE_CONTROLLER};
   }
-  dds::PreviewPort preview_port() const override { return preview_; }
-  // Sampling step k: the road through k + P, each step once.
-  std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant& g) override {
-    if (!preview_.publishes || g.action != qcar_ACTION_PLANT_SAMPLE) return {};
-    return plant_->road_preview_through(g.grant_step + preview_.horizon_steps);
+  // The road ahead for a DBC that previews it. Sampling step k: the road
+  // through k + P, each step once.
+  std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant& g, std::int64_t through) override {
+    if (g.action != qcar_ACTION_PLANT_SAMPLE) return {};
+    return plant_->road_preview_through(through);
   }
   std::int64_t lead_steps() const override { return plant_->lead_steps(); }
 
@@ -52,7 +49,6 @@ class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSamp
 
  private:
   std::optional<QuarterCarPlant> plant_;
-  dds::PreviewPort preview_;
   std::int64_t last_input_step_ = -1;
   std::int64_t last_input_latency_ns_ = -1;
 };

@@ -27,6 +27,7 @@ add_executable(qcar_unit_tests
   unit/controller/controller_test.cpp
   unit/controller/road_estimate_test.cpp
   unit/controller/road_preview_test.cpp
+  unit/dds/connections_test.cpp
   unit/dds/exit_counts_test.cpp
   unit/dds/grant_cursors_test.cpp
   unit/dds/grant_server_test.cpp

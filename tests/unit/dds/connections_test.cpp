@@ -1,0 +1,78 @@
+// The connection table (dds/connections.hpp): the ports each role reads
+// from it, the road preview as its second port, and who takes part.
+#include "dds/connections.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "dds/roles.hpp"
+#include "qcar.h"
+#include "test_support.hpp"
+
+namespace qcar::dds {
+namespace {
+
+using qcar::testing::scenario_with;
+
+TEST(Connections, EachRoleReadsAndWritesItsLockstepRowBesideThePreview) {
+  // The preview row has the same ends as the sensor row: the lockstep's
+  // lookups must not take it for the controller's input or the plant's output.
+  const Scenario s = scenario_with({"controller.type=dbc", "controller.road=preview"});
+  EXPECT_STREQ(connection_into(qcar_ROLE_CONTROLLER).name, "sensor");
+  EXPECT_STREQ(connection_from(qcar_ROLE_PLANT).name, "sensor");
+  const InputPort controller_in = input_port(qcar_ROLE_CONTROLLER, s);
+  EXPECT_STREQ(controller_in.topic, kSensorTopic);
+  EXPECT_EQ(controller_in.producer, qcar_ROLE_PLANT);
+  EXPECT_EQ(output_port(qcar_ROLE_PLANT, s).consumer, qcar_ROLE_CONTROLLER);
+  EXPECT_STREQ(input_port(qcar_ROLE_PLANT, s).topic, kAppliedForceTopic);
+}
+
+TEST(Connections, TheRoadPreviewIsAPortOfThePlantAndTheControllerWhenTheScenarioUsesIt) {
+  const Scenario s = scenario_with({"controller.type=dbc", "controller.road=preview", "controller.preview=0.017"});
+  const auto published = ahead_port(qcar_ROLE_PLANT, s);
+  ASSERT_TRUE(published.has_value());
+  EXPECT_STREQ(published->topic, kRoadPreviewTopic);
+  EXPECT_TRUE(published->publishes);
+  EXPECT_FALSE(published->reads);
+  EXPECT_EQ(published->peer, qcar_ROLE_CONTROLLER);
+  EXPECT_EQ(published->horizon_steps, 17);
+  const auto read = ahead_port(qcar_ROLE_CONTROLLER, s);
+  ASSERT_TRUE(read.has_value());
+  EXPECT_STREQ(read->topic, kRoadPreviewTopic);
+  EXPECT_TRUE(read->reads);
+  EXPECT_FALSE(read->publishes);
+  EXPECT_EQ(read->peer, qcar_ROLE_PLANT);
+  EXPECT_EQ(read->horizon_steps, 17);
+  EXPECT_FALSE(ahead_port(qcar_ROLE_ACTUATOR, s).has_value());
+}
+
+TEST(Connections, WithoutThePreviewNoRoleHasAPortBesideTheLockstep) {
+  for (const char* road : {"controller.road=ignore", "controller.road=estimate"}) {
+    const Scenario dbc = scenario_with({"controller.type=dbc", road});
+    EXPECT_FALSE(ahead_port(qcar_ROLE_PLANT, dbc).has_value()) << road;
+    EXPECT_FALSE(ahead_port(qcar_ROLE_CONTROLLER, dbc).has_value()) << road;
+  }
+  // A state feedback takes no preview, whatever controller.road says.
+  const Scenario sfc = scenario_with({"controller.type=sfc", "controller.road=preview"});
+  EXPECT_FALSE(ahead_port(qcar_ROLE_PLANT, sfc).has_value());
+  EXPECT_EQ(road_preview_steps(sfc), -1);
+}
+
+TEST(Connections, ARunsRolesAreItsRowsEndsAndTheRelaysItUses) {
+  const Scenario lockstep = scenario_with({"controller.type=dbc", "controller.road=preview"});
+  EXPECT_EQ(run_roles(lockstep), (std::vector<std::int32_t>{qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR}));
+  const Scenario relayed_run = scenario_with({"run.pacing=realtime", "run.wall_clock_links=qcar-link"});
+  EXPECT_EQ(run_roles(relayed_run), (std::vector<std::int32_t>{qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER,
+                                                              qcar_ROLE_ACTUATOR, qcar_ROLE_SENSOR_LINK,
+                                                              qcar_ROLE_COMMAND_LINK}));
+  const InputPort via_relay = input_port(qcar_ROLE_CONTROLLER, relayed_run);
+  EXPECT_STREQ(via_relay.topic, kSensorDeliveredTopic);
+  EXPECT_EQ(via_relay.producer, qcar_ROLE_SENSOR_LINK);
+  EXPECT_EQ(output_port(qcar_ROLE_PLANT, relayed_run).consumer, qcar_ROLE_SENSOR_LINK);
+  EXPECT_EQ(connection_named("preview")->relay, 0);  // not relayable: qcar-link --link lists sensor and command
+  EXPECT_EQ(connection_named("nonsense"), nullptr);
+}
+
+}  // namespace
+}  // namespace qcar::dds
