@@ -11,14 +11,12 @@ add_library(qcar_dds STATIC
   connections.cpp
   entities.cpp
   exit_counts.cpp
-  grant_cursors.cpp
   grant_server.cpp
   identity.cpp
+  node_buffers.cpp
+  node_flow.cpp
   participant.cpp
   node_options.cpp
-  parked_writes.cpp
-  preview_buffer.cpp
-  records_batcher.cpp
   process.cpp
   roles.cpp
   signals.cpp)

@@ -26,13 +26,10 @@
 #include "common/errors.hpp"
 #include "common/samples.hpp"
 #include "dds/binding.hpp"
-#include "dds/grant_cursors.hpp"
 #include "dds/grant_server.hpp"
-#include "dds/input_buffer.hpp"
-#include "dds/parked_writes.hpp"
+#include "dds/node_buffers.hpp"
+#include "dds/node_flow.hpp"
 #include "dds/participant.hpp"
-#include "dds/preview_buffer.hpp"
-#include "dds/records_batcher.hpp"
 #include "dds/wire.hpp"
 
 namespace qcar::dds {
@@ -176,7 +173,7 @@ class ComponentNode final : public GrantServer {
     }
   }
 
-  // Pipelining (lead > 0; dds/grant_cursors.hpp): each grant's input is
+  // Pipelining (lead > 0; GrantCursors, dds/node_flow.hpp): each grant's input is
   // consumed as it arrives, and each output published once the inputs it
   // depends on are in. Called with state_mutex_ held.
   void act_pipelined() {
@@ -335,7 +332,7 @@ class ComponentNode final : public GrantServer {
     if (records_.active() && records_.add(out)) send_records();
   }
 
-  // ---- Records in batches (dds/records_batcher.hpp) ----------------------
+  // ---- Records in batches (RecordsBatcher, dds/node_buffers.hpp) ---------
 
   // The output writer, and the records writer when the outputs go to the
   // orchestrator in batches: a run with run.record_batch > 1, a role the

@@ -46,7 +46,7 @@ using Qos = std::unique_ptr<dds_qos_t, QosDeleter>;
 
 Qos lockstep_qos();    // reliable, keep-all, volatile
 // The same for a writer whose write must not block (a component's, which
-// writes in the receive thread: dds/parked_writes.hpp).
+// writes in the receive thread: ParkedWrites, dds/node_flow.hpp).
 Qos nonblocking_lockstep_qos();
 Qos run_config_qos();  // reliable, transient-local, keep-last 1
 Qos status_qos();      // reliable, transient-local, keep-all (bounded durability history)

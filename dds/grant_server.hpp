@@ -10,7 +10,7 @@
 #include <exception>
 #include <vector>
 
-#include "dds/parked_writes.hpp"
+#include "dds/node_flow.hpp"
 #include "dds/participant.hpp"
 
 namespace qcar::dds {

@@ -29,9 +29,9 @@ add_executable(qcar_unit_tests
   unit/controller/road_preview_test.cpp
   unit/dds/connections_test.cpp
   unit/dds/exit_counts_test.cpp
-  unit/dds/grant_cursors_test.cpp
   unit/dds/grant_server_test.cpp
-  unit/dds/node_parts_test.cpp
+  unit/dds/node_buffers_test.cpp
+  unit/dds/node_flow_test.cpp
   unit/dds/signals_test.cpp
   unit/engine/lead_test.cpp
   unit/engine/network_test.cpp

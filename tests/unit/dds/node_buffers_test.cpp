@@ -1,72 +1,17 @@
-// The generic node's parts that need no DDS entity: parked writes, the
-// records hold rule, the input buffer and the road-preview buffer.
+// What the node holds by step (dds/node_buffers.hpp): the input buffer
+// and the road-preview buffer, without DDS.
+#include "dds/node_buffers.hpp"
+
 #include <gtest/gtest.h>
 
 #include <string>
 #include <vector>
 
 #include "common/errors.hpp"
-#include "dds/entities.hpp"
-#include "dds/input_buffer.hpp"
-#include "dds/parked_writes.hpp"
-#include "dds/preview_buffer.hpp"
-#include "dds/records_batcher.hpp"
 #include "qcar.h"
 
 namespace qcar::dds {
 namespace {
-
-TEST(ParkedWrites, AWriteTheHistoryCannotTakeWaitsAndTheOnesAfterItKeepTheirOrder) {
-  std::vector<int> written;
-  bool full = true;
-  ParkedWrites parked;
-  const auto write = [&](int id) {
-    return [&, id] {
-      if (full) return DDS_RETCODE_TIMEOUT;
-      written.push_back(id);
-      return DDS_RETCODE_OK;
-    };
-  };
-  parked.write_or_park(write(1));
-  full = false;
-  parked.write_or_park(write(2));  // room now, but behind 1
-  EXPECT_TRUE(written.empty());
-  EXPECT_EQ(parked.parked_count(), 2);
-  EXPECT_TRUE(parked.retry());
-  EXPECT_EQ(written, (std::vector<int>{1, 2}));
-  EXPECT_TRUE(parked.empty());
-  parked.write_or_park(write(3));  // nothing waiting: written at once
-  EXPECT_EQ(written.back(), 3);
-  EXPECT_EQ(parked.parked_count(), 2);
-}
-
-TEST(ParkedWrites, ARetryStopsAtTheFirstWriteThatStillCannotGo) {
-  int calls = 0;
-  ParkedWrites parked;
-  parked.write_or_park([&] { return ++calls > 2 ? DDS_RETCODE_OK : DDS_RETCODE_TIMEOUT; });
-  EXPECT_FALSE(parked.retry());
-  EXPECT_FALSE(parked.empty());
-  EXPECT_TRUE(parked.retry());
-  EXPECT_EQ(calls, 3);
-}
-
-TEST(ParkedWrites, AFailingWriteIsAnErrorNotParked) {
-  ParkedWrites parked;
-  EXPECT_THROW(parked.write_or_park([] { return DDS_RETCODE_BAD_PARAMETER; }), DdsError);
-  EXPECT_TRUE(parked.empty());
-}
-
-TEST(RecordsHoldRule, RecordsWaitAtMostHalfTheLookaheadOrForTheLastStep) {
-  // lookahead 8: the orchestrator grants 4 at a time; rows from step 10
-  // must leave once grants reach 14.
-  EXPECT_FALSE(records_due(10, 13, 8, 1000));
-  EXPECT_TRUE(records_due(10, 14, 8, 1000));
-  // Odd lookahead: ceil(7/2) = 4.
-  EXPECT_FALSE(records_due(10, 13, 7, 1000));
-  EXPECT_TRUE(records_due(10, 14, 7, 1000));
-  // The run's last step is granted: everything leaves.
-  EXPECT_TRUE(records_due(998, 1000, 8, 1000));
-}
 
 qcar_SensorSample sample(std::int64_t step) {
   qcar_SensorSample s{};

@@ -1,6 +1,8 @@
-#include "dds/grant_cursors.hpp"
+#include "dds/node_flow.hpp"
 
 #include <algorithm>
+
+#include "dds/entities.hpp"
 
 namespace qcar::dds {
 
@@ -40,6 +42,31 @@ bool GrantCursors::drop_done_and_reach_end() {
 bool GrantCursors::holds_grant_after(std::int64_t step) const {
   return std::any_of(grants_.begin(), grants_.end(),
                      [&](const qcar_StepGrant& g) { return g.action != qcar_ACTION_END && g.grant_step > step; });
+}
+
+void ParkedWrites::write_or_park(Write write) {
+  const dds_return_t rc = queue_.empty() ? write() : DDS_RETCODE_TIMEOUT;
+  if (rc == DDS_RETCODE_TIMEOUT) {
+    queue_.push_back(std::move(write));
+    ++parked_;
+  } else {
+    check(rc, "dds_write");
+  }
+}
+
+bool ParkedWrites::retry() {
+  while (!queue_.empty()) {
+    const dds_return_t rc = queue_.front()();
+    if (rc == DDS_RETCODE_TIMEOUT) return false;
+    check(rc, "dds_write");
+    queue_.pop_front();
+  }
+  return true;
+}
+
+bool records_due(std::int64_t oldest_buffered, std::int64_t granted_through, std::int64_t lookahead_steps,
+                 std::int64_t last_step) {
+  return oldest_buffered + (lookahead_steps + 1) / 2 <= granted_through || granted_through >= last_step;
 }
 
 }  // namespace qcar::dds

@@ -1,4 +1,4 @@
-#include "dds/preview_buffer.hpp"
+#include "dds/node_buffers.hpp"
 
 #include <string>
 
