@@ -21,25 +21,6 @@
 
 namespace qcar::dds {
 
-// An input sample as a grant delivers it.
-template <typename Wire>
-struct Delivered {
-  Wire sample{};                 // zeros for none (the equilibrium)
-  std::int64_t step = -1;        // the step stamp taken; -1: none
-  std::int64_t latency_ns = -1;  // its send-to-receive wall time; -1: none
-};
-
-// A force computed from `input`, on the wire: it names the sample it
-// consumed and that sample's latency (docs/protocol.md).
-template <typename InputWire>
-qcar_ForceSample force_output(const ForceSample& force, const Delivered<InputWire>& input) {
-  qcar_ForceSample out{};
-  to_wire(force, out);
-  out.input_step = input.step;
-  out.input_latency_ns = input.latency_ns;
-  return out;
-}
-
 template <typename InputWire, typename OutputWire>
 class Binding {
  public:

@@ -14,7 +14,6 @@
 
 #include "common/errors.hpp"
 #include "common/samples.hpp"
-#include "dds/binding.hpp"
 #include "dds/entities.hpp"
 #include "dds/node_flow.hpp"
 #include "dds/wire.hpp"

@@ -1,6 +1,6 @@
 // Conversions between the DDS-free lockstep samples (common/samples.hpp)
-// and the IDL wire types, bit for bit, and the checks a received sample
-// must pass.
+// and the IDL wire types, bit for bit, the checks a received sample must
+// pass, and an input as a grant delivers it with the force computed from it.
 #pragma once
 
 #include <algorithm>
@@ -127,6 +127,25 @@ inline std::string first_non_finite(const qcar_RoadPreview& s) {
 
 inline std::string first_non_finite(const qcar_ForceSample& s) {
   return std::isfinite(s.force_n) ? "" : detail::describe("force_n", s.force_n);
+}
+
+// An input sample as a grant delivers it.
+template <typename Wire>
+struct Delivered {
+  Wire sample{};                 // zeros for none (the equilibrium)
+  std::int64_t step = -1;        // the step stamp taken; -1: none
+  std::int64_t latency_ns = -1;  // its send-to-receive wall time; -1: none
+};
+
+// A force computed from `input`, on the wire: it names the sample it
+// consumed and that sample's latency (docs/protocol.md).
+template <typename InputWire>
+qcar_ForceSample force_output(const ForceSample& force, const Delivered<InputWire>& input) {
+  qcar_ForceSample out{};
+  to_wire(force, out);
+  out.input_step = input.step;
+  out.input_latency_ns = input.latency_ns;
+  return out;
 }
 
 }  // namespace qcar::dds

@@ -33,11 +33,13 @@ add_executable(qcar_unit_tests
   unit/dds/node_buffers_test.cpp
   unit/dds/node_flow_test.cpp
   unit/dds/signals_test.cpp
+  unit/engine/in_process_transport_test.cpp
   unit/engine/lead_test.cpp
   unit/engine/network_test.cpp
   unit/plant/plant_test.cpp
   unit/plant/road_test.cpp
   unit/results/comfort_test.cpp
+  unit/results/recorder_test.cpp
   unit/results/latency_test.cpp
   unit/studies/sweep_test.cpp)
 target_include_directories(qcar_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)

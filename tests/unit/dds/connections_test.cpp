@@ -61,11 +61,12 @@ TEST(Connections, WithoutThePreviewNoRoleHasAPortBesideTheLockstep) {
 
 TEST(Connections, ARunsRolesAreItsRowsEndsAndTheRelaysItUses) {
   const Scenario lockstep = scenario_with({"controller.type=dbc", "controller.road=preview"});
-  EXPECT_EQ(run_roles(lockstep), (std::vector<std::int32_t>{qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR}));
+  EXPECT_EQ(run_roles(lockstep),
+            (std::vector<std::int32_t>{qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR}));
   const Scenario relayed_run = scenario_with({"run.pacing=realtime", "run.wall_clock_links=qcar-link"});
-  EXPECT_EQ(run_roles(relayed_run), (std::vector<std::int32_t>{qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER,
-                                                              qcar_ROLE_ACTUATOR, qcar_ROLE_SENSOR_LINK,
-                                                              qcar_ROLE_COMMAND_LINK}));
+  EXPECT_EQ(run_roles(relayed_run),
+            (std::vector<std::int32_t>{qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR, qcar_ROLE_SENSOR_LINK,
+                                       qcar_ROLE_COMMAND_LINK}));
   const InputPort via_relay = input_port(qcar_ROLE_CONTROLLER, relayed_run);
   EXPECT_STREQ(via_relay.topic, kSensorDeliveredTopic);
   EXPECT_EQ(via_relay.producer, qcar_ROLE_SENSOR_LINK);

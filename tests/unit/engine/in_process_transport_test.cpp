@@ -1,0 +1,89 @@
+// The in-process transport (engine/in_process_transport.hpp): it hands each
+// receiver the sample the schedule names, restamped with the step, zero for
+// none, and puts the role and step in front of a component's failure.
+#include "engine/in_process_transport.hpp"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "test_support.hpp"
+
+namespace qcar {
+namespace {
+
+// A state feedback (stateless, so a fresh one is the reference) over a
+// sensor link that may deliver samples up to 3 steps old.
+Scenario sfc_over_a_delayed_link() {
+  return testing::scenario_with({"controller.type=sfc", "network.sensor.delay=0.003", "run.duration=0.02"});
+}
+
+// Steps 0..last of the plant, pushed by a constant force so that they differ.
+std::vector<SensorSample> sample_through(InProcessTransport& transport, std::int64_t last, TimeNs step_ns) {
+  std::vector<SensorSample> samples;
+  for (std::int64_t k = 0; k <= last; ++k) {
+    samples.push_back(transport.plant_sample(k));
+    if (k < last) transport.plant_advance({k, k * step_ns, 1000.0});
+  }
+  return samples;
+}
+
+TEST(InProcessTransport, TheControllerGetsTheSampleTheScheduleNamesRestampedWithTheStep) {
+  const Scenario s = sfc_over_a_delayed_link();
+  InProcessTransport transport(s);
+  const std::vector<SensorSample> samples = sample_through(transport, 5, s.run.step_ns);
+  ASSERT_NE(samples[2].state, samples[5].state);
+  const ForceSample command = transport.controller_command({5, 2, -1, true});
+  SensorSample delivered = samples[2];
+  delivered.step = 5;
+  delivered.time_ns = 5 * s.run.step_ns;
+  EXPECT_EQ(command.force_N, make_controller(s)->command(delivered).force_N);
+  EXPECT_EQ(command.input_step, 2);
+  EXPECT_EQ(command.step, 5);
+}
+
+TEST(InProcessTransport, NoSampleNamedIsTheEquilibriumMeasuredAtNoStep) {
+  const Scenario s = sfc_over_a_delayed_link();
+  InProcessTransport transport(s);
+  sample_through(transport, 0, s.run.step_ns);
+  const ForceSample command = transport.controller_command({0, -1, -1, true});
+  SensorSample zero;
+  zero.step = 0;
+  zero.measured_step = -1;
+  EXPECT_EQ(command.force_N, make_controller(s)->command(zero).force_N);
+  EXPECT_EQ(command.input_step, -1);
+  // The actuator, named no command, says so.
+  EXPECT_EQ(transport.actuator_apply({0, -1, -1, true}).input_step, -1);
+}
+
+TEST(InProcessTransport, TheActuatorTakesTheCommandTheScheduleNames) {
+  const Scenario s = testing::scenario_with({"controller.type=sfc", "actuator.delay=0", "run.duration=0.01"});
+  InProcessTransport transport(s);
+  for (std::int64_t k = 0; k <= 3; ++k) {
+    const SensorSample x = transport.plant_sample(k);
+    const ForceSample command = transport.controller_command({k, k, k, true});
+    // With no actuator delay the applied force is the command it was named.
+    const ForceSample applied = transport.actuator_apply({k, k, k, true});
+    EXPECT_EQ(applied.force_N, command.force_N) << "step " << k;
+    EXPECT_EQ(applied.input_step, k);
+    EXPECT_EQ(command.input_step, k);
+    if (k < 3) transport.plant_advance({k, x.time_ns, 1000.0 + applied.force_N});
+  }
+}
+
+TEST(InProcessTransport, ASampleNamedAgainIsHeldAfterItLeftTheLinksWindow) {
+  // The link keeps 3 steps back; step 0's sample, taken at step 1, is named
+  // again at step 6 (a held sample: nothing newer came), long after.
+  const Scenario s = sfc_over_a_delayed_link();
+  InProcessTransport transport(s);
+  const std::vector<SensorSample> samples = sample_through(transport, 6, s.run.step_ns);
+  const ForceSample first = transport.controller_command({1, 0, -1, true});
+  const ForceSample again = transport.controller_command({6, 0, -1, true});
+  EXPECT_EQ(again.force_N, first.force_N);
+  EXPECT_EQ(again.input_step, 0);
+}
+
+}  // namespace
+}  // namespace qcar
