@@ -87,8 +87,10 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
   const auto plan_through = [&](std::int64_t through) {
     for (; next_to_plan <= std::min(through, last); ++next_to_plan) {
       const std::int64_t j = next_to_plan;
+      StepSchedule sched(j);
+      sched.advance = j < last;
       // Real-time pacing: the receivers take what has arrived on the wall clock.
-      StepSchedule sched{j, kNewestArrived, kNewestArrived, j < last};
+      sched.sensor_input_step = sched.command_input_step = kNewestArrived;
       if (run.pacing != Pacing::kRealtime) {
         sensor_link.send(j);
         sched.sensor_input_step = sensor_link.receive(j).stamp.value_or(-1);

@@ -40,9 +40,12 @@ namespace qcar {
 
 // What the receivers consume at one step: the stamps of the delivered
 // samples (-1: zero; kNewestArrived in real-time pacing), and whether the
-// plant advances after it (every step but the last row).
+// plant advances after it (every step but the last row). Its fields are set
+// by name, not by position: a field added later must not shift the others
+// (a throwaway component's did, and its plant never advanced).
 struct StepSchedule {
-  std::int64_t step = 0;
+  explicit StepSchedule(std::int64_t at_step = 0) : step(at_step) {}
+  std::int64_t step;
   std::int64_t sensor_input_step = -1;
   std::int64_t command_input_step = -1;
   bool advance = false;

@@ -7,6 +7,7 @@
 
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "test_support.hpp"
@@ -18,6 +19,18 @@ namespace {
 // sensor link that may deliver samples up to 3 steps old.
 Scenario sfc_over_a_delayed_link() {
   return testing::scenario_with({"controller.type=sfc", "network.sensor.delay=0.003", "run.duration=0.02"});
+}
+
+// Built by name only: a field added to StepSchedule cannot shift the others.
+static_assert(!std::is_aggregate_v<StepSchedule>, "StepSchedule must not be initialised by position");
+
+// Step `step`'s schedule: the sensor and command samples it names, and an advance after it.
+StepSchedule named(std::int64_t step, std::int64_t sensor_input_step, std::int64_t command_input_step) {
+  StepSchedule s(step);
+  s.sensor_input_step = sensor_input_step;
+  s.command_input_step = command_input_step;
+  s.advance = true;
+  return s;
 }
 
 // Steps 0..last of the plant, pushed by a constant force so that they differ.
@@ -35,7 +48,7 @@ TEST(InProcessTransport, TheControllerGetsTheSampleTheScheduleNamesRestampedWith
   InProcessTransport transport(s);
   const std::vector<SensorSample> samples = sample_through(transport, 5, s.run.step_ns);
   ASSERT_NE(samples[2].state, samples[5].state);
-  const ForceSample command = transport.controller_command({5, 2, -1, true});
+  const ForceSample command = transport.controller_command(named(5, 2, -1));
   SensorSample delivered = samples[2];
   delivered.step = 5;
   delivered.time_ns = 5 * s.run.step_ns;
@@ -48,14 +61,14 @@ TEST(InProcessTransport, NoSampleNamedIsTheEquilibriumMeasuredAtNoStep) {
   const Scenario s = sfc_over_a_delayed_link();
   InProcessTransport transport(s);
   sample_through(transport, 0, s.run.step_ns);
-  const ForceSample command = transport.controller_command({0, -1, -1, true});
+  const ForceSample command = transport.controller_command(named(0, -1, -1));
   SensorSample zero;
   zero.step = 0;
   zero.measured_step = -1;
   EXPECT_EQ(command.force_N, make_controller(s)->command(zero).force_N);
   EXPECT_EQ(command.input_step, -1);
   // The actuator, named no command, says so.
-  EXPECT_EQ(transport.actuator_apply({0, -1, -1, true}).input_step, -1);
+  EXPECT_EQ(transport.actuator_apply(named(0, -1, -1)).input_step, -1);
 }
 
 TEST(InProcessTransport, TheActuatorTakesTheCommandTheScheduleNames) {
@@ -63,9 +76,9 @@ TEST(InProcessTransport, TheActuatorTakesTheCommandTheScheduleNames) {
   InProcessTransport transport(s);
   for (std::int64_t k = 0; k <= 3; ++k) {
     const SensorSample x = transport.plant_sample(k);
-    const ForceSample command = transport.controller_command({k, k, k, true});
+    const ForceSample command = transport.controller_command(named(k, k, k));
     // With no actuator delay the applied force is the command it was named.
-    const ForceSample applied = transport.actuator_apply({k, k, k, true});
+    const ForceSample applied = transport.actuator_apply(named(k, k, k));
     EXPECT_EQ(applied.force_N, command.force_N) << "step " << k;
     EXPECT_EQ(applied.input_step, k);
     EXPECT_EQ(command.input_step, k);
@@ -79,8 +92,8 @@ TEST(InProcessTransport, ASampleNamedAgainIsHeldAfterItLeftTheLinksWindow) {
   const Scenario s = sfc_over_a_delayed_link();
   InProcessTransport transport(s);
   const std::vector<SensorSample> samples = sample_through(transport, 6, s.run.step_ns);
-  const ForceSample first = transport.controller_command({1, 0, -1, true});
-  const ForceSample again = transport.controller_command({6, 0, -1, true});
+  const ForceSample first = transport.controller_command(named(1, 0, -1));
+  const ForceSample again = transport.controller_command(named(6, 0, -1));
   EXPECT_EQ(again.force_N, first.force_N);
   EXPECT_EQ(again.input_step, 0);
 }
