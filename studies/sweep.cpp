@@ -88,7 +88,8 @@ SweepResult run_sweep(SweepOptions options, const SweepRunner& runner) {
   // The base must be valid on its own: a broken file is an input error, not a row.
   const Scenario base = load_scenario(options.scenario_path, options.base_overrides);
   const OutputDirectory directory(options.out_dir);
-  write_file_atomically(options.out_dir, kPlanFile, plan_json(options, to_toml(base.values)));
+  write_file_atomically(options.out_dir, kPlanFile,
+                        plan_json(options, to_toml(base.values), sweep_data_files(options, base)));
   return execute_sweep(options, points, runner, std::vector<std::string>(points.size()), 0);
 }
 
@@ -102,6 +103,12 @@ SweepResult resume_sweep(const std::string& out_dir, int jobs, bool progress, co
   if (to_toml(base.values) != plan.base_toml)
     throw InputError("--resume " + out_dir + ": the scenario " + options.scenario_path +
                      " has changed since the sweep started; its runs would not belong together");
+  if (plan.data_files) {
+    const std::string changed = data_files_difference(*plan.data_files, sweep_data_files(options, base));
+    if (!changed.empty())
+      throw InputError("--resume " + out_dir + ": " + changed +
+                       " has changed since the sweep started; its runs would not belong together");
+  }
   const CrossProduct points(options.axes);
   // The rows already done, from the last sweep.csv: one line per run of the shard.
   const std::vector<std::size_t> mine = runs_of(options.shard, points.size());

@@ -23,6 +23,10 @@ using namespace sweep_table;  // NOLINT: this file's vocabulary
 // What must match for two directories to be shards of one sweep.
 std::string plan_difference(const Plan& a, const Plan& b) {
   if (a.base_toml != b.base_toml) return "resolved scenario";
+  if (a.data_files && b.data_files) {
+    const std::string file = data_files_difference(*a.data_files, *b.data_files);
+    if (!file.empty()) return "content of " + file;
+  }
   const auto same_axis = [](const SweepAxis& x, const SweepAxis& y) { return x.keys == y.keys && x.tuples == y.tuples; };
   if (a.options.varies != b.options.varies ||
       !std::equal(a.options.axes.begin(), a.options.axes.end(), b.options.axes.begin(), b.options.axes.end(), same_axis))
@@ -192,7 +196,7 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
       placed.push_back(i);
       place_run(from, std::filesystem::path(out_dir) / run_dir_name(i));
     }
-    write_file_atomically(out_dir, kPlanFile, plan_json(options, plans[0].base_toml));
+    write_file_atomically(out_dir, kPlanFile, plan_json(options, plans[0].base_toml, plans[0].data_files.value_or(std::vector<SweepDataFile>{})));
     write_file_atomically(out_dir, "sweep.csv", sweep_csv(options, points, rows));
   } catch (...) {
     for (std::size_t i : placed) std::filesystem::remove_all(std::filesystem::path(out_dir) / run_dir_name(i), ec);

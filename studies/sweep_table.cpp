@@ -2,11 +2,15 @@
 // (sweep.csv), shared by the sweep's execution and its merge.
 #include "studies/sweep_table.hpp"
 
+#include <algorithm>
 #include <filesystem>
+#include <map>
+#include <utility>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "common/data_files.hpp"
 #include "common/errors.hpp"
 #include "common/text_file.hpp"
 
@@ -105,7 +109,48 @@ Outcome outcome_of(const std::string& status) {
 
 bool is_done(Outcome o) { return o == Outcome::kOk || o == Outcome::kDiverged || o == Outcome::kInvalid; }
 
-std::string plan_json(const SweepOptions& o, const std::string& base_toml) {
+std::vector<SweepDataFile> sweep_data_files(const SweepOptions& o, const Scenario& base) {
+  std::map<std::pair<std::string, std::string>, std::string> read;  // (key, path) -> fnv1a64
+  const auto add = [&](const Scenario& s) {
+    for (const auto& [key, file] : s.values.data_files) read[{key, file.path}] = fnv1a64_hex(file.content);
+  };
+  add(base);
+  for (const SweepAxis& axis : o.axes) {
+    const bool names_a_file = std::any_of(axis.keys.begin(), axis.keys.end(), [](const std::string& key) {
+      const KeySpec* spec = find_key(key);
+      return spec != nullptr && spec->unit == "path";
+    });
+    if (!names_a_file) continue;
+    for (const auto& tuple : axis.tuples) {
+      std::vector<std::string> overrides = o.base_overrides;
+      for (std::size_t k = 0; k < axis.keys.size(); ++k) overrides.push_back(axis.keys[k] + "=" + tuple[k]);
+      try {
+        add(load_scenario(o.scenario_path, overrides));
+      } catch (const InputError&) {
+      }
+    }
+  }
+  std::vector<SweepDataFile> files;
+  for (const auto& [key_path, fnv] : read) files.push_back({key_path.first, key_path.second, fnv});
+  return files;
+}
+
+std::string data_files_difference(const std::vector<SweepDataFile>& then, const std::vector<SweepDataFile>& now) {
+  const auto named = [](const SweepDataFile& f) { return f.key + " " + f.path; };
+  for (const SweepDataFile& t : then) {
+    const auto same = std::find_if(now.begin(), now.end(),
+                                   [&](const SweepDataFile& n) { return n.key == t.key && n.path == t.path; });
+    if (same == now.end()) return named(t) + " (no longer read)";
+    if (same->fnv1a64 != t.fnv1a64) return named(t);
+  }
+  for (const SweepDataFile& n : now)
+    if (std::none_of(then.begin(), then.end(),
+                     [&](const SweepDataFile& t) { return n.key == t.key && n.path == t.path; }))
+      return named(n) + " (not read before)";
+  return "";
+}
+
+std::string plan_json(const SweepOptions& o, const std::string& base_toml, const std::vector<SweepDataFile>& files) {
   nlohmann::ordered_json j;
   j["qcar_sweep_plan"] = 1;
   j["scenario"] = o.scenario_path;
@@ -114,6 +159,8 @@ std::string plan_json(const SweepOptions& o, const std::string& base_toml) {
   auto& axes = j["axes"] = nlohmann::ordered_json::array();
   for (const auto& a : o.axes) axes.push_back({{"keys", a.keys}, {"values", a.tuples}});
   j["base_scenario_toml"] = base_toml;  // the resolved base: a changed scenario file is refused on resume
+  auto& data = j["data_files"] = nlohmann::ordered_json::array();  // and so is a data file with other contents
+  for (const SweepDataFile& f : files) data.push_back({{"key", f.key}, {"path", f.path}, {"fnv1a64", f.fnv1a64}});
   if (o.shard.count > 1) j["shard"] = {{"index", o.shard.index}, {"count", o.shard.count}};
   return j.dump(2) + "\n";
 }
@@ -133,6 +180,12 @@ Plan read_plan(const std::string& dir, const std::string& flag) {
       options.axes.push_back({a.at("keys").get<std::vector<std::string>>(),
                               a.at("values").get<std::vector<std::vector<std::string>>>()});
     plan.base_toml = j.at("base_scenario_toml").get<std::string>();
+    if (j.contains("data_files")) {
+      plan.data_files.emplace();
+      for (const auto& f : j.at("data_files"))
+        plan.data_files->push_back(
+            {f.at("key").get<std::string>(), f.at("path").get<std::string>(), f.at("fnv1a64").get<std::string>()});
+    }
     if (j.contains("shard")) {
       options.shard = {j.at("shard").at("index").get<int>(), j.at("shard").at("count").get<int>()};
       if (options.shard.count < 1 || options.shard.index < 0 || options.shard.index >= options.shard.count)

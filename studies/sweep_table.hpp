@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,12 +37,29 @@ bool is_done(Outcome o);
 // Counts one run of `o` into `result`.
 void tally(SweepResult& result, Outcome o);
 
-std::string plan_json(const SweepOptions& o, const std::string& base_toml);
+// A data file a sweep's runs read (road.file, network.*.trace), by its key,
+// its path as resolved and its content's fnv1a64. The scenario names only
+// the path: a file edited since the sweep started gives its runs other
+// results, so --resume and --merge compare the contents too.
+struct SweepDataFile {
+  std::string key, path, fnv1a64;
+};
+// Those of the base scenario and of each value of a varied path key, in
+// (key, path) order. A value that does not load is left out: its runs are
+// invalid, and their rows say why.
+std::vector<SweepDataFile> sweep_data_files(const SweepOptions& o, const Scenario& base);
+// "" when `now` reads what `then` did; else the first file that differs,
+// in words ("road.file /data/road.csv").
+std::string data_files_difference(const std::vector<SweepDataFile>& then, const std::vector<SweepDataFile>& now);
+
+std::string plan_json(const SweepOptions& o, const std::string& base_toml, const std::vector<SweepDataFile>& files);
 
 // A sweep directory's plan, as sweep.json holds it.
 struct Plan {
   SweepOptions options;
   std::string base_toml;
+  // Absent in a plan written before qcar compared the contents.
+  std::optional<std::vector<SweepDataFile>> data_files;
 };
 // InputError, naming `flag` ("--resume", "--merge"), when DIR has no
 // readable plan.

@@ -157,5 +157,70 @@ TEST(SweepResume, AFailedRunRunsAgainAndTheTableEqualsAnUninterruptedSweep) {
   EXPECT_EQ(read(dir + "/sweep.csv"), read(whole + "/sweep.csv"));
 }
 
+// A sweep over a road read from a CSV file, two controllers; with
+// `vary_file`, also over the file itself (two roads).
+SweepOptions sweep_over_road_file(const std::string& out_dir, const std::string& road, const std::string& other_road,
+                                  bool vary_file) {
+  SweepOptions o;
+  o.scenario_path = testing::paper_scenario_path();
+  o.base_overrides = {"run.duration=0.05", "run.record_every=0", "road.type=csv", "road.start=0",
+                      "road.file=" + road};
+  o.varies = {"controller.type=sfc,dbc"};
+  if (vary_file) o.varies.push_back("road.file=" + road + "," + other_road);
+  o.out_dir = out_dir;
+  o.jobs = 1;
+  return o;
+}
+
+void write_road(const std::string& path, double height_m) {
+  std::ofstream(path) << "distance,height\n0,0\n0.5," << height_m << "\n5,0\n";
+}
+
+TEST(SweepResume, ADataFileEditedSinceTheSweepStartedIsRefusedNamingIt) {
+  const std::string dir = fresh_dir("resume_edited_road");
+  const std::string road = fresh_dir("resume_edited_road_file") + ".csv";
+  write_road(road, 0.05);
+  run_sweep(sweep_over_road_file(dir, road, road, false), run_in_process);
+  const std::string table = read(dir + "/sweep.csv");
+  // The same path, other bytes: the runs kept would not be the runs the
+  // file now gives. Before, they were kept, beside any new ones.
+  write_road(road, 0.08);
+  const std::string message = testing::input_error([&] { resume_sweep(dir, 1, false, run_in_process); });
+  EXPECT_NE(message.find("road.file"), std::string::npos) << message;
+  EXPECT_NE(message.find(road), std::string::npos) << message;
+  EXPECT_NE(message.find("changed since the sweep started"), std::string::npos) << message;
+  EXPECT_EQ(read(dir + "/sweep.csv"), table);  // nothing rewritten
+  // Put back as it was, the sweep resumes, keeping its runs.
+  write_road(road, 0.05);
+  EXPECT_EQ(resume_sweep(dir, 1, false, run_in_process).resumed, 2u);
+}
+
+TEST(SweepResume, AVariedDataFileEditedSinceTheSweepStartedIsRefusedToo) {
+  const std::string dir = fresh_dir("resume_edited_varied_road");
+  const std::string road = fresh_dir("resume_varied_road_a") + ".csv";
+  const std::string other = fresh_dir("resume_varied_road_b") + ".csv";
+  write_road(road, 0.05);
+  write_road(other, 0.03);
+  run_sweep(sweep_over_road_file(dir, road, other, true), run_in_process);
+  write_road(other, 0.04);  // only runs of the second value read it
+  const std::string message = testing::input_error([&] { resume_sweep(dir, 1, false, run_in_process); });
+  EXPECT_NE(message.find(other), std::string::npos) << message;
+}
+
+TEST(SweepMerge, ShardsThatReadDifferentDataFileContentsAreNotOneSweep) {
+  const std::string road = fresh_dir("merge_road_file") + ".csv";
+  write_road(road, 0.05);
+  SweepOptions a = sweep_over_road_file(fresh_dir("merge_road_0"), road, road, false);
+  a.shard = {0, 2};
+  run_sweep(a, run_in_process);
+  write_road(road, 0.08);
+  SweepOptions b = sweep_over_road_file(fresh_dir("merge_road_1"), road, road, false);
+  b.shard = {1, 2};
+  run_sweep(b, run_in_process);
+  const std::string message =
+      testing::input_error([&] { merge_sweeps({a.out_dir, b.out_dir}, fresh_dir("merge_road_out")); });
+  EXPECT_NE(message.find("road.file"), std::string::npos) << message;
+}
+
 }  // namespace
 }  // namespace qcar
