@@ -3,9 +3,11 @@
 #include "studies/sweep.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 #include <string>
@@ -26,8 +28,10 @@ std::string read(const std::string& path) {
   return text.str();
 }
 
+// Named by the pid, so that two suites running at once keep apart.
 std::string fresh_dir(const std::string& name) {
-  const std::string dir = (fs::temp_directory_path() / ("qcar_sweep_unit_" + name)).string();
+  const std::string dir =
+      (fs::temp_directory_path() / ("qcar_sweep_unit_" + std::to_string(getpid()) + "_" + name)).string();
   fs::remove_all(dir);
   return dir;
 }
@@ -192,6 +196,19 @@ TEST(SweepResume, ADataFileEditedSinceTheSweepStartedIsRefusedNamingIt) {
   EXPECT_EQ(read(dir + "/sweep.csv"), table);  // nothing rewritten
   // Put back as it was, the sweep resumes, keeping its runs.
   write_road(road, 0.05);
+  EXPECT_EQ(resume_sweep(dir, 1, false, run_in_process).resumed, 2u);
+}
+
+TEST(SweepResume, APlanFromBeforeTheContentsWereKeptStillResumes) {
+  const std::string dir = fresh_dir("resume_old_plan");
+  const std::string road = fresh_dir("resume_old_plan_road") + ".csv";
+  write_road(road, 0.05);
+  run_sweep(sweep_over_road_file(dir, road, road, false), run_in_process);
+  // sweep.json as qcar wrote it before: no "data_files".
+  nlohmann::json plan = nlohmann::json::parse(read(dir + "/sweep.json"));
+  ASSERT_TRUE(plan.contains("data_files"));
+  plan.erase("data_files");
+  std::ofstream(dir + "/sweep.json") << plan.dump(2) << "\n";
   EXPECT_EQ(resume_sweep(dir, 1, false, run_in_process).resumed, 2u);
 }
 
