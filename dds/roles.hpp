@@ -1,7 +1,9 @@
 // The roles of a run and the topics they exchange (docs/protocol.md).
 // Adding a role: its ROLE_ constant in idl/qcar.idl (const long), one row in
 // kRoles (roles.cpp), its connections' rows (dds/connections.cpp), and a
-// binding served by dds/component_node.hpp (or dds/relay_node.hpp).
+// binding served by dds/component_node.hpp (or dds/relay_node.hpp); a
+// component in the lockstep also needs its step in the loop and both
+// transports (docs/architecture.md, "Where a change goes").
 #pragma once
 
 #include <cstdint>
