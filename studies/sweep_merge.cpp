@@ -196,7 +196,9 @@ SweepResult merge_sweeps(const std::vector<std::string>& shard_dirs, const std::
       placed.push_back(i);
       place_run(from, std::filesystem::path(out_dir) / run_dir_name(i));
     }
-    write_file_atomically(out_dir, kPlanFile, plan_json(options, plans[0].base_toml, plans[0].data_files.value_or(std::vector<SweepDataFile>{})));
+    write_file_atomically(
+        out_dir, kPlanFile,
+        plan_json(options, plans[0].base_toml, plans[0].data_files.value_or(std::vector<SweepDataFile>{})));
     write_file_atomically(out_dir, "sweep.csv", sweep_csv(options, points, rows));
   } catch (...) {
     for (std::size_t i : placed) std::filesystem::remove_all(std::filesystem::path(out_dir) / run_dir_name(i), ec);

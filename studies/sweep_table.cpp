@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <filesystem>
 #include <map>
-#include <utility>
 #include <sstream>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 

@@ -167,8 +167,7 @@ SweepOptions sweep_over_road_file(const std::string& out_dir, const std::string&
                                   bool vary_file) {
   SweepOptions o;
   o.scenario_path = testing::paper_scenario_path();
-  o.base_overrides = {"run.duration=0.05", "run.record_every=0", "road.type=csv", "road.start=0",
-                      "road.file=" + road};
+  o.base_overrides = {"run.duration=0.05", "run.record_every=0", "road.type=csv", "road.start=0", "road.file=" + road};
   o.varies = {"controller.type=sfc,dbc"};
   if (vary_file) o.varies.push_back("road.file=" + road + "," + other_road);
   o.out_dir = out_dir;
