@@ -6,10 +6,12 @@
 // It subscribes to qcar_sensor at once: the participants match their peers
 // by identity, so an observer present before the run neither counts nor
 // stalls it (docs/protocol.md, "Identity"). It says how many participants'
-// status writers it sees: once it sees those of an attached run's
-// participants, a run started then reaches it from its first sample. A
-// reader that joins mid-run misses what came before, and may miss samples
-// written while it joins (docs/interop-fastdds.md).
+// status writers it sees, and when it has matched the plant's sensor
+// writer, which the plant creates once it has the run configuration: a run
+// that starts after that line reaches it from its first sample. Seeing the
+// participants is not enough (the run can start while the new writer is
+// still being discovered: once it missed steps 0..4421), and a reader that
+// joins mid-run misses what came before (docs/interop-fastdds.md).
 // A step missing between the first and the last seen (the reader dropped
 // it) is an error; Fast DDS's own lost and rejected counts are printed.
 // Exit codes: 0 samples received, none missing; 1 none, a gap, or the run
@@ -50,6 +52,7 @@ Observation observe(Participant& participant, std::FILE* out, double timeout_s) 
   Observation seen;
   bool plant_done = false;
   int status_writers = 0;
+  bool matched_sensor_writer = false;
   std::int64_t quiet_since = 0;
   std::fprintf(out, "step,wheel_disp,body_disp,wheel_vel,body_vel,road_disp,road_vel\n");
   for (;;) {
@@ -62,6 +65,16 @@ Observation observe(Participant& participant, std::FILE* out, double timeout_s) 
     if (writers.current_count > status_writers) {
       status_writers = writers.current_count;
       std::printf("fastdds_observer: sees the status writers of %d participant(s)\n", status_writers);
+      std::fflush(stdout);
+    }
+    // The plant creates its sensor writer once it has the run configuration.
+    // A sample written before this reader has matched that writer is not
+    // delivered to it, so a run observed whole starts after this line.
+    fdds::SubscriptionMatchedStatus sensor_writers;
+    sensor_reader->get_subscription_matched_status(sensor_writers);
+    if (!matched_sensor_writer && sensor_writers.current_count > 0) {
+      matched_sensor_writer = true;
+      std::printf("fastdds_observer: matched the plant's sensor writer\n");
       std::fflush(stdout);
     }
     // Samples wait in the reader (keep-all) until the configuration names the run.

@@ -44,25 +44,35 @@ for case in "passive:--set controller.type=passive" \
   same_as_simulate "$name" --set run.duration=1.5 $sets
 done
 
-# The observer joins a run of qcar's own participants before it starts: once
-# it has discovered them, the plant's sensor writer matches its reader from
-# the first sample, and every sample must reach it. (Joining mid-run, it
-# once lost 20 samples written while it joined, on a loaded CI machine; see
+# The observer is matched to the plant's sensor writer before the run starts,
+# and every sample must reach it. The plant creates that writer once it has
+# the run configuration, so the run is held back by its controller, which
+# starts only once the observer says it has matched the writer. (Seeing the
+# participants' status writers was not enough: a CI run started then, and
+# the observer missed steps 0..4421 while it discovered the new writer.
+# Joining mid-run, it once lost 20 samples written while it joined. See
 # docs/interop-fastdds.md.)
 run="fastdds-observed-$$"
 timeout 60 "$work/fastdds_observer" --run "$run" --out "$work/observed.csv" --timeout 50 > "$work/observer.log" 2>&1 &
 observer=$!
-start_participants "$bin/qcar-controller" observed "$run"
-seen="sees the status writers of 3 participant"
+participant_pids=()
+start_participant "$bin/qcar-plant" observed "$run" plant
+start_participant "$bin/qcar-actuator" observed "$run" actuator
+timeout 60 "$bin/qcar" run "$paper" --attach --run "$run" --discovery-timeout 40 --step-timeout 10 \
+  --set run.duration=30 --out "$work/observed" > "$work/observed.log" 2>&1 &
+observed_run=$!
+matched="matched the plant's sensor writer"
 for _ in $(seq 300); do
-  grep -q "$seen" "$work/observer.log" && break
+  grep -q "$matched" "$work/observer.log" && break
   kill -0 "$observer" 2>/dev/null || break
   sleep 0.1
 done
-grep -q "$seen" "$work/observer.log" ||
-  { echo "FAIL: the observer did not discover the 3 participants within 30 s"; cat "$work/observer.log"; exit 1; }
-finish_attached_run observed "$run" --set run.duration=30 ||
-  { echo "FAIL: the observed run"; tail -n 5 "$work/observed.log"; exit 1; }
+grep -q "$matched" "$work/observer.log" ||
+  { echo "FAIL: the observer did not match the plant's sensor writer within 30 s"; cat "$work/observer.log"; exit 1; }
+start_participant "$bin/qcar-controller" observed "$run" controller
+status=0
+wait "$observed_run" || status=$?
+await_participants observed "$status" || { echo "FAIL: the observed run"; tail -n 5 "$work/observed.log"; exit 1; }
 wait "$observer" || { echo "FAIL: the observer"; cat "$work/observer.log"; exit 1; }
 cat "$work/observer.log"
 python3 - "$work/observed/timeseries.csv" "$work/observed.csv" <<'PY'
