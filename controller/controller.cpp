@@ -127,7 +127,7 @@ std::optional<RoadEstimator> road_estimator(const Scenario& s) {
       estimator = {"estimate_raw", "the one-step residual of the model, all of it taken for road", d};
       break;
     case RoadTerm::kEstimate: break;
-    case RoadTerm::kPreview: estimator.steps = d - std::min(d, s.controller.preview_ns / s.run.step_ns); break;
+    case RoadTerm::kPreview: estimator.steps = d - std::min(d, road_preview_steps(s)); break;
   }
   if (estimator.steps == 0) return std::nullopt;
   return estimator;

@@ -80,7 +80,7 @@ class PreviewedRoad final : public RoadCompensation {
  public:
   PreviewedRoad(const Scenario& s, const DbcModel& m, std::size_t estimated_steps, const Matrix4& q)
       : delay_steps_(m.delay_steps),
-        preview_steps_(s.controller.preview_ns / s.run.step_ns),
+        preview_steps_(road_preview_steps(s)),
         previewed_(static_cast<std::size_t>(
             std::clamp<std::int64_t>(preview_steps_, 0, static_cast<std::int64_t>(delay_steps_)))),
         estimate_steps_(estimated_steps),
