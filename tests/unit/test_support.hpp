@@ -2,6 +2,9 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
 
 #include <string>
 #include <vector>
@@ -33,6 +36,16 @@ std::string input_error(F&& f) {
   }
   ADD_FAILURE() << "no InputError thrown";
   return "";
+}
+
+// A directory of the test's own under the system's temporary folder,
+// "qcar_<pid>_<name>", removed if it is there: named by the pid, so that two
+// suites running at once (a local run beside CI) keep apart.
+inline std::string fresh_temp_dir(const std::string& name) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("qcar_" + std::to_string(getpid()) + "_" + name);
+  std::filesystem::remove_all(dir);
+  return dir.string();
 }
 
 inline std::string paper_scenario_path() { return std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml"; }

@@ -20,8 +20,7 @@ namespace fs = std::filesystem;
 using testing::input_error;
 
 std::string folder(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "/qcar_data_files_" + name;
-  fs::remove_all(d);
+  const std::string d = testing::fresh_temp_dir("data_files_" + name);
   fs::create_directories(d);
   return d;
 }

@@ -26,9 +26,7 @@ using testing::scenario_with;
 constexpr double kLinearModelTolerance_N = 1e-6;
 
 RunSummary simulate(const Scenario& s, const std::string& name) {
-  const std::string dir = ::testing::TempDir() + "qcar_road_estimate_" + name;
-  std::filesystem::remove_all(dir);
-  return simulate_in_process(s, dir);
+  return simulate_in_process(s, testing::fresh_temp_dir("road_estimate_" + name));
 }
 
 // Q removes Gamma (the actuator's one-step input) and keeps the road's

@@ -28,22 +28,22 @@ TEST(Connections, EachRoleReadsAndWritesItsLockstepRowBesideThePreview) {
   EXPECT_STREQ(input_port(qcar_ROLE_PLANT, s).topic, kAppliedForceTopic);
 }
 
+// `role`'s preview port in `s`: on the preview topic, 17 steps ahead,
+// publishing (or else reading) with `peer` at the other end.
+void expect_preview_port(const Scenario& s, std::int32_t role, bool publishes, std::int32_t peer) {
+  const auto port = ahead_port(role, s);
+  ASSERT_TRUE(port.has_value()) << role_name(role);
+  EXPECT_STREQ(port->topic, kRoadPreviewTopic);
+  EXPECT_EQ(port->publishes, publishes);
+  EXPECT_EQ(port->reads, !publishes);
+  EXPECT_EQ(port->peer, peer);
+  EXPECT_EQ(port->horizon_steps, 17);
+}
+
 TEST(Connections, TheRoadPreviewIsAPortOfThePlantAndTheControllerWhenTheScenarioUsesIt) {
   const Scenario s = scenario_with({"controller.type=dbc", "controller.road=preview", "controller.preview=0.017"});
-  const auto published = ahead_port(qcar_ROLE_PLANT, s);
-  ASSERT_TRUE(published.has_value());
-  EXPECT_STREQ(published->topic, kRoadPreviewTopic);
-  EXPECT_TRUE(published->publishes);
-  EXPECT_FALSE(published->reads);
-  EXPECT_EQ(published->peer, qcar_ROLE_CONTROLLER);
-  EXPECT_EQ(published->horizon_steps, 17);
-  const auto read = ahead_port(qcar_ROLE_CONTROLLER, s);
-  ASSERT_TRUE(read.has_value());
-  EXPECT_STREQ(read->topic, kRoadPreviewTopic);
-  EXPECT_TRUE(read->reads);
-  EXPECT_FALSE(read->publishes);
-  EXPECT_EQ(read->peer, qcar_ROLE_PLANT);
-  EXPECT_EQ(read->horizon_steps, 17);
+  expect_preview_port(s, qcar_ROLE_PLANT, true, qcar_ROLE_CONTROLLER);
+  expect_preview_port(s, qcar_ROLE_CONTROLLER, false, qcar_ROLE_PLANT);
   EXPECT_FALSE(ahead_port(qcar_ROLE_ACTUATOR, s).has_value());
 }
 

@@ -3,7 +3,6 @@
 #include "results/recorder.hpp"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -21,13 +20,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Named by the pid, so that two suites running at once keep apart.
-std::string fresh_dir(const std::string& name) {
-  const std::string dir =
-      (fs::temp_directory_path() / ("qcar_recorder_unit_" + std::to_string(getpid()) + "_" + name)).string();
-  fs::remove_all(dir);
-  return dir;
-}
+std::string fresh_dir(const std::string& name) { return testing::fresh_temp_dir("recorder_unit_" + name); }
 
 std::vector<std::string> lines_of(const std::string& path) {
   std::ifstream in(path);

@@ -3,7 +3,6 @@
 #include "studies/sweep.hpp"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -28,13 +27,7 @@ std::string read(const std::string& path) {
   return text.str();
 }
 
-// Named by the pid, so that two suites running at once keep apart.
-std::string fresh_dir(const std::string& name) {
-  const std::string dir =
-      (fs::temp_directory_path() / ("qcar_sweep_unit_" + std::to_string(getpid()) + "_" + name)).string();
-  fs::remove_all(dir);
-  return dir;
-}
+std::string fresh_dir(const std::string& name) { return testing::fresh_temp_dir("sweep_unit_" + name); }
 
 RunSummary run_in_process(const Scenario& s, const std::string& dir) { return simulate_in_process(s, dir); }
 
