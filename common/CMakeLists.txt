@@ -7,6 +7,7 @@ add_library(qcar_common STATIC
   text_file.cpp
   cvode_integrator.cpp
   linear.cpp
+  run_graph.cpp
   network_link.cpp
   scenario.cpp
   scenario_keys.cpp

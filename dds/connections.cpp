@@ -4,22 +4,8 @@
 #include <string>
 
 #include "common/errors.hpp"
-#include "dds/roles.hpp"
-#include "qcar.h"
 
 namespace qcar::dds {
-
-const std::vector<Connection>& connections() {
-  static const std::vector<Connection> table = {
-      {"sensor", qcar_ROLE_PLANT, kSensorTopic, qcar_ROLE_CONTROLLER, &NetworkConfig::sensor, qcar_ROLE_SENSOR_LINK,
-       kSensorDeliveredTopic},
-      {"command", qcar_ROLE_CONTROLLER, kForceCommandTopic, qcar_ROLE_ACTUATOR, &NetworkConfig::command,
-       qcar_ROLE_COMMAND_LINK, kForceCommandDeliveredTopic},
-      {"applied", qcar_ROLE_ACTUATOR, kAppliedForceTopic, qcar_ROLE_PLANT, nullptr, 0, ""},
-      {"preview", qcar_ROLE_PLANT, kRoadPreviewTopic, qcar_ROLE_CONTROLLER, nullptr, 0, "", road_preview_steps},
-  };
-  return table;
-}
 
 namespace {
 

@@ -1,14 +1,9 @@
-// The run's connection graph, in one table (docs/protocol.md, "Topics"):
+// The participants' view of the run's connections (common/run_graph.cpp):
 // which role's output reaches which role, on which topic, over which of the
 // scenario's network links, and with qcar-link relays
 // (run.wall_clock_links = "qcar-link") through which relay and the topic it
 // republishes on. The participants' ports, the relays' routes, the DDS
 // transport's readers and the launcher's processes are all read from it.
-// A relay for a link is its row's relay and delivered topic (and a role in
-// dds/roles.cpp). A connection beside the lockstep that runs ahead of it
-// (the road preview) is a row too, with its horizon. A new component's
-// connections are rows here, but the lockstep loop and its transports
-// still name each role's step (docs/architecture.md, "Where a change goes").
 #pragma once
 
 #include <cstdint>
@@ -17,31 +12,13 @@
 #include <vector>
 
 #include "common/network_link.hpp"
+#include "common/run_graph.hpp"
 #include "common/scenario.hpp"
 
 namespace qcar::dds {
 
-struct Connection {
-  const char* name;      // the link's name: network.<name>.*, qcar-link --link <name>
-  std::int32_t producer;  // qcar_ROLE_*
-  const char* topic;
-  std::int32_t consumer;
-  // The scenario's model of the link (network.<name>.*); nullptr: ideal.
-  NetworkLinkConfig NetworkConfig::*model;
-  std::int32_t relay;           // the qcar-link relay that can carry it; 0: none
-  const char* delivered_topic;  // what the relay republishes, for the consumer to read instead
-  // A connection beside the lockstep, whose samples run ahead of it: acting
-  // on step k needs them through k + ahead_steps(scenario); -1: the
-  // scenario does not use it. nullptr: a lockstep connection, whose sample
-  // a grant names.
-  std::int64_t (*ahead_steps)(const Scenario&) = nullptr;
-};
-
-// The lockstep's connections, one per producer: sensor (plant ->
-// controller), command (controller -> actuator), applied (actuator ->
-// plant); and beside it the road preview (plant -> controller, with
-// controller.road = "preview").
-const std::vector<Connection>& connections();
+using graph::Connection;
+using graph::connections;
 
 // The lockstep connection `role` produces on, consumes from, or relays;
 // Error for none (a role that is not in the table).

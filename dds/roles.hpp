@@ -1,26 +1,16 @@
-// The roles of a run and the topics they exchange (docs/protocol.md).
-// Adding a role: its ROLE_ constant in idl/qcar.idl (const long), one row in
-// kRoles (roles.cpp), its connections' rows (dds/connections.cpp), and a
-// binding served by dds/component_node.hpp (or dds/relay_node.hpp); a
-// component in the lockstep also needs its step in the loop and both
-// transports (docs/architecture.md, "Where a change goes").
+// The roles of a run and the topics beside the graph (docs/protocol.md).
+// The roles themselves are rows of the run's graph (common/run_graph.cpp);
+// adding one is its rows there (docs/architecture.md, "A component").
 #pragma once
 
 #include <cstdint>
 #include <string>
 
+#include "common/run_graph.hpp"
+
 namespace qcar::dds {
 
-struct RoleInfo {
-  std::int32_t role;        // qcar_ROLE_*
-  const char* name;         // in messages and logs: "plant", "sensor link"
-  const char* program;      // the command line that plays it: "qcar-plant"
-  const char* identity;     // its DDS Security identity (deploy/security/make-pki.sh)
-  const char* grant_topic;  // where its step grants arrive (empty: it takes none)
-  // Where it sends its outputs to the orchestrator in batches (empty: it
-  // records none that way; docs/protocol.md, "Records in batches").
-  const char* records_topic;
-};
+using RoleInfo = graph::Role;
 
 // The row of `role`; Error for a role that is not in the table.
 const RoleInfo& role_info(std::int32_t role);
@@ -28,17 +18,10 @@ const RoleInfo& role_info(std::int32_t role);
 // role_info(role).name, or "unknown" (for messages about what came from the network).
 const char* role_name(std::int32_t role);
 
-// Topic names; the type names are what idlc gives them (qcar::RunConfig, ...).
-// Each role has a grant topic of its own, so that a grant wakes only the
-// process it is for (RoleInfo::grant_topic).
+// Topic names beside the graph's connections; the type names are what idlc
+// gives them (qcar::RunConfig, ...). Each role has a grant topic of its own,
+// so that a grant wakes only the process it is for (Role::grant_topic).
 inline constexpr const char* kRunConfigTopic = "qcar_run_config";
-inline constexpr const char* kSensorTopic = "qcar_sensor";
-inline constexpr const char* kForceCommandTopic = "qcar_force_command";
-inline constexpr const char* kAppliedForceTopic = "qcar_applied_force";
-// What the qcar-link relays republish, for the receiving role to read instead.
-inline constexpr const char* kSensorDeliveredTopic = "qcar_sensor_delivered";
-inline constexpr const char* kForceCommandDeliveredTopic = "qcar_force_command_delivered";
-inline constexpr const char* kRoadPreviewTopic = "qcar_road_preview";
 inline constexpr const char* kStatusTopic = "qcar_status";
 inline constexpr const char* kProgressTopic = "qcar_progress";
 

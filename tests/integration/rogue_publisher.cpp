@@ -49,9 +49,9 @@ int main(int argc, char** argv) {
   // refuses them (exit 3, with Cyclone's reason).
   dds_entity_t sensor_topic = 0, command_topic = 0, command_out = 0, sensor_out = 0;
   try {
-    command_topic = p.topic(&qcar_ForceSample_desc, kForceCommandTopic);
+    command_topic = p.topic(&qcar_ForceSample_desc, "qcar_force_command");
     command_out = p.writer(command_topic, lockstep.get());
-    sensor_topic = p.topic(&qcar_SensorSample_desc, kSensorTopic);
+    sensor_topic = p.topic(&qcar_SensorSample_desc, "qcar_sensor");
     sensor_out = p.writer(sensor_topic, lockstep.get());
   } catch (const DdsError& e) {
     std::printf("qcar_rogue: cannot write: %s\n", e.what());
@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
   }
   const dds_entity_t config = p.reader(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
   if (mode == "observe") {
-    p.writer(p.topic(&qcar_ForceSample_desc, kAppliedForceTopic), lockstep.get());
+    p.writer(p.topic(&qcar_ForceSample_desc, "qcar_applied_force"), lockstep.get());
     const dds_entity_t sensors = p.reader(sensor_topic, lockstep.get());
     p.reader(command_topic, lockstep.get());
     std::printf("qcar_rogue: observing\n");

@@ -15,6 +15,23 @@ namespace {
 
 using qcar::testing::scenario_with;
 
+// The graph's numbers are the wire's: outside participants use idl/qcar.idl's names.
+TEST(RunGraph, RoleAndActionNumbersAreTheIdlsConstants) {
+  const std::pair<const char*, std::int32_t> idl_roles[] = {
+      {"orchestrator", qcar_ROLE_ORCHESTRATOR}, {"plant", qcar_ROLE_PLANT},
+      {"controller", qcar_ROLE_CONTROLLER},     {"actuator", qcar_ROLE_ACTUATOR},
+      {"sensor link", qcar_ROLE_SENSOR_LINK},   {"command link", qcar_ROLE_COMMAND_LINK}};
+  for (const auto& [name, number] : idl_roles) EXPECT_EQ(graph::role_named(name).number, number) << name;
+  const auto& stages = graph::stages();
+  ASSERT_EQ(stages.size(), 4u);
+  const std::int32_t idl_actions[] = {qcar_ACTION_PLANT_SAMPLE, qcar_ACTION_CONTROLLER_COMMAND,
+                                      qcar_ACTION_ACTUATOR_APPLY, qcar_ACTION_PLANT_ADVANCE};
+  for (std::size_t i = 0; i < stages.size(); ++i) EXPECT_EQ(stages[i].action, idl_actions[i]) << "stage " << i;
+  for (const graph::Stage& st : stages) EXPECT_NE(st.action, qcar_ACTION_END);
+  EXPECT_EQ(stages.front().input, -1);  // stage 0 opens a row
+  EXPECT_TRUE(stages.back().between_rows);
+}
+
 TEST(Connections, EachRoleReadsAndWritesItsLockstepRowBesideThePreview) {
   // The preview row has the same ends as the sensor row: the lockstep's
   // lookups must not take it for the controller's input or the plant's output.
@@ -22,10 +39,10 @@ TEST(Connections, EachRoleReadsAndWritesItsLockstepRowBesideThePreview) {
   EXPECT_STREQ(connection_into(qcar_ROLE_CONTROLLER).name, "sensor");
   EXPECT_STREQ(connection_from(qcar_ROLE_PLANT).name, "sensor");
   const InputPort controller_in = input_port(qcar_ROLE_CONTROLLER, s);
-  EXPECT_STREQ(controller_in.topic, kSensorTopic);
+  EXPECT_STREQ(controller_in.topic, "qcar_sensor");
   EXPECT_EQ(controller_in.producer, qcar_ROLE_PLANT);
   EXPECT_EQ(output_port(qcar_ROLE_PLANT, s).consumer, qcar_ROLE_CONTROLLER);
-  EXPECT_STREQ(input_port(qcar_ROLE_PLANT, s).topic, kAppliedForceTopic);
+  EXPECT_STREQ(input_port(qcar_ROLE_PLANT, s).topic, "qcar_applied_force");
 }
 
 // `role`'s preview port in `s`: on the preview topic, 17 steps ahead,
@@ -33,7 +50,7 @@ TEST(Connections, EachRoleReadsAndWritesItsLockstepRowBesideThePreview) {
 void expect_preview_port(const Scenario& s, std::int32_t role, bool publishes, std::int32_t peer) {
   const auto port = ahead_port(role, s);
   ASSERT_TRUE(port.has_value()) << role_name(role);
-  EXPECT_STREQ(port->topic, kRoadPreviewTopic);
+  EXPECT_STREQ(port->topic, "qcar_road_preview");
   EXPECT_EQ(port->publishes, publishes);
   EXPECT_EQ(port->reads, !publishes);
   EXPECT_EQ(port->peer, peer);
@@ -68,7 +85,7 @@ TEST(Connections, ARunsRolesAreItsRowsEndsAndTheRelaysItUses) {
             (std::vector<std::int32_t>{qcar_ROLE_PLANT, qcar_ROLE_CONTROLLER, qcar_ROLE_ACTUATOR, qcar_ROLE_SENSOR_LINK,
                                        qcar_ROLE_COMMAND_LINK}));
   const InputPort via_relay = input_port(qcar_ROLE_CONTROLLER, relayed_run);
-  EXPECT_STREQ(via_relay.topic, kSensorDeliveredTopic);
+  EXPECT_STREQ(via_relay.topic, "qcar_sensor_delivered");
   EXPECT_EQ(via_relay.producer, qcar_ROLE_SENSOR_LINK);
   EXPECT_EQ(output_port(qcar_ROLE_PLANT, relayed_run).consumer, qcar_ROLE_SENSOR_LINK);
   EXPECT_EQ(connection_named("preview")->relay, 0);  // not relayable: qcar-link --link lists sensor and command

@@ -1,0 +1,103 @@
+#include "common/run_graph.hpp"
+
+#include "common/errors.hpp"
+
+namespace qcar::graph {
+namespace {
+
+// The roles, with their wire numbers (idl/qcar.idl's ROLE_*).
+constexpr std::int32_t kOrchestrator = 0, kPlant = 1, kController = 2, kActuator = 3, kSensorLink = 4,
+                       kCommandLink = 5;
+
+struct StageRow {
+  std::int32_t role;
+  std::int32_t action;  // idl/qcar.idl's ACTION_*
+  const char* input;    // a connection's name; nullptr: none
+  const char* output;
+  bool between_rows = false;
+};
+
+}  // namespace
+
+const std::vector<Role>& roles() {
+  static const std::vector<Role> table = {
+      {kOrchestrator, "orchestrator", "qcar run", "orchestrator", "", ""},
+      {kPlant, "plant", "qcar-plant", "plant", "qcar_grant_plant", "qcar_records_plant"},
+      {kController, "controller", "qcar-controller", "controller", "qcar_grant_controller", "qcar_records_controller"},
+      {kActuator, "actuator", "qcar-actuator", "actuator", "qcar_grant_actuator", "qcar_records_actuator"},
+      {kSensorLink, "sensor link", "qcar-link --link sensor", "link", "qcar_grant_sensor_link", ""},
+      {kCommandLink, "command link", "qcar-link --link command", "link", "qcar_grant_command_link", ""},
+  };
+  return table;
+}
+
+// The lockstep's connections, one per producer: sensor (plant ->
+// controller), command (controller -> actuator), applied (actuator ->
+// plant); and beside it the road preview (plant -> controller, with
+// controller.road = "preview").
+const std::vector<Connection>& connections() {
+  static const std::vector<Connection> table = {
+      {"sensor", kPlant, "qcar_sensor", kController, SampleKind::kState, "sensor sample", &NetworkConfig::sensor,
+       kSensorLink, "qcar_sensor_delivered"},
+      {"command", kController, "qcar_force_command", kActuator, SampleKind::kForce, "command", &NetworkConfig::command,
+       kCommandLink, "qcar_force_command_delivered"},
+      {"applied", kActuator, "qcar_applied_force", kPlant, SampleKind::kForce, "applied force", nullptr, 0, ""},
+      {"preview", kPlant, "qcar_road_preview", kController, SampleKind::kRoadPreview, "road preview", nullptr, 0, "",
+       road_preview_steps},
+  };
+  return table;
+}
+
+// Step k: the plant outputs X(t_k); the controller computes U_k from the
+// sensor sample the schedule names; the actuator outputs u_k from the
+// command it names; the plant integrates t_k -> t_{k+1} with u_k held.
+const std::vector<Stage>& stages() {
+  static const std::vector<Stage> table = [] {
+    const StageRow rows[] = {
+        {kPlant, 1, nullptr, "sensor"},
+        {kController, 2, "sensor", "command"},
+        {kActuator, 3, "command", "applied"},
+        {kPlant, 4, "applied", nullptr, true},
+    };
+    std::vector<Stage> resolved;
+    for (const StageRow& r : rows)
+      resolved.push_back({r.role, r.action, r.input != nullptr ? connection_index(r.input) : -1,
+                          r.output != nullptr ? connection_index(r.output) : -1, r.between_rows});
+    return resolved;
+  }();
+  return table;
+}
+
+const Role& role(std::int32_t number) {
+  for (const Role& r : roles())
+    if (r.number == number) return r;
+  throw Error("no role " + std::to_string(number));
+}
+
+const Role& role_named(const std::string& name) {
+  for (const Role& r : roles())
+    if (name == r.name) return r;
+  throw Error("no role named \"" + name + "\"");
+}
+
+int connection_index(const std::string& name) {
+  const std::vector<Connection>& all = connections();
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (name == all[i].name) return static_cast<int>(i);
+  throw Error("no connection named \"" + name + "\"");
+}
+
+int sensor_connection() {
+  static const int index = connection_index("sensor");
+  return index;
+}
+int command_connection() {
+  static const int index = connection_index("command");
+  return index;
+}
+int applied_connection() {
+  static const int index = connection_index("applied");
+  return index;
+}
+
+}  // namespace qcar::graph

@@ -1,0 +1,80 @@
+// The run's graph in one DDS-free table (docs/architecture.md, "A
+// component"): the roles, the connections between them, and the stages of
+// one lockstep step. The lockstep loop, both transports, the participants'
+// ports, the relays and the launcher all read it; a new component is its
+// folder, its rows here, and its name in the top CMakeLists.txt's
+// QCAR_COMPONENTS. Role and action numbers are the wire's (idl/qcar.idl
+// names the existing ones for outside participants; a unit test keeps the
+// two equal).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/scenario.hpp"
+
+namespace qcar::graph {
+
+// What a connection carries: a state (SensorSample), a force (ForceSample),
+// or the road ahead (RoadPreviewSample).
+enum class SampleKind { kState, kForce, kRoadPreview };
+
+struct Role {
+  std::int32_t number;      // on the wire: qcar_ROLE_* for the existing ones
+  const char* name;         // in messages and logs: "plant", "sensor link"
+  const char* program;      // the command line that plays it: "qcar-plant"
+  const char* identity;     // its DDS Security identity (deploy/security/make-pki.sh)
+  const char* grant_topic;  // where its step grants arrive (empty: it takes none)
+  // Where it sends its outputs to the orchestrator in batches (empty: it
+  // records none that way; docs/protocol.md, "Records in batches").
+  const char* records_topic;
+};
+
+struct Connection {
+  const char* name;       // the link's name: network.<name>.*, qcar-link --link <name>
+  std::int32_t producer;  // a Role::number
+  const char* topic;
+  std::int32_t consumer;
+  SampleKind kind;
+  const char* sample;  // what it carries, in messages: "sensor sample"
+  // The scenario's model of the link (network.<name>.*); nullptr: ideal.
+  NetworkLinkConfig NetworkConfig::*model;
+  std::int32_t relay;           // the qcar-link relay that can carry it; 0: none
+  const char* delivered_topic;  // what the relay republishes, for the consumer to read instead
+  // A connection beside the lockstep, whose samples run ahead of it: acting
+  // on step k needs them through k + ahead_steps(scenario); -1: the
+  // scenario does not use it. nullptr: a lockstep connection, whose sample
+  // a grant names.
+  std::int64_t (*ahead_steps)(const Scenario&) = nullptr;
+};
+
+// One action of a step, in the loop's order. A stage consumes the sample of
+// its input connection that the delivery schedule names and produces the
+// step's sample on its output connection. Stage 0 opens a row (it has no
+// input); stages `between_rows` run after the row is complete, and only when
+// another row follows (the plant's advance).
+struct Stage {
+  std::int32_t role;
+  std::int32_t action;  // on the wire: qcar_ACTION_* for the existing ones
+  int input = -1;       // index into connections(); -1: none
+  int output = -1;      // index into connections(); -1: none
+  bool between_rows = false;
+};
+
+const std::vector<Role>& roles();
+const std::vector<Connection>& connections();
+const std::vector<Stage>& stages();
+
+// Error for a role or connection that is not in the table.
+const Role& role(std::int32_t number);
+const Role& role_named(const std::string& name);
+int connection_index(const std::string& name);
+
+// The connections every run has, by index: the quarter car's row is the
+// plant's state, the controller's command and the actuator's applied force.
+int sensor_connection();
+int command_connection();
+int applied_connection();
+
+}  // namespace qcar::graph
