@@ -44,9 +44,13 @@ configure_file(common/qcar_version.hpp.in ${PROJECT_BINARY_DIR}/generated/qcar_v
 add_subdirectory(common)
 add_subdirectory(idl)
 add_subdirectory(dds)
-add_subdirectory(plant)
-add_subdirectory(actuator)
-add_subdirectory(controller)
+# The components of the lockstep: each folder is its DDS-free library (with
+# its in_process_<folder>() for engine/), its node and the node's install;
+# its roles, connections and stages are rows of common/run_graph.cpp.
+set(QCAR_COMPONENTS plant actuator controller)
+foreach(component IN LISTS QCAR_COMPONENTS)
+  add_subdirectory(${component})
+endforeach()
 add_subdirectory(engine)
 add_subdirectory(analysis)
 add_subdirectory(results)
@@ -76,7 +80,8 @@ endif()
 
 # Two components, packaged as qcar and qcar-dev (deploy/packaging.cmake).
 # runtime: the programs, their data and the documentation.
-install(TARGETS qcar qcar-plant qcar-controller qcar-actuator qcar-link
+# (Each component's node is installed by its folder.)
+install(TARGETS qcar qcar-link
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
 if(TARGET qcar-netdelay)
   install(TARGETS qcar-netdelay RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)

@@ -21,9 +21,6 @@ class ActuatorBinding final : public dds::Binding<qcar_ForceSample, qcar_ForceSa
   std::int64_t lead_steps() const override { return actuator_->lead_steps(); }
   bool pipelines() const override { return actuator_->lead_steps() > 0; }
 
-  bool performs(std::int32_t action) const override { return action == qcar_ACTION_ACTUATOR_APPLY; }
-  bool consumes(std::int32_t) const override { return true; }
-
   std::optional<qcar_ForceSample> act(const qcar_StepGrant& g, const dds::Delivered<qcar_ForceSample>& in) override {
     return dds::force_output(actuator_->apply({g.grant_step, g.sim_time_ns, in.sample.force_n}), in);
   }

@@ -138,7 +138,8 @@ void run_engine(benchmark::State& state, const Scenario& s) {
   for (auto _ : state) {
     InProcessTransport transport(s);
     double sink = 0;
-    const LockstepOutcome outcome = run_lockstep(s, transport, [&](const StepRecord& r) { sink += r.applied.force_N; });
+    const LockstepOutcome outcome =
+        run_lockstep(s, transport, [&](const StepRecord& r) { sink += r.applied().force_N; });
     benchmark::DoNotOptimize(sink);
     rows += outcome.rows;
   }

@@ -5,13 +5,9 @@
 namespace qcar::graph {
 namespace {
 
-// The roles, with their wire numbers (idl/qcar.idl's ROLE_*).
-constexpr std::int32_t kOrchestrator = 0, kPlant = 1, kController = 2, kActuator = 3, kSensorLink = 4,
-                       kCommandLink = 5;
-
 struct StageRow {
   std::int32_t role;
-  std::int32_t action;  // idl/qcar.idl's ACTION_*
+  std::int32_t action;
   const char* input;    // a connection's name; nullptr: none
   const char* output;
   bool between_rows = false;
@@ -54,10 +50,10 @@ const std::vector<Connection>& connections() {
 const std::vector<Stage>& stages() {
   static const std::vector<Stage> table = [] {
     const StageRow rows[] = {
-        {kPlant, 1, nullptr, "sensor"},
-        {kController, 2, "sensor", "command"},
-        {kActuator, 3, "command", "applied"},
-        {kPlant, 4, "applied", nullptr, true},
+        {kPlant, kPlantSample, nullptr, "sensor"},
+        {kController, kControllerCommand, "sensor", "command"},
+        {kActuator, kActuatorApply, "command", "applied"},
+        {kPlant, kPlantAdvance, "applied", nullptr, true},
     };
     std::vector<Stage> resolved;
     for (const StageRow& r : rows)
@@ -87,17 +83,17 @@ int connection_index(const std::string& name) {
   throw Error("no connection named \"" + name + "\"");
 }
 
-int sensor_connection() {
-  static const int index = connection_index("sensor");
-  return index;
+const Stage* stage_of(std::int32_t role, std::int32_t action) {
+  for (const Stage& s : stages())
+    if (s.role == role && s.action == action) return &s;
+  return nullptr;
 }
-int command_connection() {
-  static const int index = connection_index("command");
-  return index;
-}
-int applied_connection() {
-  static const int index = connection_index("applied");
-  return index;
+
+int consumer_stage(int connection) {
+  const std::vector<Stage>& all = stages();
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (all[i].input == connection) return static_cast<int>(i);
+  return -1;
 }
 
 }  // namespace qcar::graph

@@ -16,6 +16,12 @@
 
 namespace qcar::graph {
 
+// The wire's numbers of the existing roles (idl/qcar.idl's ROLE_*) and of
+// their actions (ACTION_*), for the DDS-free libraries that act on them.
+inline constexpr std::int32_t kOrchestrator = 0, kPlant = 1, kController = 2, kActuator = 3, kSensorLink = 4,
+                              kCommandLink = 5;
+inline constexpr std::int32_t kPlantSample = 1, kControllerCommand = 2, kActuatorApply = 3, kPlantAdvance = 4;
+
 // What a connection carries: a state (SensorSample), a force (ForceSample),
 // or the road ahead (RoadPreviewSample).
 enum class SampleKind { kState, kForce, kRoadPreview };
@@ -70,11 +76,16 @@ const std::vector<Stage>& stages();
 const Role& role(std::int32_t number);
 const Role& role_named(const std::string& name);
 int connection_index(const std::string& name);
+// The stage at which `role` performs `action`; nullptr for none.
+const Stage* stage_of(std::int32_t role, std::int32_t action);
+// The stage that consumes connection `connection`, or -1 for none.
+int consumer_stage(int connection);
 
 // The connections every run has, by index: the quarter car's row is the
 // plant's state, the controller's command and the actuator's applied force.
-int sensor_connection();
-int command_connection();
-int applied_connection();
+// (Variables, not calls: the loop's observers read them at every row.)
+inline const int kSensorConnection = connection_index("sensor");
+inline const int kCommandConnection = connection_index("command");
+inline const int kAppliedConnection = connection_index("applied");
 
 }  // namespace qcar::graph

@@ -25,9 +25,6 @@ class ControllerBinding final : public dds::Binding<qcar_SensorSample, qcar_Forc
             {"preview_horizon", controller_->preview_steps()}};
   }
 
-  bool performs(std::int32_t action) const override { return action == qcar_ACTION_CONTROLLER_COMMAND; }
-  bool consumes(std::int32_t) const override { return true; }
-
   std::optional<qcar_ForceSample> act(const qcar_StepGrant& g, const dds::Delivered<qcar_SensorSample>& in) override {
     SensorSample state = dds::from_wire(in.sample);
     state.step = g.grant_step;  // the state of in.step, used at this step

@@ -5,11 +5,13 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <string>
 
+#include "common/errors.hpp"
+#include "common/run_graph.hpp"
 #include "common/samples.hpp"
 #include "qcar.h"
 
@@ -90,6 +92,22 @@ template <>
 struct WireType<qcar_RoadPreview> {
   static const dds_topic_descriptor_t* descriptor() { return &qcar_RoadPreview_desc; }
 };
+
+// Calls f with a value of the wire type that carries a lockstep
+// connection's samples (graph::Connection::kind): the one choice of type
+// the graph's rows leave to DDS code.
+template <typename F>
+void with_wire_type(graph::SampleKind kind, F&& f) {
+  switch (kind) {
+    case graph::SampleKind::kState:
+      return f(qcar_SensorSample{});
+    case graph::SampleKind::kForce:
+      return f(qcar_ForceSample{});
+    case graph::SampleKind::kRoadPreview:
+      break;
+  }
+  throw Error("a connection beside the lockstep has no lockstep wire type");
+}
 
 // Copies into a bounded IDL string (char[N]), truncating and terminating.
 template <std::size_t N>

@@ -20,51 +20,71 @@ auto as_role(const char* role, std::int64_t step, F&& f) {
 
 }  // namespace
 
-InProcessTransport::InProcessTransport(const Scenario& s)
-    : plant_(s),
-      actuator_(s.actuator, s.run.step_ns),
-      controller_(make_controller(s)),
-      step_ns_(s.run.step_ns),
-      sensors_(s.network.sensor.max_delay_ns / s.run.step_ns),
-      commands_(s.network.command.max_delay_ns / s.run.step_ns) {}
-
-SensorSample InProcessTransport::plant_sample(std::int64_t step) {
-  const SensorSample sample = as_role("plant", step, [&] { return plant_.sample(step); });
-  sensors_.push(step, sample);
-  return sample;
+InProcessTransport::InProcessTransport(const Scenario& s) : step_ns_(s.run.step_ns) {
+  for (const InProcessEntry& entry : in_process_components())
+    components_.emplace_back(graph::role_named(entry.role).number, entry.make(s));
+  for (const graph::Connection& c : graph::connections()) {
+    const std::int64_t longest = c.model != nullptr ? (s.network.*c.model).max_delay_ns / s.run.step_ns : 0;
+    kept_.push_back({StepWindow<StageSample>(longest), {}, {}});
+    const std::int64_t horizon = c.ahead_steps != nullptr ? c.ahead_steps(s) : -1;
+    if (horizon >= 0) ahead_.push_back({&player(c.producer), c.consumer, horizon});
+  }
+  for (const graph::Stage& stage : graph::stages()) {
+    Performed p{&stage, &player(stage.role), graph::role(stage.role).name, graph::SampleKind::kState, {}};
+    if (stage.input >= 0) p.input_kind = graph::connections()[static_cast<std::size_t>(stage.input)].kind;
+    for (const Ahead& a : ahead_)
+      if (a.consumer == stage.role) p.ahead.push_back(&a);
+    stages_.push_back(std::move(p));
+  }
 }
 
-ForceSample InProcessTransport::controller_command(const StepSchedule& step) {
-  QCAR_DEMAND(step.sensor_input_step != kNewestArrived);  // real-time pacing runs over DDS only
-  SensorSample delivered;  // zero: the equilibrium, measured at no step
-  delivered.measured_step = -1;
-  if (step.sensor_input_step >= 0)
-    delivered = held_sensor_.take(step.sensor_input_step, sensors_);  // measured at its step
-  delivered.step = step.step;
-  delivered.time_ns = step.step * step_ns_;
-  // The plant measures the road P steps ahead: through k + P by step k.
-  if (const std::int64_t ahead = controller_->preview_steps(); ahead >= 0)
-    for (const RoadPreviewSample& r : plant_.road_preview_through(step.step + ahead)) controller_->preview(r);
-  ForceSample command = as_role("controller", step.step, [&] { return controller_->command(delivered); });
-  command.input_step = step.sensor_input_step;
-  commands_.push(step.step, command);
-  return command;
+InProcessComponent& InProcessTransport::player(std::int32_t role) const {
+  for (const auto& [number, component] : components_)
+    if (number == role) return *component;
+  throw Error(std::string("no component plays the ") + graph::role(role).name +
+              " in process (QCAR_COMPONENTS in CMakeLists.txt)");
 }
 
-ForceSample InProcessTransport::actuator_apply(const StepSchedule& step) {
-  QCAR_DEMAND(step.command_input_step != kNewestArrived);
-  ForceSample delivered{step.step, step.step * step_ns_, 0.0};
-  if (step.command_input_step >= 0) delivered.force_N = held_command_.take(step.command_input_step, commands_).force_N;
-  ForceSample applied = as_role("actuator", step.step, [&] { return actuator_.apply(delivered); });
-  applied.input_step = step.command_input_step;
-  return applied;
+const InProcessComponent& InProcessTransport::component(const std::string& role) const {
+  return player(graph::role_named(role).number);
 }
 
-void InProcessTransport::plant_advance(const ForceSample& applied) {
-  as_role("plant", applied.step, [&] {
-    plant_.advance(applied);
-    return 0;
-  });
+const StageSample& InProcessTransport::delivered(const Performed& p, std::int64_t stamp, std::int64_t step) {
+  QCAR_DEMAND(stamp != kNewestArrived);  // real-time pacing runs over DDS only
+  Kept& kept = kept_[static_cast<std::size_t>(p.stage->input)];
+  const TimeNs time = step * step_ns_;
+  if (p.input_kind == graph::SampleKind::kState) {
+    if (stamp >= 0) {
+      kept.delivered = kept.held.take(stamp, kept.window);  // measured at its step
+    } else {
+      SensorSample zero;  // the equilibrium, measured at no step
+      zero.measured_step = -1;
+      kept.delivered = zero;
+    }
+    SensorSample& x = std::get<SensorSample>(kept.delivered);
+    x.step = step;
+    x.time_ns = time;
+    return kept.delivered;
+  }
+  const double force = stamp >= 0 ? std::get<ForceSample>(kept.held.take(stamp, kept.window)).force_N : 0.0;
+  kept.delivered = ForceSample{step, time, force};
+  return kept.delivered;
+}
+
+StageSample InProcessTransport::act(std::size_t index, const StepSchedule& schedule) {
+  const Performed& p = stages_[index];
+  const graph::Stage& stage = *p.stage;
+  const std::int64_t k = schedule.step;
+  const std::int64_t stamp = schedule.input_steps[index];
+  static const StageSample kNoInput;
+  const StageSample& input = stage.input >= 0 ? delivered(p, stamp, k) : kNoInput;
+  // A consumer of samples ahead gets those through k + its horizon first.
+  for (const Ahead* a : p.ahead)
+    for (const RoadPreviewSample& r : a->producer->ahead_through(k + a->horizon_steps)) p.component->take_ahead(r);
+  StageSample output = as_role(p.role, k, [&] { return p.component->act(stage.action, k, input); });
+  if (ForceSample* f = std::get_if<ForceSample>(&output)) f->input_step = stage.input >= 0 ? stamp : -1;
+  if (stage.output >= 0) kept_[static_cast<std::size_t>(stage.output)].window.push(k, output);
+  return output;
 }
 
 }  // namespace qcar

@@ -49,9 +49,9 @@ EffectiveDelayObserver::EffectiveDelayObserver(const Scenario& scenario, Effecti
       applied_input_steps_(actuator_steps_) {}
 
 void EffectiveDelayObserver::on_row(const StepRecord& row, std::int64_t) {
-  const std::int64_t k = row.sensor.step;
-  command_input_steps_.push(k, row.command.input_step);
-  applied_input_steps_.push(k, row.applied.input_step);
+  const std::int64_t k = row.sensor().step;
+  command_input_steps_.push(k, row.command().input_step);
+  applied_input_steps_.push(k, row.applied().input_step);
   // u_k is the command the actuator took d_a steps ago.
   const std::int64_t* taken = applied_input_steps_.find(k - actuator_steps_);
   if (taken == nullptr || *taken < 0) return;
@@ -72,10 +72,29 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
   outcome = {};
   outcome.effective_delay = effective;
   const RunConfig& run = scenario.run;
-  NetworkLink sensor_link(scenario.network.sensor, run.step_ns);
-  NetworkLink command_link(scenario.network.command, run.step_ns);
+  const std::vector<graph::Stage>& stages = graph::stages();
+  const std::vector<graph::Connection>& connections = graph::connections();
+  QCAR_DEMAND(stages.size() <= kMaxStages && connections.size() <= kMaxConnections);
+  // Each modelled connection's link in virtual time (an ideal one delivers j = k).
+  std::vector<std::optional<NetworkLink>> links(connections.size());
+  for (std::size_t c = 0; c < connections.size(); ++c)
+    if (connections[c].model != nullptr) links[c].emplace(scenario.network.*connections[c].model, run.step_ns);
+  // The scenario's two links' statistics, for the outcome.
+  const auto link_modelled_by = [&](NetworkLinkConfig NetworkConfig::*model) -> const NetworkLink* {
+    for (std::size_t c = 0; c < connections.size(); ++c)
+      if (connections[c].model == model && links[c]) return &*links[c];
+    return nullptr;
+  };
+  const NetworkLink* sensor_link = link_modelled_by(&NetworkConfig::sensor);
+  const NetworkLink* command_link = link_modelled_by(&NetworkConfig::command);
+  const auto statistics_of = [](const NetworkLink* link) {
+    return link != nullptr ? link->statistics() : LinkStatistics{};
+  };
+  std::vector<const char*> role_names;  // for a force's error
+  for (const graph::Stage& stage : stages) role_names.push_back(graph::role(stage.role).name);
 
   const std::int64_t last = run.steps();
+  StepRecord row;  // each row overwrites every stage's output
   // The schedule of the steps announced but not yet run, with the link
   // statistics as they stand once that step is run.
   struct Planned {
@@ -89,44 +108,55 @@ LockstepOutcome run_lockstep(const Scenario& scenario, LockstepTransport& transp
       const std::int64_t j = next_to_plan;
       StepSchedule sched(j);
       sched.advance = j < last;
-      // Real-time pacing: the receivers take what has arrived on the wall clock.
-      sched.sensor_input_step = sched.command_input_step = kNewestArrived;
-      if (run.pacing != Pacing::kRealtime) {
-        sensor_link.send(j);
-        sched.sensor_input_step = sensor_link.receive(j).stamp.value_or(-1);
-        command_link.send(j);
-        sched.command_input_step = command_link.receive(j).stamp.value_or(-1);
+      for (std::size_t i = 0; i < stages.size(); ++i) {
+        const int input = stages[i].input;
+        if (input < 0) continue;
+        std::optional<NetworkLink>& link = links[static_cast<std::size_t>(input)];
+        if (run.pacing == Pacing::kRealtime) {
+          sched.input_steps[i] = kNewestArrived;  // the receivers take what has arrived on the wall clock
+        } else if (link) {
+          link->send(j);
+          sched.input_steps[i] = link->receive(j).stamp.value_or(-1);
+        } else {
+          sched.input_steps[i] = j;
+        }
       }
-      planned.push_back({sched, sensor_link.statistics(), command_link.statistics()});
+      planned.push_back({sched, statistics_of(sensor_link), statistics_of(command_link)});
       transport.schedule(sched);
     }
   };
 
   for (std::int64_t k = 0; k <= last; ++k) {
     plan_through(k + run.lookahead_steps);
-    const Planned plan = planned.front();
-    planned.pop_front();
-    StepRecord row;
-    row.sensor = transport.plant_sample(k);
-    if (!finite(row.sensor)) {
+    const Planned& plan = planned.front();  // popped once the step is run
+    bool not_finite = false;
+    for (std::size_t i = 0; i < stages.size() && !not_finite; ++i) {
+      if (stages[i].between_rows) continue;
+      StageSample out = transport.act(i, plan.schedule);
+      if (stages[i].output < 0) continue;
+      if (const SensorSample* x = std::get_if<SensorSample>(&out)) not_finite = !finite(*x);
+      if (const ForceSample* f = std::get_if<ForceSample>(&out)) require_finite_force(role_names[i], k, f->force_N);
+      if (!not_finite) row.outputs[static_cast<std::size_t>(stages[i].output)] = std::move(out);
+    }
+    const SensorSample& state = row.sensor();
+    if (not_finite) {
       outcome.diverged = true;
-      outcome.diverged_at_ns = row.sensor.time_ns;
+      outcome.diverged_at_ns = k * run.step_ns;
       break;
     }
-    row.command = transport.controller_command(plan.schedule);
-    require_finite_force("controller", k, row.command.force_N);
-    row.applied = transport.actuator_apply(plan.schedule);
-    require_finite_force("actuator", k, row.applied.force_N);
     for (LockstepObserver* observer : observers) observer->on_row(row, k + 1);
     outcome.rows = k + 1;
     outcome.sensor_link = plan.sensor_link;
     outcome.command_link = plan.command_link;
-    if (std::abs(row.sensor.state[0]) > run.abort_above_m || std::abs(row.sensor.state[1]) > run.abort_above_m) {
+    if (std::abs(state.state[0]) > run.abort_above_m || std::abs(state.state[1]) > run.abort_above_m) {
       outcome.diverged = true;
-      outcome.diverged_at_ns = row.sensor.time_ns;
+      outcome.diverged_at_ns = state.time_ns;
       break;
     }
-    if (k < last) transport.plant_advance(row.applied);
+    if (k < last)
+      for (std::size_t i = 0; i < stages.size(); ++i)
+        if (stages[i].between_rows) transport.act(i, plan.schedule);
+    planned.pop_front();
   }
   return outcome;
 }

@@ -1,10 +1,13 @@
-// The lockstep loop, written once for every transport. Step k, t_k = k h:
-//   1. the plant outputs X(t_k)                           (plant_sample)
+// The lockstep loop, written once for every transport and every graph.
+// Step k, t_k = k h, runs the stages of the run's graph
+// (common/run_graph.cpp) in order; for the quarter car:
+//   1. the plant outputs X(t_k)
 //   2. the sensor link delivers a sample X_j to the controller, which
-//      computes U_k from it                                (controller_command)
+//      computes U_k from it
 //   3. the command link delivers a command U_i to the actuator, which
-//      outputs u_k                                         (actuator_apply)
-//   4. the plant integrates t_k -> t_{k+1}, u_k held        (plant_advance; not after the last row)
+//      outputs u_k
+//   4. the plant integrates t_k -> t_{k+1}, u_k held (between rows: not
+//      after the last row)
 // Rows are k = 0..N, N = T/h. The network links (common/network_link.hpp)
 // are the delivery schedule; without network settings they deliver j = k
 // and i = k, so the loop adds no delay. The schedule names each delivered
@@ -23,31 +26,39 @@
 // watch's progress topic) is a LockstepObserver, as in libcosim's
 // observer/algorithm split. Real-time pacing is not in the loop: it is the
 // DDS transport's (orchestrator/dds_transport.cpp, release()), which turns
-// each of the calls above into a grant released on the wall clock.
+// each stage into a grant released on the wall clock.
 #pragma once
 
+#include <array>
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <optional>
 #include <vector>
 
+#include "common/in_process_component.hpp"
 #include "common/network_link.hpp"
+#include "common/run_graph.hpp"
 #include "common/samples.hpp"
 #include "common/scenario.hpp"
 #include "engine/step_window.hpp"
 
 namespace qcar {
 
-// What the receivers consume at one step: the stamps of the delivered
-// samples (-1: zero; kNewestArrived in real-time pacing), and whether the
-// plant advances after it (every step but the last row). Its fields are set
-// by name, not by position: a field added later must not shift the others
-// (a throwaway component's did, and its plant never advanced).
+// How many stages and connections a graph may have (the schedule and the
+// record are fixed arrays, copied at every step).
+inline constexpr std::size_t kMaxStages = 8, kMaxConnections = 8;
+
+// What the stages consume at one step: the stamp of the sample each one's
+// input connection delivers (-1: zero, and for a stage without input;
+// kNewestArrived in real-time pacing), and whether the plant advances after
+// it (every step but the last row). Its fields are set by name, not by
+// position: a field added later must not shift the others (a throwaway
+// component's did, and its plant never advanced).
 struct StepSchedule {
-  explicit StepSchedule(std::int64_t at_step = 0) : step(at_step) {}
+  explicit StepSchedule(std::int64_t at_step = 0) : step(at_step) { input_steps.fill(-1); }
   std::int64_t step;
-  std::int64_t sensor_input_step = -1;
-  std::int64_t command_input_step = -1;
+  std::array<std::int64_t, kMaxStages> input_steps;  // by index into graph::stages()
   bool advance = false;
 };
 
@@ -57,19 +68,27 @@ class LockstepTransport {
   // Step `schedule.step`, announced in step order before that step begins;
   // the run may still end before it.
   virtual void schedule(const StepSchedule&) {}
-  virtual SensorSample plant_sample(std::int64_t step) = 0;
-  // U_k from the sensor sample stamped `step.sensor_input_step`; the command's
-  // input_step says which one the controller used.
-  virtual ForceSample controller_command(const StepSchedule& step) = 0;
-  // u_k from the command stamped `step.command_input_step`.
-  virtual ForceSample actuator_apply(const StepSchedule& step) = 0;
-  virtual void plant_advance(const ForceSample& applied) = 0;
+  // Performs stage `stage` (an index into graph::stages()) of step
+  // `step.step` on the sample of its input that the schedule names; returns
+  // its output (monostate: the stage has none). A force's input_step says
+  // which input it was computed from.
+  virtual StageSample act(std::size_t stage, const StepSchedule& step) = 0;
 };
 
+// One row: every stage's output, by connection (an index into
+// graph::connections()); the quarter car's by name.
 struct StepRecord {
-  SensorSample sensor;
-  ForceSample command;
-  ForceSample applied;
+  std::array<StageSample, kMaxConnections> outputs;
+  const SensorSample& sensor() const { return output<SensorSample>(graph::kSensorConnection); }
+  const ForceSample& command() const { return output<ForceSample>(graph::kCommandConnection); }
+  const ForceSample& applied() const { return output<ForceSample>(graph::kAppliedConnection); }
+  // The output on connection `connection`; zero before it is filled.
+  template <typename Sample>
+  const Sample& output(int connection) const {
+    static const Sample zero{};
+    const Sample* s = std::get_if<Sample>(&outputs[static_cast<std::size_t>(connection)]);
+    return s != nullptr ? *s : zero;
+  }
 };
 
 // Watches the rows of a run, in order. An exception ends the run.

@@ -61,10 +61,11 @@ int main(int argc, char** argv) {
       "run.pacing=realtime --set run.wall_clock_links=qcar-link --out DIR");
   if (const int code = qcar::dds::parse_command_line(app, argc, argv); code >= 0) return code;
   const qcar::dds::Connection& connection = *qcar::dds::connection_named(link);
-  // The wire type is the one choice the table cannot make: the sensor link carries SensorSamples.
-  if (connection.producer == qcar_ROLE_PLANT)
-    return qcar::dds::serve_relay<qcar_SensorSample>(
-        "qcar-link", options, [&] { return std::make_unique<LinkBinding<qcar_SensorSample>>(connection); });
-  return qcar::dds::serve_relay<qcar_ForceSample>(
-      "qcar-link", options, [&] { return std::make_unique<LinkBinding<qcar_ForceSample>>(connection); });
+  int code = 1;
+  qcar::dds::with_wire_type(connection.kind, [&](auto wire) {
+    using Wire = decltype(wire);
+    code = qcar::dds::serve_relay<Wire>("qcar-link", options,
+                                        [&] { return std::make_unique<LinkBinding<Wire>>(connection); });
+  });
+  return code;
 }

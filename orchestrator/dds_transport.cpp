@@ -22,16 +22,6 @@ std::uint64_t fresh_run_id() {
   return id;
 }
 
-// The type of each recorded producer's records samples (docs/protocol.md,
-// "Records in batches"); its topics are the connection table's.
-struct ProducerRecords {
-  std::int32_t role;
-  const dds_topic_descriptor_t* records_type;
-};
-const ProducerRecords kProducers[] = {{qcar_ROLE_PLANT, &qcar_SensorRecords_desc},
-                                      {qcar_ROLE_CONTROLLER, &qcar_ForceRecords_desc},
-                                      {qcar_ROLE_ACTUATOR, &qcar_ForceRecords_desc}};
-
 }  // namespace
 
 DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& options, std::function<void()> on_wake)
@@ -76,26 +66,51 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       });
   status_reader_ =
       partition_.reader(partition_.topic(&qcar_ParticipantStatus_desc, dds::kStatusTopic), dds::status_qos().get());
-  const auto output_reader = [&](const dds_topic_descriptor_t* type, std::int32_t producer) {
-    return partition_.reader(partition_.topic(type, dds::connection_from(producer).topic), lockstep.get());
-  };
-  sensor_reader_ = output_reader(&qcar_SensorSample_desc, qcar_ROLE_PLANT);
-  command_reader_ = output_reader(&qcar_ForceSample_desc, qcar_ROLE_CONTROLLER);
-  applied_reader_ = output_reader(&qcar_ForceSample_desc, qcar_ROLE_ACTUATOR);
-  for (const ProducerRecords& p : kProducers) {
-    dds_entity_t reader = -1;
-    try {  // optional: a secure run whose PKI predates it records every output on its own
-      reader = partition_.optional_reader(partition_.topic(p.records_type, dds::role_info(p.role).records_topic),
-                                          lockstep.get(), [](const char*) {});
-    } catch (const dds::DdsError&) {
+  // A reader of each stage's output, and of its producer's records (optional:
+  // a secure run whose PKI predates them records every output on its own).
+  const std::vector<graph::Stage>& stages = graph::stages();
+  granted_input_.resize(stages.size());
+  link_ns_.resize(graph::connections().size());
+  for (std::size_t i = 0; i < stages.size(); ++i) {
+    if (stages[i].output < 0) continue;
+    const graph::Connection& connection = graph::connections()[static_cast<std::size_t>(stages[i].output)];
+    Collected c;
+    c.producer = stages[i].role;
+    c.connection = &connection;
+    c.what = std::string("the ") + dds::role_name(c.producer) + "'s " + connection.sample;
+    c.opens_row = i == 0;
+    // The stage whose grant named its input: its own, or its role's stage before it.
+    for (std::size_t back = 0; back < stages.size() && c.input_stage < 0; ++back) {
+      const std::size_t j = (i + stages.size() - back) % stages.size();
+      if (stages[j].role != c.producer || stages[j].input < 0) continue;
+      c.input_stage = static_cast<int>(j);
+      c.input_of_step_before = j > i;
+      c.input_connection = stages[j].input;
     }
-    records_readers_[p.role] = reader;
-    if (reader > 0) waiter_.attach_status(reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    dds::with_wire_type(connection.kind, [&](auto wire) {
+      using Wire = decltype(wire);
+      c.reader =
+          partition_.reader(partition_.topic(dds::WireType<Wire>::descriptor(), connection.topic), lockstep.get());
+      dds_entity_t records = -1;
+      if (*dds::role_info(c.producer).records_topic != '\0') {
+        try {
+          records = partition_.optional_reader(
+              partition_.topic(dds::WireType<Wire>::records_descriptor(), dds::role_info(c.producer).records_topic),
+              lockstep.get(), [](const char*) {});
+        } catch (const dds::DdsError&) {
+        }
+      }
+      records_readers_[c.producer] = records;
+      if (records > 0) waiter_.attach_status(records, DDS_SUBSCRIPTION_MATCHED_STATUS);
+    });
+    if (!stages[i].between_rows) last_row_stage_ = i;
+    collected_.push_back(std::move(c));
   }
   if (config_reader_ > 0) waiter_.attach_data(config_reader_);
-  for (dds_entity_t r : {status_reader_, sensor_reader_, command_reader_, applied_reader_}) {
-    waiter_.attach_data(r);
-    if (r != status_reader_) waiter_.attach_status(r, DDS_SUBSCRIPTION_MATCHED_STATUS);
+  waiter_.attach_data(status_reader_);
+  for (const Collected& c : collected_) {
+    waiter_.attach_data(c.reader);
+    waiter_.attach_status(c.reader, DDS_SUBSCRIPTION_MATCHED_STATUS);
   }
   for (const auto& [role, writer] : grant_writers_) waiter_.attach_status(writer, DDS_PUBLICATION_MATCHED_STATUS);
   waiter_.attach_guard(guard_);
@@ -106,38 +121,23 @@ DdsTransport::~DdsTransport() = default;
 void DdsTransport::collect_and_check() {
   check_name_clash();
   take_statuses();
-  take_outputs<qcar_SensorSample>(qcar_ROLE_PLANT, sensor_reader_, [&](const qcar_SensorSample& s) {
-    if (!admit(s, sensors_, qcar_ROLE_PLANT)) return;
-    check_input_step(qcar_ROLE_PLANT, s.sample_step, s.input_step);
-    sensors_.emplace(s.sample_step, dds::from_wire(s));
-    if (s.input_latency_ns >= 0) applied_link_ns_.add(s.input_latency_ns);
-    if (s.sample_step == last_sensor_step_ + 1 && last_sensor_step_ >= 0)
-      step_time_ns_.add(s.send_time_ns - last_sensor_send_ns_);
-    last_sensor_step_ = s.sample_step;
-    last_sensor_send_ns_ = s.send_time_ns;
-  });
-  take_outputs<qcar_ForceSample>(qcar_ROLE_CONTROLLER, command_reader_, [&](const qcar_ForceSample& s) {
-    if (!admit(s, commands_, qcar_ROLE_CONTROLLER)) return;
-    check_input_step(qcar_ROLE_CONTROLLER, s.sample_step, s.input_step);
-    commands_.emplace(s.sample_step, dds::from_wire(s));
-    if (s.input_latency_ns >= 0) sensor_link_ns_.add(s.input_latency_ns);  // -1: no input yet
-  });
-  take_outputs<qcar_ForceSample>(qcar_ROLE_ACTUATOR, applied_reader_, [&](const qcar_ForceSample& s) {
-    if (!admit(s, applied_, qcar_ROLE_ACTUATOR)) return;
-    check_input_step(qcar_ROLE_ACTUATOR, s.sample_step, s.input_step);
-    applied_.emplace(s.sample_step, dds::from_wire(s));
-    if (s.input_latency_ns >= 0) command_link_ns_.add(s.input_latency_ns);
-  });
+  for (Collected& c : collected_)
+    dds::with_wire_type(c.connection->kind, [&](auto wire) {
+      using Wire = decltype(wire);
+      take_outputs<Wire>(c.producer, c.reader, [&](const Wire& sample) { record_output(c, sample); });
+    });
   check_statuses();
   for (const auto& [role, writer] : grant_writers_) {
     // A relay has no writer the orchestrator reads: its grant reader tells it is gone.
-    const bool relay = role == qcar_ROLE_SENSOR_LINK || role == qcar_ROLE_COMMAND_LINK;
+    const bool relay = std::any_of(graph::connections().begin(), graph::connections().end(),
+                                   [role = role](const graph::Connection& c) { return c.relay == role; });
     if (dds::publication_matched(writer) < 1 && relay && running_ && !finishing_)  // also resets the status trigger
       throw RunAborted(std::string("lost the ") + dds::role_name(role) + " relay (" + dds::role_info(role).program +
                        ") at step " + std::to_string(current_step_) + ": the process died or left");
   }
-  for (const auto& [role, output_reader] : producer_readers()) {
-    if (dds::subscription_matched(producer_reader(role, output_reader)) < 1 && running_ && !finishing_) {
+  for (const Collected& c : collected_) {
+    const std::int32_t role = c.producer;
+    if (dds::subscription_matched(producer_reader(role, c.reader)) < 1 && running_ && !finishing_) {
       if (last_words_from(role)) {  // it said why: its error (also at a step granted ahead), or that it left
         const Status& said = statuses_.at(role);
         if (said.state == qcar_STATE_ERROR) throw participant_error(role, said);
@@ -175,8 +175,24 @@ void DdsTransport::take_outputs(std::int32_t producer, dds_entity_t reader, cons
   });
 }
 
-std::vector<std::pair<std::int32_t, dds_entity_t>> DdsTransport::producer_readers() const {
-  return {{qcar_ROLE_PLANT, sensor_reader_}, {qcar_ROLE_CONTROLLER, command_reader_}, {qcar_ROLE_ACTUATOR, applied_reader_}};
+template <typename Wire>
+void DdsTransport::record_output(Collected& c, const Wire& s) {
+  if (!admit(s, c.received, c.producer)) return;
+  check_input_step(c, s.sample_step, s.input_step);
+  c.received.emplace(s.sample_step, dds::from_wire(s));
+  if (s.input_latency_ns >= 0 && c.input_connection >= 0)  // -1: no input yet
+    link_ns_[static_cast<std::size_t>(c.input_connection)].add(s.input_latency_ns);
+  if (!c.opens_row) return;
+  if (s.sample_step == last_opening_step_ + 1 && last_opening_step_ >= 0)
+    step_time_ns_.add(s.send_time_ns - last_opening_send_ns_);
+  last_opening_step_ = s.sample_step;
+  last_opening_send_ns_ = s.send_time_ns;
+}
+
+DdsTransport::Collected& DdsTransport::collected_from(int connection) {
+  for (Collected& c : collected_)
+    if (c.connection == &graph::connections()[static_cast<std::size_t>(connection)]) return c;
+  throw Error("no stage outputs on connection " + std::to_string(connection));
 }
 
 dds_entity_t DdsTransport::producer_reader(std::int32_t producer, dds_entity_t output_reader) const {
@@ -215,25 +231,25 @@ bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& re
   return true;
 }
 
-void DdsTransport::check_input_step(std::int32_t producer, std::int64_t step, std::int64_t input_step) {
+void DdsTransport::check_input_step(const Collected& c, std::int64_t step, std::int64_t input_step) {
   if (scenario_.run.pacing == Pacing::kRealtime)
     return;  // it names what was newest on the wall clock: nothing to compare with
-  std::int64_t granted = step > 0 ? step - 1 : -1;  // the plant: the applied force of the advance before it
-  if (producer != qcar_ROLE_PLANT) {
-    auto& named = producer == qcar_ROLE_CONTROLLER ? granted_sensor_input_ : granted_command_input_;
-    const auto it = named.find(step);
+  std::int64_t granted = -1;
+  const std::int64_t at = c.input_of_step_before ? step - 1 : step;
+  if (c.input_stage >= 0 && at >= 0) {
+    auto& named = granted_input_[static_cast<std::size_t>(c.input_stage)];
+    const auto it = named.find(at);
     if (it == named.end()) return;  // admit() has kept it to the steps granted
     granted = it->second;
     named.erase(named.begin(), std::next(it));
   }
   if (input_step == granted) return;
-  const char* input = producer == qcar_ROLE_PLANT ? "applied force" : producer == qcar_ROLE_CONTROLLER
-                                                                           ? "sensor sample"
-                                                                           : "command";
-  throw ProtocolError(std::string("the ") + dds::role_name(producer) + "'s output for step " + std::to_string(step) +
+  const char* input =
+      c.input_connection >= 0 ? graph::connections()[static_cast<std::size_t>(c.input_connection)].sample : "input";
+  throw ProtocolError(std::string("the ") + dds::role_name(c.producer) + "'s output for step " + std::to_string(step) +
                       " carries input_step " + std::to_string(input_step) + ", but " +
-                      (producer == qcar_ROLE_PLANT ? "the advance before it consumed " : "its grant named ") + input +
-                      " " + std::to_string(granted) +
+                      (c.input_of_step_before ? "its grant before it named " : "its grant named ") + input + " " +
+                      std::to_string(granted) +
                       ": input_step is the step of the input consumed at this grant (for the actuator: command k, "
                       "not k - d; -1 for none), and the effective delay in summary.json is computed from it "
                       "(docs/protocol.md, \"SensorSample and ForceSample\")");
@@ -302,8 +318,7 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
   dds::check(dds_write(grant_writers_.at(role), &g), "dds_write(step grant)");
 }
 
-template <typename Sample>
-Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, const std::string& what) {
+StageSample DdsTransport::await_output(std::map<std::int64_t, StageSample>& received, const std::string& what) {
   const std::int64_t step = current_step_;
   // Usually there already: one collection takes the records of many steps,
   // and collecting again for each output cost a fifth of the run's CPU. A
@@ -312,36 +327,39 @@ Sample DdsTransport::await_output(std::map<std::int64_t, Sample>& received, cons
   if (received.count(step) == 0)
     wait_for([&] { return received.count(step) > 0; }, options_.step_timeout_s,
              "waiting for " + what + " of step " + std::to_string(step));
-  const Sample s = received.at(step);
+  const StageSample s = received.at(step);
   received.erase(received.begin(), received.upper_bound(step));
   return s;
 }
 
-// Within step k (wall period P = h x scale) the plant samples at 0, the
-// controller acts at P/4, the actuator at P/2 and the plant advances at 3P/4,
-// each on whatever has arrived by then.
-void DdsTransport::release(int phase, std::int32_t role, std::int32_t action, std::int64_t input_step) {
+// Within step k (wall period P = h x scale) stage i of n is released at
+// i P / n (the plant samples at 0, the controller acts at P/4, the actuator
+// at P/2 and the plant advances at 3P/4), each on whatever has arrived by then.
+void DdsTransport::release(std::size_t stage, std::int64_t input_step) {
   const double period_ns = static_cast<double>(scenario_.run.step_ns) * scenario_.run.realtime_scale;
-  const auto due = started_ns_ + static_cast<std::int64_t>((static_cast<double>(current_step_) + phase / 4.0) * period_ns);
+  const double phase = static_cast<double>(stage) / static_cast<double>(graph::stages().size());
+  const auto due = started_ns_ + static_cast<std::int64_t>((static_cast<double>(current_step_) + phase) * period_ns);
   if (dds::wall_clock_ns() > due + static_cast<std::int64_t>(period_ns / 4)) ++overruns_;
   wait_for([&] { return dds::wall_clock_ns() >= due; }, static_cast<double>(due - dds::wall_clock_ns()) / 1e9 + 1.0,
            "waiting for the release of step " + std::to_string(current_step_), due);
-  grant(role, action, current_step_, input_step);
+  const graph::Stage& s = graph::stages()[stage];
+  grant(s.role, s.action, current_step_, input_step);
   flush_grants();
 }
 
 void DdsTransport::schedule(const StepSchedule& sched) {
   if (scenario_.run.pacing == Pacing::kRealtime) return;  // released on the wall clock instead, step by step
   const std::int64_t k = sched.step;
-  granted_sensor_input_[k] = sched.sensor_input_step;
-  granted_command_input_[k] = sched.command_input_step;
-  if (k == 0) grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, 0, -1);
-  grant(qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, k, sched.sensor_input_step);
-  grant(qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, k, sched.command_input_step);
+  const std::vector<graph::Stage>& stages = graph::stages();
+  for (std::size_t i = 0; i < stages.size(); ++i)
+    if (stages[i].input >= 0) granted_input_[i][k] = sched.input_steps[i];
+  // Stage 0 opens a row: the plant samples k + 1 once it has advanced k.
+  if (k == 0) grant(stages[0].role, stages[0].action, 0, sched.input_steps[0]);
+  for (std::size_t i = 1; i < stages.size(); ++i)
+    if (sched.advance || !stages[i].between_rows) grant(stages[i].role, stages[i].action, k, sched.input_steps[i]);
   granted_through_ = k;
   if (sched.advance) {
-    grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, k, k);
-    grant(qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, k + 1, -1);
+    grant(stages[0].role, stages[0].action, k + 1, -1);
     granted_through_ = k + 1;
   }
   if (++unflushed_steps_ >= grant_batch_ || !sched.advance) flush_grants();
@@ -361,29 +379,16 @@ void DdsTransport::flush_grants() {
   unflushed_steps_ = 0;
 }
 
-SensorSample DdsTransport::plant_sample(std::int64_t step) {
-  current_step_ = step;
-  if (scenario_.run.pacing == Pacing::kRealtime) release(0, qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE, -1);
-  return await_output(sensors_, "the plant's sensor sample");
-}
-
-ForceSample DdsTransport::controller_command(const StepSchedule& step) {
-  if (scenario_.run.pacing == Pacing::kRealtime)
-    release(1, qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND, step.sensor_input_step);
-  return await_output(commands_, "the controller's command");
-}
-
-ForceSample DdsTransport::actuator_apply(const StepSchedule& step) {
-  if (scenario_.run.pacing == Pacing::kRealtime)
-    release(2, qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY, step.command_input_step);
-  ForceSample applied = await_output(applied_, "the actuator's applied force");
-  last_row_ns_ = dds::wall_clock_ns();  // the row is complete
-  return applied;
-}
-
-void DdsTransport::plant_advance(const ForceSample&) {
-  // Not awaited: the next sensor sample can only follow the advance.
-  if (scenario_.run.pacing == Pacing::kRealtime) release(3, qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE, kNewestArrived);
+StageSample DdsTransport::act(std::size_t index, const StepSchedule& step) {
+  const graph::Stage& stage = graph::stages()[index];
+  if (index == 0) current_step_ = step.step;
+  if (scenario_.run.pacing == Pacing::kRealtime) release(index, step.input_steps[index]);
+  // A stage without output is not awaited: the next row's first output can only follow it.
+  if (stage.output < 0) return {};
+  Collected& c = collected_from(stage.output);
+  StageSample output = await_output(c.received, c.what);
+  if (index == last_row_stage_) last_row_ns_ = dds::wall_clock_ns();  // the row is complete
+  return output;
 }
 
 void DdsTransport::finish() {
@@ -410,18 +415,19 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
     const auto it = statuses_.find(role);
     if (it == statuses_.end()) continue;
     r.participants.push_back(it->second.info);
-    for (const ProducerRecords& p : kProducers) {
-      if (p.role != role) continue;
+    for (const Collected& c : collected_) {
+      if (c.producer != role) continue;
       const auto batched = records_from_.find(role);
       const bool from_records = batched != records_from_.end() && batched->second;
-      r.participants.back().recorded_from =
-          from_records ? dds::role_info(role).records_topic : dds::connection_from(role).topic;
+      r.participants.back().recorded_from = from_records ? dds::role_info(role).records_topic : c.connection->topic;
     }
   }
   r.long_waits = long_waits_;
-  r.link_latency = {{"sensor", sensor_link_ns_.stats()},
-                    {"command", command_link_ns_.stats()},
-                    {"applied", applied_link_ns_.stats()}};
+  // Each lockstep input's, as its consumer measured it.
+  for (std::size_t i = 0; i < graph::connections().size(); ++i)
+    for (const Collected& c : collected_)
+      if (c.input_connection == static_cast<int>(i))
+        r.link_latency.emplace_back(graph::connections()[i].name, link_ns_[i].stats());
   // The steps' time: up to the last complete row, not the analysis after it.
   const std::int64_t end = last_row_ns_ > 0 ? last_row_ns_ : finished_ns_ > 0 ? finished_ns_ : dds::wall_clock_ns();
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;

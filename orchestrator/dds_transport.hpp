@@ -55,12 +55,11 @@ class DdsTransport final : public LockstepTransport {
   // when the scenario uses them) are READY and matched.
   void await_participants();
 
-  SensorSample plant_sample(std::int64_t step) override;
-  // The participants hold their own copies of every input sample; their
-  // grants name which one (the schedule), so no sample is sent here.
-  ForceSample controller_command(const StepSchedule& step) override;
-  ForceSample actuator_apply(const StepSchedule& step) override;
-  void plant_advance(const ForceSample& applied) override;
+  // Waits for the stage's output (lockstep: granted ahead by schedule();
+  // real time: grants the stage when it is due first). The participants
+  // hold their own copies of every input sample; their grants name which
+  // one (the schedule), so no sample is sent here.
+  StageSample act(std::size_t stage, const StepSchedule& step) override;
   // Lockstep: grants the step's actions at once, ahead of it.
   void schedule(const StepSchedule& schedule) override;
 
@@ -126,14 +125,31 @@ class DdsTransport final : public LockstepTransport {
   // batches (records_from_), else from its output topic's `reader`.
   template <typename Wire, typename Record>
   void take_outputs(std::int32_t producer, dds_entity_t reader, const Record& record);
-  // Each producer's role and output reader.
-  std::vector<std::pair<std::int32_t, dds_entity_t>> producer_readers() const;
+  // A lockstep connection's outputs, as the orchestrator collects them.
+  struct Collected {
+    std::int32_t producer = 0;
+    const graph::Connection* connection = nullptr;
+    dds_entity_t reader = -1;  // on its output topic
+    std::map<std::int64_t, StageSample> received;
+    // The stage whose grant named the input an output carries (-1: none),
+    // and whether that is the step before's (the plant's sample carries
+    // the applied force of the advance before it).
+    int input_stage = -1;
+    bool input_of_step_before = false;
+    int input_connection = -1;  // the producer's input, whose latency an output reports
+    bool opens_row = false;     // stage 0's: the step time is measured on it
+    std::string what;           // "the plant's sensor sample", for the wait's error
+  };
+  std::size_t last_row_stage_ = 0;  // the row is complete once its output is in
+  template <typename Wire>
+  void record_output(Collected& c, const Wire& s);
+  Collected& collected_from(int connection);
   // The reader that tells whether a producer is still there.
   dds_entity_t producer_reader(std::int32_t producer, dds_entity_t output_reader) const;
   // Lockstep: ProtocolError unless an output's input_step is what its grant
   // named (the plant's: the advance before it), so that the effective
   // delay in summary.json can be trusted (docs/protocol.md).
-  void check_input_step(std::int32_t producer, std::int64_t step, std::int64_t input_step);
+  void check_input_step(const Collected& c, std::int64_t step, std::int64_t input_step);
   // Whether `writer` belongs to the producer's participant (counted as unexpected if not).
   bool from_producer(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t producer);
   // Waits until done(), failing after timeout_s. wake_at (wall clock ns, 0:
@@ -144,12 +160,11 @@ class DdsTransport final : public LockstepTransport {
   // the error message reports.
   void wait_until(const std::function<bool()>& done, std::int64_t deadline, double timeout_s,
                   const std::string& what, std::int64_t wake_at);
-  // Real-time pacing: waits until phase (0..3) of the current step is due on
-  // the wall clock, then grants that phase's action (sent at once).
-  void release(int phase, std::int32_t role, std::int32_t action, std::int64_t input_step);
+  // Real-time pacing: waits until stage `stage` of the current step is due
+  // on the wall clock, then grants its action (sent at once).
+  void release(std::size_t stage, std::int64_t input_step);
   // Waits for the current step's output in `received` and takes it.
-  template <typename Sample>
-  Sample await_output(std::map<std::int64_t, Sample>& received, const std::string& what);
+  StageSample await_output(std::map<std::int64_t, StageSample>& received, const std::string& what);
 
   const Scenario& scenario_;
   DistributedOptions options_;
@@ -168,14 +183,14 @@ class DdsTransport final : public LockstepTransport {
   std::uint64_t progress_seq_ = 0;
   std::int64_t progress_start_ns_ = 0;
   std::map<std::int32_t, dds_entity_t> grant_writers_;
-  dds_entity_t sensor_reader_, command_reader_, applied_reader_;
+  std::vector<Collected> collected_;
   // Records in batches (docs/protocol.md): each producer's records reader
   // (-1: refused by the permissions), and those producers whose output
   // writer asked to be recorded from it (their output reader is deleted).
   std::map<std::int32_t, dds_entity_t> records_readers_;
   std::map<std::int32_t, bool> records_from_;
-  // Lockstep: the input_step each granted step's command and applied force must carry.
-  std::map<std::int64_t, std::int64_t> granted_sensor_input_, granted_command_input_;
+  // Lockstep: the input step each stage's grant named, by stage and step.
+  std::vector<std::map<std::int64_t, std::int64_t>> granted_input_;
   bool running_ = false;  // participants are READY; losing one is now an error
   bool finishing_ = false;
   std::int64_t current_step_ = -1;
@@ -185,11 +200,9 @@ class DdsTransport final : public LockstepTransport {
   dds_time_t next_wake_check_ = 0;
   std::uint64_t grant_seq_ = 0;
   std::map<std::int32_t, Status> statuses_;
-  std::map<std::int64_t, SensorSample> sensors_;
-  std::map<std::int64_t, ForceSample> commands_, applied_;
-  LatencyHistogram sensor_link_ns_, command_link_ns_, applied_link_ns_;
+  std::vector<LatencyHistogram> link_ns_;  // by connection
   LatencyHistogram step_time_ns_;
-  std::int64_t last_sensor_step_ = -1, last_sensor_send_ns_ = 0;
+  std::int64_t last_opening_step_ = -1, last_opening_send_ns_ = 0;
   std::int64_t started_ns_ = 0, finished_ns_ = 0, last_row_ns_ = 0;
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;

@@ -27,11 +27,11 @@ void DdsTransport::publish_progress(std::int32_t state, std::int64_t rows, const
   p.total_rows = scenario_.run.steps() + 1;
   p.wall_elapsed_ns = p.send_time_ns - progress_start_ns_;
   if (last != nullptr) {
-    p.sim_time_ns = last->sensor.time_ns;
-    p.body_disp = last->sensor.state[1];
-    p.susp_travel = last->sensor.state[1] - last->sensor.state[0];
-    p.force_cmd = last->command.force_N;
-    p.force_applied = last->applied.force_N;
+    p.sim_time_ns = last->sensor().time_ns;
+    p.body_disp = last->sensor().state[1];
+    p.susp_travel = last->sensor().state[1] - last->sensor().state[0];
+    p.force_cmd = last->command().force_N;
+    p.force_applied = last->applied().force_N;
   }
   p.rms_body_acc = metrics.rms_body_acc;
   p.peak_body_disp = metrics.peak_body_disp;
@@ -176,7 +176,9 @@ void DdsTransport::await_participants() {
     // matched first, by identity (a stranger's writer must not pass for the
     // producer's). One that records in batches says so on its output
     // writer; its records writer must have matched too.
-    for (const auto& [role, output_reader] : producer_readers()) {
+    for (const Collected& c : collected_) {
+      const std::int32_t role = c.producer;
+      const dds_entity_t output_reader = c.reader;
       const std::string& guid = statuses_.at(role).info.guid;
       if (!dds::hears_writer(output_reader, guid)) return false;
       records_from_[role] =
@@ -217,13 +219,13 @@ void DdsTransport::await_participants() {
   if (scenario_.run.pacing != Pacing::kRealtime) {
     // Lockstep: the participants run ahead on the grants; the outputs are
     // collected on a timer rather than waking on each of them.
-    for (dds_entity_t r : {sensor_reader_, command_reader_, applied_reader_}) waiter_.detach_data(r);
+    for (const Collected& c : collected_) waiter_.detach_data(c.reader);
     collecting_ = true;
     // A producer that records in batches sends each output to the
     // orchestrator only in its records: reading its output topic as well
     // would have every sample sent to us twice.
-    for (const auto& [role, output_reader] : producer_readers())
-      if (records_from_[role]) dds::check(dds_delete(output_reader), "dds_delete(output reader)");
+    for (const Collected& c : collected_)
+      if (records_from_[c.producer]) dds::check(dds_delete(c.reader), "dds_delete(output reader)");
   }
   // Real time: step 0 is released a little after everyone is ready.
   started_ns_ = dds::wall_clock_ns() + (scenario_.run.pacing == Pacing::kRealtime ? 20'000'000 : 0);

@@ -25,10 +25,6 @@ class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSamp
   }
   std::int64_t lead_steps() const override { return plant_->lead_steps(); }
 
-  bool performs(std::int32_t action) const override {
-    return action == qcar_ACTION_PLANT_SAMPLE || action == qcar_ACTION_PLANT_ADVANCE;
-  }
-  bool consumes(std::int32_t action) const override { return action == qcar_ACTION_PLANT_ADVANCE; }
   // SAMPLE k, ADVANCE k, SAMPLE k + 1, ...: both name the step the state is at.
   std::int64_t next_grant_step(std::int64_t) const override { return plant_->step(); }
 

@@ -113,9 +113,9 @@ RunRecorder::RunRecorder(const Scenario& scenario, const std::string& out_dir)
 RunRecorder::~RunRecorder() = default;
 
 void RunRecorder::record(const StepRecord& row) {
-  const Vector4 x = Eigen::Map<const Vector4>(row.sensor.state.data());
-  const RoadSample road{row.sensor.road_height_m, row.sensor.road_vertical_speed};
-  const double body_acc = model_.body_acceleration(x, row.applied.force_N);
+  const Vector4 x = Eigen::Map<const Vector4>(row.sensor().state.data());
+  const RoadSample road{row.sensor().road_height_m, row.sensor().road_vertical_speed};
+  const double body_acc = model_.body_acceleration(x, row.applied().force_N);
   const double travel = QuarterCarModel::suspension_travel(x);
   const double tire = model_.tire_load(x, road);
   sum_sq_body_acc_ += body_acc * body_acc;
@@ -125,10 +125,9 @@ void RunRecorder::record(const StepRecord& row) {
   peak_susp_travel_ = std::max(peak_susp_travel_, std::abs(travel));
   const std::int64_t k = rows_++;
   if (timeseries_ && k % scenario_.run.record_every == 0) {
-    const int n = std::fprintf(timeseries_.get(),
-                               "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
-                               to_seconds(row.sensor.time_ns), road.height_m, x(0), x(1), x(2), x(3),
-                               row.command.force_N, row.applied.force_N, body_acc, travel, tire);
+    const int n = std::fprintf(timeseries_.get(), "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+                               to_seconds(row.sensor().time_ns), road.height_m, x(0), x(1), x(2), x(3),
+                               row.command().force_N, row.applied().force_N, body_acc, travel, tire);
     if (n < 0) {
       write_error_ = std::strerror(errno);
       throw OutputError("--out " + out_dir_ + ": writing timeseries.csv failed at row " + std::to_string(k) + ": " +

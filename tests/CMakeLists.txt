@@ -36,6 +36,7 @@ add_executable(qcar_unit_tests
   unit/engine/in_process_transport_test.cpp
   unit/engine/lead_test.cpp
   unit/engine/network_test.cpp
+  unit/engine/step_window_test.cpp
   unit/plant/plant_test.cpp
   unit/plant/road_test.cpp
   unit/results/comfort_test.cpp

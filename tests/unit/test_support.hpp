@@ -22,7 +22,7 @@ inline Scenario scenario_with(const std::vector<std::string>& overrides) { retur
 inline std::vector<double> body_displacement(const Scenario& s) {
   InProcessTransport transport(s);
   std::vector<double> x2;
-  run_lockstep(s, transport, [&](const StepRecord& r) { x2.push_back(r.sensor.state[1]); });
+  run_lockstep(s, transport, [&](const StepRecord& r) { x2.push_back(r.sensor().state[1]); });
   return x2;
 }
 

@@ -18,7 +18,7 @@ double late_body_amplitude(const Scenario& s) {
   InProcessTransport transport(s);
   double late = 0;
   const auto outcome = run_lockstep(s, transport, [&](const StepRecord& r) {
-    if (r.sensor.time_ns >= s.run.duration_ns - kNanosPerSecond) late = std::max(late, std::abs(r.sensor.state[1]));
+    if (r.sensor().time_ns >= s.run.duration_ns - kNanosPerSecond) late = std::max(late, std::abs(r.sensor().state[1]));
   });
   if (outcome.diverged) return INFINITY;
   return late / 0.03;
@@ -62,10 +62,9 @@ TEST(Stability, LiftedLoopReproducesTheSimulatedComponents) {
   InProcessTransport transport(s);
   double worst = 0;
   run_lockstep(s, transport, [&](const StepRecord& r) {
-    worst = std::max(worst, (Eigen::Map<const Eigen::Vector4d>(r.sensor.state.data()) - xi.head<4>())
-                                .head<2>()
-                                .cwiseAbs()
-                                .maxCoeff());
+    worst = std::max(
+        worst,
+        (Eigen::Map<const Eigen::Vector4d>(r.sensor().state.data()) - xi.head<4>()).head<2>().cwiseAbs().maxCoeff());
     xi = m * xi;
   });
   EXPECT_LT(worst, kLiftedAgreement_m);

@@ -1,10 +1,13 @@
+#include "controller/controller.hpp"
+
 #include <gtest/gtest.h>
 
 #include "common/linear.hpp"
-#include "controller/controller.hpp"
+#include "controller/controller_component.hpp"
 #include "controller/delay_predictor.hpp"
 #include "engine/in_process_transport.hpp"
 #include "engine/lockstep.hpp"
+#include "plant/quarter_car.hpp"
 #include "test_support.hpp"
 
 namespace qcar {
@@ -43,8 +46,10 @@ TEST(Controller, BacksteppingWithoutModelDelayIsStateFeedback) {
 // z_k of every step of a closed-loop paper run.
 std::vector<Vector4> predictor_trace(const Scenario& s) {
   InProcessTransport transport(s);
+  const Controller& controller =
+      dynamic_cast<const ControllerComponent&>(transport.component("controller")).controller();
   std::vector<Vector4> z;
-  run_lockstep(s, transport, [&](const StepRecord&) { z.push_back(transport.controller().predictor_state()); });
+  run_lockstep(s, transport, [&](const StepRecord&) { z.push_back(controller.predictor_state()); });
   return z;
 }
 
@@ -66,7 +71,7 @@ std::vector<Vector4> states(const Scenario& s) {
   InProcessTransport transport(s);
   std::vector<Vector4> x;
   run_lockstep(s, transport,
-               [&](const StepRecord& r) { x.push_back(Eigen::Map<const Vector4>(r.sensor.state.data())); });
+               [&](const StepRecord& r) { x.push_back(Eigen::Map<const Vector4>(r.sensor().state.data())); });
   return x;
 }
 

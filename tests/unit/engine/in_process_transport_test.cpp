@@ -10,15 +10,24 @@
 #include <type_traits>
 #include <vector>
 
+#include "common/run_graph.hpp"
+#include "controller/controller.hpp"
 #include "test_support.hpp"
 
 namespace qcar {
 namespace {
 
 // A state feedback (stateless, so a fresh one is the reference) over a
-// sensor link that may deliver samples up to 3 steps old.
+// sensor link that may deliver samples up to 3 steps old, from a state
+// away from equilibrium, so that the steps' states differ.
 Scenario sfc_over_a_delayed_link() {
-  return testing::scenario_with({"controller.type=sfc", "network.sensor.delay=0.003", "run.duration=0.02"});
+  return testing::scenario_with({"controller.type=sfc", "network.sensor.delay=0.003", "run.duration=0.02",
+                                 "plant.initial_state=[0.01, 0.02, 0, 0]"});
+}
+
+// The stage of the graph that consumes `connection` (stage 0: the plant's sample).
+std::size_t stage_into(const char* connection) {
+  return static_cast<std::size_t>(graph::consumer_stage(graph::connection_index(connection)));
 }
 
 // Built by name only: a field added to StepSchedule cannot shift the others.
@@ -27,18 +36,34 @@ static_assert(!std::is_aggregate_v<StepSchedule>, "StepSchedule must not be init
 // Step `step`'s schedule: the sensor and command samples it names, and an advance after it.
 StepSchedule named(std::int64_t step, std::int64_t sensor_input_step, std::int64_t command_input_step) {
   StepSchedule s(step);
-  s.sensor_input_step = sensor_input_step;
-  s.command_input_step = command_input_step;
+  s.input_steps[stage_into("sensor")] = sensor_input_step;
+  s.input_steps[stage_into("command")] = command_input_step;
+  s.input_steps[stage_into("applied")] = step;
   s.advance = true;
   return s;
 }
 
-// Steps 0..last of the plant, pushed by a constant force so that they differ.
-std::vector<SensorSample> sample_through(InProcessTransport& transport, std::int64_t last, TimeNs step_ns) {
+SensorSample plant_sample(InProcessTransport& transport, std::int64_t step) {
+  return std::get<SensorSample>(transport.act(0, named(step, -1, -1)));
+}
+ForceSample controller_command(InProcessTransport& transport, const StepSchedule& step) {
+  return std::get<ForceSample>(transport.act(stage_into("sensor"), step));
+}
+ForceSample actuator_apply(InProcessTransport& transport, const StepSchedule& step) {
+  return std::get<ForceSample>(transport.act(stage_into("command"), step));
+}
+// The plant advances on the actuator's output of this step.
+void plant_advance(InProcessTransport& transport, std::int64_t step) {
+  EXPECT_TRUE(std::holds_alternative<std::monostate>(transport.act(stage_into("applied"), named(step, -1, -1))));
+}
+
+// Steps 0..last of the plant, the actuator applying zero (it is named no command).
+std::vector<SensorSample> sample_through(InProcessTransport& transport, std::int64_t last) {
   std::vector<SensorSample> samples;
   for (std::int64_t k = 0; k <= last; ++k) {
-    samples.push_back(transport.plant_sample(k));
-    if (k < last) transport.plant_advance({k, k * step_ns, 1000.0});
+    samples.push_back(plant_sample(transport, k));
+    actuator_apply(transport, named(k, -1, -1));
+    if (k < last) plant_advance(transport, k);
   }
   return samples;
 }
@@ -46,9 +71,9 @@ std::vector<SensorSample> sample_through(InProcessTransport& transport, std::int
 TEST(InProcessTransport, TheControllerGetsTheSampleTheScheduleNamesRestampedWithTheStep) {
   const Scenario s = sfc_over_a_delayed_link();
   InProcessTransport transport(s);
-  const std::vector<SensorSample> samples = sample_through(transport, 5, s.run.step_ns);
+  const std::vector<SensorSample> samples = sample_through(transport, 5);
   ASSERT_NE(samples[2].state, samples[5].state);
-  const ForceSample command = transport.controller_command(named(5, 2, -1));
+  const ForceSample command = controller_command(transport, named(5, 2, -1));
   SensorSample delivered = samples[2];
   delivered.step = 5;
   delivered.time_ns = 5 * s.run.step_ns;
@@ -60,29 +85,29 @@ TEST(InProcessTransport, TheControllerGetsTheSampleTheScheduleNamesRestampedWith
 TEST(InProcessTransport, NoSampleNamedIsTheEquilibriumMeasuredAtNoStep) {
   const Scenario s = sfc_over_a_delayed_link();
   InProcessTransport transport(s);
-  sample_through(transport, 0, s.run.step_ns);
-  const ForceSample command = transport.controller_command(named(0, -1, -1));
+  plant_sample(transport, 0);
+  const ForceSample command = controller_command(transport, named(0, -1, -1));
   SensorSample zero;
   zero.step = 0;
   zero.measured_step = -1;
   EXPECT_EQ(command.force_N, make_controller(s)->command(zero).force_N);
   EXPECT_EQ(command.input_step, -1);
   // The actuator, named no command, says so.
-  EXPECT_EQ(transport.actuator_apply(named(0, -1, -1)).input_step, -1);
+  EXPECT_EQ(actuator_apply(transport, named(0, -1, -1)).input_step, -1);
 }
 
 TEST(InProcessTransport, TheActuatorTakesTheCommandTheScheduleNames) {
   const Scenario s = testing::scenario_with({"controller.type=sfc", "actuator.delay=0", "run.duration=0.01"});
   InProcessTransport transport(s);
   for (std::int64_t k = 0; k <= 3; ++k) {
-    const SensorSample x = transport.plant_sample(k);
-    const ForceSample command = transport.controller_command(named(k, k, k));
+    plant_sample(transport, k);
+    const ForceSample command = controller_command(transport, named(k, k, k));
     // With no actuator delay the applied force is the command it was named.
-    const ForceSample applied = transport.actuator_apply(named(k, k, k));
+    const ForceSample applied = actuator_apply(transport, named(k, k, k));
     EXPECT_EQ(applied.force_N, command.force_N) << "step " << k;
     EXPECT_EQ(applied.input_step, k);
     EXPECT_EQ(command.input_step, k);
-    if (k < 3) transport.plant_advance({k, x.time_ns, 1000.0 + applied.force_N});
+    if (k < 3) plant_advance(transport, k);
   }
 }
 
@@ -91,9 +116,9 @@ TEST(InProcessTransport, ASampleNamedAgainIsHeldAfterItLeftTheLinksWindow) {
   // again at step 6 (a held sample: nothing newer came), long after.
   const Scenario s = sfc_over_a_delayed_link();
   InProcessTransport transport(s);
-  const std::vector<SensorSample> samples = sample_through(transport, 6, s.run.step_ns);
-  const ForceSample first = transport.controller_command(named(1, 0, -1));
-  const ForceSample again = transport.controller_command(named(6, 0, -1));
+  const std::vector<SensorSample> samples = sample_through(transport, 6);
+  const ForceSample first = controller_command(transport, named(1, 0, -1));
+  const ForceSample again = controller_command(transport, named(6, 0, -1));
   EXPECT_EQ(again.force_N, first.force_N);
   EXPECT_EQ(again.input_step, 0);
 }

@@ -23,9 +23,9 @@ Trajectory simulate(const Scenario& s) {
   InProcessTransport transport(s);
   Trajectory t;
   t.outcome = run_lockstep(s, transport, [&](const StepRecord& r) {
-    t.states.push_back(r.sensor.state);
-    t.applied.push_back(r.applied.force_N);
-    t.command.push_back(r.command.force_N);
+    t.states.push_back(r.sensor().state);
+    t.applied.push_back(r.applied().force_N);
+    t.command.push_back(r.command().force_N);
   });
   return t;
 }

@@ -69,7 +69,7 @@ TEST(Recorder, WritesEveryNthRowExactlyAndTheMetricsCoverEveryRow) {
   const QuarterCarModel model(s.vehicle);
   double sum_sq_body_acc = 0;
   for (const StepRecord& r : rows) {
-    const double a = model.body_acceleration(Eigen::Map<const Vector4>(r.sensor.state.data()), r.applied.force_N);
+    const double a = model.body_acceleration(Eigen::Map<const Vector4>(r.sensor().state.data()), r.applied().force_N);
     sum_sq_body_acc += a * a;
   }
   for (std::size_t i = 1; i < lines.size(); ++i) {
@@ -77,13 +77,13 @@ TEST(Recorder, WritesEveryNthRowExactlyAndTheMetricsCoverEveryRow) {
     const std::vector<double> v = values_of(lines[i]);
     ASSERT_EQ(v.size(), 11u) << lines[i];
     // %.17g round-trips: each value is the row's to the bit.
-    EXPECT_EQ(v[0], to_seconds(r.sensor.time_ns));
-    EXPECT_EQ(v[1], r.sensor.road_height_m);
-    for (int j = 0; j < 4; ++j) EXPECT_EQ(v[2 + j], r.sensor.state[j]) << "state " << j << " at row " << i;
-    EXPECT_EQ(v[6], r.command.force_N);
-    EXPECT_EQ(v[7], r.applied.force_N);
-    const Vector4 x = Eigen::Map<const Vector4>(r.sensor.state.data());
-    EXPECT_EQ(v[8], model.body_acceleration(x, r.applied.force_N));
+    EXPECT_EQ(v[0], to_seconds(r.sensor().time_ns));
+    EXPECT_EQ(v[1], r.sensor().road_height_m);
+    for (int j = 0; j < 4; ++j) EXPECT_EQ(v[2 + j], r.sensor().state[j]) << "state " << j << " at row " << i;
+    EXPECT_EQ(v[6], r.command().force_N);
+    EXPECT_EQ(v[7], r.applied().force_N);
+    const Vector4 x = Eigen::Map<const Vector4>(r.sensor().state.data());
+    EXPECT_EQ(v[8], model.body_acceleration(x, r.applied().force_N));
     EXPECT_EQ(v[9], QuarterCarModel::suspension_travel(x));
   }
   // The metrics are over all 25 rows, not the 9 written.
