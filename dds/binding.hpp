@@ -48,14 +48,8 @@ class Binding {
   // Pipelining: grant g's output; the inputs through g.grant_step - lead are consumed.
   virtual std::optional<OutputWire> output(const qcar_StepGrant&) { return std::nullopt; }
 
-  // A component: whether it performs grant `action` (ACTION_END is always
-  // served), and whether that action consumes the input the grant names:
-  // its role's stages in the run's graph (common/run_graph.cpp).
-  virtual bool performs(std::int32_t action) const { return graph::stage_of(role(), action) != nullptr; }
-  virtual bool consumes(std::int32_t action) const {
-    const graph::Stage* stage = graph::stage_of(role(), action);
-    return stage != nullptr && stage->input >= 0;
-  }
+  // The actions it performs, and whether each consumes the input its grant
+  // names, are its role's stages in the run's graph (common/run_graph.cpp).
   // The step its next grant must be for; by default the one after the last.
   virtual std::int64_t next_grant_step(std::int64_t last_grant_step) const { return last_grant_step + 1; }
   // One step: the output to publish, if the action has one. The node adds

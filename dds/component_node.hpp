@@ -40,7 +40,10 @@ class ComponentNode final : public GrantServer {
   using Served = Binding<InputWire, OutputWire>;
 
   ComponentNode(std::unique_ptr<Served> binding, const NodeOptions& options)
-      : GrantServer(binding->role(), options), binding_(std::move(binding)) {}
+      : GrantServer(binding->role(), options), binding_(std::move(binding)) {
+    for (const graph::Stage& stage : graph::stages())
+      if (stage.role == role_) stages_.push_back(stage);
+  }
 
   ~ComponentNode() override {
     if (!served_) return;
@@ -277,10 +280,21 @@ class ComponentNode final : public GrantServer {
     return verdicts.belongs(reader, writer, peer(role));
   }
 
+  // Its role's stage that performs `action`; nullptr for an action it does not perform.
+  const graph::Stage* stage_for(std::int32_t action) const {
+    for (const graph::Stage& stage : stages_)
+      if (stage.action == action) return &stage;
+    return nullptr;
+  }
+  bool consumes(std::int32_t action) const {
+    const graph::Stage* stage = stage_for(action);
+    return stage != nullptr && stage->input >= 0;
+  }
+
   bool input_ready(const qcar_StepGrant& g) const {
     if (ahead_.reads && g.action != qcar_ACTION_END && !previews_.ready_for(g.grant_step))
       return false;
-    return !binding_->consumes(g.action) || inputs_.ready_for(g.input_step);
+    return !consumes(g.action) || inputs_.ready_for(g.input_step);
   }
 
   // The sample a grant names (InputBuffer::take()).
@@ -293,7 +307,7 @@ class ComponentNode final : public GrantServer {
   // expected_step: the step it must be for (the pipelined consumption's own
   // cursor; by default the next after the last acted on).
   void check_grant(const qcar_StepGrant& g, std::optional<int64_t> expected_step = std::nullopt) const {
-    if (!binding_->performs(g.action))
+    if (stage_for(g.action) == nullptr)
       throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " +
                           role_name(role_) + " does not perform");
     const int64_t expected = expected_step ? *expected_step : binding_->next_grant_step(last_step_);
@@ -305,8 +319,7 @@ class ComponentNode final : public GrantServer {
   void act(const qcar_StepGrant& g) {
     check_grant(g);
     last_step_ = g.grant_step;
-    const Delivered<InputWire> in = binding_->consumes(g.action) ? consume(g.grant_step, g.input_step)
-                                                                 : Delivered<InputWire>{};
+    const Delivered<InputWire> in = consumes(g.action) ? consume(g.grant_step, g.input_step) : Delivered<InputWire>{};
     if (ahead_.reads)
       previews_.hand_on(g.grant_step, wall_clock_ns(), [&](const RoadPreviewSample& p) { binding_->on_preview(p); });
     if (ahead_.publishes) {
@@ -402,6 +415,7 @@ class ComponentNode final : public GrantServer {
   }
 
   std::unique_ptr<Served> binding_;
+  std::vector<graph::Stage> stages_;  // its role's, from the run's graph
   InputPort input_;
   OutputPort output_port_;
   dds_entity_t input_reader_ = 0, output_writer_ = 0;

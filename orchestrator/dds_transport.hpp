@@ -1,11 +1,12 @@
 // The orchestrator's side of the lockstep protocol (docs/protocol.md).
-// Lockstep: schedule() grants every action of a step before the step runs;
-// each role acts once its grant and its input sample are both there, so the
-// samples go plant -> controller -> actuator -> plant directly and the
-// orchestrator collects the outputs, off the critical path. Real-time
-// pacing: each LockstepTransport call becomes a grant released on the wall
-// clock. A grant names the input sample's step (the delivery schedule);
-// receivers only buffer by step.
+// Its readers, grants and checks all come from the run's graph
+// (common/run_graph.cpp). Lockstep: schedule() grants every stage of a step
+// before the step runs; each role acts once its grant and its input sample
+// are both there, so the samples go plant -> controller -> actuator ->
+// plant directly and the orchestrator collects the outputs, off the
+// critical path. Real-time pacing: each stage becomes a grant released on
+// the wall clock. A grant names the input sample's step (the delivery
+// schedule); receivers only buffer by step.
 //
 // Every wait is bounded. A wait ends early, with RunAborted naming the role
 // and the step, when a participant reports STATE_ERROR, when its writer

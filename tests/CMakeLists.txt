@@ -23,6 +23,7 @@ add_executable(qcar_unit_tests
   unit/actuator/actuator_test.cpp
   unit/analysis/stability_test.cpp
   unit/common/data_files_test.cpp
+  unit/common/run_graph_test.cpp
   unit/common/scenario_test.cpp
   unit/controller/controller_test.cpp
   unit/controller/road_estimate_test.cpp

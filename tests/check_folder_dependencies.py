@@ -29,11 +29,16 @@ ALLOWED = {
 # which alone includes dds/.
 DDS = {"dds", "orchestrator", "idl"}
 RUNS = {"orchestrator", "engine", "results", "analysis", "studies"}
+# The loop and both transports name no component: they perform the stages
+# of the run's graph (common/run_graph.cpp), and the in-process transport
+# calls the components through the list engine/CMakeLists.txt generates.
+COMPONENTS = {"plant", "actuator", "controller"}
 FORBIDDEN = {
     "plant": RUNS,
     "actuator": RUNS,
     "controller": RUNS,
-    "engine": DDS | {"results", "analysis", "studies"},
+    "engine": DDS | {"results", "analysis", "studies"} | COMPONENTS,
+    "orchestrator": COMPONENTS,
     "analysis": DDS | {"results", "studies"},
     "results": DDS | {"studies"},
     "studies": DDS,
