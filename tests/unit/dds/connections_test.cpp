@@ -22,14 +22,14 @@ TEST(RunGraph, RoleAndActionNumbersAreTheIdlsConstants) {
       {"controller", qcar_ROLE_CONTROLLER},     {"actuator", qcar_ROLE_ACTUATOR},
       {"sensor link", qcar_ROLE_SENSOR_LINK},   {"command link", qcar_ROLE_COMMAND_LINK}};
   for (const auto& [name, number] : idl_roles) EXPECT_EQ(graph::role_named(name).number, number) << name;
-  const auto& stages = graph::stages();
-  ASSERT_EQ(stages.size(), 4u);
-  const std::int32_t idl_actions[] = {qcar_ACTION_PLANT_SAMPLE, qcar_ACTION_CONTROLLER_COMMAND,
-                                      qcar_ACTION_ACTUATOR_APPLY, qcar_ACTION_PLANT_ADVANCE};
-  for (std::size_t i = 0; i < stages.size(); ++i) EXPECT_EQ(stages[i].action, idl_actions[i]) << "stage " << i;
-  for (const graph::Stage& st : stages) EXPECT_NE(st.action, qcar_ACTION_END);
-  EXPECT_EQ(stages.front().input, -1);  // stage 0 opens a row
-  EXPECT_TRUE(stages.back().between_rows);
+  // Each action the IDL names is its role's stage (a graph with more
+  // components has more stages; these stay).
+  const std::pair<std::int32_t, std::int32_t> idl_actions[] = {{qcar_ROLE_PLANT, qcar_ACTION_PLANT_SAMPLE},
+                                                               {qcar_ROLE_CONTROLLER, qcar_ACTION_CONTROLLER_COMMAND},
+                                                               {qcar_ROLE_ACTUATOR, qcar_ACTION_ACTUATOR_APPLY},
+                                                               {qcar_ROLE_PLANT, qcar_ACTION_PLANT_ADVANCE}};
+  for (const auto& [role, action] : idl_actions) EXPECT_NE(graph::stage_of(role, action), nullptr) << action;
+  for (const graph::Stage& st : graph::stages()) EXPECT_NE(st.action, qcar_ACTION_END);
 }
 
 TEST(Connections, EachRoleReadsAndWritesItsLockstepRowBesideThePreview) {
