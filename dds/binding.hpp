@@ -1,8 +1,9 @@
 // What a component declares to be served over DDS by the generic node
 // (dds/component_node.hpp): its role and the wire types of its input and
-// output (its topics and peers are the connection table's,
-// dds/connections.hpp), its lead, and its step. A component's own folder holds its binding next
-// to its main (plant/plant_node.cpp, ...). Each grant names the input it
+// output (its topics, peers and actions are the run graph's,
+// common/run_graph.cpp, read through dds/connections.hpp), its lead, and
+// its step. A component's own folder holds its binding next to its main
+// (plant/plant_node.cpp, ...). Each grant names the input it
 // consumes, and the step may produce an output. A relay declares less
 // (dds/relay_node.hpp).
 #pragma once
@@ -28,7 +29,7 @@ class Binding {
   using Output = OutputWire;
   virtual ~Binding() = default;
 
-  // Its role; its topics and peers are its rows in dds/connections.hpp.
+  // Its role; its topics, peers and actions are its rows in common/run_graph.cpp.
   virtual std::int32_t role() const = 0;
   // Builds the component from the run configuration (InputError: this role
   // cannot take part in such a run).
@@ -57,7 +58,7 @@ class Binding {
   virtual std::optional<OutputWire> act(const qcar_StepGrant& grant, const Delivered<InputWire>& input) = 0;
 
   // The road preview, a second port beside the lockstep (its row in
-  // dds/connections.hpp, when the scenario uses it; docs/protocol.md, "Road
+  // common/run_graph.cpp, when the scenario uses it; docs/protocol.md, "Road
   // preview"). Its publisher returns what to send before grant g's output,
   // up to step `through`; its reader is handed each sample, in step order,
   // before the step that needs it.

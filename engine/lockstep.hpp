@@ -51,8 +51,9 @@ inline constexpr std::size_t kMaxStages = 8, kMaxConnections = 8;
 
 // What the stages consume at one step: the stamp of the sample each one's
 // input connection delivers (-1: zero, and for a stage without input;
-// kNewestArrived in real-time pacing), and whether the plant advances after
-// it (every step but the last row). Its fields are set by name, not by
+// kNewestArrived in real-time pacing), and whether another row follows, so
+// that the stages between rows (the plant's advance) run after it (every
+// step but the last row). Its fields are set by name, not by
 // position: a field added later must not shift the others (a throwaway
 // component's did, and its plant never advanced).
 struct StepSchedule {

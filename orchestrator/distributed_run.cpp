@@ -34,7 +34,7 @@ std::string seconds_text(double s) {
   return text;
 }
 
-// The roles' programs (dds/roles.cpp), each run with the run's options; a
+// The roles' programs (common/run_graph.cpp), each run with the run's options; a
 // relay's log is named for its link (logs/qcar-link-sensor.log).
 void start_participants(ChildProcesses& children, const RunRequest& request, const std::vector<std::int32_t>& roles,
                         std::uint64_t run_id) {
