@@ -69,6 +69,12 @@ for _ in $(seq 300); do
 done
 grep -q "$matched" "$work/observer.log" ||
   { echo "FAIL: the observer did not match the plant's sensor writer within 30 s"; cat "$work/observer.log"; exit 1; }
+# Discovery is not symmetric: the observer's reader has matched the writer,
+# but the plant's writer may learn of that reader later, and until then it
+# sends it nothing. Under stress-ng a CI run (e9dd1d2) lost steps 0..7029 so.
+# No participant reports which readers its writer has matched, so the run
+# is held back 2 s more (docs/interop-fastdds.md).
+sleep 2
 start_participant "$bin/qcar-controller" observed "$run" controller
 status=0
 wait "$observed_run" || status=$?
