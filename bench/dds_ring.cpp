@@ -9,6 +9,7 @@
 //   qcar_dds_ring [--hops N] [--laps L] [--window W] [--batch] [--observer]
 // Prints the time per token (the median interval between tokens coming back
 // to node 0: the lap for W = 1), its p99, and per hop.
+#include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -25,6 +26,7 @@
 
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
+#include "dds/node_flow.hpp"
 #include "dds/roles.hpp"
 #include "dds/wire.hpp"
 
@@ -39,7 +41,32 @@ struct Ring {
   bool batch = false;
   bool observer = false;
   std::string partition;
+  // Each process writes one byte here once its endpoints have matched; node 0
+  // injects only after all have: a node's own matched counts say nothing of
+  // its peers' side.
+  int ready_read = -1, ready_write = -1;
 };
+
+void report_ready(const Ring& ring) {
+  const char byte = 1;
+  if (write(ring.ready_write, &byte, 1) != 1) std::perror("qcar_dds_ring: ready pipe");
+}
+
+// Node 0 waits for the other processes' bytes, up to the deadline.
+bool await_others_ready(const Ring& ring, int others, std::chrono::steady_clock::time_point deadline) {
+  for (int got = 0; got < others;) {
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return false;
+    pollfd fd{ring.ready_read, POLLIN, 0};
+    if (poll(&fd, 1, static_cast<int>(left.count())) <= 0) continue;
+    char bytes[16];
+    const ssize_t n =
+        read(ring.ready_read, bytes, std::min<std::size_t>(sizeof bytes, static_cast<std::size_t>(others - got)));
+    if (n > 0) got += static_cast<int>(n);
+  }
+  return true;
+}
 
 std::string ring_config(const Ring& ring) {
   return ring.batch ? with_write_batching(select_config("")) : select_config("");
@@ -57,14 +84,31 @@ struct Node {
   std::vector<std::int64_t> return_ns;
   std::int64_t last_return = 0;
   bool done = false;
-  std::mutex mutex;  // the listener against node 0's injection
+  bool write_failed = false;  // a token is lost: the ring cannot finish
+  ParkedWrites parked;
+  std::mutex mutex;  // the listener against this node's thread
 };
+
+// As qcar's nodes write (dds/node_flow.hpp): the writer does not block, and
+// a write its history cannot take yet is parked and retried from the node's
+// thread. A writer blocking in the listener holds up the receive thread that
+// would take the acknowledgements it waits for, until the reliability's
+// max_blocking_time: the write then fails and the token is lost (CI on
+// e1bac8c: 1999 of 2000 back, then the 120 s timeout).
+void write_or_report(Node& n, const qcar_ForceSample& out) {
+  try {
+    n.parked.write_or_park([writer = n.writer, out] { return dds_write(writer, &out); });
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "qcar_dds_ring: writing token %ld failed: %s\n", static_cast<long>(out.sample_step), e.what());
+    n.write_failed = true;
+  }
+}
 
 void send(Node& n, std::int32_t step) {
   qcar_ForceSample out{};
   out.sample_step = step;
   out.send_time_ns = wall_clock_ns();
-  dds_write(n.writer, &out);
+  write_or_report(n, out);
 }
 
 void forward(dds_entity_t reader, void* arg) {
@@ -76,7 +120,7 @@ void forward(dds_entity_t reader, void* arg) {
     if (!n.first) {
       qcar_ForceSample out = s;
       out.send_time_ns = wall_clock_ns();
-      dds_write(n.writer, &out);
+      write_or_report(n, out);
       if (s.sample_step < 0) n.done = true;
       return;
     }
@@ -99,7 +143,7 @@ int run_node(const Ring& ring, int index) {
   n.first = index == 0;
   n.batch = ring.batch;
   n.laps = ring.laps;
-  n.writer = p.writer(p.topic(&qcar_ForceSample_desc, topic_name(index).c_str()), qos.get());
+  n.writer = p.writer(p.topic(&qcar_ForceSample_desc, topic_name(index).c_str()), nonblocking_lockstep_qos().get());
   n.reader = p.reader(p.topic(&qcar_ForceSample_desc, topic_name((index + ring.hops - 1) % ring.hops).c_str()), qos.get());
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (publication_matched(n.writer) < expected_readers || subscription_matched(n.reader) < 1) {
@@ -109,12 +153,17 @@ int run_node(const Ring& ring, int index) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+  if (!n.first) report_ready(ring);
   dds_listener_t* l = dds_create_listener(&n);
   dds_lset_data_available(l, forward);
   dds_set_listener(n.reader, l);
   dds_delete_listener(l);
   if (n.first) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the others have matched too
+    const int others = ring.hops - 1 + (ring.observer ? 1 : 0);
+    if (!await_others_ready(ring, others, deadline)) {
+      std::fprintf(stderr, "qcar_dds_ring: the other %d process(es) did not all match within 30 s\n", others);
+      return 1;
+    }
     // Under the listener's lock: the first tokens may come back while we inject.
     const std::lock_guard<std::mutex> lock(n.mutex);
     n.last_return = wall_clock_ns();
@@ -128,9 +177,19 @@ int run_node(const Ring& ring, int index) {
   long rescued = 0, taken_before = -1;
   auto last_progress = std::chrono::steady_clock::now();
   for (;;) {
+    bool parked = false;
     {
       const std::lock_guard<std::mutex> lock(n.mutex);
-      if (n.done) break;
+      const bool retrying = !n.parked.empty();
+      try {
+        if (retrying) parked = !n.parked.retry();
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "qcar_dds_ring: node %d: a parked write failed: %s\n", index, e.what());
+        n.write_failed = true;
+      }
+      if (n.batch && retrying) dds_write_flush(n.writer);
+      if (n.write_failed) return 1;
+      if (n.done && !parked) break;
       if (n.taken != taken_before) {
         taken_before = n.taken;
         last_progress = std::chrono::steady_clock::now();
@@ -143,13 +202,16 @@ int run_node(const Ring& ring, int index) {
       last_progress = std::chrono::steady_clock::now();
     }
     if (std::chrono::steady_clock::now() >= end) {
-      std::fprintf(stderr, "qcar_dds_ring: node %d timed out after 120 s (%ld of %ld tokens back)\n", index,
-                   n.returned, n.laps);
+      std::fprintf(stderr, "qcar_dds_ring: node %d timed out after 120 s (%ld of %ld tokens back, %ld taken)\n", index,
+                   n.returned, n.laps, n.taken);
       return 1;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::this_thread::sleep_for(parked ? std::chrono::microseconds(100) : std::chrono::microseconds(10000));
   }
   dds_set_listener(n.reader, nullptr);
+  if (n.parked.parked_count() > 0)
+    std::fprintf(stderr, "qcar_dds_ring: node %d parked %ld write(s) its history could not take at once\n", index,
+                 static_cast<long>(n.parked.parked_count()));
   if (rescued > 0)
     std::fprintf(stderr, "qcar_dds_ring: node %d took %ld time(s) a sample its listener was not called for\n", index,
                  rescued);
@@ -186,8 +248,18 @@ int run_observer(const Ring& ring) {
       if (s.sample_step < 0) done = true;
     });
   });
+  const auto match_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  for (dds_entity_t r : readers)
+    while (subscription_matched(r) < 1) {
+      if (std::chrono::steady_clock::now() > match_deadline) {
+        std::fprintf(stderr, "qcar_dds_ring: the observer did not match within 30 s\n");
+        return 1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
   for (dds_entity_t r : readers) dds_set_listener(r, l);
   dds_delete_listener(l);
+  report_ready(ring);
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(150);
   while (!done && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   for (dds_entity_t r : readers) dds_set_listener(r, nullptr);
@@ -218,6 +290,13 @@ int main(int argc, char** argv) {
     return 2;
   }
   ring.partition = "qcar.ring-" + std::to_string(getpid());
+  int ready[2];
+  if (pipe(ready) != 0) {
+    std::perror("qcar_dds_ring: pipe");
+    return 1;
+  }
+  ring.ready_read = ready[0];
+  ring.ready_write = ready[1];
   // One process per node, forked before any DDS entity exists.
   std::vector<pid_t> children;
   const int processes = ring.hops + (ring.observer ? 1 : 0);
