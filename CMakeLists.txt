@@ -58,6 +58,7 @@ add_subdirectory(studies)
 add_subdirectory(orchestrator)
 add_subdirectory(link)
 add_subdirectory(cli)
+add_subdirectory(participant)
 
 # The DDS-free component libraries and the IDL types, for other CMake
 # projects: find_package(qcar) gives qcar::common, qcar::plant,

@@ -29,6 +29,11 @@ struct NodeOptions {
   double config_timeout_s = 30;
   double grant_timeout_s = 120;
   std::uint64_t run_id = 0;  // --run-id: join only this orchestrator's run; 0: the one run under the name
+  // The terminating signals end the run (common/termination.hpp). A library
+  // in someone else's process (participant/) installs no handler unasked.
+  bool catch_signals = true;
+  // Who logs on stderr; empty: qcar-ROLE.
+  std::string program;
 };
 
 // --run (env QCAR_RUN), the DDS options, --run-id and the timeouts.

@@ -21,6 +21,7 @@ Participant::Participant(std::int32_t role, const NodeOptions& options)
                    partition_for(options.run_name)),
       waiter_(partition_),
       guard_(partition_.guard_condition()) {
+  if (options_.catch_signals) signal_guard_.emplace(guard_, false);
   config_reader_ =
       partition_.reader(partition_.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
   const dds_entity_t status_topic = partition_.topic(&qcar_ParticipantStatus_desc, kStatusTopic);
@@ -94,18 +95,27 @@ int Participant::run() {
     report(qcar_STATE_EXITING, encode_exit_counts(exit_counts()));
     return 0;
   } catch (const Interrupted& e) {
+    outcome_ = e.what();
     report(qcar_STATE_EXITING, e.what());
     log("%s", e.what());
     return exit_code_for_signal(e.signal);
   } catch (const RunEndedByOrchestrator& e) {
+    outcome_ = e.what();
     report(qcar_STATE_EXITING, e.what());
     log("%s", e.what());
     return kExitFailed;
   } catch (const std::exception& e) {
+    outcome_ = e.what();
     report(qcar_STATE_ERROR, e.what());
     log("error: %s", e.what());
     return exit_code_for(e);  // 2 for bad input
   }
+}
+
+void Participant::interrupt(int signal) {
+  int none = 0;
+  interrupt_signal_.compare_exchange_strong(none, signal);  // the first one counts
+  dds_set_guardcondition(guard_, true);
 }
 
 void Participant::watch_writer(dds_entity_t writer) {
@@ -131,6 +141,7 @@ void Participant::wake_by(dds_time_t deadline) {
   bool triggered = false;
   dds_take_guardcondition(guard_, &triggered);
   if (terminating_signal() != 0) throw Interrupted(terminating_signal());
+  if (interrupt_signal_ != 0) throw Interrupted(interrupt_signal_);
   // Our orchestrator's grant writer, by identity: another orchestrator's
   // under the run name (one that refuses for the clash) comes and goes.
   if (!orchestrator_key_.empty()) {

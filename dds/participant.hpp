@@ -18,6 +18,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -49,6 +50,11 @@ class Participant {
   virtual ~Participant();
 
   int run();
+  // From any thread: ends the run as `signal` would (Interrupted, exit
+  // code 128 + signal), at the next wake-up.
+  void interrupt(int signal);
+  // How run() ended, in words: empty for a good run.
+  const std::string& outcome() const { return outcome_; }
 
  protected:
   Participant(std::int32_t role, const NodeOptions& options);
@@ -72,7 +78,10 @@ class Participant {
 
   template <typename... Args>
   void log(const char* format, Args... args) const {
-    std::fprintf(stderr, "qcar-%s: ", role_name(role_));
+    if (options_.program.empty())
+      std::fprintf(stderr, "qcar-%s: ", role_name(role_));
+    else
+      std::fprintf(stderr, "%s: ", options_.program.c_str());
     std::fprintf(stderr, format, args...);
     std::fprintf(stderr, "\n");
   }
@@ -129,7 +138,9 @@ class Participant {
   // unread would keep the waitset triggered) and notes each role's GUID.
   void refresh_peers();
 
-  SignalGuard signal_guard_{guard_, false};
+  std::optional<SignalGuard> signal_guard_;  // options_.catch_signals
+  std::atomic<int> interrupt_signal_{0};
+  std::string outcome_;
   dds_entity_t config_reader_ = 0, status_reader_ = 0, progress_reader_ = 0;
   std::mutex peers_mutex_;  // peers_ and status_reader_: the listeners check matches too
   std::map<std::pair<std::uint64_t, std::int32_t>, std::string> peers_;  // (run id, role) -> GUID

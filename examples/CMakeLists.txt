@@ -1,6 +1,7 @@
 # The templates a lab copies: each builds here and, installed under
 # share/qcar/examples, on its own against find_package(qcar).
 add_subdirectory(c-controller)
+add_subdirectory(c-participant)
 target_link_libraries(byo_controller PRIVATE qcar_warnings)
 
 option(QCAR_WITH_FASTDDS "Build the Fast DDS interop examples (needs libfastrtps-dev)" ON)

@@ -122,6 +122,18 @@ add_test(NAME byo_c_controller
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/byo_c_controller.sh $<TARGET_FILE_DIR:qcar>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/byo_c_controller_work)
 set_tests_properties(byo_c_controller PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_240})
+add_test(NAME participant_library
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/participant_library.sh $<TARGET_FILE_DIR:qcar>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/participant_library_work)
+set_tests_properties(participant_library PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_240})
+find_package(Threads REQUIRED)
+add_executable(participant_misuse integration/participant_misuse.c)
+target_link_libraries(participant_misuse PRIVATE qcar::participant Threads::Threads)
+add_dependencies(qcar_cli_tests c_controller c_actuator participant_misuse)
+add_test(NAME participant_abi
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/participant_abi.sh $<TARGET_FILE:qcar_participant>
+                 ${PROJECT_SOURCE_DIR}/participant/include/qcar/participant.h)
+set_tests_properties(participant_abi PROPERTIES LABELS package TIMEOUT ${qcar_timeout_60})
 
 # qcar watch on a live run, a failed run and no run.
 add_test(NAME qcar_watch

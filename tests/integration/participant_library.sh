@@ -1,0 +1,133 @@
+#!/usr/bin/env bash
+# libqcar-participant (participant/, docs/participant-library.md): its C
+# examples take qcar's own participants' places in attached runs and give
+# the in-process result byte for byte, also over a 10 ms jittered command
+# link. The C controller (passive, SFC) replaces qcar-controller, the C
+# actuator (the exact shift, pipelined by its declared lead) qcar-actuator.
+# Served by qcar's own node, each sends its records in batches. Bad use is
+# refused with words: a key of the wrong type, an error from a callback, a
+# run that never comes.
+#   participant_library.sh BIN_DIR SOURCE_DIR WORK_DIR
+set -euo pipefail
+bin=$1 source_dir=$2 work=$3
+rm -rf "$work" && mkdir -p "$work"
+paper="$source_dir/scenarios/paper.toml"
+trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
+# shellcheck source=attached-run-lib.sh
+source "$(dirname "$0")/attached-run-lib.sh"
+
+jitter="--set network.command.delay=0.01 --set network.command.jitter=exponential --set network.command.jitter_mean=0.005"
+
+recorded_from() {
+  python3 -c 'import json, sys
+print(" ".join(p["name"] + "=" + p.get("recorded_from", "-") for p in json.load(open(sys.argv[1]))["participants"]))' \
+    "$work/$1/summary.json"
+}
+
+for case in "passive:--set controller.type=passive" "sfc0:--set controller.type=sfc --set actuator.delay=0" \
+            "sfc35:--set controller.type=sfc --set run.abort_above=0.2" \
+            "sfc0jitter:--set controller.type=sfc --set actuator.delay=0 $jitter"; do
+  name=c-controller-${case%%:*} sets=${case#*:}
+  # shellcheck disable=SC2086
+  attached_run "$bin/c_controller" "$name" --set run.duration=1.5 $sets ||
+    { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
+  # shellcheck disable=SC2086
+  same_as_simulate "$name" --set run.duration=1.5 $sets
+  [ "$(recorded_from "$name")" = "plant=qcar_records_plant controller=qcar_records_controller actuator=qcar_records_actuator" ] ||
+    { echo "FAIL: $name: recorded from $(recorded_from "$name")"; exit 1; }
+done
+echo "ok: the C controller is recorded from its records samples, as qcar-controller is"
+
+for case in "dbc:--set controller.type=dbc" "dbcjitter:--set controller.type=dbc $jitter" \
+            "sfc0:--set controller.type=sfc --set actuator.delay=0"; do
+  name=c-actuator-${case%%:*} sets=${case#*:} run="lib-$$-${case%%:*}"
+  participant_pids=()
+  start_participant "$bin/qcar-plant" "$name" "$run" plant
+  start_participant "$bin/qcar-controller" "$name" "$run" controller
+  start_participant "$bin/c_actuator" "$name" "$run" actuator
+  # shellcheck disable=SC2086
+  finish_attached_run "$name" "$run" --set run.duration=1.5 $sets ||
+    { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-actuator.log"; exit 1; }
+  # shellcheck disable=SC2086
+  same_as_simulate "$name" --set run.duration=1.5 $sets
+done
+# The paper's d = 35 steps: the library pipelined the C actuator by its lead.
+lead=$(python3 -c 'import json, sys
+s = json.load(open(sys.argv[1]))
+print(next(p for p in s["participants"] if p["name"] == "actuator").get("counts", {}).get("pipeline_lead", "none"))' \
+  "$work/c-actuator-dbc/summary.json")
+[ "$lead" = 35 ] || { echo "FAIL: the C actuator's pipeline lead in summary.json is $lead, not 35"; exit 1; }
+echo "ok: the C actuator was pipelined by its declared lead of 35 steps"
+
+# A DBC run: the C controller's prepare callback refuses it, and the
+# orchestrator names the callback's words.
+status=0
+attached_run "$bin/c_controller" c-controller-dbc --set run.duration=0.5 || status=$?
+[ "$status" -ne 0 ] || { echo "FAIL: a DBC run with the C controller succeeded"; exit 1; }
+grep -q "this example implements controller.type passive and sfc" "$work/c-controller-dbc.log" ||
+  { echo "FAIL: the orchestrator did not name the callback's error"; cat "$work/c-controller-dbc.log"; exit 1; }
+echo "ok: a callback's error reaches the orchestrator with its words"
+
+# A run that never comes: the participant gives up at --config-timeout, exit 1.
+status=0
+timeout 30 "$bin/c_controller" --run "lib-$$-nobody" --config-timeout 1 > "$work/nobody.log" 2>&1 || status=$?
+[ "$status" -eq 1 ] && grep -q "waiting for the run configuration of run 'lib-$$-nobody'" "$work/nobody.log" ||
+  { echo "FAIL: a run that never came: exit $status"; cat "$work/nobody.log"; exit 1; }
+echo "ok: a participant started for a run that never comes ends after --config-timeout, exit 1"
+
+# A bad option: exit 2, named.
+status=0
+"$bin/c_controller" --grant-timeout nope > "$work/badopt.log" 2>&1 || status=$?
+[ "$status" -eq 2 ] && grep -q "grant-timeout" "$work/badopt.log" ||
+  { echo "FAIL: a bad option: exit $status"; cat "$work/badopt.log"; exit 1; }
+"$bin/c_controller" --help | grep -q -- "--run" || { echo "FAIL: --help"; exit 1; }
+echo "ok: a bad option exits 2 naming it; --help lists the options"
+
+# Bad use, each with words and the exit code of qcar's own nodes.
+misuse=$bin/participant_misuse
+expect_misuse() {  # MODE EXIT WANTED WORDS LOG
+  local mode=$1 code=$2 want=$3 words=$4 log=$5
+  [ "$code" -eq "$want" ] || { echo "FAIL: $mode: exit $code, not $want"; cat "$log"; exit 1; }
+  grep -q -- "$words" "$log" || { echo "FAIL: $mode: no '$words' in $log:"; cat "$log"; exit 1; }
+  echo "ok: $mode: exit $want, '$words'"
+}
+# MODE, the participant's exit code, and the words qcar run's log must show.
+for case in "wrong-type|2|controller.gain is a float array, not a float" \
+            "unknown-key|2|the configuration has no key 'controller.no_such_key'" \
+            "step-error|1|the test's controller failed at step 10"; do
+  IFS='|' read -r mode want words <<< "$case"
+  name=misuse-$mode status=0 code=0
+  participant_pids=()
+  start_participant "$bin/qcar-plant" "$name" "lib-$$-$mode" plant
+  start_participant "$bin/qcar-actuator" "$name" "lib-$$-$mode" actuator
+  timeout 60 "$misuse" "$mode" --run "lib-$$-$mode" > "$work/$name-controller.log" 2>&1 & misuse_pid=$!
+  timeout 60 "$bin/qcar" run "$paper" --attach --run "lib-$$-$mode" --discovery-timeout 20 --step-timeout 10 \
+    --set controller.type=sfc --set run.duration=0.5 --out "$work/$name" > "$work/$name.log" 2>&1 || status=$?
+  wait "$misuse_pid" || code=$?
+  wait "${participant_pids[@]}" 2>/dev/null || true
+  [ "$status" -ne 0 ] || { echo "FAIL: $mode: the run succeeded"; exit 1; }
+  expect_misuse "$mode" "$code" "$want" "$words" "$work/$name.log"
+done
+grep -q "the configuration's controller.gain is a float array, not a float" "$work/misuse-wrong-type-controller.log" ||
+  { echo "FAIL: qcar_participant_error() did not give the getter's words"; exit 1; }
+
+# A step slower than the orchestrator's --step-timeout: the run fails in
+# bounded time, naming the role it waited for.
+status=0
+participant_pids=()
+start_participant "$bin/qcar-plant" misuse-slow "lib-$$-slow" plant
+start_participant "$bin/qcar-actuator" misuse-slow "lib-$$-slow" actuator
+timeout 60 "$misuse" slow --run "lib-$$-slow" > "$work/misuse-slow-controller.log" 2>&1 & participant_pids+=($!)
+timeout 60 "$bin/qcar" run "$paper" --attach --run "lib-$$-slow" --discovery-timeout 20 --step-timeout 1 \
+  --set controller.type=sfc --set run.duration=0.5 --out "$work/misuse-slow" > "$work/misuse-slow.log" 2>&1 || status=$?
+wait "${participant_pids[@]}" 2>/dev/null || true
+expect_misuse slow "$status" 1 "waiting for the controller's command" "$work/misuse-slow.log"
+
+status=0
+timeout 30 "$misuse" second-thread --run "lib-$$-unused" > "$work/misuse-thread.log" 2>&1 || status=$?
+expect_misuse second-thread "$status" 0 "qcar_participant_set_run: called from another thread than the one that created the participant" \
+  "$work/misuse-thread.log"
+
+status=0
+timeout 30 "$misuse" interrupt --run "lib-$$-never" > "$work/misuse-interrupt.log" 2>&1 || status=$?
+expect_misuse interrupt "$status" 143 "result 3: interrupted by SIGTERM" "$work/misuse-interrupt.log"
