@@ -95,7 +95,7 @@ install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participan
 install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios COMPONENT runtime)
 install(PROGRAMS studies/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
 install(FILES studies/qcar_report_data.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
-install(FILES README.md docs/architecture.md docs/road-aware-dbc.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md deploy/netem-recipes.md
+install(FILES README.md docs/architecture.md docs/road-aware-dbc.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md docs/participant-library.md deploy/netem-recipes.md
         DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
 
 # dev: the component libraries, the IDL types, the package config and the
@@ -115,8 +115,8 @@ configure_package_config_file(deploy/qcarConfig.cmake.in ${PROJECT_BINARY_DIR}/q
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/qcarConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/qcarConfig.cmake ${PROJECT_BINARY_DIR}/qcarConfigVersion.cmake
         DESTINATION ${QCAR_CMAKE_DIR} COMPONENT dev)
-install(DIRECTORY examples/c-controller examples/fastdds DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/examples
-        COMPONENT dev)
+install(DIRECTORY examples/c-controller examples/c-participant examples/fastdds examples/python-controller
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/examples COMPONENT dev)
 
 include(deploy/packaging.cmake)
 

@@ -6,6 +6,7 @@
 #   2 in-process engine vs the exact-update floor   (qcar_engine_bench, Google Benchmark)
 #   3 Figure 9 sweep wall time, in-process and distributed, 1 and N jobs
 #   4 scaling: distributed step cost against D and against concurrent runs
+#   5 outside participants on libqcar-participant vs qcar's own  (bench/participant_library.sh)
 # --smoke runs every part briefly (CI checks that they run, not their numbers).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -16,7 +17,7 @@ while [ $# -gt 0 ]; do
     --jobs) jobs=$2; shift 2 ;;
     --bin) bin=$2; shift 2 ;;
     --keep) keep=$2; shift 2 ;;
-    -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "bench/run.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -31,10 +32,10 @@ export CYCLONEDDS_URI="file://$here/deploy/cyclonedds-loopback.xml"
 
 if [ "$smoke" = 1 ]; then
   lockstep_args=(--duration 0.5 --repeats 1 --ddsperf-seconds 2) min_time=0.01 fig9_delays=0:0.002:0.001
-  scale_duration=0.3 concurrency="1 2"
+  scale_duration=0.3 concurrency="1 2" participant_args=(--long 2 --repeats 1)
 else
   lockstep_args=(--duration 20 --repeats 3 --ddsperf-seconds 5) min_time=0.5 fig9_delays=0:0.049:0.001
-  scale_duration=5 concurrency="1 2 4"
+  scale_duration=5 concurrency="1 2 4" participant_args=(--long 21 --repeats 5)
 fi
 
 echo "## 1. Lockstep step cost (distributed, paper scenario)"
@@ -140,3 +141,7 @@ for n in concurrency:
     per = [summary(f"c{n}-{i}")["wall_time_per_step_us"] for i in range(1, n + 1)]
     print(f"| {n} | {statistics.median(per):.1f} us | {sum(1e6 / p for p in per):.0f} |")
 PY
+
+echo
+echo "## 5. Outside participants on libqcar-participant"
+bash "$here/bench/participant_library.sh" --bin "$bin" "${participant_args[@]}"

@@ -21,3 +21,23 @@ target_link_options(qcar_participant PRIVATE
 add_library(qcar::participant ALIAS qcar_participant)
 # What it links in statically goes into a shared object.
 set_target_properties(qcar_dds qcar_common qcar_idl PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# The Python module (ctypes): the build tree's copy loads this build's
+# library; the package's loads the installed one through the loader.
+set(QCAR_PARTICIPANT_LIBRARY_FILE ${PROJECT_BINARY_DIR}/lib/libqcar-participant.so.1)
+configure_file(python/qcar_participant.py.in ${PROJECT_BINARY_DIR}/python/qcar_participant.py @ONLY)
+set(QCAR_PARTICIPANT_LIBRARY_FILE "")
+configure_file(python/qcar_participant.py.in ${PROJECT_BINARY_DIR}/python-install/qcar_participant.py @ONLY)
+
+# Packaged: the library in qcar (runtime) with the Python module, the
+# header, the namelink, find_package(qcar)'s qcar::participant and the
+# pkg-config file in qcar-dev.
+set_target_properties(qcar_participant PROPERTIES EXPORT_NAME participant)
+install(TARGETS qcar_participant EXPORT qcarTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT runtime NAMELINK_COMPONENT dev)
+install(FILES include/qcar/participant.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar COMPONENT dev)
+install(FILES ${PROJECT_BINARY_DIR}/python-install/qcar_participant.py
+        DESTINATION lib/python3/dist-packages COMPONENT runtime)
+file(RELATIVE_PATH QCAR_PC_TO_PREFIX /${CMAKE_INSTALL_LIBDIR}/pkgconfig /)
+configure_file(qcar-participant.pc.in ${PROJECT_BINARY_DIR}/qcar-participant.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/qcar-participant.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)

@@ -4,7 +4,6 @@
  * 1 without lag or limit. Its output at step k needs only the commands
  * through k - d, so it declares that lead and is pipelined as qcar-actuator is.
  *   c_actuator --run NAME &   then: qcar run SCENARIO --attach --run NAME --out DIR */
-#include <math.h>
 #include <qcar/participant.h>
 #include <stdlib.h>
 
@@ -40,7 +39,7 @@ static int prepare(void* user, const qcar_config* config) {
                                "this example is the exact shift: actuator.courant = 1, cells = 0, lag = 0, limit = 0");
     return QCAR_BAD_INPUT;
   }
-  l->d = llround(delay * 1e9) / qcar_config_step_ns(config);
+  l->d = (int64_t)(delay * 1e9 + 0.5) / qcar_config_step_ns(config); /* whole steps, as qcar checks */
   l->commands = calloc((size_t)l->d + 1, sizeof(double));
   if (l->commands == NULL) return QCAR_FAILED;
   return qcar_participant_pipeline_force(l->p, l->d, consume, produce, l);

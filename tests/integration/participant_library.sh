@@ -131,3 +131,37 @@ expect_misuse second-thread "$status" 0 "qcar_participant_set_run: called from a
 status=0
 timeout 30 "$misuse" interrupt --run "lib-$$-never" > "$work/misuse-interrupt.log" 2>&1 || status=$?
 expect_misuse interrupt "$status" 143 "result 3: interrupted by SIGTERM" "$work/misuse-interrupt.log"
+
+# The Python controller (examples/python-controller), through the build
+# tree's qcar_participant module: byte-identical as well.
+export PYTHONPATH="$bin/../python"
+python_controller=$source_dir/examples/python-controller/controller.py
+for case in "sfc0:--set controller.type=sfc --set actuator.delay=0" "sfc35:--set controller.type=sfc --set run.abort_above=0.2" \
+            "sfc0jitter:--set controller.type=sfc --set actuator.delay=0 $jitter" "passive:--set controller.type=passive"; do
+  name=python-${case%%:*} sets=${case#*:}
+  # shellcheck disable=SC2086
+  attached_run "$python_controller" "$name" --set run.duration=1.5 $sets ||
+    { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
+  # shellcheck disable=SC2086
+  same_as_simulate "$name" --set run.duration=1.5 $sets
+done
+
+# A Python step that raises: the run fails, and the orchestrator names the exception.
+status=0
+attached_run "$source_dir/tests/integration/participant_raises.py" python-raises --set controller.type=sfc \
+  --set run.duration=0.5 || status=$?
+[ "$status" -ne 0 ] || { echo "FAIL: a raising Python step: the run succeeded"; exit 1; }
+grep -q "the step callback raised ZeroDivisionError: division by zero" "$work/python-raises.log" ||
+  { echo "FAIL: the orchestrator did not name the exception"; cat "$work/python-raises.log"; exit 1; }
+echo "ok: a Python step that raises ends the run, the exception named"
+
+# Ctrl-C: the Python participant waiting for a run ends at once, exit 130.
+# (env --default-signal: a shell's background jobs inherit SIGINT ignored.)
+started=$(date +%s%N) status=0
+timeout --preserve-status -s INT 1.5 env --default-signal=INT python3 "$python_controller" --run "lib-$$-ctrl-c" \
+  > "$work/python-sigint.log" 2>&1 || status=$?
+elapsed_ms=$(( ($(date +%s%N) - started) / 1000000 ))
+[ "$status" -eq 130 ] && grep -q "interrupted by SIGINT" "$work/python-sigint.log" ||
+  { echo "FAIL: Ctrl-C: exit $status, not 130"; cat "$work/python-sigint.log"; exit 1; }
+[ "$elapsed_ms" -lt 6500 ] || { echo "FAIL: Ctrl-C 1.5 s after the start took until $elapsed_ms ms"; exit 1; }
+echo "ok: Ctrl-C ends a waiting Python participant (exit 130, $elapsed_ms ms after its start, SIGINT at 1500 ms)"
