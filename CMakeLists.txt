@@ -34,6 +34,8 @@ find_package(CycloneDDS REQUIRED)
 find_package(spectra 1.0 REQUIRED)  # sparse eigenvalues for the stability analysis (libspectra-dev)
 
 include(GNUInstallDirs)
+# Installed programs find libqcar-participant beside them, in any prefix.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 add_library(qcar_warnings INTERFACE)
 target_compile_options(qcar_warnings INTERFACE

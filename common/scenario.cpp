@@ -383,4 +383,10 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
   return resolve(values);
 }
 
+Scenario load_scenario_text(const std::string& text, const std::string& source_name) {
+  ScenarioValues values;
+  load_toml_text(values, text, source_name);
+  return resolve(values);
+}
+
 }  // namespace qcar

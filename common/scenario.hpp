@@ -231,6 +231,8 @@ Scenario resolve(const ScenarioValues& values);
 
 // Defaults, then the file (if non-empty), then the overrides; resolved.
 Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides);
+// Defaults, then TOML text (a run configuration's, named `source_name` in errors); resolved.
+Scenario load_scenario_text(const std::string& text, const std::string& source_name);
 
 const char* to_string(ControllerType type);
 const char* to_string(PredictorForm form);

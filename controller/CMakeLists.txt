@@ -3,6 +3,6 @@ add_library(qcar_controller STATIC controller.cpp controller_component.cpp delay
 target_link_libraries(qcar_controller PUBLIC qcar_common PRIVATE qcar_plant $<BUILD_INTERFACE:qcar_warnings>)
 
 add_executable(qcar-controller controller_node.cpp)
-target_link_libraries(qcar-controller PRIVATE qcar_controller qcar_dds qcar_warnings)
+target_link_libraries(qcar-controller PRIVATE qcar_controller qcar::participant qcar_warnings)
 
 install(TARGETS qcar-controller RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)

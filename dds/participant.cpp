@@ -191,9 +191,7 @@ void Participant::await_config() {
   // The orchestrator repeats the configuration until everyone has joined:
   // the repeats must not wake us (keep-last 1 holds at most one of them).
   waiter_.detach_data(config_reader_);
-  ScenarioValues values;
-  load_toml_text(values, seen.begin()->second, "run configuration");
-  scenario_ = std::make_unique<Scenario>(resolve(values));
+  scenario_ = std::make_unique<Scenario>(load_scenario_text(seen.begin()->second, "run configuration"));
   log("joined run '%s' (run id %016llx)", options_.run_name.c_str(), static_cast<unsigned long long>(run_id_));
 }
 

@@ -2,7 +2,7 @@
 # (include/qcar/participant.h, docs/participant-library.md), a shared
 # library over the same generic node qcar's own participants run
 # (dds/component_node.hpp). It exports the C API alone (qcar-participant.map).
-add_library(qcar_participant SHARED participant.cpp)
+add_library(qcar_participant SHARED participant.cpp callback_bindings.cpp config.cpp)
 set_target_properties(qcar_participant PROPERTIES
   OUTPUT_NAME qcar-participant
   VERSION 1.0.0

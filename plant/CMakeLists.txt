@@ -7,6 +7,6 @@ add_library(qcar_plant STATIC
 target_link_libraries(qcar_plant PUBLIC qcar_common PRIVATE $<BUILD_INTERFACE:qcar_warnings>)
 
 add_executable(qcar-plant plant_node.cpp)
-target_link_libraries(qcar-plant PRIVATE qcar_plant qcar_dds qcar_warnings)
+target_link_libraries(qcar-plant PRIVATE qcar_plant qcar::participant qcar_warnings)
 
 install(TARGETS qcar-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)

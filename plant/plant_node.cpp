@@ -1,58 +1,37 @@
-// qcar-plant: the quarter-car plant as a DDS participant. Its binding:
-// applied force u_k in, sensor sample X_k out; it samples at each step and
-// advances on the force its grant names.
-#include <memory>
+// qcar-plant: the quarter-car plant as a participant on libqcar-participant
+// (participant/include/qcar/participant.hpp), as an outside one would be:
+// it samples at each step, advances on the applied force u_k its grant
+// names, and gives the road ahead when the run previews it.
+#include <algorithm>
 #include <optional>
-#include <vector>
+#include <qcar/participant.hpp>
 
-#include "dds/participant_main.hpp"
+#include "common/errors.hpp"
 #include "plant/plant.hpp"
 
-namespace qcar {
-namespace {
-
-class PlantBinding final : public dds::Binding<qcar_ForceSample, qcar_SensorSample> {
- public:
-  std::int32_t role() const override { return qcar_ROLE_PLANT; }
-  void prepare(const Scenario& scenario) override {
-    plant_.emplace(scenario);
-  }
-  // The road ahead for a DBC that previews it. Sampling step k: the road
-  // through k + P, each step once.
-  std::vector<RoadPreviewSample> previews_for(const qcar_StepGrant& g, std::int64_t through) override {
-    if (g.action != qcar_ACTION_PLANT_SAMPLE) return {};
-    return plant_->road_preview_through(through);
-  }
-  std::int64_t lead_steps() const override { return plant_->lead_steps(); }
-
-  // SAMPLE k, ADVANCE k, SAMPLE k + 1, ...: both name the step the state is at.
-  std::int64_t next_grant_step(std::int64_t) const override { return plant_->step(); }
-
-  std::optional<qcar_SensorSample> act(const qcar_StepGrant& g, const dds::Delivered<qcar_ForceSample>& in) override {
-    if (g.action == qcar_ACTION_PLANT_ADVANCE) {
-      plant_->advance({g.grant_step, g.sim_time_ns, in.sample.force_n});
-      // Reported with the next sample: the input its state last consumed.
-      last_input_step_ = in.step;
-      last_input_latency_ns_ = in.latency_ns;
-      return std::nullopt;
-    }
-    qcar_SensorSample out{};
-    dds::to_wire(plant_->sample(g.grant_step), out);
-    out.input_step = last_input_step_;
-    out.input_latency_ns = last_input_latency_ns_;
-    return out;
-  }
-
- private:
-  std::optional<QuarterCarPlant> plant_;
-  std::int64_t last_input_step_ = -1;
-  std::int64_t last_input_latency_ns_ = -1;
-};
-
-}  // namespace
-}  // namespace qcar
-
 int main(int argc, char** argv) {
-  return qcar::dds::participant_main<qcar_ForceSample, qcar_SensorSample>(
-      qcar_ROLE_PLANT, argc, argv, [] { return std::make_unique<qcar::PlantBinding>(); });
+  using namespace qcar;
+  participant::Participant node(QCAR_ROLE_PLANT);
+  node.is_bad_input = [](const std::exception& e) { return dynamic_cast<const InputError*>(&e) != nullptr; };
+  std::optional<Scenario> scenario;
+  std::optional<QuarterCarPlant> plant;
+  node.on_prepare([&](const participant::Config& config) {
+    scenario = load_scenario_text(config.scenario_toml(), "run configuration");
+    plant.emplace(*scenario);
+  });
+  node.on_plant(
+      [&](const qcar_grant& g, qcar_state& out) {
+        const SensorSample s = plant->sample(g.step);
+        std::copy(s.state.begin(), s.state.end(), out.x);
+        out.road_height = s.road_height_m;
+        out.road_vertical_speed = s.road_vertical_speed;
+      },
+      [&](const qcar_grant& g, const qcar_force& in) {
+        plant->advance({g.step, g.time_ns, in.force_n});
+      });
+  node.on_road_ahead([&](std::int64_t step) {
+    const RoadPreviewSample r = plant->road_ahead(step);
+    return qcar_road{r.step, r.time_ns, r.road_height_m, r.road_vertical_speed};
+  });
+  return node.main(argc, argv);
 }

@@ -22,11 +22,12 @@ ALLOWED = {
     "idl": set(),
     "dds": {"common"},
     "link": {"dds", "common"},
+    "participant": {"dds", "common"},
 }
 # What a folder must never include. The DDS-free jobs stay DDS-free, and
 # nothing builds on the command line.
 # A component's folder holds its DDS-free library and its node's main,
-# which alone includes dds/.
+# which alone includes libqcar-participant's public header (<qcar/...>).
 DDS = {"dds", "orchestrator", "idl"}
 RUNS = {"orchestrator", "engine", "results", "analysis", "studies"}
 # The loop and both transports name no component: they perform the stages

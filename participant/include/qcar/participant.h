@@ -24,8 +24,8 @@
  *
  * Errors. Every call returns a qcar_result; qcar_participant_error() says
  * why in words. The library never exits the process and installs no signal
- * handler unless asked (qcar_participant_catch_signals). Every wait it does
- * has a deadline.
+ * handler unless asked (qcar_participant_leave_within,
+ * qcar_participant_catch_signals). Every wait it does has a deadline.
  *
  * Full reference and examples: docs/participant-library.md. */
 #ifndef QCAR_PARTICIPANT_H
@@ -57,8 +57,8 @@ typedef enum qcar_result {
   QCAR_DONE = 5         /* nothing more to do: --help was printed (exit code 0) */
 } qcar_result;
 
-/* The roles an outside participant can take (docs/protocol.md, "Roles"). */
-typedef enum qcar_role { QCAR_ROLE_CONTROLLER = 2, QCAR_ROLE_ACTUATOR = 3 } qcar_role;
+/* The roles of the lockstep (docs/protocol.md, "Roles"). */
+typedef enum qcar_role { QCAR_ROLE_PLANT = 1, QCAR_ROLE_CONTROLLER = 2, QCAR_ROLE_ACTUATOR = 3 } qcar_role;
 
 /* What a grant asks for: step k and its simulated time. */
 typedef struct qcar_grant {
@@ -81,6 +81,14 @@ typedef struct qcar_force {
   int64_t time_ns;
   double force_n; /* positive pushes the body up and the wheel down */
 } qcar_force;
+
+/* The road at one step, measured ahead of the car (the road preview). */
+typedef struct qcar_road {
+  int64_t step;
+  int64_t time_ns;
+  double height;         /* m */
+  double vertical_speed; /* m/s */
+} qcar_road;
 
 typedef struct qcar_participant qcar_participant;
 /* The run's configuration: every scenario key, resolved. Valid in the callbacks. */
@@ -131,12 +139,39 @@ QCAR_PARTICIPANT_API qcar_result qcar_participant_pipeline_force(qcar_participan
                                                                  qcar_force_consume_fn consume,
                                                                  qcar_force_produce_fn produce, void* user);
 
+/* The plant. Its grants alternate: SAMPLE k asks for the state at step k
+ * (`sample` fills x and the road; the library stamps step and time), and
+ * ADVANCE k applies the force its grant names from step k to k + 1. */
+typedef int (*qcar_sample_fn)(void* user, const qcar_grant* grant, qcar_state* out);
+typedef int (*qcar_advance_fn)(void* user, const qcar_grant* grant, const qcar_force* in);
+QCAR_PARTICIPANT_API qcar_result qcar_participant_on_plant(qcar_participant* p, qcar_sample_fn sample,
+                                                           qcar_advance_fn advance, void* user);
+
+/* The road preview, a second port beside the lockstep, used when the run
+ * has controller.road = "preview" (docs/protocol.md, "Road preview"). The
+ * plant gives the road at a step ahead, each step once and in order; a
+ * controller is handed each one, in step order, before the step that needs it. */
+typedef int (*qcar_road_ahead_fn)(void* user, int64_t step, qcar_road* out);
+QCAR_PARTICIPANT_API qcar_result qcar_participant_on_road_ahead(qcar_participant* p, qcar_road_ahead_fn fn, void* user);
+typedef int (*qcar_road_preview_fn)(void* user, const qcar_road* in);
+QCAR_PARTICIPANT_API qcar_result qcar_participant_on_road_preview(qcar_participant* p, qcar_road_preview_fn fn,
+                                                                  void* user);
+
+/* In a callback: a count the participant reports in its last status
+ * (summary.json, participants[].counts); set again, it is replaced. */
+QCAR_PARTICIPANT_API qcar_result qcar_participant_set_count(qcar_participant* p, const char* name, int64_t value);
+
 /* In a callback: the words for the error it is about to return. */
 QCAR_PARTICIPANT_API void qcar_participant_set_error(qcar_participant* p, const char* message);
 
 /* SIGINT, SIGTERM, SIGHUP and SIGQUIT then end the run (QCAR_INTERRUPTED,
  * exit code 128 + the signal). Off by default. */
 QCAR_PARTICIPANT_API qcar_result qcar_participant_catch_signals(qcar_participant* p);
+/* A program's choice, not a library's: if leaving DDS at the end of the run
+ * has not finished within `seconds` (a vanished network interface blocks
+ * Cyclone's teardown for ever), print why and end the process with the
+ * run's exit code. Off by default. */
+QCAR_PARTICIPANT_API qcar_result qcar_participant_leave_within(qcar_participant* p, double seconds);
 /* From any thread (not from a signal handler): ends the run as if `signal`
  * had arrived (QCAR_INTERRUPTED, exit code 128 + signal; 0 counts as SIGINT). */
 QCAR_PARTICIPANT_API void qcar_participant_interrupt(qcar_participant* p, int signal);
@@ -163,6 +198,10 @@ QCAR_PARTICIPANT_API qcar_result qcar_config_doubles(const qcar_config* c, const
  * as the orchestrator sent it; valid until the run ends. */
 QCAR_PARTICIPANT_API qcar_result qcar_config_data_file(const qcar_config* c, const char* key, const char** content,
                                                        size_t* size);
+/* The whole resolved scenario as the orchestrator sent it: TOML with every
+ * key, and the data files' contents (docs/protocol.md, "Run configuration").
+ * Valid until the run ends. */
+QCAR_PARTICIPANT_API qcar_result qcar_config_scenario_toml(const qcar_config* c, const char** text, size_t* size);
 /* The simulated time of one step, in ns (run.step). */
 QCAR_PARTICIPANT_API int64_t qcar_config_step_ns(const qcar_config* c);
 
