@@ -103,6 +103,12 @@ Qos nonblocking_lockstep_qos() {
   return qos;
 }
 Qos run_config_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_LAST, 1, 1); }
+Qos run_config_writer_qos() {
+  Qos qos = run_config_qos();
+  const std::string version = kProtocolUserDataPrefix + std::to_string(kWireProtocol);
+  dds_qset_userdata(qos.get(), version.data(), version.size());
+  return qos;
+}
 Qos status_qos() { return reliable_xcdr1(DDS_HISTORY_KEEP_ALL, 0, 16); }
 
 }  // namespace qcar::dds

@@ -49,6 +49,12 @@ Qos lockstep_qos();    // reliable, keep-all, volatile
 // writes in the receive thread: ParkedWrites, dds/node_flow.hpp).
 Qos nonblocking_lockstep_qos();
 Qos run_config_qos();  // reliable, transient-local, keep-last 1
+// The wire protocol's version (docs/protocol.md, "Versions"). The
+// orchestrator's run-configuration writer carries it in its user data as
+// "qcar.protocol=N"; a participant of another version refuses the run.
+inline constexpr int kWireProtocol = 1;
+inline constexpr const char* kProtocolUserDataPrefix = "qcar.protocol=";
+Qos run_config_writer_qos();  // run_config_qos() with the version in its user data
 Qos status_qos();      // reliable, transient-local, keep-all (bounded durability history)
 
 }  // namespace qcar::dds

@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "dds/config.hpp"
+
 namespace qcar::dds {
 
 std::string hex_guid(const std::uint8_t* v) {
@@ -40,6 +42,25 @@ bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user
     if (ok) return true;
   }
   return false;
+}
+
+std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle_t writer) {
+  dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, writer);
+  if (e == nullptr) return std::nullopt;
+  void* value = nullptr;
+  size_t size = 0;
+  int version = 1;
+  if (dds_qget_userdata(e->qos, &value, &size) && size > 0) {
+    const std::string text(static_cast<const char*>(value), size);
+    const std::string prefix = kProtocolUserDataPrefix;
+    version = -1;
+    if (text.compare(0, prefix.size(), prefix) == 0 && text.size() > prefix.size() &&
+        text.size() <= prefix.size() + 6 && text.find_first_not_of("0123456789", prefix.size()) == std::string::npos)
+      version = std::stoi(text.substr(prefix.size()));
+  }
+  dds_free(value);
+  dds_builtintopic_free_endpoint(e);
+  return version;
 }
 
 namespace {

@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,11 @@ std::string writer_participant(dds_entity_t reader, dds_instance_handle_t writer
 // Whether `reader` has matched a writer of the participant `guid`; with
 // `user_data`, a writer whose QoS carries exactly that user data.
 bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user_data = nullptr);
+// The wire protocol a matched writer announces in its user data
+// ("qcar.protocol=N", dds/config.hpp): 1 when it announces none (qcar
+// before versions were announced), -1 for words that are not a version,
+// nothing for a writer already gone.
+std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle_t writer);
 
 // Whether `writer` has matched a reader of every participant in `guids`
 // (false if one of them is empty: not known yet).

@@ -167,6 +167,14 @@ void Participant::await_config() {
   while (seen.empty()) {
     take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t& info) {
       if (options_.run_id != 0 && c.run_id != options_.run_id) return;
+      const std::optional<int> version = writer_wire_protocol(config_reader_, info.publication_handle);
+      if (!version) return;  // its writer has gone: no run to join there
+      if (*version != kWireProtocol)
+        throw ProtocolError(
+            "the orchestrator of run '" + options_.run_name + "' speaks " +
+            (*version < 0 ? std::string("an unknown wire protocol") : "wire protocol " + std::to_string(*version)) +
+            ", this participant wire protocol " + std::to_string(kWireProtocol) +
+            ": use programs of one qcar release (docs/protocol.md, \"Versions\")");
       seen.emplace(c.run_id, c.scenario_toml != nullptr ? c.scenario_toml : "");
       orchestrator_keys[c.run_id] = writer_participant(config_reader_, info.publication_handle);
     });

@@ -42,7 +42,7 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   joined_domain_ns_ = dds::wall_clock_ns();
   const dds::Qos lockstep = dds::lockstep_qos();
   const dds_entity_t config_topic = partition_.topic(&qcar_RunConfig_desc, dds::kRunConfigTopic);
-  config_writer_ = partition_.writer(config_topic, dds::run_config_qos().get());
+  config_writer_ = partition_.writer(config_topic, dds::run_config_writer_qos().get());
   // Sees our own configuration too, and any other orchestrator's under our
   // run name. Optional like the progress writer: a secure run whose PKI
   // predates it goes on without the check (its permissions keep strangers out).

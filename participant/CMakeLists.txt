@@ -19,8 +19,13 @@ target_link_libraries(qcar_participant PRIVATE qcar_dds qcar_warnings)
 target_link_options(qcar_participant PRIVATE
   -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/qcar-participant.map -Wl,--no-undefined)
 add_library(qcar::participant ALIAS qcar_participant)
-# What it links in statically goes into a shared object.
-set_target_properties(qcar_dds qcar_common qcar_idl PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# What it links in statically goes into a shared object. Without semantic
+# interposition the PIC code inlines as the executables' does.
+foreach(linked_in qcar_dds qcar_common qcar_idl)
+  set_target_properties(${linked_in} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_compile_options(${linked_in} PRIVATE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-fno-semantic-interposition>)
+endforeach()
+target_compile_options(qcar_participant PRIVATE -fno-semantic-interposition)
 
 # The Python module (ctypes): the build tree's copy loads this build's
 # library; the package's loads the installed one through the loader.

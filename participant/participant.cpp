@@ -67,6 +67,8 @@ extern "C" {
 
 const char* qcar_participant_version(void) { return "1.0.0"; }
 
+int qcar_participant_wire_protocol(void) { return qcar::dds::kWireProtocol; }
+
 qcar_participant* qcar_participant_create(qcar_role role) {
   try {
     auto* p = new qcar_participant{};

@@ -165,3 +165,11 @@ elapsed_ms=$(( ($(date +%s%N) - started) / 1000000 ))
   { echo "FAIL: Ctrl-C: exit $status, not 130"; cat "$work/python-sigint.log"; exit 1; }
 [ "$elapsed_ms" -lt 6500 ] || { echo "FAIL: Ctrl-C 1.5 s after the start took until $elapsed_ms ms"; exit 1; }
 echo "ok: Ctrl-C ends a waiting Python participant (exit 130, $elapsed_ms ms after its start, SIGINT at 1500 ms)"
+
+# An orchestrator of another wire protocol (qcar_rogue --mode protocol2):
+# the participant refuses its run with words, exit 1, before its --config-timeout.
+"$bin/qcar_rogue" --run "lib-$$-v2" --mode protocol2 --seconds 20 > "$work/rogue-v2.log" 2>&1 & rogue_pid=$!
+status=0
+timeout 30 "$bin/c_controller" --run "lib-$$-v2" --config-timeout 15 > "$work/protocol2.log" 2>&1 || status=$?
+kill "$rogue_pid" 2>/dev/null || true
+expect_misuse protocol2 "$status" 1 "speaks wire protocol 2, this participant wire protocol 1" "$work/protocol2.log"

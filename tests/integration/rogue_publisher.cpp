@@ -7,6 +7,9 @@
 //                     plant's and the controller's records topics, one of
 //                     this run and one of another;
 //   --mode nan        a force command stamped with the next step, holding NaN;
+//   --mode protocol2  an orchestrator of a wire protocol to come: publishes
+//                     a run configuration whose writer announces
+//                     "qcar.protocol=2", which a participant must refuse;
 //   --mode observe    writes nothing: readers of the sensor and command
 //                     topics and a silent applied-force writer, present
 //                     before the run, that a count of matches would take
@@ -37,13 +40,31 @@ int main(int argc, char** argv) {
     else if (flag == "--secure") secure = argv[i + 1];      // a PKI directory: join with credentials
     else if (flag == "--identity") identity = argv[i + 1];  // ... as this role
   }
-  if (run.empty() || (mode != "untrusted" && mode != "nan" && mode != "observe")) {
+  if (run.empty() || (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2")) {
     std::fprintf(stderr,
-                 "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe] [--seconds S] [--secure DIR --identity "
-                 "ROLE]\n");
+                 "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2] [--seconds S] [--secure DIR "
+                 "--identity ROLE]\n");
     return 2;
   }
   RunPartition p(0, secured_config(select_config(""), secure, identity), partition_for(run));
+  if (mode == "protocol2") {
+    Qos qos = run_config_qos();
+    const char version[] = "qcar.protocol=2";
+    dds_qset_userdata(qos.get(), version, sizeof version - 1);
+    const dds_entity_t writer = p.writer(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), qos.get());
+    qcar_RunConfig c{};
+    c.run_id = 0x2222;
+    c.seq_no = 1;
+    c.step_ns = 1000000;
+    c.last_step = 10;
+    c.scenario_toml = const_cast<char*>("");
+    dds_write(writer, &c);
+    std::printf("qcar_rogue: published a protocol-2 run configuration\n");
+    std::fflush(stdout);
+    const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
+    while (dds_time() < until) dds_sleepfor(DDS_MSECS(50));
+    return 0;
+  }
   const Qos lockstep = lockstep_qos();
   // The writers first: with credentials of another role, access control
   // refuses them (exit 3, with Cyclone's reason).

@@ -96,6 +96,10 @@ typedef struct qcar_config qcar_config;
 
 /* "1.0.0": the library's version. */
 QCAR_PARTICIPANT_API const char* qcar_participant_version(void);
+/* The wire protocol it speaks (docs/protocol.md, "Versions"). It joins
+ * only a run whose orchestrator speaks the same one, and refuses another
+ * with words (QCAR_FAILED). */
+QCAR_PARTICIPANT_API int qcar_participant_wire_protocol(void);
 
 /* Creates a participant of `role`; NULL only when memory runs out. */
 QCAR_PARTICIPANT_API qcar_participant* qcar_participant_create(qcar_role role);
