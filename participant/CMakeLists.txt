@@ -16,8 +16,11 @@ target_include_directories(qcar_participant PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(qcar_participant PRIVATE qcar_dds qcar_warnings)
+# --no-undefined: everything it needs is linked in. Not under the
+# sanitizers, whose runtime only the executables carry.
 target_link_options(qcar_participant PRIVATE
-  -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/qcar-participant.map -Wl,--no-undefined)
+  -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/qcar-participant.map
+  $<$<NOT:$<BOOL:${QCAR_SANITIZE}>>:-Wl,--no-undefined>)
 add_library(qcar::participant ALIAS qcar_participant)
 # What it links in statically goes into a shared object. Without semantic
 # interposition the PIC code inlines as the executables' does.

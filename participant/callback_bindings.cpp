@@ -12,11 +12,15 @@
 #include "participant/handle.hpp"
 
 namespace qcar::participant_library {
+
+thread_local bool t_in_callback = false;
+
 namespace {
 
 using qcar::dds::Delivered;
 
 void call_prepare(qcar_participant* p, const qcar::Scenario& scenario) {
+  const InCallback in_callback;
   p->config.owner = p;
   p->config.scenario = &scenario;
   p->config.toml.clear();
@@ -62,6 +66,7 @@ class PlantCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar_Se
   // SAMPLE k, ADVANCE k, SAMPLE k + 1, ...: both name the step the state is at.
   std::int64_t next_grant_step(std::int64_t) const override { return state_step_; }
   std::vector<qcar::RoadPreviewSample> previews_for(const qcar_StepGrant& g, std::int64_t through) override {
+    const InCallback in_callback;
     std::vector<qcar::RoadPreviewSample> out;
     if (g.action != qcar_ACTION_PLANT_SAMPLE || p_->road_ahead == nullptr) return out;
     for (; previewed_through_ < through; ++previewed_through_) {
@@ -74,6 +79,7 @@ class PlantCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar_Se
   }
 
   std::optional<qcar_SensorSample> act(const qcar_StepGrant& g, const Delivered<qcar_ForceSample>& in) override {
+    const InCallback in_callback;
     const qcar_grant grant = grant_of(g);
     if (g.action == qcar_ACTION_PLANT_ADVANCE) {
       const qcar_force applied{in.step, in.sample.sim_time_ns, in.sample.force_n};
@@ -112,6 +118,7 @@ class ControllerCallbacks final : public qcar::dds::Binding<qcar_SensorSample, q
   std::int32_t role() const override { return qcar_ROLE_CONTROLLER; }
   void prepare(const qcar::Scenario& scenario) override { call_prepare(p_, scenario); }
   void on_preview(const qcar::RoadPreviewSample& s) override {
+    const InCallback in_callback;
     const qcar_road road = road_of(s);
     if (const int r = p_->road_preview(p_->road_preview_user, &road); r != 0)
       throw_callback_error(p_, "road preview", r);
@@ -119,6 +126,7 @@ class ControllerCallbacks final : public qcar::dds::Binding<qcar_SensorSample, q
   qcar::dds::ExitCounts exit_counts() const override { return p_->counts; }
 
   std::optional<qcar_ForceSample> act(const qcar_StepGrant& g, const Delivered<qcar_SensorSample>& in) override {
+    const InCallback in_callback;
     qcar_state state{in.step, in.sample.sim_time_ns, {}, in.sample.road_height, in.sample.road_vertical_speed};
     std::memcpy(state.x, in.sample.state, sizeof state.x);
     const qcar_grant grant = grant_of(g);
@@ -141,6 +149,7 @@ class ActuatorCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar
   qcar::dds::ExitCounts exit_counts() const override { return p_->counts; }
 
   std::optional<qcar_ForceSample> act(const qcar_StepGrant& g, const Delivered<qcar_ForceSample>& in) override {
+    const InCallback in_callback;
     const qcar_grant grant = grant_of(g);
     const qcar_force command = command_of(in);
     qcar_force out{g.grant_step, g.sim_time_ns, 0.0};
@@ -154,6 +163,7 @@ class ActuatorCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar
   }
 
   void consume(const qcar_StepGrant& g, const Delivered<qcar_ForceSample>& in) override {
+    const InCallback in_callback;
     const qcar_grant grant = grant_of(g);
     const qcar_force command = command_of(in);
     if (const int r = p_->consume(p_->pipeline_user, &grant, &command); r != 0) throw_callback_error(p_, "consume", r);
@@ -162,6 +172,7 @@ class ActuatorCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar
   // As qcar-actuator's: input_step is the grant's command, the latency that
   // of the last command consumed, which released this output.
   std::optional<qcar_ForceSample> output(const qcar_StepGrant& g) override {
+    const InCallback in_callback;
     const qcar_grant grant = grant_of(g);
     qcar_force out{g.grant_step, g.sim_time_ns, 0.0};
     if (const int r = p_->produce(p_->pipeline_user, &grant, &out); r != 0) throw_callback_error(p_, "produce", r);

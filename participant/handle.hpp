@@ -57,6 +57,20 @@ struct qcar_participant {
 
 namespace qcar::participant_library {
 
+// Whether this thread is in one of the caller's callbacks now: there
+// qcar_participant_error() gives the callback's words (a getter's).
+extern thread_local bool t_in_callback;
+class InCallback {  // nests: act() of a pipelined actuator calls consume()
+ public:
+  InCallback() : was_(t_in_callback) { t_in_callback = true; }
+  ~InCallback() { t_in_callback = was_; }
+  InCallback(const InCallback&) = delete;
+  InCallback& operator=(const InCallback&) = delete;
+
+ private:
+  bool was_;
+};
+
 // A callback's non-zero result, as the run's failure (words: the
 // callback's set_error(), or what a getter said).
 [[noreturn]] void throw_callback_error(qcar_participant* p, const char* callback, int result);

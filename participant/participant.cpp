@@ -74,6 +74,7 @@ qcar_participant* qcar_participant_create(qcar_role role) {
     auto* p = new qcar_participant{};
     p->role = role;
     p->options.catch_signals = false;
+    p->options.program = "qcar-participant";  // parse_args() names it after argv[0]
     if (!is_role(role))
       p->error = "qcar_participant_create: role " + std::to_string(static_cast<int>(role)) +
                  " is none of QCAR_ROLE_PLANT, QCAR_ROLE_CONTROLLER and QCAR_ROLE_ACTUATOR";
@@ -265,7 +266,7 @@ qcar_result qcar_participant_run(qcar_participant* p) {
 
 const char* qcar_participant_error(const qcar_participant* p) {
   if (p == nullptr) return "the participant is NULL";
-  if (p->running) return p->callback_error.c_str();  // in a callback
+  if (qcar::participant_library::t_in_callback) return p->callback_error.c_str();
   if (std::this_thread::get_id() != p->owner) return t_wrong_thread_error.c_str();
   return p->error.c_str();
 }

@@ -133,8 +133,16 @@ timeout 30 "$misuse" interrupt --run "lib-$$-never" > "$work/misuse-interrupt.lo
 expect_misuse interrupt "$status" 143 "result 3: interrupted by SIGTERM" "$work/misuse-interrupt.log"
 
 # The Python controller (examples/python-controller), through the build
-# tree's qcar_participant module: byte-identical as well.
+# tree's qcar_participant module: byte-identical as well. Not with a
+# library built under AddressSanitizer, whose runtime Python lacks.
 export PYTHONPATH="$bin/../python"
+if nm -D "$bin/../lib/libqcar-participant.so.1" | grep -q ' U __asan_init'; then
+  echo "skip: the Python parts (the library is built under AddressSanitizer; python3 is not)"
+  python_parts=0
+else
+  python_parts=1
+fi
+if [ "$python_parts" = 1 ]; then
 python_controller=$source_dir/examples/python-controller/controller.py
 for case in "sfc0:--set controller.type=sfc --set actuator.delay=0" "sfc35:--set controller.type=sfc --set run.abort_above=0.2" \
             "sfc0jitter:--set controller.type=sfc --set actuator.delay=0 $jitter" "passive:--set controller.type=passive"; do
@@ -165,6 +173,7 @@ elapsed_ms=$(( ($(date +%s%N) - started) / 1000000 ))
   { echo "FAIL: Ctrl-C: exit $status, not 130"; cat "$work/python-sigint.log"; exit 1; }
 [ "$elapsed_ms" -lt 6500 ] || { echo "FAIL: Ctrl-C 1.5 s after the start took until $elapsed_ms ms"; exit 1; }
 echo "ok: Ctrl-C ends a waiting Python participant (exit 130, $elapsed_ms ms after its start, SIGINT at 1500 ms)"
+fi
 
 # An orchestrator of another wire protocol (qcar_rogue --mode protocol2):
 # the participant refuses its run with words, exit 1, before its --config-timeout.
@@ -173,3 +182,19 @@ status=0
 timeout 30 "$bin/c_controller" --run "lib-$$-v2" --config-timeout 15 > "$work/protocol2.log" 2>&1 || status=$?
 kill "$rogue_pid" 2>/dev/null || true
 expect_misuse protocol2 "$status" 1 "speaks wire protocol 2, this participant wire protocol 1" "$work/protocol2.log"
+
+# A data file travels with the run configuration (#17): the getter gives its
+# bytes, and the run with a CSV road is byte-identical too.
+printf 'distance,height\n0,0\n5,0\n5.5,0.02\n6,0\n100,0\n' > "$work/road.csv"
+road="--set road.type=csv --set road.file=$work/road.csv --set controller.type=passive --set run.duration=1.0"
+participant_pids=()
+start_participant "$bin/qcar-plant" data-file "lib-$$-data" plant
+start_participant "$bin/qcar-actuator" data-file "lib-$$-data" actuator
+timeout 60 "$misuse" data-file --run "lib-$$-data" > "$work/data-file-controller.log" 2>&1 & participant_pids+=($!)
+# shellcheck disable=SC2086
+finish_attached_run data-file "lib-$$-data" $road || { echo "FAIL: data-file run"; tail -5 "$work/data-file.log"; exit 1; }
+# shellcheck disable=SC2086
+same_as_simulate data-file $road
+grep -q "road.file: $(wc -c < "$work/road.csv") bytes, first line 'distance,height'" "$work/data-file-controller.log" ||
+  { echo "FAIL: qcar_config_data_file did not give road.csv"; cat "$work/data-file-controller.log"; exit 1; }
+echo "ok: qcar_config_data_file gives the road.csv the run configuration carries"

@@ -4,7 +4,8 @@
  * MODE: wrong-type, unknown-key (prepare reads a key badly), step-error (the
  * step fails at step 10), slow (the step sleeps 3 s at step 5), second-thread
  * (a call from another thread), interrupt (qcar_participant_interrupt while
- * waiting for a run). */
+ * waiting for a run), data-file (a passive controller that reports the
+ * road.file the run configuration carries). */
 #include <pthread.h>
 #include <qcar/participant.h>
 #include <stdio.h>
@@ -23,6 +24,13 @@ static int prepare(void* user, const qcar_config* config) {
     return QCAR_BAD_INPUT;
   }
   if (strcmp(mode, "unknown-key") == 0) return qcar_config_int(config, "controller.no_such_key", &n);
+  if (strcmp(mode, "data-file") == 0) {
+    const char* content;
+    size_t size;
+    if (qcar_config_data_file(config, "road.file", &content, &size) != QCAR_OK) return QCAR_BAD_INPUT;
+    fprintf(stderr, "participant_misuse: road.file: %zu bytes, first line '%.*s'\n", size, (int)strcspn(content, "\n"),
+            content);
+  }
   return QCAR_OK;
 }
 
