@@ -2,6 +2,11 @@
 # share/qcar/examples, on its own against find_package(qcar).
 add_subdirectory(c-controller)
 add_subdirectory(c-participant)
+# The sanitizers' C++ runtime, which libqcar-participant needs, comes with
+# the C++ driver only.
+if(QCAR_SANITIZE)
+  set_target_properties(c_controller c_actuator PROPERTIES LINKER_LANGUAGE CXX)
+endif()
 target_link_libraries(byo_controller PRIVATE qcar_warnings)
 
 option(QCAR_WITH_FASTDDS "Build the Fast DDS interop examples (needs libfastrtps-dev)" ON)

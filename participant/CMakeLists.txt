@@ -3,10 +3,17 @@
 # library over the same generic node qcar's own participants run
 # (dds/component_node.hpp). It exports the C API alone (qcar-participant.map).
 add_library(qcar_participant SHARED participant.cpp callback_bindings.cpp config.cpp)
+# The version is the header's (QCAR_PARTICIPANT_VERSION_MAJOR/MINOR): the
+# SONAME, the pkg-config file and qcar_participant_version() agree.
+file(STRINGS include/qcar/participant.h QCAR_PARTICIPANT_VERSION_LINES
+     REGEX "^#define QCAR_PARTICIPANT_VERSION_(MAJOR|MINOR) [0-9]+$")
+string(REGEX REPLACE ".*MAJOR ([0-9]+).*" "\\1" QCAR_PARTICIPANT_MAJOR "${QCAR_PARTICIPANT_VERSION_LINES}")
+string(REGEX REPLACE ".*MINOR ([0-9]+).*" "\\1" QCAR_PARTICIPANT_MINOR "${QCAR_PARTICIPANT_VERSION_LINES}")
+set(QCAR_PARTICIPANT_VERSION ${QCAR_PARTICIPANT_MAJOR}.${QCAR_PARTICIPANT_MINOR}.0)
 set_target_properties(qcar_participant PROPERTIES
   OUTPUT_NAME qcar-participant
-  VERSION 1.0.0
-  SOVERSION 1
+  VERSION ${QCAR_PARTICIPANT_VERSION}
+  SOVERSION ${QCAR_PARTICIPANT_MAJOR}
   LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib
   C_VISIBILITY_PRESET hidden
   CXX_VISIBILITY_PRESET hidden
@@ -32,7 +39,7 @@ target_compile_options(qcar_participant PRIVATE -fno-semantic-interposition)
 
 # The Python module (ctypes): the build tree's copy loads this build's
 # library; the package's loads the installed one through the loader.
-set(QCAR_PARTICIPANT_LIBRARY_FILE ${PROJECT_BINARY_DIR}/lib/libqcar-participant.so.1)
+set(QCAR_PARTICIPANT_LIBRARY_FILE ${PROJECT_BINARY_DIR}/lib/libqcar-participant.so.${QCAR_PARTICIPANT_MAJOR})
 configure_file(python/qcar_participant.py.in ${PROJECT_BINARY_DIR}/python/qcar_participant.py @ONLY)
 set(QCAR_PARTICIPANT_LIBRARY_FILE "")
 configure_file(python/qcar_participant.py.in ${PROJECT_BINARY_DIR}/python-install/qcar_participant.py @ONLY)

@@ -81,7 +81,12 @@ qcar_result qcar_config_data_file(const qcar_config* c, const char* key, const c
 qcar_result qcar_config_scenario_toml(const qcar_config* c, const char** text, size_t* size) {
   if (c == nullptr || c->scenario == nullptr || text == nullptr || size == nullptr) return QCAR_BAD_USE;
   auto& config = const_cast<qcar_config&>(*c);  // the handle's own cache
-  if (config.toml.empty()) config.toml = qcar::to_run_config_toml(c->scenario->values);
+  try {  // nothing may cross into C
+    if (config.toml.empty()) config.toml = qcar::to_run_config_toml(c->scenario->values);
+  } catch (const std::exception& e) {
+    c->owner->callback_error = std::string("qcar_config_scenario_toml: ") + e.what();
+    return QCAR_FAILED;
+  }
   *text = config.toml.c_str();
   *size = config.toml.size();
   return QCAR_OK;

@@ -65,7 +65,11 @@ qcar_result result_for_exit_code(int code) {
 
 extern "C" {
 
-const char* qcar_participant_version(void) { return "1.0.0"; }
+#define QCAR_STRINGIFY_(x) #x
+#define QCAR_STRINGIFY(x) QCAR_STRINGIFY_(x)
+const char* qcar_participant_version(void) {
+  return QCAR_STRINGIFY(QCAR_PARTICIPANT_VERSION_MAJOR) "." QCAR_STRINGIFY(QCAR_PARTICIPANT_VERSION_MINOR) ".0";
+}
 
 int qcar_participant_wire_protocol(void) { return qcar::dds::kWireProtocol; }
 
@@ -88,12 +92,17 @@ void qcar_participant_destroy(qcar_participant* p) { delete p; }
 
 qcar_result qcar_participant_parse_args(qcar_participant* p, int argc, char** argv) {
   if (const qcar_result r = check_use(p, "qcar_participant_parse_args"); r != QCAR_OK) return r;
-  std::string program = argc > 0 && argv[0] != nullptr ? argv[0] : "participant";
-  program = basename(program.data());
-  p->options.program = program;
-  CLI::App app{program + ": a " + qcar::dds::role_name(p->role) + " participant of a qcar run (libqcar-participant)"};
-  qcar::dds::add_participant_options(app, p->options);
-  const int code = qcar::dds::parse_command_line(app, argc, argv);
+  int code = 0;
+  try {  // nothing may cross into C
+    std::string program = argc > 0 && argv[0] != nullptr ? argv[0] : "participant";
+    program = basename(program.data());
+    p->options.program = program;
+    CLI::App app{program + ": a " + qcar::dds::role_name(p->role) + " participant of a qcar run (libqcar-participant)"};
+    qcar::dds::add_participant_options(app, p->options);
+    code = qcar::dds::parse_command_line(app, argc, argv);
+  } catch (const std::exception& e) {
+    return fail(p, QCAR_FAILED, std::string("qcar_participant_parse_args: ") + e.what());
+  }
   if (code < 0) return QCAR_OK;
   p->exit_code = code;
   p->last_result = code == 0 ? QCAR_DONE : QCAR_BAD_INPUT;

@@ -129,6 +129,9 @@ set_tests_properties(participant_library PROPERTIES LABELS integration TIMEOUT $
 find_package(Threads REQUIRED)
 add_executable(participant_misuse integration/participant_misuse.c)
 target_link_libraries(participant_misuse PRIVATE qcar::participant Threads::Threads)
+if(QCAR_SANITIZE)  # the sanitizers' C++ runtime comes with the C++ driver only
+  set_target_properties(participant_misuse PROPERTIES LINKER_LANGUAGE CXX)
+endif()
 add_dependencies(qcar_cli_tests c_controller c_actuator participant_misuse)
 add_test(NAME participant_abi
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/participant_abi.sh $<TARGET_FILE:qcar_participant>

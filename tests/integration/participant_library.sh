@@ -30,7 +30,7 @@ for case in "passive:--set controller.type=passive" "sfc0:--set controller.type=
   name=c-controller-${case%%:*} sets=${case#*:}
   # shellcheck disable=SC2086
   attached_run "$bin/c_controller" "$name" --set run.duration=1.5 $sets ||
-    { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
+    { echo "FAIL: $name run"; tail -n 5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
   # shellcheck disable=SC2086
   same_as_simulate "$name" --set run.duration=1.5 $sets
   [ "$(recorded_from "$name")" = "plant=qcar_records_plant controller=qcar_records_controller actuator=qcar_records_actuator" ] ||
@@ -47,7 +47,7 @@ for case in "dbc:--set controller.type=dbc" "dbcjitter:--set controller.type=dbc
   start_participant "$bin/c_actuator" "$name" "$run" actuator
   # shellcheck disable=SC2086
   finish_attached_run "$name" "$run" --set run.duration=1.5 $sets ||
-    { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-actuator.log"; exit 1; }
+    { echo "FAIL: $name run"; tail -n 5 "$work/$name.log" "$work/$name-actuator.log"; exit 1; }
   # shellcheck disable=SC2086
   same_as_simulate "$name" --set run.duration=1.5 $sets
 done
@@ -88,7 +88,7 @@ misuse=$bin/participant_misuse
 expect_misuse() {  # MODE EXIT WANTED WORDS LOG
   local mode=$1 code=$2 want=$3 words=$4 log=$5
   [ "$code" -eq "$want" ] || { echo "FAIL: $mode: exit $code, not $want"; cat "$log"; exit 1; }
-  grep -q -- "$words" "$log" || { echo "FAIL: $mode: no '$words' in $log:"; cat "$log"; exit 1; }
+  grep -qE -- "$words" "$log" || { echo "FAIL: $mode: no '$words' in $log:"; cat "$log"; exit 1; }
   echo "ok: $mode: exit $want, '$words'"
 }
 # MODE, the participant's exit code, and the words qcar run's log must show.
@@ -111,8 +111,10 @@ done
 grep -q "the configuration's controller.gain is a float array, not a float" "$work/misuse-wrong-type-controller.log" ||
   { echo "FAIL: qcar_participant_error() did not give the getter's words"; exit 1; }
 
-# A step slower than the orchestrator's --step-timeout: the run fails in
-# bounded time, naming the role it waited for.
+# A step slower than the orchestrator's --step-timeout and than the lease
+# (1 s): the run fails in bounded time, naming the role it waited for, or,
+# when the blocked participant's lease ran out first (seen under ASan), the
+# role it lost.
 status=0
 participant_pids=()
 start_participant "$bin/qcar-plant" misuse-slow "lib-$$-slow" plant
@@ -121,7 +123,7 @@ timeout 60 "$misuse" slow --run "lib-$$-slow" > "$work/misuse-slow-controller.lo
 timeout 60 "$bin/qcar" run "$paper" --attach --run "lib-$$-slow" --discovery-timeout 20 --step-timeout 1 \
   --set controller.type=sfc --set run.duration=0.5 --out "$work/misuse-slow" > "$work/misuse-slow.log" 2>&1 || status=$?
 wait "${participant_pids[@]}" 2>/dev/null || true
-expect_misuse slow "$status" 1 "waiting for the controller's command" "$work/misuse-slow.log"
+expect_misuse slow "$status" 1 "waiting for the controller's command|lost the controller" "$work/misuse-slow.log"
 
 status=0
 timeout 30 "$misuse" second-thread --run "lib-$$-unused" > "$work/misuse-thread.log" 2>&1 || status=$?
@@ -136,7 +138,7 @@ expect_misuse interrupt "$status" 143 "result 3: interrupted by SIGTERM" "$work/
 # tree's qcar_participant module: byte-identical as well. Not with a
 # library built under AddressSanitizer, whose runtime Python lacks.
 export PYTHONPATH="$bin/../python"
-if nm -D "$bin/../lib/libqcar-participant.so.1" | grep -q ' U __asan_init'; then
+if nm -D "$bin/../lib/libqcar-participant.so.1" | grep ' U __asan_' > /dev/null; then  # not -q: nm would die of SIGPIPE
   echo "skip: the Python parts (the library is built under AddressSanitizer; python3 is not)"
   python_parts=0
 else
@@ -149,7 +151,7 @@ for case in "sfc0:--set controller.type=sfc --set actuator.delay=0" "sfc35:--set
   name=python-${case%%:*} sets=${case#*:}
   # shellcheck disable=SC2086
   attached_run "$python_controller" "$name" --set run.duration=1.5 $sets ||
-    { echo "FAIL: $name run"; tail -5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
+    { echo "FAIL: $name run"; tail -n 5 "$work/$name.log" "$work/$name-controller.log"; exit 1; }
   # shellcheck disable=SC2086
   same_as_simulate "$name" --set run.duration=1.5 $sets
 done
@@ -192,7 +194,7 @@ start_participant "$bin/qcar-plant" data-file "lib-$$-data" plant
 start_participant "$bin/qcar-actuator" data-file "lib-$$-data" actuator
 timeout 60 "$misuse" data-file --run "lib-$$-data" > "$work/data-file-controller.log" 2>&1 & participant_pids+=($!)
 # shellcheck disable=SC2086
-finish_attached_run data-file "lib-$$-data" $road || { echo "FAIL: data-file run"; tail -5 "$work/data-file.log"; exit 1; }
+finish_attached_run data-file "lib-$$-data" $road || { echo "FAIL: data-file run"; tail -n 5 "$work/data-file.log"; exit 1; }
 # shellcheck disable=SC2086
 same_as_simulate data-file $road
 grep -q "road.file: $(wc -c < "$work/road.csv") bytes, first line 'distance,height'" "$work/data-file-controller.log" ||
