@@ -47,7 +47,8 @@ attached() {  # NAME CONTROLLER ACTUATOR TYPE DURATION
   plant=$bin/qcar-plant
   [ -n "$before" ] && [[ $name == before_* ]] && plant=$before/qcar-plant
   for p in "$plant" "$controller" "$actuator"; do
-    timeout 120 "$p" --run "$run" > "$work/$name.$(basename "$p").log" 2>&1 & pids+=($!)
+    /usr/bin/time -f "%U %S" -o "$work/$name.$duration.$(basename "$p").cpu" \
+      timeout 120 "$p" --run "$run" > "$work/$name.$(basename "$p").log" 2>&1 & pids+=($!)
   done
   timeout 120 "$bin/qcar" run "$here/scenarios/paper.toml" --attach --run "$run" --discovery-timeout 20 \
     --set controller.type="$type" --set run.duration="$duration" --set run.record_every=0 --set run.abort_above=1e9 \
@@ -59,8 +60,10 @@ for r in $(seq 1 "$repeats"); do
   while IFS='|' read -r name controller actuator type; do
     for duration in "$long" 1; do
       attached "$name" "$controller" "$actuator" "$type" "$duration"
-      python3 -c 'import json, sys; print(sys.argv[2], sys.argv[3], json.load(open(sys.argv[1]))["transport"]["wall_time_s"])' \
-        "$work/$name/summary.json" "$name" "$duration" >> "$work/walls"
+      # Wall time of the run; CPU time (user + system) of its three participants.
+      cpu=$(cat "$work/$name.$duration".*.cpu | awk '{s += $1 + $2} END {print s}')
+      python3 -c 'import json, sys; print(sys.argv[2], sys.argv[3], json.load(open(sys.argv[1]))["transport"]["wall_time_s"], sys.argv[4])' \
+        "$work/$name/summary.json" "$name" "$duration" "$cpu" >> "$work/walls"
     done
   done <<< "$variants"
 done
@@ -68,26 +71,31 @@ done
 python3 - "$work/walls" "$long" "$repeats" <<'PY'
 import collections, statistics, sys
 walls = collections.defaultdict(lambda: collections.defaultdict(list))
+cpus = collections.defaultdict(lambda: collections.defaultdict(list))
 for line in open(sys.argv[1]):
-    name, duration, wall = line.split()
+    name, duration, wall, cpu = line.split()
     walls[name][float(duration)].append(float(wall))
+    cpus[name][float(duration)].append(float(cpu))
 long, repeats = float(sys.argv[2]), int(sys.argv[3])
 steps = (long - 1) * 1000  # run.step = 1 ms
-def per_step(name):  # us; the medians of each duration's walls
-    return (statistics.median(walls[name][long]) - statistics.median(walls[name][1.0])) / steps * 1e6
+def per_step(name, of=walls):  # us; the medians of each duration's walls (or CPU times)
+    return (statistics.median(of[name][long]) - statistics.median(of[name][1.0])) / steps * 1e6
+def cpu(name):
+    return per_step(name, cpus)
 print(f"attached runs, paper scenario, per step by the difference of {long:g} s and 1 s runs, median of {repeats}")
 print()
-print("| participant | per step | against qcar's own | target |")
-print("|---|---|---|---|")
+print("| participant | per step | against qcar's own | target | CPU per step, 3 participants | CPU against qcar's own |")
+print("|---|---|---|---|---|---|")
 rows = [("C actuator, DBC", "c_actuator", "own_actuator", 1.15), ("C controller, passive", "c_controller", "own_controller", 1.1),
         ("Python controller, passive", "python_controller", "own_controller", 3)]
-print(f"| qcar-actuator, DBC | {per_step('own_actuator'):.1f} us | | |")
-print(f"| qcar-controller, passive | {per_step('own_controller'):.1f} us | | |")
+print(f"| qcar-actuator, DBC | {per_step('own_actuator'):.1f} us | | | {cpu('own_actuator'):.1f} us | |")
+print(f"| qcar-controller, passive | {per_step('own_controller'):.1f} us | | | {cpu('own_controller'):.1f} us | |")
 for label, name, ref, target in rows:
     ratio = per_step(name) / per_step(ref)
-    print(f"| {label} | {per_step(name):.1f} us | {ratio:.2f} x | <= {target} x |")
+    print(f"| {label} | {per_step(name):.1f} us | {ratio:.2f} x | <= {target} x | {cpu(name):.1f} us | {cpu(name) / cpu(ref):.2f} x |")
 if "before_dbc" in walls:
     for label, name, ref in [("qcar's own nodes, DBC", "own_actuator", "before_dbc"),
                              ("qcar's own nodes, passive", "own_controller", "before_passive")]:
-        print(f"| {label}, against --before | {per_step(name):.1f} us | {per_step(name) / per_step(ref):.2f} x | <= 1.05 x |")
+        print(f"| {label}, against --before | {per_step(name):.1f} us | {per_step(name) / per_step(ref):.2f} x | <= 1.05 x "
+              f"| {cpu(name):.1f} us | {cpu(name) / cpu(ref):.2f} x |")
 PY

@@ -13,7 +13,7 @@ packages=(
   iproute2 tcpdump iptables libnetfilter-queue-dev
   python3 python3-matplotlib python3-numpy
   clang libclang-rt-dev openssl
-  libspectra-dev stress-ng
+  libspectra-dev stress-ng time
   parallel slurm-wlm munge
 )
 
