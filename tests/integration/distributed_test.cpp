@@ -9,20 +9,21 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
 
-#include <nlohmann/json.hpp>
-
 #include "command_helpers.hpp"
+#include "common/child_processes.hpp"
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
 #include "dds/roles.hpp"
-#include "common/child_processes.hpp"
 #include "qcar.h"
 
 namespace {
@@ -490,12 +491,21 @@ TEST_P(DistributedSignal, StopsEveryProcessKeepsResultsAndExitsWith128PlusSignal
   const std::string out = dir("signal" + std::to_string(sig));
   const std::string run = unique_run("signal" + std::to_string(sig));
   qcar::ChildProcesses orchestrator;
-  std::system(("mkdir -p " + out).c_str());
+  std::filesystem::remove_all(out);  // no timeseries.csv of an earlier run
+  std::filesystem::create_directories(out);
   orchestrator.spawn("qcar", kBin + "/qcar",
                      {"run", kPaper, "--run", run, "--set", "run.duration=600", "--set", "run.record_every=100",
                       "--out", out},
                      out + "/qcar.log");
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // let it reach the lockstep loop
+  // Until the lockstep has recorded a row: a fixed 1.5 s was not always
+  // enough under stress-ng (CI on 8cf8969: 0 rows at SIGTERM).
+  const auto lines_on_disk = [&] {
+    std::ifstream in(out + "/timeseries.csv");
+    return std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n');
+  };
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (lines_on_disk() < 2 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   orchestrator.kill_all(sig);
   orchestrator.stop_all(10.0);
   EXPECT_EQ(orchestrator.exit_code("qcar"), 128 + sig) << qcar::tail_of_file(out + "/qcar.log", 20);
