@@ -34,8 +34,15 @@ export PYTHONPATH="$bin/../python"  # the build tree's qcar_participant module
 variants="own_actuator|$bin/qcar-controller|$bin/qcar-actuator|dbc
 c_actuator|$bin/qcar-controller|$bin/c_actuator|dbc
 own_controller|$bin/qcar-controller|$bin/qcar-actuator|passive
-c_controller|$bin/c_controller|$bin/qcar-actuator|passive
+c_controller|$bin/c_controller|$bin/qcar-actuator|passive"
+# Python cannot load a library built under AddressSanitizer (the sanitizer
+# suite's bench smoke): the Python row is left out there, said so.
+if nm -D "$bin/../lib/libqcar-participant.so.1" | grep ' U __asan_' > /dev/null; then  # not -q: SIGPIPE
+  echo "bench/participant_library.sh: no Python row (the library is built under AddressSanitizer)" >&2
+else
+  variants="$variants
 python_controller|$here/examples/python-controller/controller.py|$bin/qcar-actuator|passive"
+fi
 if [ -n "$before" ]; then
   variants="$variants
 before_dbc|$before/qcar-controller|$before/qcar-actuator|dbc
@@ -86,8 +93,9 @@ print(f"attached runs, paper scenario, per step by the difference of {long:g} s 
 print()
 print("| participant | per step | against qcar's own | target | CPU per step, 3 participants | CPU against qcar's own |")
 print("|---|---|---|---|---|---|")
-rows = [("C actuator, DBC", "c_actuator", "own_actuator", 1.15), ("C controller, passive", "c_controller", "own_controller", 1.1),
-        ("Python controller, passive", "python_controller", "own_controller", 3)]
+rows = [("C actuator, DBC", "c_actuator", "own_actuator", 1.15), ("C controller, passive", "c_controller", "own_controller", 1.1)]
+if "python_controller" in walls:
+    rows.append(("Python controller, passive", "python_controller", "own_controller", 3))
 print(f"| qcar-actuator, DBC | {per_step('own_actuator'):.1f} us | | | {cpu('own_actuator'):.1f} us | |")
 print(f"| qcar-controller, passive | {per_step('own_controller'):.1f} us | | | {cpu('own_controller'):.1f} us | |")
 for label, name, ref, target in rows:
