@@ -26,7 +26,7 @@
 
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
-#include "dds/node_flow.hpp"
+#include "dds/grant_server.hpp"
 #include "dds/roles.hpp"
 #include "dds/wire.hpp"
 
@@ -89,7 +89,7 @@ struct Node {
   std::mutex mutex;  // the listener against this node's thread
 };
 
-// As qcar's nodes write (dds/node_flow.hpp): the writer does not block, and
+// As qcar's nodes write (dds/grant_server.hpp): the writer does not block, and
 // a write its history cannot take yet is parked and retried from the node's
 // thread. A writer blocking in the listener holds up the receive thread that
 // would take the acknowledgements it waits for, until the reliability's

@@ -13,10 +13,9 @@ add_library(qcar_dds STATIC
   exit_counts.cpp
   grant_server.cpp
   identity.cpp
-  node_buffers.cpp
-  node_flow.cpp
-  participant.cpp
   node_options.cpp
+  participant.cpp
+  preview_buffer.cpp
   process.cpp
   roles.cpp
   signals.cpp)

@@ -1,8 +1,10 @@
-// The one DDS node that serves every component's binding (dds/binding.hpp):
-// the life cycle (dds/participant.hpp), the grant queue, the input buffers by
-// step, the listeners, parked writes, the untrusted-sample checks and the
-// teardown. It knows no role: what differs between roles is the binding's.
-// (A relay, qcar-link, is served by dds/relay_node.hpp.)
+// The one DDS node that serves every component's binding (dds/binding.hpp),
+// with its wire types: the input buffer by step (InputBuffer), the outputs
+// kept for the orchestrator (RecordsBatcher), and the node (ComponentNode)
+// over what needs no wire type (dds/grant_server.hpp: the life cycle, the
+// grant cursors, the listeners, parked writes, the ports and the
+// untrusted-sample checks). It knows no role: what differs between roles is
+// the binding's. (A relay, qcar-link, is served by dds/relay_node.hpp.)
 //
 // A component acts on step grants, each on the input sample the grant names
 // (the delivery schedule), until ACTION_END. It exits by itself with an
@@ -10,29 +12,149 @@
 // nothing arrives within --grant-timeout.
 #pragma once
 
-#include <algorithm>
-#include <cstdio>
+#include <cstdint>
 #include <cstring>
-#include <deque>
-#include <exception>
-#include <functional>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/errors.hpp"
 #include "common/samples.hpp"
 #include "dds/binding.hpp"
+#include "dds/entities.hpp"
 #include "dds/grant_server.hpp"
-#include "dds/node_buffers.hpp"
-#include "dds/node_flow.hpp"
-#include "dds/participant.hpp"
 #include "dds/wire.hpp"
 
 namespace qcar::dds {
+
+// A component's input samples, buffered by step until a grant names one
+// (the delivery schedule): the sample a grant names, the equilibrium (-1),
+// or in real time the newest that has arrived by now. A sample already
+// handed on is held for the steps that name it again (a held sample), even
+// after it left the buffer.
+template <typename Wire>
+class InputBuffer {
+ public:
+  // retention_steps: how long a sample stays deliverable fresh (the link's
+  // longest delay in steps, plus one); hold_on_missing: in real time,
+  // whether a step with no new sample keeps the last one.
+  void configure(std::int64_t retention_steps, bool hold_on_missing) {
+    retention_steps_ = retention_steps;
+    hold_on_missing_ = hold_on_missing;
+  }
+  std::int64_t retention_steps() const { return retention_steps_; }
+
+  // Whether step `step` is buffered already or is the held one (a repeat).
+  bool has(std::int64_t step) const { return samples_.count(step) > 0 || step == held_step_; }
+  // Whether a grant naming `input_step` can be served now.
+  bool ready_for(std::int64_t input_step) const {
+    return input_step < 0 || input_step == held_step_ || samples_.count(input_step) > 0;
+  }
+
+  // A received sample, its send-to-receive latency and when it counts as
+  // arrived (later than now by an injected wall-clock delay).
+  void add(const Wire& sample, std::int64_t latency_ns, std::int64_t available_ns) {
+    samples_[sample.sample_step] = {sample, latency_ns, available_ns};
+  }
+
+  // The sample that grant `grant_step` names: -1 is zero (the equilibrium);
+  // kNewestArrived (real time) is the newest that has arrived by `now_ns`.
+  // ProtocolError for a step never received.
+  Delivered<Wire> take(std::int64_t grant_step, std::int64_t input_step, std::int64_t now_ns) {
+    // Samples older than the link's longest delay can no longer be delivered fresh.
+    samples_.erase(samples_.begin(), samples_.lower_bound(grant_step - retention_steps_));
+    if (input_step == kNewestArrived) {
+      auto newest = samples_.end();
+      for (auto it = samples_.begin(); it != samples_.end() && it->first <= grant_step; ++it)
+        if (it->second.available_ns <= now_ns) newest = it;
+      if (newest != samples_.end() && newest->first > held_step_) {
+        held_ = newest->second;
+        held_step_ = newest->first;
+      } else if (!hold_on_missing_ || held_step_ < 0) {
+        return {};
+      }
+      return {held_.sample, held_step_, held_.latency_ns};
+    }
+    if (input_step < 0) return {};
+    if (input_step != held_step_) {
+      const auto it = samples_.find(input_step);
+      if (it == samples_.end())
+        throw ProtocolError("grant for step " + std::to_string(grant_step) + " names input step " +
+                            std::to_string(input_step) + ", which was never received");
+      held_ = it->second;
+      held_step_ = input_step;
+    }
+    return {held_.sample, input_step, held_.latency_ns};
+  }
+
+ private:
+  struct Buffered {
+    Wire sample{};
+    std::int64_t latency_ns = -1;   // send to receive, wall clock
+    std::int64_t available_ns = 0;  // when it counts as arrived
+  };
+  std::map<std::int64_t, Buffered> samples_;  // by step
+  Buffered held_{};
+  std::int64_t held_step_ = -1;
+  std::int64_t retention_steps_ = 1;
+  bool hold_on_missing_ = true;
+};
+
+// Records in batches (docs/protocol.md, "Records in batches"): a producer
+// keeps each output it publishes for the orchestrator and sends up to
+// run.record_batch of them in one records sample on its role's records
+// topic, instead of the orchestrator reading its output topic.
+template <typename OutputWire>
+class RecordsBatcher {
+ public:
+  using RecordsWire = typename WireType<OutputWire>::Records;
+
+  // `writer` > 0 sends batches of `batch` outputs; otherwise none is kept.
+  void open(dds_entity_t writer, std::int64_t batch, std::uint64_t run_id) {
+    writer_ = writer;
+    batch_ = writer > 0 ? batch : 1;
+    run_id_ = run_id;
+  }
+  bool active() const { return writer_ > 0; }
+  dds_entity_t writer() const { return writer_; }
+  std::int64_t batch() const { return batch_; }
+  std::int64_t sent() const { return sent_; }
+  bool empty() const { return outputs_.empty(); }
+  std::int64_t oldest_step() const { return outputs_.front().sample_step; }
+
+  // Keeps one published output; true when a full batch is due.
+  bool add(const OutputWire& out) {
+    outputs_.push_back(out);
+    return static_cast<std::int64_t>(outputs_.size()) >= batch_;
+  }
+
+  // What is kept, as one write that owns its samples (it may be parked).
+  ParkedWrites::Write take() {
+    auto samples = std::make_shared<const std::vector<OutputWire>>(std::move(outputs_));
+    outputs_.clear();
+    ++sent_;
+    return [writer = writer_, run_id = run_id_, seq = ++seq_, samples] {
+      RecordsWire records{};
+      records.run_id = run_id;
+      records.seq_no = seq;
+      records.send_time_ns = wall_clock_ns();
+      records.samples._maximum = records.samples._length = static_cast<uint32_t>(samples->size());
+      records.samples._buffer = const_cast<OutputWire*>(samples->data());
+      records.samples._release = false;
+      return dds_write(writer, &records);
+    };
+  }
+
+ private:
+  dds_entity_t writer_ = 0;
+  std::int64_t batch_ = 1;
+  std::uint64_t run_id_ = 0, seq_ = 0;
+  std::int64_t sent_ = 0;
+  std::vector<OutputWire> outputs_;
+};
 
 template <typename InputWire, typename OutputWire>
 class ComponentNode final : public GrantServer {
@@ -40,10 +162,7 @@ class ComponentNode final : public GrantServer {
   using Served = Binding<InputWire, OutputWire>;
 
   ComponentNode(std::unique_ptr<Served> binding, const NodeOptions& options)
-      : GrantServer(binding->role(), options), binding_(std::move(binding)) {
-    for (const graph::Stage& stage : graph::stages())
-      if (stage.role == role_) stages_.push_back(stage);
-  }
+      : GrantServer(binding->role(), options), binding_(std::move(binding)) {}
 
   ~ComponentNode() override {
     if (!served_) return;
@@ -72,91 +191,22 @@ class ComponentNode final : public GrantServer {
   // output writer's user data.
   void prepare() override {
     binding_->prepare(*scenario_);
-    input_ = input_port(role_, *scenario_);
-    output_port_ = output_port(role_, *scenario_);
+    const bool pipelined = scenario_->run.schedule == Schedule::kDependencies && binding_->pipelines();
+    prepare_ports(pipelined ? binding_->lead_steps() : 0);
     create_output_writers();
-    input_reader_ = partition_.reader(partition_.topic(WireType<InputWire>::descriptor(), input_.topic),
-                                        lockstep_qos().get());
+    input_reader_ =
+        partition_.reader(partition_.topic(WireType<InputWire>::descriptor(), input_.topic), lockstep_qos().get());
     waiter_.attach_data(input_reader_);
     watch_reader(input_reader_);
-    ahead_ = ahead_port(role_, *scenario_).value_or(AheadPort{});
-    previews_.configure(scenario_->run.pacing == Pacing::kRealtime, ahead_.horizon_steps);
-    if (ahead_.publishes || ahead_.reads) {
-      const dds_entity_t topic = partition_.topic(WireType<qcar_RoadPreview>::descriptor(), ahead_.topic);
-      if (ahead_.publishes) {
-        preview_writer_ = partition_.writer(topic, nonblocking_lockstep_qos().get());  // written as the output
-        watch_writer(preview_writer_);
-      }
-      if (ahead_.reads) {
-        preview_reader_ = partition_.reader(topic, lockstep_qos().get());
-        waiter_.attach_data(preview_reader_);
-        watch_reader(preview_reader_);
-      }
-    }
-    ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
-    cursors_.set_lead(
-        scenario_->run.schedule == Schedule::kDependencies && binding_->pipelines() ? binding_->lead_steps() : 0);
-    if (input_.link != nullptr) {
-      const NetworkLinkConfig& link = *input_.link;
-      const TimeNs step_ns = scenario_->run.step_ns;
-      inputs_.configure(link.max_delay_ns / step_ns + 1, link.hold_on_missing);
-      // On the wall clock the receiver delays what it takes, unless a
-      // qcar-link relay carries the link and delays it (the same rule).
-      if (scenario_->run.pacing == Pacing::kRealtime && !relayed(connection_into(role_), *scenario_))
-        wall_link_.emplace(link, step_ns);
-    }
-  }
-
-  // Writers write only once the readers of the protocol's participants have
-  // matched them, by identity: our output reaches the consumer (and the
-  // orchestrator, which records it), our status reaches the orchestrator,
-  // and our input reader knows the producer's writer (a volatile reader
-  // drops what a writer sent before the reader matched it). Any number of
-  // other readers (an observer, a stranger) neither counts nor is needed
-  // (docs/protocol.md, "Identity").
-  bool matched() override {
-    const bool orchestrator_reads = output_port_.read_by_orchestrator && !records_.active();
-    // An old secure PKI: permissions decide who may match, and only the
-    // orchestrator's identity is known (from the run configuration). It
-    // also has a reader on our output topic while the run starts, to watch
-    // our writer: that one must not pass for the consumer's.
-    if (!knows_identities())
-      return reaches_one_besides(output_writer_, orchestrator_key_) &&
-             (!orchestrator_reads || reaches_all(output_writer_, {orchestrator_key_})) &&
-             reaches_all(status_writer_, {orchestrator_key_}) &&
-             (!records_.active() || reaches_all(records_.writer(), {orchestrator_key_})) &&
-             subscription_matched(input_reader_) >= 1 &&
-             (!ahead_.publishes || publication_matched(preview_writer_) >= 1) &&
-             (!ahead_.reads || subscription_matched(preview_reader_) >= 1);
-    std::vector<std::string> readers = {peer(output_port_.consumer)};
-    if (orchestrator_reads) readers.push_back(orchestrator_key_);
-    return reaches_all(output_writer_, readers) && reaches_all(status_writer_, {orchestrator_key_}) &&
-           (!records_.active() || reaches_all(records_.writer(), {orchestrator_key_})) &&
-           hears_writer(input_reader_, peer(input_.producer)) &&
-           (!ahead_.publishes || reaches_all(preview_writer_, {peer(ahead_.peer)})) &&
-           (!ahead_.reads || hears_writer(preview_reader_, peer(ahead_.peer)));
-  }
-
-  std::vector<dds_entity_t> listened_readers() const override {
-    std::vector<dds_entity_t> readers = {grant_reader_, input_reader_};
-    if (ahead_.reads) readers.push_back(preview_reader_);
-    return readers;
-  }
-
-  void await_matches() override {
-    const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
-    while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
+    if (input_.link != nullptr)
+      inputs_.configure(input_.link->max_delay_ns / scenario_->run.step_ns + 1, input_.link->hold_on_missing);
   }
 
   // Takes what has arrived and acts on every grant whose input is there, in
   // order. Called with state_mutex_ held.
   void act_while_ready() override {
     if (!parked_.empty()) return;  // serve() writes them first: outputs keep their order
-    take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
-      if (g.run_id != run_id_ || g.role != role_) return;
-      check_aborted(g);
-      cursors_.add(g);
-    });
+    take_grants();
     drain_inputs();
     if (ahead_.reads) drain_previews();
     if (cursors_.lead() > 0) return act_pipelined();
@@ -176,7 +226,7 @@ class ComponentNode final : public GrantServer {
     }
   }
 
-  // Pipelining (lead > 0; GrantCursors, dds/node_flow.hpp): each grant's input is
+  // Pipelining (lead > 0; GrantCursors, dds/grant_server.hpp): each grant's input is
   // consumed as it arrives, and each output published once the inputs it
   // depends on are in. Called with state_mutex_ held.
   void act_pipelined() {
@@ -193,7 +243,7 @@ class ComponentNode final : public GrantServer {
         stop_announcing();  // a grant: the orchestrator has seen us READY
         last_activity_ = dds_time();
         if (!may_write()) return;
-        check_grant(grant);
+        check_grant(grant, binding_->next_grant_step(last_step_));
         cursors_.published(grant.grant_step);
         last_step_ = grant.grant_step;
         if (std::optional<OutputWire> out = binding_->output(grant)) publish(*out);
@@ -208,16 +258,6 @@ class ComponentNode final : public GrantServer {
       }
       if (!parked_.empty()) return;
     }
-  }
-
-  // When a received sample counts as arrived. In real-time pacing the
-  // link's model (network.<link>.*) is applied here on the wall clock:
-  // nullopt for a lost sample.
-  std::optional<int64_t> arrival(int64_t now) {
-    if (!wall_link_) return now;
-    const std::optional<int64_t> delay_ns = wall_link_->draw_wall_clock_delay_ns(scenario_->run.realtime_scale);
-    if (!delay_ns) return std::nullopt;
-    return now + *delay_ns;
   }
 
   void drain_inputs() {
@@ -240,60 +280,14 @@ class ComponentNode final : public GrantServer {
       // a stranger's well-formed sample within the window would be used.
       if (s.run_id == run_id_ && !from_producer(info.publication_handle)) return void(++rejected_.unexpected);
       // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
-      if (!rejected_.admit(s.run_id == run_id_, inputs_.has(s.sample_step),
-                           s.sample_step, oldest, newest))
-        return;
+      if (!rejected_.admit(s.run_id == run_id_, inputs_.has(s.sample_step), s.sample_step, oldest, newest)) return;
       require_finite(s, "a received sample");
       if (const auto at = arrival(now)) inputs_.add(s, now - s.send_time_ns, *at);
     });
   }
 
-  // The road preview: each step once, from its producer's writer alone, at
-  // most as far ahead as the producer can be (it samples up to
-  // run.lookahead + 1 steps ahead of us, and sends P steps further).
-  void drain_previews() {
-    const int64_t now = wall_clock_ns();
-    // On the wall clock a step's preview may come late: it stays usable until its step.
-    const int64_t oldest =
-        scenario_->run.pacing == Pacing::kRealtime ? last_step_ + 1 : previews_.handed_on_through() + 1;
-    const int64_t ahead = scenario_->run.pacing == Pacing::kRealtime ? scenario_->run.steps()
-                                                                     : last_step_ + 2 + scenario_->run.lookahead_steps;
-    const int64_t newest = ahead + ahead_.horizon_steps;
-    take_all<qcar_RoadPreview>(preview_reader_, [&](const qcar_RoadPreview& s, const dds_sample_info_t& info) {
-      if (s.run_id == run_id_ && !written_by(preview_reader_, info.publication_handle, ahead_.peer, preview_writers_))
-        return void(++rejected_.unexpected);
-      if (!rejected_.admit(s.run_id == run_id_, previews_.has(s.sample_step), s.sample_step, oldest, newest))
-        return;
-      require_finite(s, "a received road preview");
-      // In real time it crosses our input link's wall-clock model, as the inputs do.
-      if (const auto at = arrival(now)) previews_.add(s.sample_step, from_wire(s), *at);
-    });
-  }
-
-  // Whether a writer belongs to our producer's participant; kept per writer.
-  bool from_producer(dds_instance_handle_t writer) {
-    return written_by(input_reader_, writer, input_.producer, input_writers_);
-  }
-
-  bool written_by(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t role, WriterVerdicts& verdicts) {
-    if (!knows_identities()) return true;  // as matched(): permissions decide who writes
-    return verdicts.belongs(reader, writer, peer(role));
-  }
-
-  // Its role's stage that performs `action`; nullptr for an action it does not perform.
-  const graph::Stage* stage_for(std::int32_t action) const {
-    for (const graph::Stage& stage : stages_)
-      if (stage.action == action) return &stage;
-    return nullptr;
-  }
-  bool consumes(std::int32_t action) const {
-    const graph::Stage* stage = stage_for(action);
-    return stage != nullptr && stage->input >= 0;
-  }
-
   bool input_ready(const qcar_StepGrant& g) const {
-    if (ahead_.reads && g.action != qcar_ACTION_END && !previews_.ready_for(g.grant_step))
-      return false;
+    if (ahead_.reads && g.action != qcar_ACTION_END && !previews_.ready_for(g.grant_step)) return false;
     return !consumes(g.action) || inputs_.ready_for(g.input_step);
   }
 
@@ -302,37 +296,13 @@ class ComponentNode final : public GrantServer {
     return inputs_.take(grant_step, input_step, wall_clock_ns());
   }
 
-  // Grants come from the network: a wrong one is an error to report, not a
-  // broken invariant of the component.
-  // expected_step: the step it must be for (the pipelined consumption's own
-  // cursor; by default the next after the last acted on).
-  void check_grant(const qcar_StepGrant& g, std::optional<int64_t> expected_step = std::nullopt) const {
-    if (stage_for(g.action) == nullptr)
-      throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " +
-                          role_name(role_) + " does not perform");
-    const int64_t expected = expected_step ? *expected_step : binding_->next_grant_step(last_step_);
-    if (g.grant_step != expected)
-      throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " +
-                          std::to_string(g.action) + ") out of order: expected step " + std::to_string(expected));
-  }
-
   void act(const qcar_StepGrant& g) {
-    check_grant(g);
+    check_grant(g, binding_->next_grant_step(last_step_));
     last_step_ = g.grant_step;
     const Delivered<InputWire> in = consumes(g.action) ? consume(g.grant_step, g.input_step) : Delivered<InputWire>{};
     if (ahead_.reads)
       previews_.hand_on(g.grant_step, wall_clock_ns(), [&](const RoadPreviewSample& p) { binding_->on_preview(p); });
-    if (ahead_.publishes) {
-      for (const RoadPreviewSample& p : binding_->previews_for(g, g.grant_step + ahead_.horizon_steps)) {
-        qcar_RoadPreview w{};
-        to_wire(p, w);
-        w.run_id = run_id_;
-        require_finite(w, "its road preview");
-        w.seq_no = ++preview_seq_;
-        w.send_time_ns = wall_clock_ns();
-        write_or_park(preview_writer_, w);
-      }
-    }
+    if (ahead_.publishes) publish_previews(binding_->previews_for(g, g.grant_step + ahead_.horizon_steps));
     if (std::optional<OutputWire> out = binding_->act(g, in)) publish(*out);
   }
 
@@ -345,7 +315,7 @@ class ComponentNode final : public GrantServer {
     if (records_.active() && records_.add(out)) send_records();
   }
 
-  // ---- Records in batches (RecordsBatcher, dds/node_buffers.hpp) ---------
+  // ---- Records in batches (RecordsBatcher) --------------------------------
 
   // The output writer, and the records writer when the outputs go to the
   // orchestrator in batches: a run with run.record_batch > 1, a role the
@@ -354,18 +324,17 @@ class ComponentNode final : public GrantServer {
   void create_output_writers() {
     const int64_t batch = !output_port_.read_by_orchestrator ? 1 : scenario_->run.record_batch;
     const char* records_topic = role_info(role_).records_topic;
-    dds_entity_t records_writer = 0;
     if (batch > 1 && *records_topic != '\0') {
-      records_writer = partition_.optional_writer(
+      records_writer_ = partition_.optional_writer(
           WireType<typename RecordsBatcher<OutputWire>::RecordsWire>::descriptor(), records_topic,
           nonblocking_lockstep_qos().get(), [&](const char* why) {
             log("warning: cannot publish %s (%s), so each output goes to the orchestrator on its own; in secure "
                 "mode, run deploy/security/make-pki.sh DIR again",
                 records_topic, why);
           });
-      if (records_writer > 0) watch_writer(records_writer);
+      if (records_writer_ > 0) watch_writer(records_writer_);
     }
-    records_.open(records_writer, batch, run_id_);
+    records_.open(records_writer_, batch, run_id_);
     const dds_entity_t output = partition_.topic(WireType<OutputWire>::descriptor(), connection_from(role_).topic);
     // A component's write never blocks: it happens in the receive thread
     // (dds/grant_server.hpp), which must stay free to take the
@@ -384,7 +353,8 @@ class ComponentNode final : public GrantServer {
   void send_records_if_due() override {
     if (records_.empty()) return;
     if (cursors_.holds_grant_after(last_step_)) return;  // more to publish first
-    if (records_due(records_.oldest_step(), cursors_.granted_through(), scenario_->run.lookahead_steps, scenario_->run.steps()))
+    if (records_due(records_.oldest_step(), cursors_.granted_through(), scenario_->run.lookahead_steps,
+                    scenario_->run.steps()))
       send_records();
   }
 
@@ -399,41 +369,12 @@ class ComponentNode final : public GrantServer {
     send_records();
   }
 
-  // Written now, or parked behind the writes already waiting.
-  template <typename Wire>
-  void write_or_park(dds_entity_t writer, const Wire& sample) {
-    parked_.write_or_park([writer, sample] { return dds_write(writer, &sample); });
-  }
-
-  // A sample with a non-finite value ends the run with an error naming it.
-  template <typename Wire>
-  static void require_finite(const Wire& sample, const char* what) {
-    const std::string bad = first_non_finite(sample);
-    if (!bad.empty())
-      throw ProtocolError(std::string(what) + " for step " + std::to_string(sample.sample_step) +
-                          " has a non-finite value: " + bad);
-  }
-
   std::unique_ptr<Served> binding_;
-  std::vector<graph::Stage> stages_;  // its role's, from the run's graph
-  InputPort input_;
-  OutputPort output_port_;
-  dds_entity_t input_reader_ = 0, output_writer_ = 0;
-  GrantCursors cursors_;  // the grants held, and how far we are in them
-  // Records in batches: the writer (0: none, the orchestrator reads the
-  // output topic), the steps per records sample and the outputs not yet sent.
+  // Records in batches: the writer (none: the orchestrator reads the output
+  // topic), the steps per records sample and the outputs not yet sent.
   RecordsBatcher<OutputWire> records_;
   InputBuffer<InputWire> inputs_;
-  bool ideal_links_ = true;
-  std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)
   uint64_t output_seq_ = 0;
-  WriterVerdicts input_writers_;  // from_producer()'s answers
-  // The road preview (controller.road = "preview"), our port beside the lockstep.
-  AheadPort ahead_;
-  dds_entity_t preview_writer_ = 0, preview_reader_ = 0;
-  PreviewBuffer previews_;
-  uint64_t preview_seq_ = 0;
-  WriterVerdicts preview_writers_;  // written_by()'s answers
 };
 
 }  // namespace qcar::dds

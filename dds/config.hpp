@@ -46,7 +46,7 @@ using Qos = std::unique_ptr<dds_qos_t, QosDeleter>;
 
 Qos lockstep_qos();    // reliable, keep-all, volatile
 // The same for a writer whose write must not block (a component's, which
-// writes in the receive thread: ParkedWrites, dds/node_flow.hpp).
+// writes in the receive thread: ParkedWrites, dds/grant_server.hpp).
 Qos nonblocking_lockstep_qos();
 Qos run_config_qos();  // reliable, transient-local, keep-last 1
 // The wire protocol's version (docs/protocol.md, "Versions"). The

@@ -3,8 +3,12 @@
 #include <algorithm>
 #include <cstdio>
 #include <mutex>
+#include <string>
 
 #include "common/errors.hpp"
+#include "dds/config.hpp"
+#include "dds/entities.hpp"
+#include "dds/wire.hpp"
 
 namespace qcar::dds {
 namespace {
@@ -31,6 +35,211 @@ class ListenerScope {
 };
 
 }  // namespace
+
+void GrantCursors::add(const qcar_StepGrant& grant) {
+  grants_.push_back(grant);
+  if (grant.action != qcar_ACTION_END) granted_through_ = std::max(granted_through_, grant.grant_step);
+}
+
+const qcar_StepGrant* GrantCursors::held(std::int64_t step) const {
+  const std::int64_t index = step - first_held_step_;
+  if (index < 0 || index >= static_cast<std::int64_t>(grants_.size())) return nullptr;
+  const qcar_StepGrant& g = grants_[static_cast<std::size_t>(index)];
+  return g.action == qcar_ACTION_END ? nullptr : &g;
+}
+
+// By position: a grant out of order (or after a gap) is still offered for
+// the step it stands at, and the node's check of its step reports it.
+const qcar_StepGrant* GrantCursors::next_to_consume() const { return held(consumed_through_ + 1); }
+
+const qcar_StepGrant* GrantCursors::next_to_publish() const {
+  const qcar_StepGrant* g = held(published_through_ + 1);
+  return g != nullptr && g->grant_step - lead_ <= consumed_through_ ? g : nullptr;
+}
+
+void GrantCursors::published(std::int64_t step) {
+  published_through_ = step;
+  if (consumed_through_ < step) ++published_ahead_;
+}
+
+bool GrantCursors::drop_done_and_reach_end() {
+  while (!grants_.empty() && grants_.front().action != qcar_ACTION_END &&
+         grants_.front().grant_step <= std::min(consumed_through_, published_through_))
+    pop_front();
+  return !grants_.empty() && grants_.front().action == qcar_ACTION_END;
+}
+
+bool GrantCursors::holds_grant_after(std::int64_t step) const {
+  return std::any_of(grants_.begin(), grants_.end(),
+                     [&](const qcar_StepGrant& g) { return g.action != qcar_ACTION_END && g.grant_step > step; });
+}
+
+void ParkedWrites::write_or_park(Write write) {
+  const dds_return_t rc = queue_.empty() ? write() : DDS_RETCODE_TIMEOUT;
+  if (rc == DDS_RETCODE_TIMEOUT) {
+    queue_.push_back(std::move(write));
+    ++parked_;
+  } else {
+    check(rc, "dds_write");
+  }
+}
+
+bool ParkedWrites::retry() {
+  while (!queue_.empty()) {
+    const dds_return_t rc = queue_.front()();
+    if (rc == DDS_RETCODE_TIMEOUT) return false;
+    check(rc, "dds_write");
+    queue_.pop_front();
+  }
+  return true;
+}
+
+bool records_due(std::int64_t oldest_buffered, std::int64_t granted_through, std::int64_t lookahead_steps,
+                 std::int64_t last_step) {
+  return oldest_buffered + (lookahead_steps + 1) / 2 <= granted_through || granted_through >= last_step;
+}
+
+GrantServer::GrantServer(std::int32_t role, const NodeOptions& options) : Participant(role, options) {
+  for (const graph::Stage& stage : graph::stages())
+    if (stage.role == role_) stages_.push_back(stage);
+}
+
+void GrantServer::prepare_ports(std::int64_t pipeline_lead) {
+  input_ = input_port(role_, *scenario_);
+  output_port_ = output_port(role_, *scenario_);
+  ahead_ = ahead_port(role_, *scenario_).value_or(AheadPort{});
+  previews_.configure(scenario_->run.pacing == Pacing::kRealtime, ahead_.horizon_steps);
+  if (ahead_.publishes || ahead_.reads) {
+    const dds_entity_t topic = partition_.topic(WireType<qcar_RoadPreview>::descriptor(), ahead_.topic);
+    if (ahead_.publishes) {
+      preview_writer_ = partition_.writer(topic, nonblocking_lockstep_qos().get());  // written as the output
+      watch_writer(preview_writer_);
+    }
+    if (ahead_.reads) {
+      preview_reader_ = partition_.reader(topic, lockstep_qos().get());
+      waiter_.attach_data(preview_reader_);
+      watch_reader(preview_reader_);
+    }
+  }
+  ideal_links_ = scenario_->network.sensor.ideal() && scenario_->network.command.ideal();
+  cursors_.set_lead(pipeline_lead);
+  // On the wall clock the receiver delays what it takes, unless a qcar-link
+  // relay carries the link and delays it (the same rule).
+  if (input_.link != nullptr && scenario_->run.pacing == Pacing::kRealtime &&
+      !relayed(connection_into(role_), *scenario_))
+    wall_link_.emplace(*input_.link, scenario_->run.step_ns);
+}
+
+bool GrantServer::matched() {
+  const bool records = records_writer_ > 0;
+  const bool orchestrator_reads = output_port_.read_by_orchestrator && !records;
+  // An old secure PKI: permissions decide who may match, and only the
+  // orchestrator's identity is known (from the run configuration). It
+  // also has a reader on our output topic while the run starts, to watch
+  // our writer: that one must not pass for the consumer's.
+  if (!knows_identities())
+    return reaches_one_besides(output_writer_, orchestrator_key_) &&
+           (!orchestrator_reads || reaches_all(output_writer_, {orchestrator_key_})) &&
+           reaches_all(status_writer_, {orchestrator_key_}) &&
+           (!records || reaches_all(records_writer_, {orchestrator_key_})) &&
+           subscription_matched(input_reader_) >= 1 &&
+           (!ahead_.publishes || publication_matched(preview_writer_) >= 1) &&
+           (!ahead_.reads || subscription_matched(preview_reader_) >= 1);
+  std::vector<std::string> readers = {peer(output_port_.consumer)};
+  if (orchestrator_reads) readers.push_back(orchestrator_key_);
+  return reaches_all(output_writer_, readers) && reaches_all(status_writer_, {orchestrator_key_}) &&
+         (!records || reaches_all(records_writer_, {orchestrator_key_})) &&
+         hears_writer(input_reader_, peer(input_.producer)) &&
+         (!ahead_.publishes || reaches_all(preview_writer_, {peer(ahead_.peer)})) &&
+         (!ahead_.reads || hears_writer(preview_reader_, peer(ahead_.peer)));
+}
+
+std::vector<dds_entity_t> GrantServer::listened_readers() const {
+  std::vector<dds_entity_t> readers = {grant_reader_, input_reader_};
+  if (ahead_.reads) readers.push_back(preview_reader_);
+  return readers;
+}
+
+void GrantServer::await_matches() {
+  const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
+  while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
+}
+
+void GrantServer::take_grants() {
+  take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+    if (g.run_id != run_id_ || g.role != role_) return;
+    check_aborted(g);
+    cursors_.add(g);
+  });
+}
+
+std::optional<std::int64_t> GrantServer::arrival(std::int64_t now) {
+  if (!wall_link_) return now;
+  const std::optional<std::int64_t> delay_ns = wall_link_->draw_wall_clock_delay_ns(scenario_->run.realtime_scale);
+  if (!delay_ns) return std::nullopt;
+  return now + *delay_ns;
+}
+
+bool GrantServer::from_producer(dds_instance_handle_t writer) {
+  return written_by(input_reader_, writer, input_.producer, input_writers_);
+}
+
+bool GrantServer::written_by(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t role,
+                             WriterVerdicts& verdicts) {
+  if (!knows_identities()) return true;  // as matched(): permissions decide who writes
+  return verdicts.belongs(reader, writer, peer(role));
+}
+
+const graph::Stage* GrantServer::stage_for(std::int32_t action) const {
+  for (const graph::Stage& stage : stages_)
+    if (stage.action == action) return &stage;
+  return nullptr;
+}
+
+bool GrantServer::consumes(std::int32_t action) const {
+  const graph::Stage* stage = stage_for(action);
+  return stage != nullptr && stage->input >= 0;
+}
+
+void GrantServer::check_grant(const qcar_StepGrant& g, std::int64_t expected) const {
+  if (stage_for(g.action) == nullptr)
+    throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " + role_name(role_) +
+                        " does not perform");
+  if (g.grant_step != expected)
+    throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " + std::to_string(g.action) +
+                        ") out of order: expected step " + std::to_string(expected));
+}
+
+// At most as far ahead as the producer can be: it samples up to
+// run.lookahead + 1 steps ahead of us, and sends P steps further.
+void GrantServer::drain_previews() {
+  const std::int64_t now = wall_clock_ns();
+  // On the wall clock a step's preview may come late: it stays usable until its step.
+  const bool realtime = scenario_->run.pacing == Pacing::kRealtime;
+  const std::int64_t oldest = realtime ? last_step_ + 1 : previews_.handed_on_through() + 1;
+  const std::int64_t ahead = realtime ? scenario_->run.steps() : last_step_ + 2 + scenario_->run.lookahead_steps;
+  const std::int64_t newest = ahead + ahead_.horizon_steps;
+  take_all<qcar_RoadPreview>(preview_reader_, [&](const qcar_RoadPreview& s, const dds_sample_info_t& info) {
+    if (s.run_id == run_id_ && !written_by(preview_reader_, info.publication_handle, ahead_.peer, preview_writers_))
+      return void(++rejected_.unexpected);
+    if (!rejected_.admit(s.run_id == run_id_, previews_.has(s.sample_step), s.sample_step, oldest, newest)) return;
+    require_finite(s, "a received road preview");
+    // In real time it crosses our input link's wall-clock model, as the inputs do.
+    if (const auto at = arrival(now)) previews_.add(s.sample_step, from_wire(s), *at);
+  });
+}
+
+void GrantServer::publish_previews(const std::vector<RoadPreviewSample>& previews) {
+  for (const RoadPreviewSample& p : previews) {
+    qcar_RoadPreview w{};
+    to_wire(p, w);
+    w.run_id = run_id_;
+    require_finite(w, "its road preview");
+    w.seq_no = ++preview_seq_;
+    w.send_time_ns = wall_clock_ns();
+    write_or_park(preview_writer_, w);
+  }
+}
 
 dds_duration_t GrantServer::grant_timeout() const {
   return static_cast<dds_duration_t>(options_.grant_timeout_s * 1e9);

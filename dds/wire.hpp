@@ -147,6 +147,16 @@ inline std::string first_non_finite(const qcar_ForceSample& s) {
   return std::isfinite(s.force_n) ? "" : detail::describe("force_n", s.force_n);
 }
 
+// A sample with a non-finite value ends the run with an error naming it
+// (`what`: "a received sample", "its output", ...).
+template <typename Wire>
+void require_finite(const Wire& sample, const char* what) {
+  const std::string bad = first_non_finite(sample);
+  if (!bad.empty())
+    throw ProtocolError(std::string(what) + " for step " + std::to_string(sample.sample_step) +
+                        " has a non-finite value: " + bad);
+}
+
 // An input sample as a grant delivers it.
 template <typename Wire>
 struct Delivered {

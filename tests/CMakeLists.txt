@@ -31,8 +31,8 @@ add_executable(qcar_unit_tests
   unit/dds/connections_test.cpp
   unit/dds/exit_counts_test.cpp
   unit/dds/grant_server_test.cpp
-  unit/dds/node_buffers_test.cpp
-  unit/dds/node_flow_test.cpp
+  unit/dds/buffers_test.cpp
+  unit/dds/grant_flow_test.cpp
   unit/dds/signals_test.cpp
   unit/engine/in_process_transport_test.cpp
   unit/engine/lead_test.cpp

@@ -1,4 +1,4 @@
-#include "dds/node_buffers.hpp"
+#include "dds/preview_buffer.hpp"
 
 #include <string>
 

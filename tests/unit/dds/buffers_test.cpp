@@ -1,13 +1,13 @@
-// What the node holds by step (dds/node_buffers.hpp): the input buffer
-// and the road-preview buffer, without DDS.
-#include "dds/node_buffers.hpp"
-
+// What the node holds by step, without DDS: the input buffer
+// (dds/component_node.hpp) and the road-preview buffer (dds/preview_buffer.hpp).
 #include <gtest/gtest.h>
 
 #include <string>
 #include <vector>
 
 #include "common/errors.hpp"
+#include "dds/component_node.hpp"
+#include "dds/preview_buffer.hpp"
 #include "qcar.h"
 
 namespace qcar::dds {

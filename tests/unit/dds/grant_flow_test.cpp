@@ -1,13 +1,12 @@
-// The node's flow without DDS entities (dds/node_flow.hpp): the two
+// The node's flow without DDS entities (dds/grant_server.hpp): the two
 // cursors over its grants, parked writes and the records hold rule.
-#include "dds/node_flow.hpp"
-
 #include <gtest/gtest.h>
 
 #include <cstdint>
 #include <vector>
 
 #include "dds/entities.hpp"
+#include "dds/grant_server.hpp"
 
 namespace qcar::dds {
 namespace {
