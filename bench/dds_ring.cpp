@@ -6,9 +6,12 @@
 // --window W keeps W tokens in flight (a pipelined lockstep keeps lead + 1
 // steps in flight); --batch turns on Cyclone's write batching and flushes
 // after each listener call, so what one wake-up writes leaves in one packet.
-//   qcar_dds_ring [--hops N] [--laps L] [--window W] [--batch] [--observer]
-// Prints the time per token (the median interval between tokens coming back
-// to node 0: the lap for W = 1), its p99, and per hop.
+// --block B makes each token a block of B steps: B sensor samples in one
+// SensorRecords sample (what steps in blocks would send), instead of one
+// force sample.
+//   qcar_dds_ring [--hops N] [--laps L] [--window W] [--block B] [--batch] [--observer]
+// Prints the time per token (the mean interval between tokens coming back
+// to node 0: the lap for W = 1), its p99, per hop, and with --block per step.
 #include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -16,9 +19,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -38,6 +43,7 @@ struct Ring {
   int hops = 3;
   long laps = 20000;  // tokens sent round, in all
   long window = 1;    // tokens in flight
+  long block = 0;     // steps per token: 0 (no --block), one ForceSample; B, B SensorSamples in a SensorRecords
   bool batch = false;
   bool observer = false;
   std::string partition;
@@ -79,6 +85,7 @@ std::string topic_name(int i) { return "qcar_ring_" + std::to_string(i); }
 struct Node {
   dds_entity_t reader = 0, writer = 0;
   bool first = false, batch = false;
+  long block = 0;
   long laps = 0, sent = 0, returned = 0;
   long taken = 0;  // samples taken from the reader
   std::vector<std::int64_t> return_ns;
@@ -87,6 +94,9 @@ struct Node {
   bool write_failed = false;  // a token is lost: the ring cannot finish
   ParkedWrites parked;
   std::mutex mutex;  // the listener against this node's thread
+  // A listener that parks a write wakes the node's thread at once, as
+  // GrantServer's guard condition does, rather than at its next poll.
+  std::condition_variable parked_write;
 };
 
 // As qcar's nodes write (dds/grant_server.hpp): the writer does not block, and
@@ -95,44 +105,104 @@ struct Node {
 // would take the acknowledgements it waits for, until the reliability's
 // max_blocking_time: the write then fails and the token is lost (CI on
 // e1bac8c: 1999 of 2000 back, then the 120 s timeout).
-void write_or_report(Node& n, const qcar_ForceSample& out) {
+void write_or_report(Node& n, ParkedWrites::Write write, long token) {
   try {
-    n.parked.write_or_park([writer = n.writer, out] { return dds_write(writer, &out); });
+    n.parked.write_or_park(std::move(write));
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "qcar_dds_ring: writing token %ld failed: %s\n", static_cast<long>(out.sample_step), e.what());
+    std::fprintf(stderr, "qcar_dds_ring: writing token %ld failed: %s\n", token, e.what());
     n.write_failed = true;
   }
 }
 
-void send(Node& n, std::int32_t step) {
-  qcar_ForceSample out{};
-  out.sample_step = step;
+void write_token(Node& n, const qcar_ForceSample& out) {
+  write_or_report(
+      n, [writer = n.writer, out] { return dds_write(writer, &out); }, static_cast<long>(out.sample_step));
+}
+
+// A block token owns its samples: a parked write runs later.
+void write_token(Node& n, std::shared_ptr<const std::vector<qcar_SensorSample>> samples) {
+  const long token = samples->empty() ? 0 : static_cast<long>(samples->front().sample_step);
+  write_or_report(
+      n,
+      [writer = n.writer, samples] {
+        qcar_SensorRecords records{};
+        records.send_time_ns = wall_clock_ns();
+        records.samples._maximum = records.samples._length = static_cast<uint32_t>(samples->size());
+        records.samples._buffer = const_cast<qcar_SensorSample*>(samples->data());
+        records.samples._release = false;
+        return dds_write(writer, &records);
+      },
+      token);
+}
+
+// Token `token` (-1: the end), as one force sample or as a block of B steps.
+void send(Node& n, std::int32_t token) {
+  if (n.block == 0) {
+    qcar_ForceSample out{};
+    out.sample_step = token;
+    out.send_time_ns = wall_clock_ns();
+    return write_token(n, out);
+  }
+  auto samples = std::make_shared<std::vector<qcar_SensorSample>>(static_cast<std::size_t>(n.block));
+  for (std::size_t i = 0; i < samples->size(); ++i) {
+    qcar_SensorSample& s = (*samples)[i];
+    s.sample_step = token < 0 ? -1 : token * n.block + static_cast<std::int64_t>(i);
+    s.sim_time_ns = s.sample_step * 1000000;
+    for (double& x : s.state) x = 1e-3 * static_cast<double>(i);
+  }
+  write_token(n, std::move(samples));
+}
+
+// The token a sample is (-1: the end), and a copy to pass on.
+long token_of(const qcar_ForceSample& s) { return static_cast<long>(s.sample_step); }
+long token_of(const qcar_SensorRecords& s) {
+  return s.samples._length == 0 || s.samples._buffer[0].sample_step < 0 ? -1 : 0;
+}
+void pass_on(Node& n, const qcar_ForceSample& s) {
+  qcar_ForceSample out = s;
   out.send_time_ns = wall_clock_ns();
-  write_or_report(n, out);
+  write_token(n, out);
+}
+void pass_on(Node& n, const qcar_SensorRecords& s) {
+  write_token(n, std::make_shared<const std::vector<qcar_SensorSample>>(s.samples._buffer,
+                                                                        s.samples._buffer + s.samples._length));
+}
+
+template <typename Token>
+void forward_tokens(dds_entity_t reader, Node& n) {
+  take_all<Token>(reader, [&](const Token& s, const dds_sample_info_t&) {
+    ++n.taken;
+    if (n.done) return;
+    if (!n.first) {
+      pass_on(n, s);
+      if (token_of(s) < 0) n.done = true;
+      return;
+    }
+    if (token_of(s) < 0) return void(n.done = true);
+    const std::int64_t now = wall_clock_ns();
+    n.return_ns.push_back(now - n.last_return);
+    n.last_return = now;
+    ++n.returned;
+    if (n.sent < n.laps)
+      send(n, static_cast<std::int32_t>(++n.sent));
+    else if (n.returned == n.laps)
+      send(n, -1);
+  });
 }
 
 void forward(dds_entity_t reader, void* arg) {
   Node& n = *static_cast<Node*>(arg);
   const std::lock_guard<std::mutex> lock(n.mutex);
-  take_all<qcar_ForceSample>(reader, [&](const qcar_ForceSample& s, const dds_sample_info_t&) {
-    ++n.taken;
-    if (n.done) return;
-    if (!n.first) {
-      qcar_ForceSample out = s;
-      out.send_time_ns = wall_clock_ns();
-      write_or_report(n, out);
-      if (s.sample_step < 0) n.done = true;
-      return;
-    }
-    if (s.sample_step < 0) return void(n.done = true);
-    const std::int64_t now = wall_clock_ns();
-    n.return_ns.push_back(now - n.last_return);
-    n.last_return = now;
-    ++n.returned;
-    if (n.sent < n.laps) send(n, static_cast<std::int32_t>(++n.sent));
-    else if (n.returned == n.laps) send(n, -1);
-  });
+  if (n.block == 0)
+    forward_tokens<qcar_ForceSample>(reader, n);
+  else
+    forward_tokens<qcar_SensorRecords>(reader, n);
   if (n.batch) dds_write_flush(n.writer);
+  if (!n.parked.empty()) n.parked_write.notify_one();
+}
+
+const dds_topic_descriptor_t* token_type(const Ring& ring) {
+  return ring.block == 0 ? &qcar_ForceSample_desc : &qcar_SensorRecords_desc;
 }
 
 int run_node(const Ring& ring, int index) {
@@ -143,8 +213,9 @@ int run_node(const Ring& ring, int index) {
   n.first = index == 0;
   n.batch = ring.batch;
   n.laps = ring.laps;
-  n.writer = p.writer(p.topic(&qcar_ForceSample_desc, topic_name(index).c_str()), nonblocking_lockstep_qos().get());
-  n.reader = p.reader(p.topic(&qcar_ForceSample_desc, topic_name((index + ring.hops - 1) % ring.hops).c_str()), qos.get());
+  n.block = ring.block;
+  n.writer = p.writer(p.topic(token_type(ring), topic_name(index).c_str()), nonblocking_lockstep_qos().get());
+  n.reader = p.reader(p.topic(token_type(ring), topic_name((index + ring.hops - 1) % ring.hops).c_str()), qos.get());
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (publication_matched(n.writer) < expected_readers || subscription_matched(n.reader) < 1) {
     if (std::chrono::steady_clock::now() > deadline) {
@@ -206,7 +277,11 @@ int run_node(const Ring& ring, int index) {
                    n.returned, n.laps, n.taken);
       return 1;
     }
-    std::this_thread::sleep_for(parked ? std::chrono::microseconds(100) : std::chrono::microseconds(10000));
+    std::unique_lock<std::mutex> lock(n.mutex);
+    if (parked)
+      n.parked_write.wait_for(lock, std::chrono::microseconds(100));  // for acknowledgements
+    else
+      n.parked_write.wait_for(lock, std::chrono::milliseconds(10), [&] { return !n.parked.empty() || n.done; });
   }
   dds_set_listener(n.reader, nullptr);
   if (n.parked.parked_count() > 0)
@@ -226,9 +301,12 @@ int run_node(const Ring& ring, int index) {
     std::sort(gaps.begin(), gaps.end());
     const double mean = static_cast<double>(total) / static_cast<double>(gaps.size()) / 1e3;
     const double p99 = static_cast<double>(gaps[gaps.size() * 99 / 100]) / 1e3;
-    std::printf("ring of %d hops%s, window %ld%s: per token %.1f us (mean), p99 %.1f us; per hop %.1f us\n",
-                ring.hops, ring.observer ? " + observer" : "", ring.window, ring.batch ? ", batched writes" : "",
-                mean, p99, mean / ring.hops);
+    std::printf("ring of %d hops%s, window %ld%s: per token %.1f us (mean), p99 %.1f us; per hop %.1f us", ring.hops,
+                ring.observer ? " + observer" : "", ring.window, ring.batch ? ", batched writes" : "", mean, p99,
+                mean / ring.hops);
+    if (ring.block > 0)
+      std::printf("; blocks of %ld steps: per step %.2f us", ring.block, mean / static_cast<double>(ring.block));
+    std::printf("\n");
     std::fflush(stdout);  // the child leaves with _exit
   }
   dds_wait_for_acks(n.writer, DDS_SECS(1));
@@ -240,13 +318,17 @@ int run_observer(const Ring& ring) {
   const Qos qos = lockstep_qos();
   std::vector<dds_entity_t> readers;
   for (int i = 0; i < ring.hops; ++i)
-    readers.push_back(p.reader(p.topic(&qcar_ForceSample_desc, topic_name(i).c_str()), qos.get()));
+    readers.push_back(p.reader(p.topic(token_type(ring), topic_name(i).c_str()), qos.get()));
   static bool done = false;
-  dds_listener_t* l = dds_create_listener(nullptr);
-  dds_lset_data_available(l, [](dds_entity_t r, void*) {
-    take_all<qcar_ForceSample>(r, [](const qcar_ForceSample& s, const dds_sample_info_t&) {
-      if (s.sample_step < 0) done = true;
-    });
+  dds_listener_t* l = dds_create_listener(const_cast<long*>(&ring.block));
+  dds_lset_data_available(l, [](dds_entity_t r, void* block) {
+    const auto end = [](const auto& s, const dds_sample_info_t&) {
+      if (token_of(s) < 0) done = true;
+    };
+    if (*static_cast<const long*>(block) == 0)
+      take_all<qcar_ForceSample>(r, end);
+    else
+      take_all<qcar_SensorRecords>(r, end);
   });
   const auto match_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   for (dds_entity_t r : readers)
@@ -270,23 +352,30 @@ int run_observer(const Ring& ring) {
 
 int main(int argc, char** argv) {
   Ring ring;
+  bool given_block = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--hops" && i + 1 < argc) ring.hops = std::atoi(argv[++i]);
     else if (a == "--laps" && i + 1 < argc) ring.laps = std::atol(argv[++i]);
     else if (a == "--window" && i + 1 < argc) ring.window = std::atol(argv[++i]);
-    else if (a == "--batch") ring.batch = true;
+    else if (a == "--block" && i + 1 < argc) {
+      given_block = true;
+      ring.block = std::atol(argv[++i]);
+    } else if (a == "--batch")
+      ring.batch = true;
     else if (a == "--observer") ring.observer = true;
     else {
-      std::fprintf(stderr, "usage: qcar_dds_ring [--hops N] [--laps L] [--window W] [--batch] [--observer]\n");
+      std::fprintf(stderr,
+                   "usage: qcar_dds_ring [--hops N] [--laps L] [--window W] [--block B] [--batch] [--observer]\n");
       return 2;
     }
   }
-  if (ring.hops < 2 || ring.laps < 10 || ring.window < 1 || ring.window > 10000 || ring.laps > 2000000000) {
+  if (ring.hops < 2 || ring.laps < 10 || ring.window < 1 || ring.window > 10000 || ring.laps > 2000000000 ||
+      ring.block < 0 || ring.block > 64 || (ring.block == 0 && given_block)) {
     std::fprintf(stderr,
-                 "qcar_dds_ring: --hops must be >= 2, --laps in 10..2e9 and --window in 1..10000 "
-                 "(got %d, %ld, %ld)\n",
-                 ring.hops, ring.laps, ring.window);
+                 "qcar_dds_ring: --hops must be >= 2, --laps in 10..2e9, --window in 1..10000 and --block in 1..64 "
+                 "(a SensorRecords holds 64) (got %d, %ld, %ld, %ld)\n",
+                 ring.hops, ring.laps, ring.window, ring.block);
     return 2;
   }
   ring.partition = "qcar.ring-" + std::to_string(getpid());

@@ -4,8 +4,12 @@
 # alone, and with the protocol as it was before issue #15 (step order,
 # every output recorded on its own, 32 steps of lookahead), next to Cyclone's own ddsperf
 # ping/pong round trip and to a bare DDS ring of the step's critical path
-# (qcar_dds_ring) with 1 and 36 tokens in flight, all measured now, on the
-# same loopback configuration.
+# (qcar_dds_ring) with 1 and 36 tokens in flight, and with tokens that are
+# blocks of 36 steps; then each lockstep scenario against `qcar simulate` of
+# the same, per step by differences of a long and a short run (simulate:
+# 11 D and D, the issue's 220 s and 20 s; run: D + 1 and 1 s), and the wall
+# time of a whole `qcar run` of 1 ms (start-up and teardown); all measured
+# now, on the same loopback configuration.
 #   bench/lockstep_vs_ddsperf.sh [--duration S] [--repeats N] [--ddsperf-seconds S] [--bin DIR]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -44,8 +48,15 @@ ring_laps=$(python3 -c "print(max(2000, int($duration * 1000)))")
 for window in 1 36; do
   for observer in "" --observer; do
     timeout 300 "$bin/qcar_dds_ring" --hops 3 --window "$window" $observer --laps "$ring_laps" > "$work/ring.log"
-    echo "$window ${observer:-none} $(grep -o 'per token [0-9.]*' "$work/ring.log" | grep -o '[0-9.]*$')" >> "$work/rings"
+    echo "$window ${observer:-none} 0 $(grep -o 'per token [0-9.]*' "$work/ring.log" | grep -o '[0-9.]*$')" >> "$work/rings"
   done
+done
+# Steps in blocks (#21): one token of 36 steps (36 sensor samples, 3.8 KB) in flight.
+block_laps=$(python3 -c "print(max(300, int($duration * 1000 / 36)))")
+for observer in "" --observer; do
+  timeout 300 "$bin/qcar_dds_ring" --hops 3 --block 36 $observer --laps "$block_laps" > "$work/ring.log" 2> "$work/ring.err" ||
+    { cat "$work/ring.err" >&2; exit 1; }
+  echo "1 ${observer:-none} 36 $(grep -o 'per token [0-9.]*' "$work/ring.log" | grep -o '[0-9.]*$')" >> "$work/rings"
 done
 
 # The lockstep: SFC at D = 0 (no lead), the paper's DBC at D = 35 ms, and
@@ -71,13 +82,45 @@ for r in $(seq 1 "$repeats"); do
   done <<< "$cases"
 done
 
+# In process against over DDS, the same scenarios, per step by differences
+# (record_every = 0, CVODE: the defaults of both); and a whole run of 1 ms.
+wall() {  # wall LOG COMMAND...: runs it, appends its wall seconds to LOG
+  local log=$1; shift
+  local start end
+  start=$(date +%s%N)
+  "$@" > "$work/wall.log" 2>&1 || { tail -20 "$work/wall.log" >&2; exit 1; }
+  end=$(date +%s%N)
+  echo $(( (end - start) / 1000 )) >> "$log"
+}
+sim_short=$duration sim_long=$(python3 -c "print(11 * $duration)") run_short=1 run_long=$(python3 -c "print($duration + 1)")
+for r in $(seq 1 "$repeats"); do
+  while IFS= read -r line; do
+    name=${line%%:*} sets=${line#*:}
+    for d in "$sim_short" "$sim_long"; do
+      # shellcheck disable=SC2086 # $sets is a list of options
+      wall "$work/$name.simulate.$d" "$bin/qcar" simulate "$here/scenarios/paper.toml" --set run.duration="$d" \
+        --set run.record_every=0 --set run.abort_above=1e9 $sets --out "$work/sim.$name.$d.$r"
+    done
+    for d in "$run_short" "$run_long"; do
+      # shellcheck disable=SC2086
+      wall "$work/$name.run.$d" "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$d" \
+        --set run.record_every=0 --set run.abort_above=1e9 $sets --out "$work/run.$name.$d.$r"
+    done
+  done <<< "$cases"
+  wall "$work/startup" "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration=0.001 --out "$work/startup.$r"
+done
+printf '%s\n' "$sim_short" "$sim_long" "$run_short" "$run_long" > "$work/lengths"
+
 /usr/bin/python3 - "$work" "$repeats" "$rtt_us" "$duration" <<'PY'
 import json, statistics, sys
 work, repeats, rtt, duration = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
-rings = {}
+rings, blocks = {}, {}
 for line in open(f"{work}/rings"):
-    window, observer, per_token = line.split()
-    rings[(int(window), observer != "none")] = float(per_token)
+    window, observer, block, per_token = line.split()
+    if int(block) == 0:
+        rings[(int(window), observer != "none")] = float(per_token)
+    else:
+        blocks[(int(block), observer != "none")] = float(per_token)
 def step(name, variant):  # median over the repeats
     runs = [json.load(open(f"{work}/{name}.{variant}.{r}/summary.json")) for r in range(1, repeats + 1)]
     return statistics.median(r["transport"]["wall_time_per_step_us"] for r in runs)
@@ -90,6 +133,9 @@ print("|---|---|")
 print(f"| ddsperf round trip (median) | {fmt(rtt)} |")
 for (window, observer), t in sorted(rings.items()):
     print(f"| 3-hop ring, {window} token(s) in flight, {'with' if observer else 'no'} observer | {fmt(t)} |")
+for (block, observer), t in sorted(blocks.items()):
+    print(f"| 3-hop ring, tokens of {block} steps, 1 in flight, {'with' if observer else 'no'} observer "
+          f"| {fmt(t / block)} per step ({fmt(t)} per token) |")
 print()
 print("| lockstep | new: the defaults | run.schedule = step_order | old: the protocol before #15 | old / new |")
 print("|---|---|---|---|---|")
@@ -109,4 +155,22 @@ print(f"| DBC 35 ms, old protocol / new | {dbc_old / dbc_new:.2f} | >= 2 |")
 print(f"| SFC D = 0 / ring with 1 in flight and an observer | {sfc_new / rings[(1, True)]:.2f} | <= 1.3 |")
 print(f"| DBC 35 ms / ring with 36 in flight, no observer | {dbc_new / rings[(36, False)]:.2f} | <= 1 (stretch) |")
 print(f"| DBC 35 ms / (3 hops x round trip / 2) | {dbc_new / (3 * rtt / 2):.2f} | |")
+print()
+sim_short, sim_long, run_short, run_long = (float(x) for x in open(f"{work}/lengths"))
+def per_step_us(name, kind, short, long):  # median wall difference over the step difference
+    walls = lambda d: statistics.median(int(x) for x in open(f"{work}/{name}.{kind}.{d:g}"))
+    return (walls(long) - walls(short)) / ((long - short) * 1000)  # paper.toml: run.step = 1 ms
+print(f"in process against over DDS, per step by differences (simulate {sim_long:g} s - {sim_short:g} s, "
+      f"run {run_long:g} s - {run_short:g} s), median of {repeats}")
+print()
+print("| scenario | `qcar simulate` | `qcar run` | run / simulate |")
+print("|---|---|---|---|")
+for name, label in labels.items():
+    sim = per_step_us(name, "simulate", sim_short, sim_long)
+    run = per_step_us(name, "run", run_short, run_long)
+    print(f"| {label} | {fmt(sim)} | {fmt(run)} | {run / sim:.1f} x |")
+print()
+startup = statistics.median(int(x) for x in open(f"{work}/startup")) / 1e6
+print(f"a whole `qcar run` of 1 ms simulated (spawn, discovery, handshake, teardown), median of {repeats}: "
+      f"{startup:.3f} s (target <= 0.15 s)")
 PY
