@@ -22,5 +22,18 @@
   <!-- qcar waits for acknowledgements itself where they matter. Without
        this, deleting a writer that a dead peer never acknowledged blocks
        for the default 1 s, which delays every exit after a crash. -->
-  <Internal><WriterLingerDuration>50ms</WriterLingerDuration></Internal>
+  <!-- Acknowledgements and repairs within a millisecond, not Cyclone's
+       default 100 ms heartbeat and 100 ms NACK delay (the values of
+       cyclonedds-multihost.xml). A run's start-up and teardown wait for
+       them: a `qcar run` of 1 ms took about 0.30 s with the defaults,
+       0.06 s with these; a transient-local sample (the run configuration)
+       reached a late reader up to 100 ms later. Heartbeats are sent only
+       while data is unacknowledged, and the lockstep's own steps got no
+       slower (bench/lockstep_vs_ddsperf.sh). -->
+  <Internal>
+    <WriterLingerDuration>50ms</WriterLingerDuration>
+    <HeartbeatInterval min="1ms" minsched="1ms" max="10ms">1ms</HeartbeatInterval>
+    <NackDelay>1ms</NackDelay>
+    <AutoReschedNackDelay>10ms</AutoReschedNackDelay>
+  </Internal>
 </Domain></CycloneDDS>
