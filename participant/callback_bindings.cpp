@@ -19,15 +19,21 @@ namespace {
 
 using qcar::dds::Delivered;
 
+// Calls one C callback. Its words are its own (set_error(), or a getter it
+// called that failed), never those of an earlier callback that recovered.
+template <typename Callback>
+void call(qcar_participant* p, const char* name, Callback&& callback) {
+  p->callback_error.clear();
+  if (const int r = callback(); r != 0) throw_callback_error(p, name, r);
+}
+
 void call_prepare(qcar_participant* p, const qcar::Scenario& scenario) {
   const InCallback in_callback;
   p->config.owner = p;
   p->config.scenario = &scenario;
   p->config.toml.clear();
   p->counts.clear();
-  p->callback_error.clear();
-  if (p->prepare != nullptr)
-    if (const int r = p->prepare(p->prepare_user, &p->config); r != 0) throw_callback_error(p, "prepare", r);
+  if (p->prepare != nullptr) call(p, "prepare", [&] { return p->prepare(p->prepare_user, &p->config); });
   if (p->role == QCAR_ROLE_PLANT && (p->sample == nullptr || p->advance == nullptr))
     throw qcar::Error("no plant callbacks: qcar_participant_on_plant() before the run");
   if (p->role == QCAR_ROLE_CONTROLLER && p->state_step == nullptr)
@@ -71,8 +77,7 @@ class PlantCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar_Se
     if (g.action != qcar_ACTION_PLANT_SAMPLE || p_->road_ahead == nullptr) return out;
     for (; previewed_through_ < through; ++previewed_through_) {
       qcar_road road{previewed_through_ + 1, 0, 0.0, 0.0};
-      if (const int r = p_->road_ahead(p_->road_ahead_user, road.step, &road); r != 0)
-        throw_callback_error(p_, "road ahead", r);
+      call(p_, "road ahead", [&] { return p_->road_ahead(p_->road_ahead_user, road.step, &road); });
       out.push_back({road.step, road.time_ns, road.height, road.vertical_speed});
     }
     return out;
@@ -83,7 +88,7 @@ class PlantCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar_Se
     const qcar_grant grant = grant_of(g);
     if (g.action == qcar_ACTION_PLANT_ADVANCE) {
       const qcar_force applied{in.step, in.sample.sim_time_ns, in.sample.force_n};
-      if (const int r = p_->advance(p_->plant_user, &grant, &applied); r != 0) throw_callback_error(p_, "advance", r);
+      call(p_, "advance", [&] { return p_->advance(p_->plant_user, &grant, &applied); });
       state_step_ = g.grant_step + 1;
       // Reported with the next sample: the input its state last consumed.
       last_input_step_ = in.step;
@@ -91,7 +96,7 @@ class PlantCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar_Se
       return std::nullopt;
     }
     qcar_state state{g.grant_step, g.sim_time_ns, {}, 0.0, 0.0};
-    if (const int r = p_->sample(p_->plant_user, &grant, &state); r != 0) throw_callback_error(p_, "sample", r);
+    call(p_, "sample", [&] { return p_->sample(p_->plant_user, &grant, &state); });
     qcar_SensorSample out{};
     out.sample_step = g.grant_step;
     out.sim_time_ns = g.sim_time_ns;
@@ -120,8 +125,7 @@ class ControllerCallbacks final : public qcar::dds::Binding<qcar_SensorSample, q
   void on_preview(const qcar::RoadPreviewSample& s) override {
     const InCallback in_callback;
     const qcar_road road = road_of(s);
-    if (const int r = p_->road_preview(p_->road_preview_user, &road); r != 0)
-      throw_callback_error(p_, "road preview", r);
+    call(p_, "road preview", [&] { return p_->road_preview(p_->road_preview_user, &road); });
   }
   qcar::dds::ExitCounts exit_counts() const override { return p_->counts; }
 
@@ -131,7 +135,7 @@ class ControllerCallbacks final : public qcar::dds::Binding<qcar_SensorSample, q
     std::memcpy(state.x, in.sample.state, sizeof state.x);
     const qcar_grant grant = grant_of(g);
     qcar_force out{g.grant_step, g.sim_time_ns, 0.0};
-    if (const int r = p_->state_step(p_->step_user, &grant, &state, &out); r != 0) throw_callback_error(p_, "step", r);
+    call(p_, "step", [&] { return p_->state_step(p_->step_user, &grant, &state, &out); });
     return force_wire(g, out, in);
   }
 
@@ -155,9 +159,9 @@ class ActuatorCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar
     qcar_force out{g.grant_step, g.sim_time_ns, 0.0};
     if (p_->consume != nullptr) {  // a pipelined actuator served step by step (run.schedule, real time)
       consume(g, in);
-      if (const int r = p_->produce(p_->pipeline_user, &grant, &out); r != 0) throw_callback_error(p_, "produce", r);
-    } else if (const int r = p_->force_step(p_->step_user, &grant, &command, &out); r != 0) {
-      throw_callback_error(p_, "step", r);
+      call(p_, "produce", [&] { return p_->produce(p_->pipeline_user, &grant, &out); });
+    } else {
+      call(p_, "step", [&] { return p_->force_step(p_->step_user, &grant, &command, &out); });
     }
     return force_wire(g, out, in);
   }
@@ -166,7 +170,7 @@ class ActuatorCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar
     const InCallback in_callback;
     const qcar_grant grant = grant_of(g);
     const qcar_force command = command_of(in);
-    if (const int r = p_->consume(p_->pipeline_user, &grant, &command); r != 0) throw_callback_error(p_, "consume", r);
+    call(p_, "consume", [&] { return p_->consume(p_->pipeline_user, &grant, &command); });
     last_latency_ns_ = in.latency_ns;
   }
   // As qcar-actuator's: input_step is the grant's command, the latency that
@@ -175,7 +179,7 @@ class ActuatorCallbacks final : public qcar::dds::Binding<qcar_ForceSample, qcar
     const InCallback in_callback;
     const qcar_grant grant = grant_of(g);
     qcar_force out{g.grant_step, g.sim_time_ns, 0.0};
-    if (const int r = p_->produce(p_->pipeline_user, &grant, &out); r != 0) throw_callback_error(p_, "produce", r);
+    call(p_, "produce", [&] { return p_->produce(p_->pipeline_user, &grant, &out); });
     const Delivered<qcar_ForceSample> named{{}, g.input_step < 0 ? -1 : g.input_step, last_latency_ns_};
     return force_wire(g, out, named);
   }

@@ -94,7 +94,8 @@ expect_misuse() {  # MODE EXIT WANTED WORDS LOG
 # MODE, the participant's exit code, and the words qcar run's log must show.
 for case in "wrong-type|2|controller.gain is a float array, not a float" \
             "unknown-key|2|the configuration has no key 'controller.no_such_key'" \
-            "step-error|1|the test's controller failed at step 10"; do
+            "step-error|1|the test's controller failed at step 10" \
+            "stale-words|1|the step callback returned [0-9]+"; do
   IFS='|' read -r mode want words <<< "$case"
   name=misuse-$mode status=0 code=0
   participant_pids=()

@@ -5,7 +5,9 @@
  * step fails at step 10), slow (the step sleeps 3 s at step 5), second-thread
  * (a call from another thread), interrupt (qcar_participant_interrupt while
  * waiting for a run), data-file (a passive controller that reports the
- * road.file the run configuration carries). */
+ * road.file the run configuration carries), stale-words (prepare reads an
+ * optional key that is not there and goes on; the step fails at step 10
+ * without words of its own). */
 #include <pthread.h>
 #include <qcar/participant.h>
 #include <stdio.h>
@@ -24,6 +26,8 @@ static int prepare(void* user, const qcar_config* config) {
     return QCAR_BAD_INPUT;
   }
   if (strcmp(mode, "unknown-key") == 0) return qcar_config_int(config, "controller.no_such_key", &n);
+  if (strcmp(mode, "stale-words") == 0 && qcar_config_int(config, "controller.optional_key", &n) != QCAR_OK)
+    n = 0; /* an optional key: its default */
   if (strcmp(mode, "data-file") == 0) {
     const char* content;
     size_t size;
@@ -42,6 +46,7 @@ static int step(void* user, const qcar_grant* grant, const qcar_state* in, qcar_
     qcar_participant_set_error(p, "the test's controller failed at step 10");
     return QCAR_FAILED;
   }
+  if (strcmp(mode, "stale-words") == 0 && grant->step == 10) return QCAR_FAILED;
   return QCAR_OK;
 }
 
