@@ -15,9 +15,11 @@
 //                     before the run, that a count of matches would take
 //                     for the plant's consumer and producer.
 // It leaves when the run configuration's writer is gone or after --seconds.
-// With --secure DIR --identity ROLE it joins with that role's credentials.
+// With --secure DIR --identity ROLE it joins with that role's credentials;
+// --domain D (default: QCAR_DOMAIN, else 0) as qcar's programs.
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <type_traits>
@@ -32,6 +34,8 @@ using namespace qcar::dds;
 int main(int argc, char** argv) {
   std::string run, mode = "untrusted", secure, identity = "controller";
   double seconds = 30;
+  const char* domain_env = std::getenv("QCAR_DOMAIN");
+  int domain = domain_env != nullptr ? std::atoi(domain_env) : 0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string flag = argv[i];
     if (flag == "--run") run = argv[i + 1];
@@ -39,14 +43,16 @@ int main(int argc, char** argv) {
     else if (flag == "--seconds") seconds = std::atof(argv[i + 1]);
     else if (flag == "--secure") secure = argv[i + 1];      // a PKI directory: join with credentials
     else if (flag == "--identity") identity = argv[i + 1];  // ... as this role
+    else if (flag == "--domain")
+      domain = std::atoi(argv[i + 1]);
   }
   if (run.empty() || (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2")) {
     std::fprintf(stderr,
                  "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2] [--seconds S] [--secure DIR "
-                 "--identity ROLE]\n");
+                 "--identity ROLE] [--domain D]\n");
     return 2;
   }
-  RunPartition p(0, secured_config(select_config(""), secure, identity), partition_for(run));
+  RunPartition p(domain, secured_config(select_config(""), secure, identity), partition_for(run));
   if (mode == "protocol2") {
     Qos qos = run_config_qos();
     const char version[] = "qcar.protocol=2";

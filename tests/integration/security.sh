@@ -18,12 +18,18 @@ paper="$source_dir/scenarios/paper.toml"
 bash "$source_dir/deploy/security/make-pki.sh" "$work/pki" > /dev/null
 capture=0
 [ "$(id -u)" -eq 0 ] && command -v tcpdump >/dev/null && capture=1
+# A domain of its own, and a capture of that domain's ports alone (7400 +
+# 250 d onwards): another program's run on this host's loopback, in domain 0,
+# is neither in the capture nor in the run (CI on 987e8a9 captured a
+# concurrent unsecured paper run's plaintext in the secured capture).
+export QCAR_DOMAIN=7
+domain_ports="$((7400 + 250 * QCAR_DOMAIN))-$((7400 + 250 * QCAR_DOMAIN + 249))"
 tcpdump_pid=
 stop_capture() { [ -n "$tcpdump_pid" ] && { kill "$tcpdump_pid" 2>/dev/null || true; wait "$tcpdump_pid" 2>/dev/null || true; }; tcpdump_pid=; }
 trap 'stop_capture; kill $(jobs -p) 2>/dev/null || true' EXIT
 start_capture() {
   [ "$capture" -eq 1 ] || return 0
-  timeout 120 tcpdump -i lo -n -U -w "$1" udp portrange 7400-7700 > /dev/null 2>&1 & tcpdump_pid=$!
+  timeout 120 tcpdump -i lo -n -U -w "$1" udp portrange "$domain_ports" > /dev/null 2>&1 & tcpdump_pid=$!
   sleep 1  # tcpdump needs a moment to attach
 }
 
@@ -36,10 +42,15 @@ stop_capture
 # 1 and 2: the secured run, with an intruder lacking credentials.
 run="secure-$$"
 timeout 60 "$bin/qcar_rogue" --run "$run" --mode nan --seconds 8 > "$work/rogue.log" 2>&1 & rogue=$!
+# Beside it, another program's unsecured paper run in domain 0: its plaintext
+# must stay out of this test's capture.
+QCAR_DOMAIN=0 timeout 60 "$bin/qcar" run "$paper" --set run.pacing=realtime --set run.duration=4 \
+  --out "$work/beside" > "$work/beside.log" 2>&1 & beside=$!
 start_capture "$work/secure.pcap"
 timeout 60 "$bin/qcar" run "$paper" --secure "$work/pki" --run "$run" --set run.duration=0.5 --out "$work/secure" \
   > "$work/secure.log" 2>&1 || { cat "$work/secure.log"; exit 1; }
 stop_capture
+wait "$beside" || { echo "the unsecured run beside it failed:"; cat "$work/beside.log"; exit 1; }
 wait "$rogue"  # it gives up after its 8 s and reports what it sent
 cmp "$work/secure/timeseries.csv" "$work/sim/timeseries.csv"
 echo "1. the secured run equals the unsecured one byte for byte"
