@@ -405,6 +405,7 @@ void DdsTransport::finish() {
     return true;
   };
   wait_for(all_exited, options_.step_timeout_s, "waiting for the participants to exit");
+  exited_ns_ = dds::wall_clock_ns();
 }
 
 DistributedReport DdsTransport::report(std::int64_t rows) const {
@@ -415,6 +416,11 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
     const auto it = statuses_.find(role);
     if (it == statuses_.end()) continue;
     r.participants.push_back(it->second.info);
+    const auto after_joining = [&](std::int64_t ns) {
+      return ns > 0 ? static_cast<double>(ns - joined_domain_ns_) / 1e9 : -1.0;
+    };
+    r.participants.back().joined_s = after_joining(it->second.heard_ns);
+    r.participants.back().ready_s = after_joining(it->second.ready_ns);
     for (const Collected& c : collected_) {
       if (c.producer != role) continue;
       const auto batched = records_from_.find(role);
@@ -433,6 +439,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
   r.start_up_s = may_start_ns_ > 0 ? static_cast<double>(may_start_ns_ - joined_domain_ns_) / 1e9 : 0.0;
+  r.teardown_s = exited_ns_ > 0 ? static_cast<double>(exited_ns_ - finished_ns_) / 1e9 : -1.0;
   if (scenario_.run.pacing != Pacing::kRealtime) r.step_time = step_time_ns_.stats();
   r.realtime = scenario_.run.pacing == Pacing::kRealtime;
   r.overruns = overruns_;

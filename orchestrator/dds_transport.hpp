@@ -90,6 +90,7 @@ class DdsTransport final : public LockstepTransport {
     std::int64_t at_step = -1;
     std::string message;
     ParticipantInfo info;
+    std::int64_t heard_ns = 0, ready_ns = 0;  // its first status, its first READY (wall clock)
   };
 
   void flush_grants();
@@ -205,6 +206,7 @@ class DdsTransport final : public LockstepTransport {
   LatencyHistogram step_time_ns_;
   std::int64_t last_opening_step_ = -1, last_opening_send_ns_ = 0;
   std::int64_t started_ns_ = 0, finished_ns_ = 0, last_row_ns_ = 0;
+  std::int64_t exited_ns_ = 0;  // every participant's last status after the END
   std::int64_t overruns_ = 0;  // real time: phases released late by more than a quarter step
   RejectedSamples rejected_;
   dds::WriterVerdicts producer_writers_;  // from_producer()'s answers

@@ -103,6 +103,9 @@ void DdsTransport::take_statuses() {
                        ": " + both + "; a run takes one per role: stop one of them");
     }
     Status& st = statuses_[s.role];
+    const std::int64_t now = dds::wall_clock_ns();
+    if (st.heard_ns == 0) st.heard_ns = now;
+    if (s.state == qcar_STATE_READY && st.ready_ns == 0) st.ready_ns = now;
     st.state = s.state;
     st.at_step = s.at_step;
     st.message = s.message;

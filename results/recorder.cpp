@@ -250,6 +250,8 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
       }
       if (!p.recorded_from.empty()) participants.back()["recorded_from"] = p.recorded_from;
       participants.back()["rejected_samples"] = rejected_json(p.rejected);
+      participants.back()["joined_s"] = p.joined_s;
+      participants.back()["ready_s"] = p.ready_s;
     }
     auto& transport = j["transport"];
     transport["run_name"] = d.run_name;
@@ -259,6 +261,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     transport["wall_time_s"] = d.wall_time_s;
     transport["wall_time_per_step_us"] = d.wall_time_per_step_us;
     transport["start_up_s"] = d.start_up_s;
+    transport["teardown_s"] = d.teardown_s;
     if (d.step_time.count > 0)
       transport["step_time_us"] = {{"samples", d.step_time.count}, {"median", d.step_time.median_us},
                                    {"p99", d.step_time.p99_us}, {"max", d.step_time.max_us}};

@@ -68,6 +68,10 @@ struct ParticipantInfo {
   // The topic its outputs were recorded from: its records topic when it
   // sent them in batches, else its output topic (empty: a relay).
   std::string recorded_from;
+  // Seconds after the orchestrator joined the domain: its first status
+  // (it had the run configuration), and its READY (its peers had matched);
+  // -1: never seen. Where a slow start-up went, participant by participant.
+  double joined_s = -1, ready_s = -1;
 };
 
 // Wall-clock facts of a distributed run; kept in their own sections of
@@ -82,6 +86,9 @@ struct DistributedReport {
   // From joining the DDS domain to the run's start: discovery, the
   // participants' start-up, and at least the name-clash listening time.
   double start_up_s = 0;
+  // From the END grants to every participant's last status (-1: the run
+  // did not get that far).
+  double teardown_s = -1;
   // Lockstep: the plant's wall-clock time from one sensor sample to the
   // next, per step (the orchestrator sees its outputs in bursts).
   LatencyStats step_time;

@@ -60,10 +60,16 @@ void expect_distributed_equals_in_process(const std::string& name, const std::st
   EXPECT_EQ(deterministic(dir(name + "_sim")), deterministic(dir(name + "_dds")));
   const auto summary = nlohmann::json::parse(read(dir(name + "_dds") + "/summary.json"));
   EXPECT_EQ(summary["participants"].size(), 3u);
+  // Where the start went: each participant heard, then ready, by the run's start.
+  const double start_up = summary["transport"]["start_up_s"].get<double>();
   for (const auto& p : summary["participants"]) {
     EXPECT_GT(p["pid"].get<int>(), 0);
     EXPECT_EQ(p["guid"].get<std::string>().size(), 32u);
+    EXPECT_GT(p["joined_s"].get<double>(), 0.0) << p.dump();
+    EXPECT_LE(p["joined_s"].get<double>(), p["ready_s"].get<double>()) << p.dump();
+    EXPECT_LE(p["ready_s"].get<double>(), start_up) << p.dump();
   }
+  EXPECT_GE(summary["transport"]["teardown_s"].get<double>(), 0.0);
   EXPECT_GT(summary["transport"]["latency_us"]["sensor"]["samples"].get<int>(), 0);
   EXPECT_GT(summary["transport"]["wall_time_per_step_us"].get<double>(), 0.0);
 }
