@@ -21,6 +21,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -29,8 +30,8 @@
 #include "dds/entities.hpp"
 #include "dds/identity.hpp"
 #include "dds/node_options.hpp"
-#include "qcar.h"
 #include "engine/lockstep.hpp"
+#include "qcar.h"
 #include "results/recorder.hpp"
 
 namespace qcar::orchestrator {
@@ -181,7 +182,7 @@ class DdsTransport final : public LockstepTransport {
   dds_entity_t guard_;
   dds_entity_t config_writer_, config_reader_, status_reader_, progress_writer_;
   std::int64_t config_first_published_ns_ = 0;  // RunConfig.send_time_ns: decides a name clash
-  std::map<std::uint64_t, bool> other_runs_;     // run ids of other orchestrators seen under our name
+  std::set<std::uint64_t> other_runs_;          // run ids of the later orchestrators seen under our name
   std::uint64_t progress_seq_ = 0;
   std::int64_t progress_start_ns_ = 0;
   std::map<std::int32_t, dds_entity_t> grant_writers_;

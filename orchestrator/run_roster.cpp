@@ -64,24 +64,30 @@ void DdsTransport::check_name_clash() {
   if (config_reader_ < 0) return;
   dds::take_all<qcar_RunConfig>(config_reader_, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
     if (c.run_id == run_id_ || other_runs_.count(c.run_id) > 0) return;
-    // Decided once per other run: only before our run starts may it stop us.
-    const bool we_are_later = !running_ && c.send_time_ns <= config_first_published_ns_;
-    other_runs_[c.run_id] = we_are_later;
-    char what[512];
-    if (we_are_later) {
+    // Both orchestrators compare the same two (first publication, run id)
+    // pairs, so they agree on which is first, whenever each hears the other:
+    // a run that started before it heard an earlier one (discovery is slow
+    // on a loaded host) stops too, so that of two at most one goes on.
+    const bool other_is_first =
+        c.send_time_ns != config_first_published_ns_ ? c.send_time_ns < config_first_published_ns_ : c.run_id < run_id_;
+    char what[640];
+    if (other_is_first) {
       std::snprintf(what, sizeof what,
-                    "another orchestrator is already running run '%s' (run id %016llx): run names "
-                    "must be unique among the runs that share a DDS domain; choose another --run, or wait: "
-                    "an orchestrator gives its name up as its run ends, within %lld s of it even if its "
-                    "teardown hangs, and within its lease (%.3g s) if it dies",
+                    "%sanother orchestrator is already running run '%s' (run id %016llx, first published %.3f s "
+                    "before this one): run names must be unique among the runs that share a DDS domain; choose "
+                    "another --run, or wait: an orchestrator gives its name up as its run ends, within %lld s of it "
+                    "even if its teardown hangs, and within its lease (%.3g s) if it dies",
+                    running_ ? ("at step " + std::to_string(current_step_) + ": ").c_str() : "",
                     options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id),
+                    static_cast<double>(config_first_published_ns_ - c.send_time_ns) / 1e9,
                     static_cast<long long>(dds::kTeardownDeadline.count()),
                     options_.lease_s > 0 ? options_.lease_s : 1.0);
       throw RunAborted(what);
     }
+    other_runs_.insert(c.run_id);  // warned once
     std::fprintf(stderr,
                  "qcar: warning: another orchestrator started a run named '%s' (run id %016llx) after this one; it "
-                 "refuses to run, and this run goes on\n",
+                 "stops as soon as it hears this one, and this run goes on\n",
                  options_.run_name.c_str(), static_cast<unsigned long long>(c.run_id));
   });
 }

@@ -640,6 +640,59 @@ TEST(RunNameClash, TheLaterOrchestratorRefusesAtOnceAndTheEarlierRunIsUntouched)
   EXPECT_TRUE(read(out + "/timeseries.csv") == read(alone + "/timeseries.csv"));
 }
 
+// On a loaded host a second orchestrator may hear the first only after its
+// own run has started (CI saw both runs go on, the later one saying the
+// first had started "after this one"). It must stop as soon as it hears
+// it, naming the clash and the step, and keep its rows. Here the earlier
+// orchestrator is qcar_rogue, which announces itself once the run is going.
+TEST(RunNameClash, ARunThatHearsAnEarlierOneOnlyOnceRunningStopsAndKeepsItsRows) {
+  const std::string run = unique_run("heardlate");
+  const std::string out = dir("heardlate");
+  std::system(("mkdir -p " + out).c_str());
+  qcar::ChildProcesses later, earlier;
+  later.spawn("qcar", kBin + "/qcar",
+              {"run", kPaper, "--run", run, "--set", "run.duration=600", "--set", "run.record_every=10", "--progress",
+               "0.05", "--out", out},
+              out + ".log");
+  ASSERT_TRUE(wait_for_text(out + ".log", "progress:", 30)) << read(out + ".log");
+  earlier.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", "earlier", "--seconds", "20"},
+                out + "_rogue.log");
+  const bool stopped = later.wait_for_exit(10.0 * qcar::testing::time_scale());
+  later.stop_all(5.0);
+  earlier.stop_all(0.1);
+  ASSERT_TRUE(stopped) << "the later run went on:\n" << qcar::tail_of_file(out + ".log", 20);
+  EXPECT_EQ(later.exit_code("qcar"), 1) << read(out + ".log");
+  const nlohmann::json summary = nlohmann::json::parse(read(out + "/summary.json"));
+  const std::string error = summary["error"].get<std::string>();
+  EXPECT_NE(error.find("another orchestrator is already running run '" + run + "'"), std::string::npos) << error;
+  EXPECT_EQ(error.rfind("at step ", 0), 0u) << error;
+  EXPECT_FALSE(summary["complete"].get<bool>());
+  EXPECT_GT(summary["rows"].get<int>(), 0) << "its rows are kept";
+  EXPECT_EQ(read(out + ".log").find("after this one"), std::string::npos) << read(out + ".log");
+  EXPECT_EQ(sh("pgrep -f -- '[-]-run " + run + " ' || true").output, "") << "participants left behind";
+}
+
+// Two orchestrators whose configurations were first published at the same
+// nanosecond still agree which is first (the lower run id): the one with
+// the lower id is not stopped by the other. Here the other is qcar_rogue,
+// with the highest run id; the run, attached, waits for participants that
+// never come, and so ends by its discovery timeout, not by the clash.
+TEST(RunNameClash, OfTwoPublishedAtTheSameInstantTheLowerRunIdGoesOn) {
+  const std::string run = unique_run("tie");
+  qcar::ChildProcesses other;
+  other.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run, "--mode", "tie", "--seconds", "20"},
+              dir("tie_rogue.log"));
+  const Result r =
+      sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --discovery-timeout 2 --out " + dir("tie"));
+  other.stop_all(0.1);
+  EXPECT_NE(read(dir("tie_rogue.log")).find("qcar_rogue: published run id ffffffffffffffff"), std::string::npos)
+      << read(dir("tie_rogue.log"));
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_EQ(r.output.find("another orchestrator is already running"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("after this one"), std::string::npos) << "it warns of the other:\n" << r.output;
+  EXPECT_NE(r.output.find("timed out after 2 s"), std::string::npos) << r.output;
+}
+
 // Six orchestrators under one name at once: at most one runs; the others
 // fail within a few seconds, and each says why.
 TEST(RunNameClash, OfSixConcurrentSameNameRunsAtMostOneRuns) {
@@ -662,7 +715,9 @@ TEST(RunNameClash, OfSixConcurrentSameNameRunsAtMostOneRuns) {
     EXPECT_NE(r.output.find("another orchestrator is already running run"), std::string::npos) << r.output;
     EXPECT_LT(r.seconds, 5.0 * qcar::testing::time_scale()) << r.output;
   }
-  EXPECT_LE(succeeded, 1);
+  std::string all_output;
+  for (const auto& r : runs) all_output += "exit " + std::to_string(r.exit_code) + ":\n" + r.output + "\n";
+  EXPECT_LE(succeeded, 1) << all_output;
   EXPECT_EQ(sh("pgrep -f -- '[-]-run " + run + " ' || true").output, "") << "participants left behind";
 }
 

@@ -10,6 +10,11 @@
 //   --mode protocol2  an orchestrator of a wire protocol to come: publishes
 //                     a run configuration whose writer announces
 //                     "qcar.protocol=2", which a participant must refuse;
+//   --mode earlier    another orchestrator of the run's name, heard late: once
+//                     it has the run's configuration, it publishes one of
+//                     another run id, first published 1 ms before the run's;
+//   --mode tie        the same, first published at the very same nanosecond,
+//                     with a run id above any other (so it comes second);
 //   --mode observe    writes nothing: readers of the sensor and command
 //                     topics and a silent applied-force writer, present
 //                     before the run, that a count of matches would take
@@ -46,10 +51,12 @@ int main(int argc, char** argv) {
     else if (flag == "--domain")
       domain = std::atoi(argv[i + 1]);
   }
-  if (run.empty() || (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2")) {
-    std::fprintf(stderr,
-                 "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2] [--seconds S] [--secure DIR "
-                 "--identity ROLE] [--domain D]\n");
+  if (run.empty() || (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2" &&
+                      mode != "earlier" && mode != "tie")) {
+    std::fprintf(
+        stderr,
+        "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2|earlier|tie] [--seconds S] [--secure DIR "
+        "--identity ROLE] [--domain D]\n");
     return 2;
   }
   RunPartition p(domain, secured_config(select_config(""), secure, identity), partition_for(run));
@@ -70,6 +77,29 @@ int main(int argc, char** argv) {
     const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
     while (dds_time() < until) dds_sleepfor(DDS_MSECS(50));
     return 0;
+  }
+  if (mode == "earlier" || mode == "tie") {
+    const dds_entity_t topic = p.topic(&qcar_RunConfig_desc, kRunConfigTopic);
+    const dds_entity_t reader = p.reader(topic, run_config_qos().get());
+    const dds_entity_t writer = p.writer(topic, run_config_writer_qos().get());
+    const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
+    bool published = false;
+    while (dds_time() < until) {
+      take_all<qcar_RunConfig>(reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+        if (published) return;
+        qcar_RunConfig other = c;
+        other.run_id = mode == "tie" ? ~0ULL : c.run_id ^ 0x5a5a;
+        other.send_time_ns = mode == "tie" ? c.send_time_ns : c.send_time_ns - 1'000'000;
+        dds_write(writer, &other);
+        published = true;
+        std::printf("qcar_rogue: published run id %016llx, first published %s run %016llx\n",
+                    static_cast<unsigned long long>(other.run_id), mode == "tie" ? "with" : "1 ms before",
+                    static_cast<unsigned long long>(c.run_id));
+        std::fflush(stdout);
+      });
+      dds_sleepfor(DDS_MSECS(10));
+    }
+    return published ? 0 : 1;
   }
   const Qos lockstep = lockstep_qos();
   // The writers first: with credentials of another role, access control
