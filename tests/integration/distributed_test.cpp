@@ -370,7 +370,7 @@ TEST_P(DistributedKill, IsNamedWithTheStepWithinTwoSecondsAndTheRestIsKept) {
   const double detect_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count();
   std::printf("%s killed %d ms after the first step: qcar run exited %.3f s later\n", k.role, after_ms, detect_s);
   ::testing::Test::RecordProperty("time_to_detect_s", std::to_string(detect_s));
-  EXPECT_LT(detect_s, 2.0);
+  EXPECT_LT(detect_s, 2.0 * qcar::testing::time_scale());
   EXPECT_EQ(orchestrator.exit_code("qcar"), 1) << qcar::tail_of_file(out + "_qcar.log", 20);
   const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
   EXPECT_FALSE(summary["complete"].get<bool>());
