@@ -10,19 +10,14 @@ namespace qcar {
 
 TransportDelayActuator::TransportDelayActuator(const ActuatorConfig& config, TimeNs step_ns)
     : delay_steps_(config.delay_ns / step_ns),
-      cells_(config.cells == 0 ? delay_steps_ : config.cells),
-      substeps_(1),
+      cells_(actuator_cells(config, step_ns)),
+      substeps_(actuator_substeps(config, step_ns)),
       courant_(1.0),
       exact_shift_(true),
       has_lag_(config.lag_s > 0),
       limit_N_(config.limit_N) {
   QCAR_DEMAND(config.delay_ns % step_ns == 0);
   if (delay_steps_ > 0) {
-    // Fewest sub-steps that keep c = N / (d m) at or below the requested Courant number.
-    substeps_ = std::max<std::int64_t>(
-        1, static_cast<std::int64_t>(std::ceil(static_cast<double>(cells_) /
-                                               (static_cast<double>(delay_steps_) * config.courant) -
-                                               1e-12)));
     exact_shift_ = cells_ == delay_steps_ * substeps_;
     courant_ = static_cast<double>(cells_) / static_cast<double>(delay_steps_ * substeps_);
   }

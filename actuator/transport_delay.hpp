@@ -38,7 +38,7 @@ class TransportDelayActuator {
   // per sub-step, so it first reaches the outlet floor(N / m) steps later
   // (N cells, m sub-steps per step); 0 when D = 0. The lag and the limit
   // keep it (the lag's mean takes the delayed force at once).
-  std::int64_t lead_steps() const { return delay_steps_ > 0 ? cells_ / substeps_ : 0; }
+  std::int64_t lead_steps() const { return delay_steps_ > 0 ? cells_ / substeps_ : 0; }  // actuator_lead_steps()
   std::int64_t substeps() const { return substeps_; }
   double courant() const { return courant_; }
 

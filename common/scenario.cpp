@@ -254,6 +254,7 @@ Scenario resolve(const ScenarioValues& values) {
   s.run.record_every = r.integer("run.record_every");
   s.run.lookahead_steps = r.integer("run.lookahead");
   s.run.record_batch = r.integer("run.record_batch");
+  s.run.block = r.integer("run.block");
   s.run.pacing = r.text("run.pacing") == "realtime" ? Pacing::kRealtime : Pacing::kLockstep;
   // Pipelining is lockstep only: in real time there is no schedule to run ahead of.
   s.run.schedule = r.text("run.schedule") == "dependencies" && s.run.pacing == Pacing::kLockstep
@@ -351,16 +352,58 @@ Scenario resolve(const ScenarioValues& values) {
   }
   // A quarter of the lookahead: the orchestrator, which grants in halves of
   // it, always has records coming while the participants still hold grants.
-  const ScenarioEntry& batch = values.entry("run.record_batch");
-  if (s.run.record_batch == 0)
-    fail_value(batch.origin, "run.record_batch", batch.value, "must be " + describe_allowed(*find_key("run.record_batch")));
-  if (s.run.record_batch > 1 && s.run.pacing == Pacing::kRealtime)
-    fail_value(batch.origin, "run.record_batch", batch.value,
-               "needs run.pacing = \"lockstep\" (in real time every output is recorded as it comes)");
+  // run.record_batch and run.block: -1 or 1..64 steps a sample, more than 1 only in lockstep.
+  const auto check_steps_per_sample = [&](const char* key, std::int64_t value, const char* in_real_time) {
+    const ScenarioEntry& e = values.entry(key);
+    if (value == 0) fail_value(e.origin, key, e.value, "must be " + describe_allowed(*find_key(key)));
+    if (value > 1 && s.run.pacing == Pacing::kRealtime)
+      fail_value(e.origin, key, e.value, std::string("needs run.pacing = \"lockstep\" (") + in_real_time + ")");
+  };
+  check_steps_per_sample("run.record_batch", s.run.record_batch, "in real time every output is recorded as it comes");
   if (s.run.record_batch == -1)
     s.run.record_batch =
         s.run.pacing == Pacing::kRealtime ? 1 : std::clamp<std::int64_t>(s.run.lookahead_steps / 4, 1, 64);
+  // Blocks travel as records samples (docs/protocol.md, "Blocks"), on one
+  // grid of B steps. The plant's block b needs the actuator's block b (the
+  // state k + 1 needs the applied force k), whose last force needs the
+  // command sent L + delta steps before it (the actuator's lead L, the
+  // command link's base delay delta): with B at most L + delta that
+  // command is in the controller's block b - 1, which needs only the
+  // plant's block b - 1. And at most run.record_batch and a quarter of the
+  // lookahead, so that the grants (in halves of it) always cover the block
+  // and the orchestrator has rows coming while the participants hold grants.
+  check_steps_per_sample("run.block", s.run.block, "in real time every output is sent as it comes");
+  const ScenarioEntry& block = values.entry("run.block");
+  if (s.run.block > 1 && s.run.record_batch == 1)
+    fail_value(block.origin, "run.block", block.value,
+               "needs run.record_batch other than 1 (derived, it is 1 when run.lookahead < 8): a block is a records "
+               "sample, which the consumer reads too");
+  if (s.run.block == -1) {
+    const std::int64_t h = s.run.step_ns;
+    const std::int64_t slack = actuator_lead_steps(s.actuator, h) + s.network.command.delay_ns / h;
+    // run.schedule = "step_order": no role runs ahead, so there is no slack.
+    s.run.block =
+        s.run.pacing == Pacing::kRealtime || s.run.record_batch == 1 || s.run.schedule != Schedule::kDependencies
+            ? 1
+            : std::clamp<std::int64_t>(std::min({slack, s.run.record_batch, s.run.lookahead_steps / 4}), 1, 64);
+  }
   return s;
+}
+
+std::int64_t actuator_cells(const ActuatorConfig& config, TimeNs step_ns) {
+  return config.cells == 0 ? config.delay_ns / step_ns : config.cells;
+}
+
+std::int64_t actuator_substeps(const ActuatorConfig& config, TimeNs step_ns) {
+  const std::int64_t delay_steps = config.delay_ns / step_ns;
+  if (delay_steps == 0) return 1;
+  const double cells = static_cast<double>(actuator_cells(config, step_ns));
+  return std::max<std::int64_t>(
+      1, static_cast<std::int64_t>(std::ceil(cells / (static_cast<double>(delay_steps) * config.courant) - 1e-12)));
+}
+
+std::int64_t actuator_lead_steps(const ActuatorConfig& config, TimeNs step_ns) {
+  return config.delay_ns / step_ns > 0 ? actuator_cells(config, step_ns) / actuator_substeps(config, step_ns) : 0;
 }
 
 TimeNs NetworkLinkConfig::nominal_delay_ns(TimeNs step_ns) const {

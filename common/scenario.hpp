@@ -111,6 +111,10 @@ struct RunConfig {
   // orchestrator in one records sample (run.record_batch = -1 resolved; 1:
   // each output to the orchestrator on its own, as in real-time pacing).
   std::int64_t record_batch;
+  // Lockstep over DDS: the most steps of a producer's outputs that reach its
+  // consumer in one block sample (run.block = -1 resolved; 1: each output
+  // on its own, as in real-time pacing; docs/protocol.md, "Blocks").
+  std::int64_t block;
   Pacing pacing;
   double realtime_scale;  // wall seconds per simulated second
   WallClockLinks wall_clock_links;  // in real time, who applies the links' delays
@@ -158,6 +162,14 @@ struct ActuatorConfig {
   double lag_s;    // 0: no lag
   double limit_N;  // 0: no saturation
 };
+
+// The transport-delay PDE's upwind grid (actuator/transport_delay.hpp): its
+// cells, the fewest sub-steps per step that keep the Courant number at or
+// below actuator.courant, and so the steps by which the actuator's output
+// runs ahead of its input (cells / sub-steps; 0 without delay).
+std::int64_t actuator_cells(const ActuatorConfig& config, TimeNs step_ns);
+std::int64_t actuator_substeps(const ActuatorConfig& config, TimeNs step_ns);
+std::int64_t actuator_lead_steps(const ActuatorConfig& config, TimeNs step_ns);
 
 enum class ControllerType { kPassive, kSfc, kDbc };
 enum class PredictorForm { kExact, kOde };

@@ -124,15 +124,21 @@ class RecordsBatcher {
   std::int64_t sent() const { return sent_; }
   bool empty() const { return outputs_.empty(); }
   std::int64_t oldest_step() const { return outputs_.front().sample_step; }
+  std::int64_t newest_step() const { return outputs_.back().sample_step; }
 
-  // Keeps one published output; true when a full batch is due.
-  bool add(const OutputWire& out) {
+  // Keeps one published output; true when a full batch (or, for blocks,
+  // `limit` outputs) is due.
+  bool add(const OutputWire& out, std::int64_t limit = 0) {
     outputs_.push_back(out);
-    return static_cast<std::int64_t>(outputs_.size()) >= batch_;
+    return static_cast<std::int64_t>(outputs_.size()) >= (limit > 0 ? limit : batch_);
   }
 
   // What is kept, as one write that owns its samples (it may be parked).
-  ParkedWrites::Write take() {
+  // A block's samples are stamped as sent now: their latency is the
+  // network's, not the time they waited for the block to fill.
+  ParkedWrites::Write take(bool stamp_sent_now = false) {
+    if (stamp_sent_now)
+      for (OutputWire& out : outputs_) out.send_time_ns = wall_clock_ns();
     auto samples = std::make_shared<const std::vector<OutputWire>>(std::move(outputs_));
     outputs_.clear();
     ++sent_;
@@ -174,8 +180,11 @@ class ComponentNode final : public GrantServer {
     ExitCounts counts = binding_->exit_counts();
     if (records_.active()) {
       counts.emplace_back("records_samples", records_.sent());
-      counts.emplace_back("records_batch", records_.batch());
+      counts.emplace_back("records_batch", sends_blocks_ ? scenario_->run.block : records_.batch());
     }
+    if (sends_blocks_) counts.emplace_back("block_steps", scenario_->run.block);
+    if (!readers_without_blocks_.empty())
+      counts.emplace_back("per_step_readers", static_cast<std::int64_t>(readers_without_blocks_.size()));
     if (cursors_.lead() > 0) {
       counts.emplace_back("pipeline_lead", cursors_.lead());
       counts.emplace_back("published_ahead", cursors_.published_ahead());
@@ -194,10 +203,7 @@ class ComponentNode final : public GrantServer {
     const bool pipelined = scenario_->run.schedule == Schedule::kDependencies && binding_->pipelines();
     prepare_ports(pipelined ? binding_->lead_steps() : 0);
     create_output_writers();
-    input_reader_ =
-        partition_.reader(partition_.topic(WireType<InputWire>::descriptor(), input_.topic), lockstep_qos().get());
-    waiter_.attach_data(input_reader_);
-    watch_reader(input_reader_);
+    create_input_readers();
     if (input_.link != nullptr)
       inputs_.configure(input_.link->max_delay_ns / scenario_->run.step_ns + 1, input_.link->hold_on_missing);
   }
@@ -229,10 +235,16 @@ class ComponentNode final : public GrantServer {
   // Pipelining (lead > 0; GrantCursors, dds/grant_server.hpp): each grant's input is
   // consumed as it arrives, and each output published once the inputs it
   // depends on are in. Called with state_mutex_ held.
+  // One input at a time, and after each what it lets us publish: the
+  // output of step k leaves before the input of step k + 1 is consumed (a
+  // binding may keep only the inputs it still needs, as the library's
+  // actuator example does; docs/participant-library.md), also when a block
+  // brings many inputs at once.
   void act_pipelined() {
     for (bool progress = true; progress;) {
       progress = false;
-      for (const qcar_StepGrant* g; (g = cursors_.next_to_consume()) != nullptr && input_ready(*g);) {
+      const qcar_StepGrant* g = cursors_.next_to_consume();
+      if (g != nullptr && input_ready(*g) && cursors_.published_through() >= cursors_.consumed_through()) {
         check_grant(*g, cursors_.consumed_through() + 1);
         binding_->consume(*g, consume(g->grant_step, g->input_step));
         cursors_.consumed(g->grant_step);
@@ -260,6 +272,36 @@ class ComponentNode final : public GrantServer {
     }
   }
 
+  // The input reader, and the block reader where our producer may send
+  // blocks: a lockstep run with run.block > 1, a producer that records in
+  // batches (not a relay), and a records topic the permissions allow. Our
+  // input reader's user data tells the producer that we read them.
+  void create_input_readers() {
+    const char* blocks_topic = role_info(input_.producer).records_topic;
+    const Qos qos = lockstep_qos();
+    if (scenario_->run.pacing == Pacing::kLockstep && scenario_->run.block > 1 && *blocks_topic != '\0') {
+      const auto refused = [&](const char* why) {
+        log("warning: cannot read %s (%s), so each input comes on its own; in secure mode, run "
+            "deploy/security/make-pki.sh DIR again",
+            blocks_topic, why);
+      };
+      // A PKI that predates blocks refuses the topic itself.
+      try {
+        block_reader_ = partition_.optional_reader(
+            partition_.topic(WireType<InputWire>::records_descriptor(), blocks_topic), qos.get(), refused);
+      } catch (const DdsError& e) {
+        refused(e.what());
+      }
+      if (block_reader_ > 0) {
+        waiter_.attach_data(block_reader_);
+        dds_qset_userdata(qos.get(), kBlocksUserData, std::strlen(kBlocksUserData));
+      }
+    }
+    input_reader_ = partition_.reader(partition_.topic(WireType<InputWire>::descriptor(), input_.topic), qos.get());
+    waiter_.attach_data(input_reader_);
+    watch_reader(input_reader_);
+  }
+
   void drain_inputs() {
     const int64_t now = wall_clock_ns();
     // In lockstep over ideal links each role waits for the one before it, so
@@ -275,14 +317,29 @@ class ComponentNode final : public GrantServer {
                            : ideal_links_ && scenario_->run.schedule != Schedule::kDependencies
                                ? last_step_ + 1
                                : last_step_ + 2 + scenario_->run.lookahead_steps;
+    // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
+    const auto admit = [&](const InputWire& s) {
+      if (!rejected_.admit(s.run_id == run_id_, inputs_.has(s.sample_step), s.sample_step, oldest, newest)) return;
+      require_finite(s, "a received sample");
+      if (const auto at = arrival(now)) inputs_.add(s, now - s.send_time_ns, *at);
+    };
     take_all<InputWire>(input_reader_, [&](const InputWire& s, const dds_sample_info_t& info) {
       // Only the producer's writer is heard (docs/protocol.md, "Identity"):
       // a stranger's well-formed sample within the window would be used.
       if (s.run_id == run_id_ && !from_producer(info.publication_handle)) return void(++rejected_.unexpected);
-      // What may not be used is dropped and counted (docs/protocol.md, "Untrusted samples").
-      if (!rejected_.admit(s.run_id == run_id_, inputs_.has(s.sample_step), s.sample_step, oldest, newest)) return;
-      require_finite(s, "a received sample");
-      if (const auto at = arrival(now)) inputs_.add(s, now - s.send_time_ns, *at);
+      admit(s);
+    });
+    if (block_reader_ <= 0) return;
+    using Block = typename WireType<InputWire>::Records;
+    take_all<Block>(block_reader_, [&](const Block& block, const dds_sample_info_t& info) {
+      const bool ours = block.run_id == run_id_;
+      if (ours && !from_producer_blocks(info.publication_handle)) return void(++rejected_.unexpected);
+      for (uint32_t i = 0; i < block.samples._length; ++i) {
+        const InputWire& s = block.samples._buffer[i];
+        // A block of another run holds no sample of ours.
+        if (!ours && s.run_id == run_id_) return void(++rejected_.unexpected);
+        admit(s);
+      }
     });
   }
 
@@ -311,6 +368,14 @@ class ComponentNode final : public GrantServer {
     require_finite(out, "its output");
     out.seq_no = ++output_seq_;
     out.send_time_ns = wall_clock_ns();
+    if (sends_blocks_) {  // to the consumer and the orchestrator, in a block
+      // Blocks of B steps on one grid for every role: within the loop's
+      // span each computes a whole block from its producer's previous one.
+      records_.add(out, scenario_->run.block);
+      if ((out.sample_step + 1) % scenario_->run.block == 0 || out.sample_step >= scenario_->run.steps())
+        send_records();
+      return;
+    }
     write_or_park(output_writer_, out);
     if (records_.active() && records_.add(out)) send_records();
   }
@@ -352,6 +417,7 @@ class ComponentNode final : public GrantServer {
   // not need them yet (records_due()).
   void send_records_if_due() override {
     if (records_.empty()) return;
+    if (sends_blocks_) return;  // at the block's end (publish()), or when it stalls (flush_stalled_block())
     if (cursors_.holds_grant_after(last_step_)) return;  // more to publish first
     if (records_due(records_.oldest_step(), cursors_.granted_through(), scenario_->run.lookahead_steps,
                     scenario_->run.steps()))
@@ -360,7 +426,17 @@ class ComponentNode final : public GrantServer {
 
   // Parked like any other write when the history cannot take it yet.
   void send_records() {
-    if (!records_.empty()) parked_.write_or_park(records_.take());
+    if (!records_.empty()) parked_.write_or_park(records_.take(sends_blocks_));
+  }
+
+  // A block the loop's schedule does not let us finish (a link's delay
+  // shorter than its base, or a short run.lookahead) leaves unfinished
+  // once no output has joined it since the last look: slower, never stuck.
+  void flush_stalled_block() override {
+    if (!sends_blocks_ || records_.empty()) return;
+    const std::int64_t newest = records_.newest_step();
+    if (newest == stalled_at_ && parked_.empty()) send_records();
+    stalled_at_ = records_.empty() ? -1 : newest;
   }
 
   // On the way out: what is buffered goes now, without waiting for room.
@@ -375,6 +451,7 @@ class ComponentNode final : public GrantServer {
   RecordsBatcher<OutputWire> records_;
   InputBuffer<InputWire> inputs_;
   uint64_t output_seq_ = 0;
+  std::int64_t stalled_at_ = -1;  // the newest step of the block held at the last look
 };
 
 }  // namespace qcar::dds

@@ -33,6 +33,12 @@ const std::vector<Phrase>& phrases() {
        [](const auto& v) {
          return "recorded in " + v("records_samples") + " records sample(s) of up to " + v("records_batch") + " steps";
        }},
+      {{"block_steps"}, [](const auto& v) { return "sent its outputs in blocks of " + v("block_steps") + " steps"; }},
+      {{"per_step_readers"},
+       [](const auto& v) {
+         return "sent each output on its own: " + v("per_step_readers") +
+                " reader(s) of its output topic read no blocks (docs/protocol.md, \"Blocks\")";
+       }},
       {{"pipeline_lead", "published_ahead"},
        [](const auto& v) {
          return "pipelined with lead " + v("pipeline_lead") + ": published " + v("published_ahead") +

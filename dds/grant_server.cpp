@@ -147,15 +147,29 @@ bool GrantServer::matched() {
            (!ahead_.reads || subscription_matched(preview_reader_) >= 1);
   std::vector<std::string> readers = {peer(output_port_.consumer)};
   if (orchestrator_reads) readers.push_back(orchestrator_key_);
+  // Our outputs go in blocks only where every reader of our output topic
+  // reads them (its user data says so): an observer or a participant of
+  // its own that reads only per-step samples gets every one.
+  const bool may_send_blocks = records && scenario_->run.block > 1;
+  readers_without_blocks_ =
+      may_send_blocks ? readers_without(output_writer_, kBlocksUserData) : std::vector<std::string>{};
+  sends_blocks_ = may_send_blocks && readers_without_blocks_.empty();
+  // A producer that records in batches (its writer says so) may send us
+  // blocks: our block reader must know its records writer before it writes.
+  const bool blocks_in = block_reader_ > 0 && hears_writer(input_reader_, peer(input_.producer), kRecordsUserData);
   return reaches_all(output_writer_, readers) && reaches_all(status_writer_, {orchestrator_key_}) &&
-         (!records || reaches_all(records_writer_, {orchestrator_key_})) &&
+         (!records || reaches_all(records_writer_, sends_blocks_ ? std::vector<std::string>{orchestrator_key_,
+                                                                                            peer(output_port_.consumer)}
+                                                                 : std::vector<std::string>{orchestrator_key_})) &&
          hears_writer(input_reader_, peer(input_.producer)) &&
+         (!blocks_in || hears_writer(block_reader_, peer(input_.producer))) &&
          (!ahead_.publishes || reaches_all(preview_writer_, {peer(ahead_.peer)})) &&
          (!ahead_.reads || hears_writer(preview_reader_, peer(ahead_.peer)));
 }
 
 std::vector<dds_entity_t> GrantServer::listened_readers() const {
   std::vector<dds_entity_t> readers = {grant_reader_, input_reader_};
+  if (block_reader_ > 0) readers.push_back(block_reader_);
   if (ahead_.reads) readers.push_back(preview_reader_);
   return readers;
 }
@@ -163,6 +177,11 @@ std::vector<dds_entity_t> GrantServer::listened_readers() const {
 void GrantServer::await_matches() {
   const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
   while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
+  if (!readers_without_blocks_.empty())
+    log("sends each output on its own, not in blocks of %lld steps: %zu reader(s) of %s read no blocks (participant "
+        "%s%s; docs/protocol.md, \"Blocks\")",
+        static_cast<long long>(scenario_->run.block), readers_without_blocks_.size(), connection_from(role_).topic,
+        readers_without_blocks_.front().c_str(), readers_without_blocks_.size() > 1 ? ", ..." : "");
 }
 
 void GrantServer::take_grants() {
@@ -182,6 +201,10 @@ std::optional<std::int64_t> GrantServer::arrival(std::int64_t now) {
 
 bool GrantServer::from_producer(dds_instance_handle_t writer) {
   return written_by(input_reader_, writer, input_.producer, input_writers_);
+}
+
+bool GrantServer::from_producer_blocks(dds_instance_handle_t writer) {
+  return written_by(block_reader_, writer, input_.producer, block_writers_);
 }
 
 bool GrantServer::written_by(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t role,
@@ -256,10 +279,12 @@ void GrantServer::serve() {
   on_data_available(0, this);  // what arrived before the listeners
   for (;;) {
     dds_time_t deadline = 0;
-    bool recheck = false, parked = false, unparked = false;
+    bool recheck = false, parked = false, unparked = false, blocks = false;
     int64_t last = -1;
     {
       const std::lock_guard<std::mutex> lock(state_mutex_);
+      blocks = sends_blocks_;
+      if (blocks) flush_stalled_block();
       if (failure_) {
         send_records_now();  // the rows before the failure are the orchestrator's to record
         std::rethrow_exception(failure_);
@@ -308,7 +333,7 @@ void GrantServer::serve() {
                     options_.grant_timeout_s, static_cast<long long>(last));
       throw RunAborted(what);
     }
-    wake_by(deadline);
+    wake_by(blocks ? std::min<dds_time_t>(deadline, dds_time() + kBlockStallNs) : deadline);
   }
 }
 

@@ -136,6 +136,10 @@ class GrantServer : public Participant {
   // After act_while_ready(), and on the way out (state_mutex_ held).
   virtual void send_records_if_due() = 0;
   virtual void send_records_now() = 0;
+  // From the node's thread, about every kBlockStallNs while blocks are sent
+  // (state_mutex_ held): sends a block that has not grown since the last call.
+  virtual void flush_stalled_block() = 0;
+  static constexpr dds_duration_t kBlockStallNs = DDS_MSECS(1);
 
   // Writers write only once the readers of the protocol's participants have
   // matched them, by identity: our output reaches the consumer (and the
@@ -167,7 +171,9 @@ class GrantServer : public Participant {
   // nullopt for a lost sample.
   std::optional<std::int64_t> arrival(std::int64_t now);
   // Whether a writer belongs to our producer's participant; kept per writer.
+  // From the input topic, or from the producer's blocks (block_reader_).
   bool from_producer(dds_instance_handle_t writer);
+  bool from_producer_blocks(dds_instance_handle_t writer);
 
   // Its role's stage that performs `action`; nullptr for one it does not perform.
   const graph::Stage* stage_for(std::int32_t action) const;
@@ -199,6 +205,13 @@ class GrantServer : public Participant {
   OutputPort output_port_;
   dds_entity_t input_reader_ = 0, output_writer_ = 0;
   dds_entity_t records_writer_ = 0;  // 0: the orchestrator reads the output topic
+  // Blocks (docs/protocol.md, "Blocks"). As a consumer: the reader of the
+  // producer's records topic, where a producer that can sends our inputs
+  // in blocks (0: we read none). As a producer: whether our outputs reach
+  // the consumer in blocks, decided as the ports match (matched()).
+  dds_entity_t block_reader_ = 0;
+  bool sends_blocks_ = false;
+  std::vector<std::string> readers_without_blocks_;  // the participants that keep us from sending blocks
   bool ideal_links_ = true;
   AheadPort ahead_;
   PreviewBuffer previews_;
@@ -212,6 +225,7 @@ class GrantServer : public Participant {
   std::exception_ptr failure_;
   std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)
   WriterVerdicts input_writers_;          // from_producer()'s answers
+  WriterVerdicts block_writers_;          // from_producer_blocks()'s
   dds_entity_t preview_writer_ = 0, preview_reader_ = 0;
   uint64_t preview_seq_ = 0;
   WriterVerdicts preview_writers_;  // the preview's producer, as from_producer()

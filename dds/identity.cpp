@@ -23,6 +23,19 @@ std::string writer_participant(dds_entity_t reader, dds_instance_handle_t writer
   return guid;
 }
 
+namespace {
+
+bool carries(const dds_qos_t* qos, const char* user_data) {
+  void* value = nullptr;
+  size_t size = 0;
+  const bool ok = dds_qget_userdata(qos, &value, &size) && size == std::strlen(user_data) &&
+                  std::memcmp(value, user_data, size) == 0;
+  dds_free(value);
+  return ok;
+}
+
+}  // namespace
+
 bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user_data) {
   if (guid.empty()) return false;
   dds_instance_handle_t handles[64];
@@ -30,14 +43,7 @@ bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user
   for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
     dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, handles[i]);
     if (e == nullptr) continue;  // gone meanwhile
-    bool ok = hex_guid(e->participant_key.v) == guid;
-    if (ok && user_data != nullptr) {
-      void* value = nullptr;
-      size_t size = 0;
-      ok = dds_qget_userdata(e->qos, &value, &size) && size == std::strlen(user_data) &&
-           std::memcmp(value, user_data, size) == 0;
-      dds_free(value);
-    }
+    const bool ok = hex_guid(e->participant_key.v) == guid && (user_data == nullptr || carries(e->qos, user_data));
     dds_builtintopic_free_endpoint(e);
     if (ok) return true;
   }
@@ -79,6 +85,18 @@ std::vector<std::string> reader_participants(dds_entity_t writer) {
 }
 
 }  // namespace
+
+std::vector<std::string> readers_without(dds_entity_t writer, const char* user_data) {
+  dds_instance_handle_t handles[64];
+  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
+  std::vector<std::string> without;
+  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
+    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
+      if (!carries(e->qos, user_data)) without.push_back(hex_guid(e->participant_key.v));
+      dds_builtintopic_free_endpoint(e);
+    }
+  return without;
+}
 
 bool reaches_one_besides(dds_entity_t writer, const std::string& guid) {
   const std::vector<std::string> matched = reader_participants(writer);

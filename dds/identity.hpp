@@ -36,6 +36,10 @@ std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle
 // (false if one of them is empty: not known yet).
 bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids);
 
+// The participants of the readers `writer` has matched whose QoS does not
+// carry exactly `user_data` (at most 64 readers are looked at).
+std::vector<std::string> readers_without(dds_entity_t writer, const char* user_data);
+
 // Whether `writer` has matched a reader of some participant other than
 // `guid`: where only the orchestrator's identity is known (an old secure
 // PKI), its reader must not pass for the consumer's.

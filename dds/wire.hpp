@@ -87,6 +87,9 @@ inline constexpr std::int64_t kMaxRecordBatch = 64;
 // The user data (QoS) of an output writer whose participant sends its
 // outputs to the orchestrator in records samples instead.
 inline constexpr const char* kRecordsUserData = "qcar.records";
+// On a consumer's input reader: it also reads its producer's records topic
+// and takes its inputs from the blocks there (docs/protocol.md, "Blocks").
+inline constexpr const char* kBlocksUserData = "qcar.blocks";
 
 template <>
 struct WireType<qcar_RoadPreview> {

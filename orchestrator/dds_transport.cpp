@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <random>
 
@@ -89,8 +90,6 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
     }
     dds::with_wire_type(connection.kind, [&](auto wire) {
       using Wire = decltype(wire);
-      c.reader =
-          partition_.reader(partition_.topic(dds::WireType<Wire>::descriptor(), connection.topic), lockstep.get());
       dds_entity_t records = -1;
       if (*dds::role_info(c.producer).records_topic != '\0') {
         try {
@@ -102,6 +101,12 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
       }
       records_readers_[c.producer] = records;
       if (records > 0) waiter_.attach_status(records, DDS_SUBSCRIPTION_MATCHED_STATUS);
+      // Reading the records, we read blocks too: our reader on the output
+      // topic must not keep the producer from sending them.
+      const dds::Qos output_qos = dds::lockstep_qos();
+      if (records > 0) dds_qset_userdata(output_qos.get(), dds::kBlocksUserData, std::strlen(dds::kBlocksUserData));
+      c.reader =
+          partition_.reader(partition_.topic(dds::WireType<Wire>::descriptor(), connection.topic), output_qos.get());
     });
     if (!stages[i].between_rows) last_row_stage_ = i;
     collected_.push_back(std::move(c));
@@ -439,6 +444,7 @@ DistributedReport DdsTransport::report(std::int64_t rows) const {
   r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
   r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
   r.start_up_s = may_start_ns_ > 0 ? static_cast<double>(may_start_ns_ - joined_domain_ns_) / 1e9 : 0.0;
+  r.block = scenario_.run.block;
   r.teardown_s = exited_ns_ > 0 ? static_cast<double>(exited_ns_ - finished_ns_) / 1e9 : -1.0;
   if (scenario_.run.pacing != Pacing::kRealtime) r.step_time = step_time_ns_.stats();
   r.realtime = scenario_.run.pacing == Pacing::kRealtime;

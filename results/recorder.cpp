@@ -266,6 +266,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
       transport["step_time_us"] = {{"samples", d.step_time.count}, {"median", d.step_time.median_us},
                                    {"p99", d.step_time.p99_us}, {"max", d.step_time.max_us}};
     transport["pacing"] = d.realtime ? "realtime" : "lockstep";
+    transport["block"] = d.block;
     if (d.realtime) transport["overruns"] = d.overruns;
     if (!d.realtime) transport["waits_over_5ms"] = d.long_waits;
     transport["rejected_samples"] = rejected_json(d.rejected);

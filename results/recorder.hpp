@@ -93,6 +93,9 @@ struct DistributedReport {
   // next, per step (the orchestrator sees its outputs in bursts).
   LatencyStats step_time;
   bool realtime = false;
+  // run.block resolved: the steps per block sample, 1 for none (which
+  // producers sent blocks is in their counts, block_steps).
+  std::int64_t block = 1;
   std::int64_t overruns = 0;  // real time: phases released more than a quarter step late
   RejectedSamples rejected;   // by the orchestrator's own readers
   // Lockstep: waits for an output that outlasted 5 ms and so flushed the

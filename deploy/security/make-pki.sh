@@ -74,14 +74,15 @@ declare -A publishes=(
   [link]="qcar_sensor_delivered qcar_force_command_delivered qcar_status")
 declare -A subscribes=(
   [orchestrator]="qcar_run_config qcar_status qcar_sensor qcar_force_command qcar_applied_force qcar_records_plant qcar_records_controller qcar_records_actuator"
-  [plant]="qcar_run_config qcar_status qcar_progress qcar_grant_plant qcar_applied_force"
-  [controller]="qcar_run_config qcar_status qcar_progress qcar_grant_controller qcar_sensor qcar_sensor_delivered qcar_road_preview"
-  [actuator]="qcar_run_config qcar_status qcar_progress qcar_grant_actuator qcar_force_command qcar_force_command_delivered"
+  [plant]="qcar_run_config qcar_status qcar_progress qcar_grant_plant qcar_applied_force qcar_records_actuator"
+  [controller]="qcar_run_config qcar_status qcar_progress qcar_grant_controller qcar_sensor qcar_sensor_delivered qcar_road_preview qcar_records_plant"
+  [actuator]="qcar_run_config qcar_status qcar_progress qcar_grant_actuator qcar_force_command qcar_force_command_delivered qcar_records_controller"
   [link]="qcar_run_config qcar_status qcar_progress qcar_grant_sensor_link qcar_grant_command_link qcar_sensor qcar_force_command")
 # (qcar_run_config for the orchestrator: it looks for another run under its
 # name; qcar_status for every role: participants match each other by the
 # GUIDs in the statuses; qcar_progress for every participant: when the
-# orchestrator aborts a run, its last progress says why.)
+# orchestrator aborts a run, its last progress says why; its producer's
+# records topic for every component: the blocks of its inputs come there.)
 topics() { for t in $1; do printf '            <topic>%s</topic>\n' "$t"; done; }
 not_before=$(date -u +%Y-%m-%dT%H:%M:%S)
 not_after=$(date -u -d "+$days days" +%Y-%m-%dT%H:%M:%S)

@@ -576,6 +576,25 @@ TEST(Lease, AFrozenParticipantIsNamedAliveAndStoppedWithItsPid) {
       << error;
 }
 
+// The participant `role` of OUT/summary.json; null when it is not there.
+nlohmann::json participant_in(const std::string& out, const std::string& role) {
+  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
+  for (const auto& p : summary["participants"])
+    if (p["name"].get<std::string>() == role) return p;
+  return nullptr;
+}
+
+std::string exit_message_of(const std::string& out, const std::string& role) {
+  const nlohmann::json p = participant_in(out, role);
+  return p.is_null() ? "(no " + role + " in summary.json)" : p.value("exit_message", "");
+}
+
+// A participant's count NAME in summary.json, or -1 when it did not report it.
+std::int64_t count_of(const std::string& out, const std::string& role, const std::string& name) {
+  const nlohmann::json p = participant_in(out, role);
+  return p.is_null() || !p.contains("counts") ? -1 : p["counts"].value(name, std::int64_t{-1});
+}
+
 // Issue #12 A3: a reader and writer present before the run (here a silent
 // observer) must not stand in for the plant's real consumer and producer:
 // matching is by identity, so the plant is not READY until the controller
@@ -604,6 +623,17 @@ TEST(Identity, AnObserverPresentBeforeTheRunNeitherCountsNorStallsIt) {
   const Result sim = sh(kBin + "/qcar simulate " + kPaper + " --out " + dir("observed_sim"));
   ASSERT_EQ(sim.exit_code, 0);
   EXPECT_TRUE(read(dir("observed") + "/timeseries.csv") == read(dir("observed_sim") + "/timeseries.csv"));
+  // It reads the sensor and command topics, and no blocks: those two
+  // producers send it (and their consumers) every output on its own, and
+  // say why; the actuator, whose output it does not read, sends blocks.
+  for (const char* role : {"plant", "controller"}) {
+    EXPECT_EQ(count_of(dir("observed"), role, "block_steps"), -1) << exit_message_of(dir("observed"), role);
+    EXPECT_EQ(count_of(dir("observed"), role, "per_step_readers"), 1) << exit_message_of(dir("observed"), role);
+    EXPECT_NE(exit_message_of(dir("observed"), role).find("1 reader(s) of its output topic read no blocks"),
+              std::string::npos)
+        << exit_message_of(dir("observed"), role);
+  }
+  EXPECT_EQ(count_of(dir("observed"), "actuator", "block_steps"), 35) << exit_message_of(dir("observed"), "actuator");
 }
 
 // Issue #12 A2: a second orchestrator under a run name already in use
@@ -778,25 +808,6 @@ TEST(OneParticipantPerProcess, DroppingAnOlderOneNeverHidesANewcomerFromTheRest)
 // publishes u_k once it holds the commands through k - lead, before command
 // k arrives; with "step_order" it waits for command k as before. Both are
 // the in-process run, byte for byte.
-// The participant `role` of OUT/summary.json; null when it is not there.
-nlohmann::json participant_in(const std::string& out, const std::string& role) {
-  const auto summary = nlohmann::json::parse(read(out + "/summary.json"));
-  for (const auto& p : summary["participants"])
-    if (p["name"].get<std::string>() == role) return p;
-  return nullptr;
-}
-
-std::string exit_message_of(const std::string& out, const std::string& role) {
-  const nlohmann::json p = participant_in(out, role);
-  return p.is_null() ? "(no " + role + " in summary.json)" : p.value("exit_message", "");
-}
-
-// A participant's count NAME in summary.json, or -1 when it did not report it.
-std::int64_t count_of(const std::string& out, const std::string& role, const std::string& name) {
-  const nlohmann::json p = participant_in(out, role);
-  return p.is_null() || !p.contains("counts") ? -1 : p["counts"].value(name, std::int64_t{-1});
-}
-
 std::int64_t outputs_published_ahead(const std::string& out) { return count_of(out, "actuator", "published_ahead"); }
 
 TEST(Pipelining, TheActuatorPublishesAheadOfItsInputAndTheRunIsExact) {
@@ -849,11 +860,12 @@ std::string recorded_from(const std::string& out, const std::string& role) {
   return p.is_null() ? "(no " + role + ")" : p.value("recorded_from", "(none)");
 }
 
-// By default each participant sends the orchestrator its outputs a quarter
-// of the lookahead at a time (4 x 37 steps / 4 = 37 for the paper), and the
-// orchestrator reads no output topic: each output crosses the network once.
+// Without blocks each participant sends the orchestrator its outputs a
+// quarter of the lookahead at a time (4 x 37 steps / 4 = 37 for the paper),
+// and the orchestrator reads no output topic: each output crosses the
+// network once per reader.
 TEST(RecordsInBatches, EachParticipantSendsItsOutputsInBatchesAndTheRunIsExact) {
-  expect_distributed_equals_in_process("records", "--set run.duration=1");
+  expect_distributed_equals_in_process("records", "--set run.duration=1 --set run.block=1");
   const std::string out = dir("records_dds");
   for (const char* role : {"plant", "controller", "actuator"}) {
     std::int64_t batch = 0;
@@ -895,6 +907,55 @@ TEST(RecordsInBatches, BatchesBeyondHalfTheLookaheadNeverStallTheRun) {
       "records_one_ahead",
       "--set run.duration=0.3 --set run.lookahead=1 --set run.record_batch=64 --set network.command.delay=0.01");
   EXPECT_GT(records_samples_sent(dir("records_one_ahead_dds"), "plant"), 0);
+}
+
+// Blocks (docs/protocol.md, "Blocks"): by default every qcar producer
+// sends its consumer, and the orchestrator, its outputs in blocks of the
+// loop's slack (the actuator's lead of 35 steps for the paper), one sample
+// each, on one grid for all; the run is the in-process one, byte for byte.
+TEST(Blocks, EachProducerSendsBlocksOfTheLoopsSlackAndTheRunIsExact) {
+  expect_distributed_equals_in_process("blocks", "--set run.duration=1");
+  const std::string out = dir("blocks_dds");
+  EXPECT_EQ(nlohmann::json::parse(read(out + "/summary.json"))["transport"]["block"].get<int>(), 35);
+  for (const char* role : {"plant", "controller", "actuator"}) {
+    EXPECT_EQ(count_of(out, role, "block_steps"), 35) << exit_message_of(out, role);
+    EXPECT_NE(exit_message_of(out, role).find("sent its outputs in blocks of 35 steps"), std::string::npos)
+        << exit_message_of(out, role);
+    // 1001 outputs: at least 29 blocks; one sent unfinished now and then (a
+    // block that stopped growing for 1 ms on a loaded host), far fewer than
+    // one per output.
+    const std::int64_t sent = records_samples_sent(out, role);
+    EXPECT_GE(sent, 1001 / 35) << exit_message_of(out, role);
+    EXPECT_LE(sent, 1001 / 5) << exit_message_of(out, role);
+    EXPECT_EQ(count_of(out, role, "per_step_readers"), -1) << exit_message_of(out, role);
+  }
+}
+
+// run.block = 1 is the protocol as before: outputs to the consumer one by
+// one, and records in batches of 37.
+TEST(Blocks, ABlockOfOneSendsEachOutputToItsConsumerOnItsOwn) {
+  expect_distributed_equals_in_process("blocks_one", "--set run.duration=0.5 --set run.block=1");
+  const std::string out = dir("blocks_one_dds");
+  EXPECT_EQ(nlohmann::json::parse(read(out + "/summary.json"))["transport"]["block"].get<int>(), 1);
+  for (const char* role : {"plant", "controller", "actuator"}) {
+    EXPECT_EQ(count_of(out, role, "block_steps"), -1) << exit_message_of(out, role);
+    EXPECT_EQ(count_of(out, role, "records_batch"), 37) << exit_message_of(out, role);
+  }
+}
+
+// Blocks longer than the loop lets a participant finish (here 64 steps,
+// against the actuator's lead of 35; or blocks the grants cannot cover):
+// each leaves unfinished once it stopped growing for 1 ms. Slower, still
+// exact, never stuck. The sensor and command links' delays change the
+// cycle from step to step.
+TEST(Blocks, BlocksLongerThanTheLoopAllowsLeaveUnfinishedAndTheRunIsExact) {
+  expect_distributed_equals_in_process("blocks_long", "--set run.duration=0.2 --set run.block=64");
+  EXPECT_EQ(count_of(dir("blocks_long_dds"), "plant", "block_steps"), 64);
+  expect_distributed_equals_in_process(
+      "blocks_short_lookahead",
+      "--set run.duration=0.2 --set run.block=32 --set run.lookahead=8 --set network.sensor.jitter=uniform "
+      "--set network.sensor.jitter_mean=0.002 --set network.sensor.jitter_std=0.001");
+  EXPECT_EQ(count_of(dir("blocks_short_lookahead_dds"), "controller", "block_steps"), 32);
 }
 
 // A measured delay trace on each link (played back in sequence, out of

@@ -104,31 +104,45 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"RoadClass", {"road.class=Z"}, {"road.class", "one of"}},
         BadInput{"LinkDelayNotWholeSteps", {"network.command.delay=0.0105"}, {"network.command.delay", "run.step"}},
         BadInput{"LinkDelayBeyondBound", {"network.sensor.delay=11"}, {"network.sensor.delay", "<= 10"}},
-        BadInput{"LinkDelayBeyondMaxDelay", {"network.sensor.delay=0.5", "network.sensor.max_delay=0.2"},
+        BadInput{"LinkDelayBeyondMaxDelay",
+                 {"network.sensor.delay=0.5", "network.sensor.max_delay=0.2"},
                  {"network.sensor.delay", "exceeds network.sensor.max_delay"}},
         BadInput{"NegativeLinkDelay", {"network.command.delay=-0.001"}, {"network.command.delay", ">= 0"}},
-        BadInput{"UniformJitterBelowZero",
-                 {"network.sensor.jitter=uniform", "network.sensor.jitter_mean=0.001", "network.sensor.jitter_std=0.002"},
-                 {"network.sensor.jitter_mean", "sqrt(3)"}},
-        BadInput{"LossProbabilityAboveOne", {"network.sensor.loss_probability=1.5"},
+        BadInput{
+            "UniformJitterBelowZero",
+            {"network.sensor.jitter=uniform", "network.sensor.jitter_mean=0.001", "network.sensor.jitter_std=0.002"},
+            {"network.sensor.jitter_mean", "sqrt(3)"}},
+        BadInput{"LossProbabilityAboveOne",
+                 {"network.sensor.loss_probability=1.5"},
                  {"network.sensor.loss_probability", "<= 1"}},
         BadInput{"UnknownLossModel", {"network.command.loss=burst"}, {"network.command.loss", "gilbert_elliott"}},
-        BadInput{"TraceMissing", {"network.sensor.trace=/nonexistent/trace.csv"},
-                 {"network.sensor.trace", "cannot open"}},
+        BadInput{
+            "TraceMissing", {"network.sensor.trace=/nonexistent/trace.csv"}, {"network.sensor.trace", "cannot open"}},
         BadInput{"StepBeyondBound", {"run.step=2"}, {"run.step", "<= 1"}},
         BadInput{"NegativeDamping", {"vehicle.b1=-20"}, {"vehicle.b1", ">= 0"}},
         BadInput{"UnknownRoadTerm", {"controller.road=guess"}, {"controller.road", "guess", "preview"}},
         BadInput{"PreviewNotWholeSteps", {"controller.preview=0.0105"}, {"controller.preview = 0.0105", "run.step"}},
-        BadInput{"PreviewNegative", {"controller.preview=-0.5"},
+        BadInput{"PreviewNegative",
+                 {"controller.preview=-0.5"},
                  {"controller.preview = -0.5", "-1 (the modelled delay D), or 0 to 10 s"}},
-        BadInput{"PreviewBelowMinusOne", {"controller.preview=-2"},
+        BadInput{"PreviewBelowMinusOne",
+                 {"controller.preview=-2"},
                  {"controller.preview", "-1 (the modelled delay D), or 0 to 10 s"}},
         BadInput{"UnknownSchedule", {"run.schedule=fast"}, {"run.schedule", "fast", "step_order"}},
         BadInput{"LookaheadBelowMinusOne", {"run.lookahead=-2"}, {"run.lookahead", ">= -1"}},
         BadInput{"RecordBatchZero", {"run.record_batch=0"}, {"run.record_batch = 0", "-1 (derived) or 1..64"}},
-        BadInput{"RecordBatchBeyondTheIdlBound", {"run.record_batch=65"}, {"run.record_batch", "-1 (derived) or 1..64"}},
-        BadInput{"RecordBatchInRealTime", {"run.pacing=realtime", "run.record_batch=8"},
-                 {"run.record_batch = 8", "run.pacing = \"lockstep\""}}),
+        BadInput{
+            "RecordBatchBeyondTheIdlBound", {"run.record_batch=65"}, {"run.record_batch", "-1 (derived) or 1..64"}},
+        BadInput{"RecordBatchInRealTime",
+                 {"run.pacing=realtime", "run.record_batch=8"},
+                 {"run.record_batch = 8", "run.pacing = \"lockstep\""}},
+        BadInput{"BlockZero", {"run.block=0"}, {"run.block = 0", "-1 (derived) or 1..64"}},
+        BadInput{"BlockBeyondTheIdlBound", {"run.block=65"}, {"run.block", "-1 (derived) or 1..64"}},
+        BadInput{
+            "BlockInRealTime", {"run.pacing=realtime", "run.block=8"}, {"run.block = 8", "run.pacing = \"lockstep\""}},
+        BadInput{"BlockWithoutRecordsSamples",
+                 {"run.record_batch=1", "run.block=8"},
+                 {"run.block = 8", "run.record_batch other than 1"}}),
     [](const auto& test) { return std::string(test.param.name); });
 
 // run.lookahead = -1 (the default) grants four times the longest cycle
@@ -156,6 +170,39 @@ TEST(Scenario, TheDerivedRecordBatchIsAQuarterOfTheLookahead) {
   EXPECT_EQ(scenario_with({"run.pacing=realtime"}).run.record_batch, 1);
   EXPECT_EQ(scenario_with({"run.record_batch=1"}).run.record_batch, 1);
   EXPECT_EQ(scenario_with({"run.record_batch=64"}).run.record_batch, 64);
+}
+
+// run.block = -1 (the default): the loop's slack, the actuator's lead plus
+// the command link's base delay in steps, at most run.record_batch and a
+// quarter of the lookahead; 1 (per step) where there is none, in real
+// time, and without records samples.
+TEST(Scenario, TheDerivedBlockIsTheLoopsSlackWithinTheRecordBatch) {
+  EXPECT_EQ(scenario_with({}).run.block, 35);
+  EXPECT_EQ(scenario_with({"network.command.delay=0.004"}).run.block, 39);
+  EXPECT_EQ(scenario_with({"network.sensor.delay=0.004"}).run.block, 35) << "the sensor link adds no slack";
+  // The upwind actuator: 70 cells, 3 sub-steps a step (Courant 0.9), a lead of 23 steps.
+  EXPECT_EQ(scenario_with({"actuator.cells=70", "actuator.courant=0.9"}).run.block, 23);
+  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.block, 1);
+  EXPECT_EQ(scenario_with({"run.lookahead=100"}).run.block, 25) << "at most run.record_batch";
+  EXPECT_EQ(scenario_with({"run.lookahead=40", "run.record_batch=64"}).run.block, 10) << "at most run.lookahead / 4";
+  EXPECT_EQ(scenario_with({"run.lookahead=0"}).run.block, 1);
+  EXPECT_EQ(scenario_with({"run.pacing=realtime"}).run.block, 1);
+  EXPECT_EQ(scenario_with({"run.schedule=step_order"}).run.block, 1) << "no role runs ahead";
+  EXPECT_EQ(scenario_with({"run.record_batch=1"}).run.block, 1);
+  EXPECT_EQ(scenario_with({"run.block=1"}).run.block, 1);
+  EXPECT_EQ(scenario_with({"run.block=64"}).run.block, 64);
+}
+
+// The lead the derived block is taken from is the actuator's own.
+TEST(Scenario, TheActuatorsLeadIsItsGridsCellsPerSubStep) {
+  ActuatorConfig a{35'000'000, 0, 1.0, 0.0, 0.0};
+  EXPECT_EQ(actuator_lead_steps(a, 1'000'000), 35);
+  a.cells = 70;
+  a.courant = 0.9;
+  EXPECT_EQ(actuator_substeps(a, 1'000'000), 3);
+  EXPECT_EQ(actuator_lead_steps(a, 1'000'000), 23);
+  a.delay_ns = 0;
+  EXPECT_EQ(actuator_lead_steps(a, 1'000'000), 0);
 }
 
 TEST(Scenario, PipeliningIsTheLockstepDefaultAndNeverRealTime) {

@@ -55,6 +55,7 @@ class ParkingServer : public GrantServer {
     });
   }
   void send_records_now() override {}
+  void flush_stalled_block() override {}
 
   int grants_ = 0;
   bool parked_once_ = false, written_ = false;
