@@ -68,9 +68,10 @@ dbc35_cmd10:--set controller.type=dbc --set network.command.delay=0.01"
 for r in $(seq 1 "$repeats"); do
   while IFS= read -r line; do
     name=${line%%:*} sets=${line#*:}
-    for variant in new step_order old; do
+    for variant in new per_step step_order old; do
       case $variant in
         new) protocol="" ;;
+        per_step) protocol="--set run.block=1" ;;
         step_order) protocol="--set run.schedule=step_order" ;;
         old) protocol="--set run.schedule=step_order --set run.record_batch=1 --set run.lookahead=32" ;;
       esac
@@ -105,6 +106,9 @@ for r in $(seq 1 "$repeats"); do
       # shellcheck disable=SC2086
       wall "$work/$name.run.$d" "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$d" \
         --set run.record_every=0 --set run.abort_above=1e9 $sets --out "$work/run.$name.$d.$r"
+      # shellcheck disable=SC2086
+      wall "$work/$name.run_per_step.$d" "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$d" \
+        --set run.record_every=0 --set run.abort_above=1e9 --set run.block=1 $sets --out "$work/run1.$name.$d.$r"
     done
   done <<< "$cases"
   wall "$work/startup" "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration=0.001 --out "$work/startup.$r"
@@ -137,14 +141,16 @@ for (block, observer), t in sorted(blocks.items()):
     print(f"| 3-hop ring, tokens of {block} steps, 1 in flight, {'with' if observer else 'no'} observer "
           f"| {fmt(t / block)} per step ({fmt(t)} per token) |")
 print()
-print("| lockstep | new: the defaults | run.schedule = step_order | old: the protocol before #15 | old / new |")
-print("|---|---|---|---|---|")
+print("| lockstep | new: the defaults (blocks) | run.block = 1 (the defaults before #21) | run.schedule = step_order "
+      "| old: the protocol before #15 | per step / new | old / new |")
+print("|---|---|---|---|---|---|---|")
 labels = {"sfc0": "SFC, D = 0 (no lead)", "dbc35": "DBC, D = 35 ms", "dbc35_cmd10": "DBC, D = 35 ms, 10 ms command link"}
 steps = {}
 for name, label in labels.items():
-    new, step_order, old = step(name, "new"), step(name, "step_order"), step(name, "old")
+    new, per_step, step_order, old = (step(name, v) for v in ("new", "per_step", "step_order", "old"))
     steps[name] = (new, old)
-    print(f"| {label} | {fmt(new)} | {fmt(step_order)} | {fmt(old)} | {old / new:.2f} x |")
+    print(f"| {label} | {fmt(new)} | {fmt(per_step)} | {fmt(step_order)} | {fmt(old)} | {per_step / new:.2f} x "
+          f"| {old / new:.2f} x |")
 print()
 dbc_new, dbc_old = steps["dbc35"]
 sfc_new, _ = steps["sfc0"]
@@ -163,12 +169,14 @@ def per_step_us(name, kind, short, long):  # median wall difference over the ste
 print(f"in process against over DDS, per step by differences (simulate {sim_long:g} s - {sim_short:g} s, "
       f"run {run_long:g} s - {run_short:g} s), median of {repeats}")
 print()
-print("| scenario | `qcar simulate` | `qcar run` | run / simulate |")
-print("|---|---|---|---|")
+print("| scenario | `qcar simulate` | `qcar run` (blocks) | run / simulate | `qcar run`, run.block = 1 "
+      "| per step / blocks |")
+print("|---|---|---|---|---|---|")
 for name, label in labels.items():
     sim = per_step_us(name, "simulate", sim_short, sim_long)
     run = per_step_us(name, "run", run_short, run_long)
-    print(f"| {label} | {fmt(sim)} | {fmt(run)} | {run / sim:.1f} x |")
+    per_step = per_step_us(name, "run_per_step", run_short, run_long)
+    print(f"| {label} | {fmt(sim)} | {fmt(run)} | {run / sim:.1f} x | {fmt(per_step)} | {per_step / run:.1f} x |")
 print()
 startup = statistics.median(int(x) for x in open(f"{work}/startup")) / 1e6
 print(f"a whole `qcar run` of 1 ms simulated (spawn, discovery, handshake, teardown), median of {repeats}: "

@@ -89,6 +89,8 @@ def per_step(name, of=walls):  # us; the medians of each duration's walls (or CP
     return (statistics.median(of[name][long]) - statistics.median(of[name][1.0])) / steps * 1e6
 def cpu(name):
     return per_step(name, cpus)
+def times(a, b):  # a / b, or why not: a smoke's runs may be too short to tell a difference
+    return f"{a / b:.2f} x" if b > 0 else "n/a (runs too short to tell)"
 print(f"attached runs, paper scenario, per step by the difference of {long:g} s and 1 s runs, median of {repeats}")
 print()
 print("| participant | per step | against qcar's own | target | CPU per step, 3 participants | CPU against qcar's own |")
@@ -99,11 +101,11 @@ if "python_controller" in walls:
 print(f"| qcar-actuator, DBC | {per_step('own_actuator'):.1f} us | | | {cpu('own_actuator'):.1f} us | |")
 print(f"| qcar-controller, passive | {per_step('own_controller'):.1f} us | | | {cpu('own_controller'):.1f} us | |")
 for label, name, ref, target in rows:
-    ratio = per_step(name) / per_step(ref)
-    print(f"| {label} | {per_step(name):.1f} us | {ratio:.2f} x | <= {target} x | {cpu(name):.1f} us | {cpu(name) / cpu(ref):.2f} x |")
+    print(f"| {label} | {per_step(name):.1f} us | {times(per_step(name), per_step(ref))} | <= {target} x "
+          f"| {cpu(name):.1f} us | {times(cpu(name), cpu(ref))} |")
 if "before_dbc" in walls:
     for label, name, ref in [("qcar's own nodes, DBC", "own_actuator", "before_dbc"),
                              ("qcar's own nodes, passive", "own_controller", "before_passive")]:
-        print(f"| {label}, against --before | {per_step(name):.1f} us | {per_step(name) / per_step(ref):.2f} x | <= 1.05 x "
-              f"| {cpu(name):.1f} us | {cpu(name) / cpu(ref):.2f} x |")
+        print(f"| {label}, against --before | {per_step(name):.1f} us | {times(per_step(name), per_step(ref))} "
+              f"| <= 1.05 x | {cpu(name):.1f} us | {times(cpu(name), cpu(ref))} |")
 PY

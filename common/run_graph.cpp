@@ -17,12 +17,14 @@ struct StageRow {
 
 const std::vector<Role>& roles() {
   static const std::vector<Role> table = {
-      {kOrchestrator, "orchestrator", "qcar run", "orchestrator", "", ""},
-      {kPlant, "plant", "qcar-plant", "plant", "qcar_grant_plant", "qcar_records_plant"},
-      {kController, "controller", "qcar-controller", "controller", "qcar_grant_controller", "qcar_records_controller"},
-      {kActuator, "actuator", "qcar-actuator", "actuator", "qcar_grant_actuator", "qcar_records_actuator"},
-      {kSensorLink, "sensor link", "qcar-link --link sensor", "link", "qcar_grant_sensor_link", ""},
-      {kCommandLink, "command link", "qcar-link --link command", "link", "qcar_grant_command_link", ""},
+      {kOrchestrator, "orchestrator", "qcar run", "orchestrator", "", "", ""},
+      {kPlant, "plant", "qcar-plant", "plant", "qcar_grant_plant", "qcar_records_plant", "qcar_grants_plant"},
+      {kController, "controller", "qcar-controller", "controller", "qcar_grant_controller", "qcar_records_controller",
+       "qcar_grants_controller"},
+      {kActuator, "actuator", "qcar-actuator", "actuator", "qcar_grant_actuator", "qcar_records_actuator",
+       "qcar_grants_actuator"},
+      {kSensorLink, "sensor link", "qcar-link --link sensor", "link", "qcar_grant_sensor_link", "", ""},
+      {kCommandLink, "command link", "qcar-link --link command", "link", "qcar_grant_command_link", "", ""},
   };
   return table;
 }

@@ -35,6 +35,9 @@ struct Role {
   // Where it sends its outputs to the orchestrator in batches (empty: it
   // records none that way; docs/protocol.md, "Records in batches").
   const char* records_topic;
+  // Where its grants arrive in blocks, StepGrants (empty: one by one only;
+  // docs/protocol.md, "Blocks").
+  const char* grant_blocks_topic;
 };
 
 struct Connection {

@@ -183,6 +183,7 @@ class ComponentNode final : public GrantServer {
       counts.emplace_back("records_batch", sends_blocks_ ? scenario_->run.block : records_.batch());
     }
     if (sends_blocks_) counts.emplace_back("block_steps", scenario_->run.block);
+    if (grant_blocks_ > 0) counts.emplace_back("grant_blocks", grant_blocks_);
     if (!readers_without_blocks_.empty())
       counts.emplace_back("per_step_readers", static_cast<std::int64_t>(readers_without_blocks_.size()));
     if (cursors_.lead() > 0) {

@@ -34,6 +34,7 @@ const std::vector<Phrase>& phrases() {
          return "recorded in " + v("records_samples") + " records sample(s) of up to " + v("records_batch") + " steps";
        }},
       {{"block_steps"}, [](const auto& v) { return "sent its outputs in blocks of " + v("block_steps") + " steps"; }},
+      {{"grant_blocks"}, [](const auto& v) { return "took its grants in " + v("grant_blocks") + " block(s)"; }},
       {{"per_step_readers"},
        [](const auto& v) {
          return "sent each output on its own: " + v("per_step_readers") +

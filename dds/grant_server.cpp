@@ -157,18 +157,24 @@ bool GrantServer::matched() {
   // A producer that records in batches (its writer says so) may send us
   // blocks: our block reader must know its records writer before it writes.
   const bool blocks_in = block_reader_ > 0 && hears_writer(input_reader_, peer(input_.producer), kRecordsUserData);
+  // Likewise our grants: an orchestrator that may send them in blocks says
+  // so on its grant writer.
+  const bool grant_blocks_in =
+      grant_blocks_reader_ > 0 && hears_writer(grant_reader_, orchestrator_key_, kGrantBlocksUserData);
   return reaches_all(output_writer_, readers) && reaches_all(status_writer_, {orchestrator_key_}) &&
          (!records || reaches_all(records_writer_, sends_blocks_ ? std::vector<std::string>{orchestrator_key_,
                                                                                             peer(output_port_.consumer)}
                                                                  : std::vector<std::string>{orchestrator_key_})) &&
          hears_writer(input_reader_, peer(input_.producer)) &&
          (!blocks_in || hears_writer(block_reader_, peer(input_.producer))) &&
+         (!grant_blocks_in || hears_writer(grant_blocks_reader_, orchestrator_key_)) &&
          (!ahead_.publishes || reaches_all(preview_writer_, {peer(ahead_.peer)})) &&
          (!ahead_.reads || hears_writer(preview_reader_, peer(ahead_.peer)));
 }
 
 std::vector<dds_entity_t> GrantServer::listened_readers() const {
   std::vector<dds_entity_t> readers = {grant_reader_, input_reader_};
+  if (grant_blocks_reader_ > 0) readers.push_back(grant_blocks_reader_);
   if (block_reader_ > 0) readers.push_back(block_reader_);
   if (ahead_.reads) readers.push_back(preview_reader_);
   return readers;
@@ -185,10 +191,19 @@ void GrantServer::await_matches() {
 }
 
 void GrantServer::take_grants() {
-  take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+  const auto add = [&](const qcar_StepGrant& g) {
     if (g.run_id != run_id_ || g.role != role_) return;
     check_aborted(g);
     cursors_.add(g);
+  };
+  take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) { add(g); });
+  // An orchestrator sends a role's grants one way for the whole run: the
+  // blocks keep their order, as the single grants do.
+  if (grant_blocks_reader_ <= 0) return;
+  take_all<qcar_StepGrants>(grant_blocks_reader_, [&](const qcar_StepGrants& b, const dds_sample_info_t&) {
+    if (b.run_id != run_id_) return;
+    ++grant_blocks_;
+    for (uint32_t i = 0; i < b.grants._length; ++i) add(b.grants._buffer[i]);
   });
 }
 

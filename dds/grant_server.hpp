@@ -211,6 +211,7 @@ class GrantServer : public Participant {
   // the consumer in blocks, decided as the ports match (matched()).
   dds_entity_t block_reader_ = 0;
   bool sends_blocks_ = false;
+  std::int64_t grant_blocks_ = 0;                    // StepGrants samples taken
   std::vector<std::string> readers_without_blocks_;  // the participants that keep us from sending blocks
   bool ideal_links_ = true;
   AheadPort ahead_;

@@ -86,6 +86,19 @@ std::vector<std::string> reader_participants(dds_entity_t writer) {
 
 }  // namespace
 
+bool reaches_with(dds_entity_t writer, const std::string& guid, const char* user_data) {
+  if (guid.empty()) return false;
+  dds_instance_handle_t handles[64];
+  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
+  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
+    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
+      const bool ok = hex_guid(e->participant_key.v) == guid && carries(e->qos, user_data);
+      dds_builtintopic_free_endpoint(e);
+      if (ok) return true;
+    }
+  return false;
+}
+
 std::vector<std::string> readers_without(dds_entity_t writer, const char* user_data) {
   dds_instance_handle_t handles[64];
   const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);

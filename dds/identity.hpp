@@ -36,6 +36,10 @@ std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle
 // (false if one of them is empty: not known yet).
 bool reaches_all(dds_entity_t writer, const std::vector<std::string>& guids);
 
+// Whether `writer` has matched a reader of the participant `guid` whose QoS
+// carries exactly `user_data`.
+bool reaches_with(dds_entity_t writer, const std::string& guid, const char* user_data);
+
 // The participants of the readers `writer` has matched whose QoS does not
 // carry exactly `user_data` (at most 64 readers are looked at).
 std::vector<std::string> readers_without(dds_entity_t writer, const char* user_data);

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstring>
 #include <iterator>
 #include <optional>
 
@@ -33,8 +34,22 @@ Participant::Participant(std::int32_t role, const NodeOptions& options)
   status_reader_ = partition_.optional_reader(status_topic, status_qos().get(), [this](const char* why) {
     log("warning: cannot read qcar_status (%s): matching by count; run deploy/security/make-pki.sh DIR again", why);
   });
-  grant_reader_ = partition_.reader(
-      partition_.topic(&qcar_StepGrant_desc, role_info(role_).grant_topic), lockstep_qos().get());
+  // Our grants may come in blocks: the grant reader's user data says that
+  // we read them, so that the orchestrator sends them so (docs/protocol.md, "Blocks").
+  const Qos grant_qos = lockstep_qos();
+  if (*role_info(role_).grant_blocks_topic != '\0') {
+    try {
+      grant_blocks_reader_ =
+          partition_.optional_reader(partition_.topic(&qcar_StepGrants_desc, role_info(role_).grant_blocks_topic),
+                                     lockstep_qos().get(), [](const char*) {});
+    } catch (const DdsError&) {
+      grant_blocks_reader_ = 0;  // a PKI that predates the topic: one grant at a time
+    }
+    if (grant_blocks_reader_ > 0)
+      dds_qset_userdata(grant_qos.get(), kGrantBlocksUserData, std::strlen(kGrantBlocksUserData));
+  }
+  grant_reader_ =
+      partition_.reader(partition_.topic(&qcar_StepGrant_desc, role_info(role_).grant_topic), grant_qos.get());
   // Only read when the orchestrator aborts, for its reason. Optional like its
   // writer: a secure run whose PKI predates it goes on without the reason.
   try {
@@ -45,6 +60,7 @@ Participant::Participant(std::int32_t role, const NodeOptions& options)
   }
   waiter_.attach_data(config_reader_);
   waiter_.attach_data(grant_reader_);
+  if (grant_blocks_reader_ > 0) waiter_.attach_data(grant_blocks_reader_);
   watch_reader(grant_reader_);
   watch_writer(status_writer_);
   if (status_reader_ > 0) waiter_.attach_data(status_reader_);
@@ -59,10 +75,15 @@ Participant::~Participant() {
 void Participant::check_for_aborted_end() {
   // Read, not taken: the grants are the serving thread's.
   std::optional<qcar_StepGrant> end;
-  read_unread<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) {
+  const auto look = [&](const qcar_StepGrant& g) {
     if (g.run_id == run_id_ && g.role == role_ && g.action == qcar_ACTION_END && g.input_step == kAbortedRunInputStep)
       end = g;
-  });
+  };
+  read_unread<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant& g, const dds_sample_info_t&) { look(g); });
+  if (grant_blocks_reader_ > 0)
+    read_unread<qcar_StepGrants>(grant_blocks_reader_, [&](const qcar_StepGrants& b, const dds_sample_info_t&) {
+      for (uint32_t i = 0; i < b.grants._length; ++i) look(b.grants._buffer[i]);
+    });
   if (end) check_aborted(*end);
 }
 

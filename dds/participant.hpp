@@ -115,6 +115,10 @@ class Participant {
   Waiter waiter_;
   const dds_entity_t guard_;
   dds_entity_t status_writer_ = 0, grant_reader_ = 0;
+  // Where our grants come in blocks (StepGrants) if the orchestrator sends
+  // them so (docs/protocol.md, "Blocks"); 0: none (a relay, or a secure
+  // run whose PKI predates the topic).
+  dds_entity_t grant_blocks_reader_ = 0;
   std::string orchestrator_key_;  // GUID of the run configuration's writer
   std::uint64_t run_id_ = 0;
   std::unique_ptr<Scenario> scenario_;

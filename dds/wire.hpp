@@ -90,6 +90,11 @@ inline constexpr const char* kRecordsUserData = "qcar.records";
 // On a consumer's input reader: it also reads its producer's records topic
 // and takes its inputs from the blocks there (docs/protocol.md, "Blocks").
 inline constexpr const char* kBlocksUserData = "qcar.blocks";
+// On a participant's grant reader: it also reads StepGrants on its role's
+// grant blocks topic, and takes its grants from there when they come so.
+inline constexpr const char* kGrantBlocksUserData = "qcar.grant_blocks";
+// The most grants one StepGrants sample holds (idl/qcar.idl's bound).
+inline constexpr std::size_t kMaxGrantBlock = 256;
 
 template <>
 struct WireType<qcar_RoadPreview> {

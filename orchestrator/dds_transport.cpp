@@ -53,9 +53,25 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
                  "goes unnoticed; in secure mode, run deploy/security/make-pki.sh DIR again\n",
                  why);
   });
-  for (std::int32_t role : roles_)
+  for (std::int32_t role : roles_) {
+    // Grants in blocks (docs/protocol.md, "Blocks"): with run.block > 1, a
+    // StepGrants writer per role beside its grant writer, whose user data
+    // says so. Optional: a secure run whose PKI predates the topic grants
+    // one step at a time.
+    const char* blocks_topic = dds::role_info(role).grant_blocks_topic;
+    dds::Qos grant_qos = dds::lockstep_qos();
+    if (scenario_.run.block > 1 && *blocks_topic != '\0') {
+      try {
+        grant_blocks_writers_[role] =
+            partition_.optional_writer(&qcar_StepGrants_desc, blocks_topic, lockstep.get(), [](const char*) {});
+      } catch (const dds::DdsError&) {
+      }
+      if (grant_blocks_writers_[role] > 0)
+        dds_qset_userdata(grant_qos.get(), dds::kGrantBlocksUserData, std::strlen(dds::kGrantBlocksUserData));
+    }
     grant_writers_[role] =
-        partition_.writer(partition_.topic(&qcar_StepGrant_desc, dds::role_info(role).grant_topic), lockstep.get());
+        partition_.writer(partition_.topic(&qcar_StepGrant_desc, dds::role_info(role).grant_topic), grant_qos.get());
+  }
   // Only for watchers: a run goes on without it, e.g. in secure mode with a
   // PKI whose permissions predate the topic.
   progress_writer_ = partition_.optional_writer(
@@ -320,6 +336,8 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
   g.role = role;
   g.action = action;
   g.input_step = input_step;
+  const auto blocked = pending_grants_.find(role);
+  if (blocked != pending_grants_.end()) return blocked->second.push_back(g);  // sent by flush_grants()
   dds::check(dds_write(grant_writers_.at(role), &g), "dds_write(step grant)");
 }
 
@@ -380,6 +398,22 @@ dds_duration_t DdsTransport::collect_interval() const {
 }
 
 void DdsTransport::flush_grants() {
+  for (auto& [role, grants] : pending_grants_) {
+    const dds_entity_t writer = grant_blocks_writers_.at(role);
+    for (std::size_t from = 0; from < grants.size(); from += dds::kMaxGrantBlock) {
+      qcar_StepGrants b{};
+      b.run_id = run_id_;
+      b.seq_no = ++grant_blocks_seq_;
+      b.send_time_ns = dds::wall_clock_ns();
+      const std::size_t n = std::min(dds::kMaxGrantBlock, grants.size() - from);
+      b.grants._maximum = b.grants._length = static_cast<uint32_t>(n);
+      b.grants._buffer = grants.data() + from;
+      b.grants._release = false;
+      dds::check(dds_write(writer, &b), "dds_write(step grants)");
+    }
+    grants.clear();
+    dds_write_flush(writer);
+  }
   for (const auto& [role, writer] : grant_writers_) dds_write_flush(writer);
   unflushed_steps_ = 0;
 }

@@ -186,6 +186,11 @@ class DdsTransport final : public LockstepTransport {
   std::uint64_t progress_seq_ = 0;
   std::int64_t progress_start_ns_ = 0;
   std::map<std::int32_t, dds_entity_t> grant_writers_;
+  // Grants in blocks: a role's StepGrants writer (with run.block > 1), and
+  // for each role that reads them the grants until the next flush_grants().
+  std::map<std::int32_t, dds_entity_t> grant_blocks_writers_;
+  std::map<std::int32_t, std::vector<qcar_StepGrant>> pending_grants_;
+  std::uint64_t grant_blocks_seq_ = 0;
   std::vector<Collected> collected_;
   // Records in batches (docs/protocol.md): each producer's records reader
   // (-1: refused by the permissions), and those producers whose output

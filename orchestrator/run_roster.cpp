@@ -181,6 +181,15 @@ void DdsTransport::await_participants() {
     if (!missing().empty()) return false;
     for (const auto& [role, writer] : grant_writers_)
       if (dds::publication_matched(writer) < 1) return false;
+    // Grants in blocks to each participant whose grant reader says it reads
+    // them, once our StepGrants writer has matched its reader.
+    pending_grants_.clear();
+    for (const auto& [role, writer] : grant_blocks_writers_) {
+      const std::string& guid = statuses_.at(role).info.guid;
+      if (writer <= 0 || !dds::reaches_with(grant_writers_.at(role), guid, dds::kGrantBlocksUserData)) continue;
+      if (!dds::reaches_all(writer, {guid})) return false;
+      pending_grants_[role];
+    }
     // Losing a producer is detected by its writer unmatching: it must have
     // matched first, by identity (a stranger's writer must not pass for the
     // producer's). One that records in batches says so on its output

@@ -67,16 +67,16 @@ XML
 
 # Topics each role publishes and subscribes to (docs/protocol.md).
 declare -A publishes=(
-  [orchestrator]="qcar_run_config qcar_progress qcar_grant_plant qcar_grant_controller qcar_grant_actuator qcar_grant_sensor_link qcar_grant_command_link"
+  [orchestrator]="qcar_run_config qcar_progress qcar_grant_plant qcar_grant_controller qcar_grant_actuator qcar_grant_sensor_link qcar_grant_command_link qcar_grants_plant qcar_grants_controller qcar_grants_actuator"
   [plant]="qcar_sensor qcar_road_preview qcar_records_plant qcar_status"
   [controller]="qcar_force_command qcar_records_controller qcar_status"
   [actuator]="qcar_applied_force qcar_records_actuator qcar_status"
   [link]="qcar_sensor_delivered qcar_force_command_delivered qcar_status")
 declare -A subscribes=(
   [orchestrator]="qcar_run_config qcar_status qcar_sensor qcar_force_command qcar_applied_force qcar_records_plant qcar_records_controller qcar_records_actuator"
-  [plant]="qcar_run_config qcar_status qcar_progress qcar_grant_plant qcar_applied_force qcar_records_actuator"
-  [controller]="qcar_run_config qcar_status qcar_progress qcar_grant_controller qcar_sensor qcar_sensor_delivered qcar_road_preview qcar_records_plant"
-  [actuator]="qcar_run_config qcar_status qcar_progress qcar_grant_actuator qcar_force_command qcar_force_command_delivered qcar_records_controller"
+  [plant]="qcar_run_config qcar_status qcar_progress qcar_grant_plant qcar_grants_plant qcar_applied_force qcar_records_actuator"
+  [controller]="qcar_run_config qcar_status qcar_progress qcar_grant_controller qcar_grants_controller qcar_sensor qcar_sensor_delivered qcar_road_preview qcar_records_plant"
+  [actuator]="qcar_run_config qcar_status qcar_progress qcar_grant_actuator qcar_grants_actuator qcar_force_command qcar_force_command_delivered qcar_records_controller"
   [link]="qcar_run_config qcar_status qcar_progress qcar_grant_sensor_link qcar_grant_command_link qcar_sensor qcar_force_command")
 # (qcar_run_config for the orchestrator: it looks for another run under its
 # name; qcar_status for every role: participants match each other by the

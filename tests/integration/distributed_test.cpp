@@ -928,6 +928,10 @@ TEST(Blocks, EachProducerSendsBlocksOfTheLoopsSlackAndTheRunIsExact) {
     EXPECT_GE(sent, 1001 / 35) << exit_message_of(out, role);
     EXPECT_LE(sent, 1001 / 5) << exit_message_of(out, role);
     EXPECT_EQ(count_of(out, role, "per_step_readers"), -1) << exit_message_of(out, role);
+    // Its grants came in blocks too: the orchestrator flushes them in halves
+    // of the lookahead (74 steps), so about 1001 / 74 of them, and the END.
+    EXPECT_GE(count_of(out, role, "grant_blocks"), 1001 / 74) << exit_message_of(out, role);
+    EXPECT_LE(count_of(out, role, "grant_blocks"), 1001 / 10) << exit_message_of(out, role);
   }
 }
 
@@ -939,6 +943,7 @@ TEST(Blocks, ABlockOfOneSendsEachOutputToItsConsumerOnItsOwn) {
   EXPECT_EQ(nlohmann::json::parse(read(out + "/summary.json"))["transport"]["block"].get<int>(), 1);
   for (const char* role : {"plant", "controller", "actuator"}) {
     EXPECT_EQ(count_of(out, role, "block_steps"), -1) << exit_message_of(out, role);
+    EXPECT_EQ(count_of(out, role, "grant_blocks"), -1) << exit_message_of(out, role);
     EXPECT_EQ(count_of(out, role, "records_batch"), 37) << exit_message_of(out, role);
   }
 }
