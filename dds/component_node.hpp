@@ -1,15 +1,11 @@
 // The one DDS node that serves every component's binding (dds/binding.hpp),
 // with its wire types: the input buffer by step (InputBuffer), the outputs
-// kept for the orchestrator (RecordsBatcher), and the node (ComponentNode)
-// over what needs no wire type (dds/grant_server.hpp: the life cycle, the
-// grant cursors, the listeners, parked writes, the ports and the
-// untrusted-sample checks). It knows no role: what differs between roles is
-// the binding's. (A relay, qcar-link, is served by dds/relay_node.hpp.)
-//
+// kept for the orchestrator and sent in blocks (RecordsBatcher), and the node
+// (ComponentNode) over what needs no wire type (dds/grant_server.hpp). It
+// knows no role: what differs is the binding's (a relay's: relay_node.hpp).
 // A component acts on step grants, each on the input sample the grant names
-// (the delivery schedule), until ACTION_END. It exits by itself with an
-// error when the orchestrator disappears (its grant writer unmatches) or
-// nothing arrives within --grant-timeout.
+// (the delivery schedule), until ACTION_END, and exits with an error when the
+// orchestrator disappears or nothing arrives within --grant-timeout.
 #pragma once
 
 #include <cstdint>
@@ -103,10 +99,9 @@ class InputBuffer {
   bool hold_on_missing_ = true;
 };
 
-// Records in batches (docs/protocol.md, "Records in batches"): a producer
-// keeps each output it publishes for the orchestrator and sends up to
-// run.record_batch of them in one records sample on its role's records
-// topic, instead of the orchestrator reading its output topic.
+// Records in batches and blocks (docs/protocol.md): a producer keeps each
+// output for the orchestrator (and, in blocks, its consumer) and sends them
+// in one records sample on its role's records topic.
 template <typename OutputWire>
 class RecordsBatcher {
  public:
@@ -236,11 +231,9 @@ class ComponentNode final : public GrantServer {
   // Pipelining (lead > 0; GrantCursors, dds/grant_server.hpp): each grant's input is
   // consumed as it arrives, and each output published once the inputs it
   // depends on are in. Called with state_mutex_ held.
-  // One input at a time, and after each what it lets us publish: the
-  // output of step k leaves before the input of step k + 1 is consumed (a
-  // binding may keep only the inputs it still needs, as the library's
-  // actuator example does; docs/participant-library.md), also when a block
-  // brings many inputs at once.
+  // One input at a time, and after each what it lets us publish, also when
+  // a block brings many: output k before input k + 1 (a binding may keep
+  // only the inputs it still needs; docs/participant-library.md).
   void act_pipelined() {
     for (bool progress = true; progress;) {
       progress = false;
@@ -274,16 +267,14 @@ class ComponentNode final : public GrantServer {
   }
 
   // The input reader, and the block reader where our producer may send
-  // blocks: a lockstep run with run.block > 1, a producer that records in
-  // batches (not a relay), and a records topic the permissions allow. Our
-  // input reader's user data tells the producer that we read them.
+  // blocks (lockstep, run.block > 1, a producer with a records topic the
+  // permissions allow); the input reader's user data tells it we read them.
   void create_input_readers() {
     const char* blocks_topic = role_info(input_.producer).records_topic;
     const Qos qos = lockstep_qos();
     if (scenario_->run.pacing == Pacing::kLockstep && scenario_->run.block > 1 && *blocks_topic != '\0') {
       const auto refused = [&](const char* why) {
-        log("warning: cannot read %s (%s), so each input comes on its own; in secure mode, run "
-            "deploy/security/make-pki.sh DIR again",
+        log("warning: cannot read %s (%s), so each input comes on its own; run deploy/security/make-pki.sh again",
             blocks_topic, why);
       };
       // A PKI that predates blocks refuses the topic itself.
@@ -430,9 +421,8 @@ class ComponentNode final : public GrantServer {
     if (!records_.empty()) parked_.write_or_park(records_.take(sends_blocks_));
   }
 
-  // A block the loop's schedule does not let us finish (a link's delay
-  // shorter than its base, or a short run.lookahead) leaves unfinished
-  // once no output has joined it since the last look: slower, never stuck.
+  // A block the schedule does not let us finish (run.block above the slack,
+  // a short lookahead) leaves once it has not grown since the last look.
   void flush_stalled_block() override {
     if (!sends_blocks_ || records_.empty()) return;
     const std::int64_t newest = records_.newest_step();

@@ -264,4 +264,44 @@ void DdsTransport::abort_run() {
   flush_grants();
 }
 
+DistributedReport DdsTransport::report(std::int64_t rows) const {
+  DistributedReport r;
+  r.run_name = options_.run_name;
+  r.run_id = run_id_;
+  for (std::int32_t role : roles_) {
+    const auto it = statuses_.find(role);
+    if (it == statuses_.end()) continue;
+    r.participants.push_back(it->second.info);
+    const auto after_joining = [&](std::int64_t ns) {
+      return ns > 0 ? static_cast<double>(ns - joined_domain_ns_) / 1e9 : -1.0;
+    };
+    r.participants.back().joined_s = after_joining(it->second.heard_ns);
+    r.participants.back().ready_s = after_joining(it->second.ready_ns);
+    for (const Collected& c : collected_) {
+      if (c.producer != role) continue;
+      const auto batched = records_from_.find(role);
+      const bool from_records = batched != records_from_.end() && batched->second;
+      r.participants.back().recorded_from = from_records ? dds::role_info(role).records_topic : c.connection->topic;
+    }
+  }
+  r.long_waits = long_waits_;
+  // Each lockstep input's, as its consumer measured it.
+  for (std::size_t i = 0; i < graph::connections().size(); ++i)
+    for (const Collected& c : collected_)
+      if (c.input_connection == static_cast<int>(i))
+        r.link_latency.emplace_back(graph::connections()[i].name, link_ns_[i].stats());
+  // The steps' time: up to the last complete row, not the analysis after it.
+  const std::int64_t end = last_row_ns_ > 0 ? last_row_ns_ : finished_ns_ > 0 ? finished_ns_ : dds::wall_clock_ns();
+  r.wall_time_s = started_ns_ > 0 ? static_cast<double>(end - started_ns_) / 1e9 : 0.0;
+  r.wall_time_per_step_us = rows > 0 ? r.wall_time_s * 1e6 / static_cast<double>(rows) : 0.0;
+  r.start_up_s = may_start_ns_ > 0 ? static_cast<double>(may_start_ns_ - joined_domain_ns_) / 1e9 : 0.0;
+  r.block = scenario_.run.block;
+  r.teardown_s = exited_ns_ > 0 ? static_cast<double>(exited_ns_ - finished_ns_) / 1e9 : -1.0;
+  if (scenario_.run.pacing != Pacing::kRealtime) r.step_time = step_time_ns_.stats();
+  r.realtime = scenario_.run.pacing == Pacing::kRealtime;
+  r.overruns = overruns_;
+  r.rejected = rejected_;
+  return r;
+}
+
 }  // namespace qcar::orchestrator
