@@ -147,13 +147,9 @@ bool GrantServer::matched() {
            (!ahead_.reads || subscription_matched(preview_reader_) >= 1);
   std::vector<std::string> readers = {peer(output_port_.consumer)};
   if (orchestrator_reads) readers.push_back(orchestrator_key_);
-  // Our outputs go in blocks only where every reader of our output topic
-  // reads them (its user data says so): an observer or a participant of
-  // its own that reads only per-step samples gets every one.
-  const bool may_send_blocks = records && scenario_->run.block > 1;
-  readers_without_blocks_ =
-      may_send_blocks ? readers_without(output_writer_, kBlocksUserData) : std::vector<std::string>{};
-  sends_blocks_ = may_send_blocks && readers_without_blocks_.empty();
+  // Blocks to the consumer (decide_blocks()) need our records writer to reach it.
+  const bool blocks_out =
+      records && scenario_->run.block > 1 && readers_without(output_writer_, kBlocksUserData).empty();
   // A producer that records in batches (its writer says so) may send us
   // blocks: our block reader must know its records writer before it writes.
   const bool blocks_in = block_reader_ > 0 && hears_writer(input_reader_, peer(input_.producer), kRecordsUserData);
@@ -162,9 +158,8 @@ bool GrantServer::matched() {
   const bool grant_blocks_in =
       grant_blocks_reader_ > 0 && hears_writer(grant_reader_, orchestrator_key_, kGrantBlocksUserData);
   return reaches_all(output_writer_, readers) && reaches_all(status_writer_, {orchestrator_key_}) &&
-         (!records || reaches_all(records_writer_, sends_blocks_ ? std::vector<std::string>{orchestrator_key_,
-                                                                                            peer(output_port_.consumer)}
-                                                                 : std::vector<std::string>{orchestrator_key_})) &&
+         (!records || reaches_all(records_writer_, {orchestrator_key_})) &&
+         (!blocks_out || reaches_all(records_writer_, {peer(output_port_.consumer)})) &&
          hears_writer(input_reader_, peer(input_.producer)) &&
          (!blocks_in || hears_writer(block_reader_, peer(input_.producer))) &&
          (!grant_blocks_in || hears_writer(grant_blocks_reader_, orchestrator_key_)) &&
@@ -180,9 +175,23 @@ std::vector<dds_entity_t> GrantServer::listened_readers() const {
   return readers;
 }
 
+void GrantServer::decide_blocks() {
+  // Our outputs go in blocks only where every reader of our output topic
+  // reads them (its user data says so): an observer or a participant of
+  // its own that reads only per-step samples gets every one.
+  const bool may = records_writer_ > 0 && knows_identities() && scenario_->run.block > 1;
+  readers_without_blocks_ = may ? readers_without(output_writer_, kBlocksUserData) : std::vector<std::string>{};
+  sends_blocks_ = may && readers_without_blocks_.empty() &&
+                  reaches_all(records_writer_, {orchestrator_key_, peer(output_port_.consumer)});
+}
+
 void GrantServer::await_matches() {
   const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
   while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
+  {
+    const std::lock_guard<std::mutex> lock(state_mutex_);  // the listeners read it (a recheck runs beside them)
+    decide_blocks();
+  }
   if (!readers_without_blocks_.empty())
     log("sends each output on its own, not in blocks of %lld steps: %zu reader(s) of %s read no blocks (participant "
         "%s%s; docs/protocol.md, \"Blocks\")",
@@ -368,10 +377,13 @@ void GrantServer::on_data_available(dds_entity_t, void* arg) {
 }
 
 bool GrantServer::may_write() {
-  if (!matches_rechecked_ && !matched()) {
-    recheck_matches_ = true;
-    dds_set_guardcondition(guard_, true);
-    return false;
+  if (!matches_rechecked_) {
+    if (!matched()) {
+      recheck_matches_ = true;
+      dds_set_guardcondition(guard_, true);
+      return false;
+    }
+    decide_blocks();  // as the matches are now
   }
   matches_rechecked_ = true;
   return true;

@@ -152,6 +152,9 @@ class GrantServer : public Participant {
   // The readers whose data wake the listener.
   virtual std::vector<dds_entity_t> listened_readers() const;
   void await_matches() override;
+  // Whether our outputs go in blocks (sends_blocks_), from the matches as
+  // they are; with state_mutex_ held once the listeners run.
+  void decide_blocks();
 
   // The first write checks the matches again: a stale reader (another
   // run's process in the partition) may have counted at READY and left.

@@ -180,9 +180,11 @@ void spawn_long_attached_run(qcar::ChildProcesses& orchestrator, const std::stri
                              const std::string& log) {
   orchestrator.spawn("qcar", kBin + "/qcar",
                      {"run", kPaper, "--attach", "--run", run, "--set", "run.duration=600", "--set",
-                      "run.record_every=0", "--out", out},
+                      "run.record_every=0", "--progress", "0.05", "--out", out},
                      log);
 }
+
+bool wait_for_text(const std::string& path, const std::string& text, double seconds);
 
 // Starts participants of `run` by hand, as a user on other hosts would.
 void start_participants(qcar::ChildProcesses& children, const std::string& run, std::vector<std::string> roles,
@@ -243,7 +245,10 @@ TEST(Distributed, AStaleParticipantOfAnEarlierRunNeitherJoinsNorDisturbs) {
                      "30");
   qcar::ChildProcesses first;
   spawn_long_attached_run(first, run, dir("stale_first"), dir("stale_first.log"));
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  // Until it steps (under ASan its start took more than the 1.5 s slept here
+  // before: the controller was stopped before the run began, and the run
+  // waited out its discovery timeout instead of losing it).
+  ASSERT_TRUE(wait_for_text(dir("stale_first.log"), "progress:", 30)) << read(dir("stale_first.log"));
   const pid_t stale = find_process("qcar-controller", run);
   ASSERT_GT(stale, 0);
   ASSERT_EQ(kill(stale, SIGSTOP), 0);
