@@ -286,6 +286,7 @@ class ComponentNode final : public GrantServer {
       }
       if (block_reader_ > 0) {
         waiter_.attach_data(block_reader_);
+        watch_reader(block_reader_);  // its match can be the last one await_matches() waits for
         dds_qset_userdata(qos.get(), kBlocksUserData, std::strlen(kBlocksUserData));
       }
     }

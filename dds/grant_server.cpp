@@ -130,41 +130,55 @@ void GrantServer::prepare_ports(std::int64_t pipeline_lead) {
     wall_link_.emplace(*input_.link, scenario_->run.step_ns);
 }
 
-bool GrantServer::matched() {
+std::string GrantServer::unmatched() {
   const bool records = records_writer_ > 0;
   const bool orchestrator_reads = output_port_.read_by_orchestrator && !records;
+  const char* output_topic = connection_from(role_).topic;
+  const std::string consumer = role_info(output_port_.consumer).program;
+  const std::string producer = role_info(input_.producer).program;
   // An old secure PKI: permissions decide who may match, and only the
   // orchestrator's identity is known (from the run configuration). It
   // also has a reader on our output topic while the run starts, to watch
   // our writer: that one must not pass for the consumer's.
-  if (!knows_identities())
-    return reaches_one_besides(output_writer_, orchestrator_key_) &&
-           (!orchestrator_reads || reaches_all(output_writer_, {orchestrator_key_})) &&
-           reaches_all(status_writer_, {orchestrator_key_}) &&
-           (!records || reaches_all(records_writer_, {orchestrator_key_})) &&
-           subscription_matched(input_reader_) >= 1 &&
-           (!ahead_.publishes || publication_matched(preview_writer_) >= 1) &&
-           (!ahead_.reads || subscription_matched(preview_reader_) >= 1);
-  std::vector<std::string> readers = {peer(output_port_.consumer)};
-  if (orchestrator_reads) readers.push_back(orchestrator_key_);
+  if (!knows_identities()) {
+    if (!reaches_one_besides(output_writer_, orchestrator_key_)) return consumer + " to read our " + output_topic;
+    if (orchestrator_reads && !reaches_all(output_writer_, {orchestrator_key_}))
+      return std::string("the orchestrator to read our ") + output_topic;
+    if (!reaches_all(status_writer_, {orchestrator_key_})) return "the orchestrator to read our status";
+    if (records && !reaches_all(records_writer_, {orchestrator_key_}))
+      return std::string("the orchestrator to read our ") + role_info(role_).records_topic;
+    if (subscription_matched(input_reader_) < 1) return "a writer of our input " + std::string(input_.topic);
+    if (ahead_.publishes && publication_matched(preview_writer_) < 1) return "a reader of our road preview";
+    if (ahead_.reads && subscription_matched(preview_reader_) < 1) return "a writer of the road preview";
+    return "";
+  }
+  if (!reaches_all(output_writer_, {peer(output_port_.consumer)})) return consumer + " to read our " + output_topic;
+  if (orchestrator_reads && !reaches_all(output_writer_, {orchestrator_key_}))
+    return std::string("the orchestrator to read our ") + output_topic;
+  if (!reaches_all(status_writer_, {orchestrator_key_})) return "the orchestrator to read our status";
+  if (records && !reaches_all(records_writer_, {orchestrator_key_}))
+    return std::string("the orchestrator to read our ") + role_info(role_).records_topic;
   // Blocks to the consumer (decide_blocks()) need our records writer to reach it.
   const bool blocks_out =
       records && scenario_->run.block > 1 && readers_without(output_writer_, kBlocksUserData).empty();
+  if (blocks_out && !reaches_all(records_writer_, {peer(output_port_.consumer)}))
+    return consumer + " to read our blocks on " + role_info(role_).records_topic;
+  if (!hears_writer(input_reader_, peer(input_.producer))) return producer + "'s writer of our input " + input_.topic;
   // A producer that records in batches (its writer says so) may send us
   // blocks: our block reader must know its records writer before it writes.
-  const bool blocks_in = block_reader_ > 0 && hears_writer(input_reader_, peer(input_.producer), kRecordsUserData);
+  if (block_reader_ > 0 && hears_writer(input_reader_, peer(input_.producer), kRecordsUserData) &&
+      !hears_writer(block_reader_, peer(input_.producer)))
+    return producer + "'s writer of blocks on " + role_info(input_.producer).records_topic;
   // Likewise our grants: an orchestrator that may send them in blocks says
   // so on its grant writer.
-  const bool grant_blocks_in =
-      grant_blocks_reader_ > 0 && hears_writer(grant_reader_, orchestrator_key_, kGrantBlocksUserData);
-  return reaches_all(output_writer_, readers) && reaches_all(status_writer_, {orchestrator_key_}) &&
-         (!records || reaches_all(records_writer_, {orchestrator_key_})) &&
-         (!blocks_out || reaches_all(records_writer_, {peer(output_port_.consumer)})) &&
-         hears_writer(input_reader_, peer(input_.producer)) &&
-         (!blocks_in || hears_writer(block_reader_, peer(input_.producer))) &&
-         (!grant_blocks_in || hears_writer(grant_blocks_reader_, orchestrator_key_)) &&
-         (!ahead_.publishes || reaches_all(preview_writer_, {peer(ahead_.peer)})) &&
-         (!ahead_.reads || hears_writer(preview_reader_, peer(ahead_.peer)));
+  if (grant_blocks_reader_ > 0 && hears_writer(grant_reader_, orchestrator_key_, kGrantBlocksUserData) &&
+      !hears_writer(grant_blocks_reader_, orchestrator_key_))
+    return std::string("the orchestrator's writer of grant blocks on ") + role_info(role_).grant_blocks_topic;
+  if (ahead_.publishes && !reaches_all(preview_writer_, {peer(ahead_.peer)}))
+    return std::string(role_info(ahead_.peer).program) + " to read our road preview";
+  if (ahead_.reads && !hears_writer(preview_reader_, peer(ahead_.peer)))
+    return std::string(role_info(ahead_.peer).program) + "'s writer of the road preview";
+  return "";
 }
 
 std::vector<dds_entity_t> GrantServer::listened_readers() const {
@@ -187,7 +201,10 @@ void GrantServer::decide_blocks() {
 
 void GrantServer::await_matches() {
   const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
-  while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
+  for (std::string what = unmatched(); !what.empty(); what = unmatched()) {
+    announce_waiting_for(what);  // the orchestrator names it if the start times out
+    wait_until(deadline, ("waiting for " + what).c_str());
+  }
   {
     const std::lock_guard<std::mutex> lock(state_mutex_);  // the listeners read it (a recheck runs beside them)
     decide_blocks();
@@ -233,7 +250,7 @@ bool GrantServer::from_producer_blocks(dds_instance_handle_t writer) {
 
 bool GrantServer::written_by(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t role,
                              WriterVerdicts& verdicts) {
-  if (!knows_identities()) return true;  // as matched(): permissions decide who writes
+  if (!knows_identities()) return true;  // as unmatched(): permissions decide who writes
   return verdicts.belongs(reader, writer, peer(role));
 }
 
@@ -378,7 +395,7 @@ void GrantServer::on_data_available(dds_entity_t, void* arg) {
 
 bool GrantServer::may_write() {
   if (!matches_rechecked_) {
-    if (!matched()) {
+    if (!unmatched().empty()) {
       recheck_matches_ = true;
       dds_set_guardcondition(guard_, true);
       return false;

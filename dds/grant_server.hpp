@@ -147,8 +147,9 @@ class GrantServer : public Participant {
   // and our input reader knows the producer's writer (a volatile reader
   // drops what a writer sent before the reader matched it). Any number of
   // other readers (an observer, a stranger) neither counts nor is needed
-  // (docs/protocol.md, "Identity").
-  virtual bool matched();
+  // (docs/protocol.md, "Identity"). Returns the first match still missing,
+  // in words ("qcar-actuator to read our qcar_command"); empty once all are.
+  virtual std::string unmatched();
   // The readers whose data wake the listener.
   virtual std::vector<dds_entity_t> listened_readers() const;
   void await_matches() override;
@@ -211,7 +212,7 @@ class GrantServer : public Participant {
   // Blocks (docs/protocol.md, "Blocks"). As a consumer: the reader of the
   // producer's records topic, where a producer that can sends our inputs
   // in blocks (0: we read none). As a producer: whether our outputs reach
-  // the consumer in blocks, decided as the ports match (matched()).
+  // the consumer in blocks, decided as the ports match (unmatched()).
   dds_entity_t block_reader_ = 0;
   bool sends_blocks_ = false;
   std::int64_t grant_blocks_ = 0;                    // StepGrants samples taken

@@ -60,8 +60,12 @@ Participant::Participant(std::int32_t role, const NodeOptions& options)
   }
   waiter_.attach_data(config_reader_);
   waiter_.attach_data(grant_reader_);
-  if (grant_blocks_reader_ > 0) waiter_.attach_data(grant_blocks_reader_);
   watch_reader(grant_reader_);
+  // Its match can be the last one await_matches() waits for: it must wake us.
+  if (grant_blocks_reader_ > 0) {
+    waiter_.attach_data(grant_blocks_reader_);
+    watch_reader(grant_blocks_reader_);
+  }
   watch_writer(status_writer_);
   if (status_reader_ > 0) waiter_.attach_data(status_reader_);
   waiter_.attach_guard(guard_);
@@ -158,7 +162,14 @@ void Participant::wake_by(dds_time_t deadline) {
   const dds_time_t now = dds_time();
   const dds_time_t until = announcing_ ? std::min(deadline, next_announcement_) : deadline;
   if (now < until) waiter_.wait(until - now);
-  if (announcing_ && dds_time() >= next_announcement_) report(announced_state_, "");
+  if (announcing_ && dds_time() >= next_announcement_) {
+    std::pair<std::int32_t, std::string> last;
+    {
+      const std::lock_guard<std::mutex> lock(state_mutex_);
+      last = {announced_state_, announced_message_};
+    }
+    report(last.first, last.second);
+  }
   bool triggered = false;
   dds_take_guardcondition(guard_, &triggered);
   if (terminating_signal() != 0) throw Interrupted(terminating_signal());
@@ -228,6 +239,7 @@ void Participant::report(std::int32_t state, const std::string& message) {
   const std::lock_guard<std::mutex> lock(state_mutex_);
   announcing_ = state == qcar_STATE_JOINED || state == qcar_STATE_READY;
   announced_state_ = state;
+  announced_message_ = message;
   next_announcement_ = dds_time() + kAnnouncementPeriod;
   qcar_ParticipantStatus s{};
   s.run_id = run_id_;
@@ -247,6 +259,15 @@ void Participant::report(std::int32_t state, const std::string& message) {
   s.rejected_unexpected = rejected_.unexpected;
   // Best effort: a failure to report must not hide the original error.
   dds_write(status_writer_, &s);
+}
+
+void Participant::announce_waiting_for(const std::string& what) {
+  const std::string message = "waiting for " + what;
+  {
+    const std::lock_guard<std::mutex> lock(state_mutex_);
+    if (announced_state_ == qcar_STATE_JOINED && announced_message_ == message) return;
+  }
+  report(qcar_STATE_JOINED, message);
 }
 
 void Participant::refresh_peers() {

@@ -97,6 +97,10 @@ class Participant {
   // docs/protocol.md): a lost announcement must not stall the start.
   void stop_announcing() { announcing_ = false; }
   void report(std::int32_t state, const std::string& message);
+  // While JOINED: says (and repeats) what we still wait for, e.g. "waiting
+  // for qcar-actuator to read our qcar_command", so that an orchestrator
+  // whose start times out can name it.
+  void announce_waiting_for(const std::string& what);
 
   // The GUID each role of our run reported; empty until it has
   // (dds/identity.hpp matches endpoints against it).
@@ -154,6 +158,7 @@ class Participant {
   static constexpr dds_duration_t kAnnouncementPeriod = DDS_MSECS(500);
   std::atomic<bool> announcing_{false};
   std::int32_t announced_state_ = 0;
+  std::string announced_message_;
   dds_time_t next_announcement_ = 0;
 };
 

@@ -65,18 +65,30 @@ class RelayNode final : public Participant {
   }
 
   // As a component's: the consumer hears us, the orchestrator our status,
-  // and we the producer (docs/protocol.md, "Identity").
-  bool matched() {
-    if (!knows_identities())  // an old secure PKI: permissions decide who may match
-      return publication_matched(output_writer_) >= 1 && publication_matched(status_writer_) >= 1 &&
-             subscription_matched(input_reader_) >= 1;
-    return reaches_all(output_writer_, {peer(output_port_.consumer)}) &&
-           reaches_all(status_writer_, {orchestrator_key_}) && hears_writer(input_reader_, peer(input_.producer));
+  // and we the producer (docs/protocol.md, "Identity"). The first match
+  // still missing, in words; empty once all are.
+  std::string unmatched() {
+    const std::string consumer = role_info(output_port_.consumer).program;
+    const char* delivered = connection_relayed_by(role_).delivered_topic;
+    if (!knows_identities()) {  // an old secure PKI: permissions decide who may match
+      if (publication_matched(output_writer_) < 1) return consumer + " to read our " + delivered;
+      if (publication_matched(status_writer_) < 1) return "the orchestrator to read our status";
+      if (subscription_matched(input_reader_) < 1) return "a writer of our input " + std::string(input_.topic);
+      return "";
+    }
+    if (!reaches_all(output_writer_, {peer(output_port_.consumer)})) return consumer + " to read our " + delivered;
+    if (!reaches_all(status_writer_, {orchestrator_key_})) return "the orchestrator to read our status";
+    if (!hears_writer(input_reader_, peer(input_.producer)))
+      return std::string(role_info(input_.producer).program) + "'s writer of our input " + input_.topic;
+    return "";
   }
 
   void await_matches() override {
     const dds_time_t deadline = dds_time() + static_cast<dds_duration_t>(options_.config_timeout_s * 1e9);
-    while (!matched()) wait_until(deadline, "waiting for the other participants to match our writers");
+    for (std::string what = unmatched(); !what.empty(); what = unmatched()) {
+      announce_waiting_for(what);
+      wait_until(deadline, ("waiting for " + what).c_str());
+    }
   }
 
   // Republishes each sample unchanged after its wall-clock delay:

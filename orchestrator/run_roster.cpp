@@ -167,27 +167,41 @@ void DdsTransport::check_statuses() {
 }
 
 void DdsTransport::await_participants() {
+  // The participants not READY, each with what it said it waits for.
   auto missing = [&] {
     std::string names;
     for (std::int32_t role : roles_) {
       const auto it = statuses_.find(role);
       if (it != statuses_.end() && it->second.state == qcar_STATE_READY) continue;
-      names += std::string(names.empty() ? "" : ", ") + dds::role_info(role).program +
-               (it == statuses_.end() ? " (never seen)" : " (joined, waiting for its peers)");
+      const std::string said = it == statuses_.end() ? "" : it->second.message;
+      names +=
+          std::string(names.empty() ? "" : ", ") + dds::role_info(role).program +
+          (it == statuses_.end() ? " (never seen)"
+                                 : " (joined, " + (said.empty() ? std::string("waiting for its peers") : said) + ")");
     }
     return names;
   };
+  // What the orchestrator itself still waits for once all are READY, in
+  // words; empty when the run may start.
+  std::string waiting_for;
   const auto ready = [&] {
+    waiting_for.clear();
     if (!missing().empty()) return false;
     for (const auto& [role, writer] : grant_writers_)
-      if (dds::publication_matched(writer) < 1) return false;
+      if (dds::publication_matched(writer) < 1) {
+        waiting_for = std::string(dds::role_info(role).program) + " to read its grants";
+        return false;
+      }
     // Grants in blocks to each participant whose grant reader says it reads
     // them, once our StepGrants writer has matched its reader.
     pending_grants_.clear();
     for (const auto& [role, writer] : grant_blocks_writers_) {
       const std::string& guid = statuses_.at(role).info.guid;
       if (writer <= 0 || !dds::reaches_with(grant_writers_.at(role), guid, dds::kGrantBlocksUserData)) continue;
-      if (!dds::reaches_all(writer, {guid})) return false;
+      if (!dds::reaches_all(writer, {guid})) {
+        waiting_for = std::string(dds::role_info(role).program) + " to read its grant blocks";
+        return false;
+      }
       pending_grants_[role];
     }
     // Losing a producer is detected by its writer unmatching: it must have
@@ -198,10 +212,16 @@ void DdsTransport::await_participants() {
       const std::int32_t role = c.producer;
       const dds_entity_t output_reader = c.reader;
       const std::string& guid = statuses_.at(role).info.guid;
-      if (!dds::hears_writer(output_reader, guid)) return false;
+      if (!dds::hears_writer(output_reader, guid)) {
+        waiting_for = std::string(dds::role_info(role).program) + "'s output writer";
+        return false;
+      }
       records_from_[role] =
           records_readers_.at(role) > 0 && dds::hears_writer(output_reader, guid, dds::kRecordsUserData);
-      if (records_from_[role] && !dds::hears_writer(records_readers_.at(role), guid)) return false;
+      if (records_from_[role] && !dds::hears_writer(records_readers_.at(role), guid)) {
+        waiting_for = std::string(dds::role_info(role).program) + "'s records writer";
+        return false;
+      }
     }
     return true;
   };
@@ -230,7 +250,8 @@ void DdsTransport::await_participants() {
     }
   } catch (const RunAborted& e) {
     const std::string who = missing();
-    throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who));
+    throw RunAborted(std::string(e.what()) + (who.empty() ? "" : "; not ready: " + who) +
+                     (waiting_for.empty() ? "" : "; the orchestrator waits for " + waiting_for));
   }
   may_start_ns_ = dds::wall_clock_ns();
   running_ = true;

@@ -214,6 +214,11 @@ TEST(Distributed, AttachToParticipantsStartedSeparately) {
 // equals the same scenario run alone (in process, one after another).
 TEST(Distributed, EightConcurrentRunsEqualTheSameRunsOneByOne) {
   const char* controllers[] = {"passive", "sfc", "dbc"};
+  // 32 processes start at once: here their start-ups took up to 2.4 s in
+  // the Release build and 8.3 s under ASan (summary.json's start_up_s),
+  // against the default discovery timeout of 10 s (CI's ASan suite: one run
+  // timed out). The timeout guards; it is not what the test tests.
+  const std::string discovery = " --discovery-timeout " + std::to_string(10 * qcar::testing::time_scale());
   std::vector<std::string> sets;
   for (int i = 0; i < 8; ++i)
     sets.push_back(std::string("--set run.duration=0.5 --set controller.type=") + controllers[i % 3] +
@@ -222,7 +227,8 @@ TEST(Distributed, EightConcurrentRunsEqualTheSameRunsOneByOne) {
   std::vector<std::thread> threads;
   for (std::size_t i = 0; i < sets.size(); ++i)
     threads.emplace_back([&, i] {
-      runs[i] = sh(kBin + "/qcar run " + kPaper + " " + sets[i] + " --out " + dir("eight_" + std::to_string(i)));
+      runs[i] =
+          sh(kBin + "/qcar run " + kPaper + " " + sets[i] + discovery + " --out " + dir("eight_" + std::to_string(i)));
     });
   for (auto& t : threads) t.join();
   for (std::size_t i = 0; i < sets.size(); ++i) {
@@ -296,7 +302,12 @@ TEST(Distributed, MissingParticipantFailsWithinTheDiscoveryTimeoutNamingIt) {
                       dir("missing"));
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("qcar-controller (never seen)"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("qcar-plant (joined"), std::string::npos) << r.output;
+  // Each participant that joined says what it waits for; the plant's
+  // consumer is the missing controller.
+  EXPECT_NE(r.output.find("qcar-plant (joined, waiting for qcar-controller to read our qcar_sensor)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("qcar-actuator (joined, waiting for "), std::string::npos) << r.output;
   EXPECT_LT(r.seconds, 10.0);
   const auto summary = nlohmann::json::parse(read(dir("missing") + "/summary.json"));
   EXPECT_FALSE(summary["complete"].get<bool>());
@@ -614,8 +625,10 @@ TEST(Identity, AnObserverPresentBeforeTheRunNeitherCountsNorStallsIt) {
   const Result alone = sh(kBin + "/qcar run " + kPaper + " --attach --run " + run + " --discovery-timeout 3 --out " +
                           dir("observed_alone"));
   EXPECT_EQ(alone.exit_code, 1) << alone.output;
-  EXPECT_NE(alone.output.find("qcar-plant (joined, waiting for its peers)"), std::string::npos)
-      << "the observer must not make the plant READY:\n" << alone.output;
+  EXPECT_NE(alone.output.find("qcar-plant (joined, waiting for qcar-controller to read our qcar_sensor)"),
+            std::string::npos)
+      << "the observer must not make the plant READY:\n"
+      << alone.output;
   plant_only.stop_all(8.0);
 
   qcar::ChildProcesses all;

@@ -143,6 +143,6 @@ timeout 60 "$bin/qcar" run "$paper" --attach --run "$run" --secure "$work/pki-ol
   --out "$work/secure-old-alone" > "$work/secure-old-alone.log" 2>&1 || status=$?
 wait "$plant" "$actuator" || true
 [ "$status" -eq 1 ] || { echo "the run without a controller exited $status, not 1:"; cat "$work/secure-old-alone.log"; exit 1; }
-grep -q "qcar-plant (joined, waiting for its peers)" "$work/secure-old-alone.log" ||
+grep -q "qcar-plant (joined, waiting for qcar-controller to read our qcar_sensor)" "$work/secure-old-alone.log" ||
   { echo "without a controller, the plant matched by count became READY:"; cat "$work/secure-old-alone.log"; exit 1; }
 echo "6. matching by count (that PKI), the plant waits for the controller's reader, not the orchestrator's"

@@ -39,7 +39,7 @@ class ParkingServer : public GrantServer {
  private:
   void prepare() override {}
   void await_matches() override {}
-  bool matched() override { return true; }
+  std::string unmatched() override { return ""; }
   std::vector<dds_entity_t> listened_readers() const override { return {grant_reader_}; }
   void act_while_ready() override {
     take_all<qcar_StepGrant>(grant_reader_, [&](const qcar_StepGrant&, const dds_sample_info_t&) { ++grants_; });
