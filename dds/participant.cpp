@@ -174,17 +174,20 @@ void Participant::wake_by(dds_time_t deadline) {
   dds_take_guardcondition(guard_, &triggered);
   if (terminating_signal() != 0) throw Interrupted(terminating_signal());
   if (interrupt_signal_ != 0) throw Interrupted(interrupt_signal_);
-  // Our orchestrator's grant writer, by identity: another orchestrator's
-  // under the run name (one that refuses for the clash) comes and goes.
+  // Our orchestrator's grant or configuration writer, by identity: another
+  // orchestrator's under the run name (one that refuses for the clash)
+  // comes and goes. Its configuration came from a live writer, so it has
+  // been seen since we joined: if it dies before our grant reader has
+  // matched, we leave now, not at our config-timeout.
   if (!orchestrator_key_.empty()) {
-    if (hears_writer(grant_reader_, orchestrator_key_))
+    if (hears_writer(grant_reader_, orchestrator_key_) || hears_writer(config_reader_, orchestrator_key_))
       orchestrator_seen_ = true;
     else if (orchestrator_seen_) {
       leave_at_once_ = true;
       // Its END of an aborted run may still wait in our reader (it left right
       // after sending it, and our listener is behind): that END says why.
       check_for_aborted_end();
-      throw RunAborted("the orchestrator disappeared (its grant writer is gone)");
+      throw RunAborted("the orchestrator disappeared (its grant and configuration writers are gone)");
     }
   }
   for (dds_entity_t writer : watched_writers_) publication_matched(writer);  // resets the status trigger
@@ -228,6 +231,7 @@ void Participant::await_config() {
   run_id_ = seen.begin()->first;
   orchestrator_key_ = orchestrator_keys[run_id_];
   if (orchestrator_key_.empty()) throw RunAborted("cannot identify the orchestrator's participant");
+  orchestrator_seen_ = true;  // its configuration's writer was alive
   // The orchestrator repeats the configuration until everyone has joined:
   // the repeats must not wake us (keep-last 1 holds at most one of them).
   waiter_.detach_data(config_reader_);

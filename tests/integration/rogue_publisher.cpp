@@ -15,6 +15,9 @@
 //                     another run id, first published 1 ms before the run's;
 //   --mode tie        the same, first published at the very same nanosecond,
 //                     with a run id above any other (so it comes second);
+//   --mode vanish     an orchestrator that publishes the run configuration
+//                     of --scenario FILE and, after --seconds, leaves
+//                     without having created a grant writer;
 //   --mode observe    writes nothing: readers of the sensor and command
 //                     topics and a silent applied-force writer, present
 //                     before the run, that a count of matches would take
@@ -26,6 +29,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <type_traits>
 
@@ -37,7 +42,7 @@
 using namespace qcar::dds;
 
 int main(int argc, char** argv) {
-  std::string run, mode = "untrusted", secure, identity = "controller";
+  std::string run, mode = "untrusted", secure, identity = "controller", scenario;
   double seconds = 30;
   const char* domain_env = std::getenv("QCAR_DOMAIN");
   int domain = domain_env != nullptr ? std::atoi(domain_env) : 0;
@@ -46,17 +51,21 @@ int main(int argc, char** argv) {
     if (flag == "--run") run = argv[i + 1];
     else if (flag == "--mode") mode = argv[i + 1];
     else if (flag == "--seconds") seconds = std::atof(argv[i + 1]);
+    else if (flag == "--scenario")
+      scenario = argv[i + 1];
     else if (flag == "--secure") secure = argv[i + 1];      // a PKI directory: join with credentials
     else if (flag == "--identity") identity = argv[i + 1];  // ... as this role
     else if (flag == "--domain")
       domain = std::atoi(argv[i + 1]);
   }
-  if (run.empty() || (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2" &&
-                      mode != "earlier" && mode != "tie")) {
+  if (run.empty() ||
+      (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2" && mode != "earlier" &&
+       mode != "tie" && mode != "vanish") ||
+      (mode == "vanish") != !scenario.empty()) {
     std::fprintf(
         stderr,
-        "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2|earlier|tie] [--seconds S] [--secure DIR "
-        "--identity ROLE] [--domain D]\n");
+        "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2|earlier|tie|vanish] [--seconds S] "
+        "[--scenario FILE (vanish only)] [--secure DIR --identity ROLE] [--domain D]\n");
     return 2;
   }
   RunPartition p(domain, secured_config(select_config(""), secure, identity), partition_for(run));
@@ -76,6 +85,28 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
     const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
     while (dds_time() < until) dds_sleepfor(DDS_MSECS(50));
+    return 0;
+  }
+  if (mode == "vanish") {
+    std::ifstream in(scenario);
+    std::stringstream text;
+    text << in.rdbuf();
+    if (!in) {
+      std::fprintf(stderr, "qcar_rogue: cannot read %s\n", scenario.c_str());
+      return 2;
+    }
+    const std::string toml = text.str();
+    const dds_entity_t writer = p.writer(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_writer_qos().get());
+    qcar_RunConfig c{};
+    c.run_id = 0x3333;
+    c.seq_no = 1;
+    c.send_time_ns = wall_clock_ns();
+    c.step_ns = 1000000;
+    c.scenario_toml = const_cast<char*>(toml.c_str());
+    dds_write(writer, &c);
+    std::printf("qcar_rogue: published a run configuration, leaving in %g s\n", seconds);
+    std::fflush(stdout);
+    dds_sleepfor(static_cast<dds_duration_t>(seconds * 1e9));
     return 0;
   }
   if (mode == "earlier" || mode == "tie") {
