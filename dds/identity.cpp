@@ -34,20 +34,42 @@ bool carries(const dds_qos_t* qos, const char* user_data) {
   return ok;
 }
 
+enum class Matched { kReadersOfWriter, kWritersOfReader };
+
+// Calls visit(endpoint) for each endpoint (at most 64) that `entity` has
+// matched: the readers of a writer, or the writers of a reader.
+template <typename Visit>
+void for_each_matched(dds_entity_t entity, Matched which, const Visit& visit) {
+  const bool readers = which == Matched::kReadersOfWriter;
+  dds_instance_handle_t handles[64];
+  const dds_return_t n =
+      readers ? dds_get_matched_subscriptions(entity, handles, 64) : dds_get_matched_publications(entity, handles, 64);
+  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
+    dds_builtintopic_endpoint_t* e = readers ? dds_get_matched_subscription_data(entity, handles[i])
+                                             : dds_get_matched_publication_data(entity, handles[i]);
+    if (e == nullptr) continue;  // gone meanwhile
+    visit(*e);
+    dds_builtintopic_free_endpoint(e);
+  }
+}
+
+// The participants of the readers `writer` has matched.
+std::vector<std::string> reader_participants(dds_entity_t writer) {
+  std::vector<std::string> matched;
+  for_each_matched(writer, Matched::kReadersOfWriter,
+                   [&](const dds_builtintopic_endpoint_t& e) { matched.push_back(hex_guid(e.participant_key.v)); });
+  return matched;
+}
+
 }  // namespace
 
 bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user_data) {
   if (guid.empty()) return false;
-  dds_instance_handle_t handles[64];
-  const dds_return_t n = dds_get_matched_publications(reader, handles, 64);
-  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i) {
-    dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, handles[i]);
-    if (e == nullptr) continue;  // gone meanwhile
-    const bool ok = hex_guid(e->participant_key.v) == guid && (user_data == nullptr || carries(e->qos, user_data));
-    dds_builtintopic_free_endpoint(e);
-    if (ok) return true;
-  }
-  return false;
+  bool heard = false;
+  for_each_matched(reader, Matched::kWritersOfReader, [&](const dds_builtintopic_endpoint_t& e) {
+    heard = heard || (hex_guid(e.participant_key.v) == guid && (user_data == nullptr || carries(e.qos, user_data)));
+  });
+  return heard;
 }
 
 std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle_t writer) {
@@ -69,45 +91,20 @@ std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle
   return version;
 }
 
-namespace {
-
-// The participants of the readers `writer` has matched (at most 64).
-std::vector<std::string> reader_participants(dds_entity_t writer) {
-  dds_instance_handle_t handles[64];
-  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
-  std::vector<std::string> matched;
-  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
-    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
-      matched.push_back(hex_guid(e->participant_key.v));
-      dds_builtintopic_free_endpoint(e);
-    }
-  return matched;
-}
-
-}  // namespace
-
 bool reaches_with(dds_entity_t writer, const std::string& guid, const char* user_data) {
   if (guid.empty()) return false;
-  dds_instance_handle_t handles[64];
-  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
-  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
-    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
-      const bool ok = hex_guid(e->participant_key.v) == guid && carries(e->qos, user_data);
-      dds_builtintopic_free_endpoint(e);
-      if (ok) return true;
-    }
-  return false;
+  bool reached = false;
+  for_each_matched(writer, Matched::kReadersOfWriter, [&](const dds_builtintopic_endpoint_t& e) {
+    reached = reached || (hex_guid(e.participant_key.v) == guid && carries(e.qos, user_data));
+  });
+  return reached;
 }
 
 std::vector<std::string> readers_without(dds_entity_t writer, const char* user_data) {
-  dds_instance_handle_t handles[64];
-  const dds_return_t n = dds_get_matched_subscriptions(writer, handles, 64);
   std::vector<std::string> without;
-  for (dds_return_t i = 0; i < std::min<dds_return_t>(n, 64); ++i)
-    if (dds_builtintopic_endpoint_t* e = dds_get_matched_subscription_data(writer, handles[i])) {
-      if (!carries(e->qos, user_data)) without.push_back(hex_guid(e->participant_key.v));
-      dds_builtintopic_free_endpoint(e);
-    }
+  for_each_matched(writer, Matched::kReadersOfWriter, [&](const dds_builtintopic_endpoint_t& e) {
+    if (!carries(e.qos, user_data)) without.push_back(hex_guid(e.participant_key.v));
+  });
   return without;
 }
 
