@@ -431,6 +431,8 @@ class ComponentNode final : public GrantServer {
     stalled_at_ = records_.empty() ? -1 : newest;
   }
 
+  bool holds_block() const override { return !records_.empty(); }
+
   // On the way out: what is buffered goes now, without waiting for room.
   void send_records_now() override {
     if (records_.empty() || !parked_.empty()) return;

@@ -320,12 +320,12 @@ void GrantServer::serve() {
   on_data_available(0, this);  // what arrived before the listeners
   for (;;) {
     dds_time_t deadline = 0;
-    bool recheck = false, parked = false, unparked = false, blocks = false;
+    bool recheck = false, parked = false, unparked = false, timing = false;
     int64_t last = -1;
     {
       const std::lock_guard<std::mutex> lock(state_mutex_);
-      blocks = sends_blocks_;
-      if (blocks) flush_stalled_block();
+      if (sends_blocks_) flush_stalled_block();
+      timing = timing_block_ = sends_blocks_ && holds_block();
       if (failure_) {
         send_records_now();  // the rows before the failure are the orchestrator's to record
         std::rethrow_exception(failure_);
@@ -374,7 +374,7 @@ void GrantServer::serve() {
                     options_.grant_timeout_s, static_cast<long long>(last));
       throw RunAborted(what);
     }
-    wake_by(blocks ? std::min<dds_time_t>(deadline, dds_time() + kBlockStallNs) : deadline);
+    wake_by(timing ? std::min<dds_time_t>(deadline, dds_time() + kBlockStallNs) : deadline);
   }
 }
 
@@ -389,8 +389,11 @@ void GrantServer::on_data_available(dds_entity_t, void* arg) {
     node.failure_ = std::current_exception();
   }
   // A write parked here is the node thread's to retry: wake it, or it sleeps
-  // to the next grant, and after the last one to the grant timeout.
-  if (node.failure_ || node.ended_ || !node.parked_.empty()) dds_set_guardcondition(node.guard_, true);
+  // to the next grant, and after the last one to the grant timeout. Part of
+  // a block left held: it starts timing the stall.
+  if (node.failure_ || node.ended_ || !node.parked_.empty() ||
+      (!node.timing_block_ && node.sends_blocks_ && node.holds_block()))
+    dds_set_guardcondition(node.guard_, true);
 }
 
 bool GrantServer::may_write() {

@@ -136,9 +136,15 @@ class GrantServer : public Participant {
   // After act_while_ready(), and on the way out (state_mutex_ held).
   virtual void send_records_if_due() = 0;
   virtual void send_records_now() = 0;
-  // From the node's thread, about every kBlockStallNs while blocks are sent
-  // (state_mutex_ held): sends a block that has not grown since the last call.
+  // From the node's thread, about every kBlockStallNs while it holds part
+  // of a block (state_mutex_ held): sends a block that has not grown since
+  // the last call.
   virtual void flush_stalled_block() = 0;
+  // Whether part of a block waits to be sent (state_mutex_ held). Only then
+  // does the node's thread wake every kBlockStallNs: a block usually leaves
+  // whole from the listener, and a timer that ran regardless cost each node
+  // a thousand wake-ups a second.
+  virtual bool holds_block() const { return false; }
   static constexpr dds_duration_t kBlockStallNs = DDS_MSECS(1);
 
   // Writers write only once the readers of the protocol's participants have
@@ -227,6 +233,7 @@ class GrantServer : public Participant {
   bool written_by(dds_entity_t reader, dds_instance_handle_t writer, std::int32_t role, WriterVerdicts& verdicts);
 
   bool recheck_matches_ = false, matches_rechecked_ = false;
+  bool timing_block_ = false;  // the node's thread wakes every kBlockStallNs (holds_block())
   std::exception_ptr failure_;
   std::optional<NetworkLink> wall_link_;  // real-time pacing, applied here (not by a qcar-link)
   WriterVerdicts input_writers_;          // from_producer()'s answers

@@ -61,6 +61,7 @@ Participant::Participant(std::int32_t role, const NodeOptions& options)
   waiter_.attach_data(config_reader_);
   waiter_.attach_data(grant_reader_);
   watch_reader(grant_reader_);
+  watch_reader(config_reader_);  // its orchestrator's leaving wakes us (wake_by())
   // Its match can be the last one await_matches() waits for: it must wake us.
   if (grant_blocks_reader_ > 0) {
     waiter_.attach_data(grant_blocks_reader_);
