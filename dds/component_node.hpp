@@ -430,7 +430,6 @@ class ComponentNode final : public GrantServer {
     if (newest == stalled_at_ && parked_.empty()) send_records();
     stalled_at_ = records_.empty() ? -1 : newest;
   }
-
   bool holds_block() const override { return !records_.empty(); }
 
   // On the way out: what is buffered goes now, without waiting for room.

@@ -168,6 +168,10 @@ set_tests_properties(bench_udp_drops_smoke PROPERTIES LABELS bench TIMEOUT ${qca
 add_test(NAME folder_dependencies
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_folder_dependencies.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(folder_dependencies PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_60})
+# No product file over 450 lines, no folder over a quarter of the lines (#19).
+add_test(NAME product_shape
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_product_shape.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(product_shape PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_60})
 # Short smoke version of the soak test (the full one: bench/soak.sh, 1 000 000 steps).
 add_test(NAME bench_soak_smoke
          COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 300000 --interval 0.5 --max-slowdown 3
