@@ -334,7 +334,6 @@ TEST(Distributed, ParticipantsExitWhenTheOrchestratorIsKilled) {
   EXPECT_NE(qcar::tail_of_file(dir("orphan_logs") + "/qcar-plant.log", 3).find("orchestrator"), std::string::npos);
 }
 
-// Whether `text` appears in the file at `path` within `seconds`.
 // An orchestrator that dies after its participants joined, but before
 // their grant readers heard it (here a stand-in that never had a grant
 // writer): they leave once it has gone, not at their config-timeout (30 s;
@@ -344,12 +343,13 @@ TEST(Distributed, AParticipantLeavesWhenItsOrchestratorVanishesBeforeItsGrantsMa
   const std::string run = unique_run("vanish");
   qcar::ChildProcesses orchestrator, plant;
   orchestrator.spawn("qcar_rogue", kBin + "/qcar_rogue",
-                     {"--run", run, "--mode", "vanish", "--scenario", kPaper, "--seconds", "1"},
+                     {"--run", run, "--mode", "vanish", "--scenario", kPaper, "--seconds", "30"},
                      dir("vanish_rogue.log"));
   start_participants(plant, run, {"qcar-plant"}, dir("vanish_logs"), "30", "30");
   const std::string log = dir("vanish_logs") + "/qcar-plant.log";
   ASSERT_TRUE(wait_for_text(log, "joined run", 10 * qcar::testing::time_scale())) << read(log);
-  ASSERT_TRUE(orchestrator.wait_for_exit(10 * qcar::testing::time_scale()));
+  ASSERT_TRUE(orchestrator.wait_for_exit(10 * qcar::testing::time_scale()));  // it leaves once the plant joined
+  ASSERT_EQ(orchestrator.exit_code("qcar_rogue"), 0) << read(dir("vanish_rogue.log"));
   const auto gone = std::chrono::steady_clock::now();
   ASSERT_TRUE(plant.wait_for_exit(3 * qcar::testing::time_scale())) << "still waiting:\n" << read(log);
   const double after_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - gone).count();
@@ -358,6 +358,7 @@ TEST(Distributed, AParticipantLeavesWhenItsOrchestratorVanishesBeforeItsGrantsMa
   std::printf("the plant left %.2f s after its orchestrator\n", after_s);
 }
 
+// Whether `text` appears in the file at `path` within `seconds`.
 bool wait_for_text(const std::string& path, const std::string& text, double seconds) {
   const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < until) {

@@ -16,7 +16,8 @@
 //   --mode tie        the same, first published at the very same nanosecond,
 //                     with a run id above any other (so it comes second);
 //   --mode vanish     an orchestrator that publishes the run configuration
-//                     of --scenario FILE and, after --seconds, leaves
+//                     of --scenario FILE and leaves once a participant has
+//                     joined (exit 0; 1 if none did within --seconds),
 //                     without having created a grant writer;
 //   --mode observe    writes nothing: readers of the sensor and command
 //                     topics and a silent applied-force writer, present
@@ -104,10 +105,21 @@ int main(int argc, char** argv) {
     c.step_ns = 1000000;
     c.scenario_toml = const_cast<char*>(toml.c_str());
     dds_write(writer, &c);
-    std::printf("qcar_rogue: published a run configuration, leaving in %g s\n", seconds);
+    std::printf("qcar_rogue: published a run configuration\n");
     std::fflush(stdout);
-    dds_sleepfor(static_cast<dds_duration_t>(seconds * 1e9));
-    return 0;
+    // Leaves once a participant has joined (its JOINED status), so that the
+    // participant has taken the configuration, however slow its start.
+    const dds_entity_t statuses = p.reader(p.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
+    const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
+    bool joined = false;
+    while (!joined && dds_time() < until) {
+      take_all<qcar_ParticipantStatus>(statuses, [&](const qcar_ParticipantStatus& st, const dds_sample_info_t&) {
+        joined = joined || (st.run_id == c.run_id && st.state == qcar_STATE_JOINED);
+      });
+      dds_sleepfor(DDS_MSECS(5));
+    }
+    std::printf("qcar_rogue: %s, leaving\n", joined ? "a participant joined" : "nobody joined");
+    return joined ? 0 : 1;
   }
   if (mode == "earlier" || mode == "tie") {
     const dds_entity_t topic = p.topic(&qcar_RunConfig_desc, kRunConfigTopic);
