@@ -152,7 +152,10 @@ std::string GrantServer::unmatched() {
     if (ahead_.reads && subscription_matched(preview_reader_) < 1) return "a writer of the road preview";
     return "";
   }
-  if (!reaches_all(output_writer_, {peer(output_port_.consumer)})) return consumer + " to read our " + output_topic;
+  // Each peer() takes the statuses that have come: once per check is enough.
+  const std::string consumer_guid = peer(output_port_.consumer);
+  const std::string producer_guid = peer(input_.producer);
+  if (!reaches_all(output_writer_, {consumer_guid})) return consumer + " to read our " + output_topic;
   if (orchestrator_reads && !reaches_all(output_writer_, {orchestrator_key_}))
     return std::string("the orchestrator to read our ") + output_topic;
   if (!reaches_all(status_writer_, {orchestrator_key_})) return "the orchestrator to read our status";
@@ -161,13 +164,13 @@ std::string GrantServer::unmatched() {
   // Blocks to the consumer (decide_blocks()) need our records writer to reach it.
   const bool blocks_out =
       records && scenario_->run.block > 1 && readers_without(output_writer_, kBlocksUserData).empty();
-  if (blocks_out && !reaches_all(records_writer_, {peer(output_port_.consumer)}))
+  if (blocks_out && !reaches_all(records_writer_, {consumer_guid}))
     return consumer + " to read our blocks on " + role_info(role_).records_topic;
-  if (!hears_writer(input_reader_, peer(input_.producer))) return producer + "'s writer of our input " + input_.topic;
+  if (!hears_writer(input_reader_, producer_guid)) return producer + "'s writer of our input " + input_.topic;
   // A producer that records in batches (its writer says so) may send us
   // blocks: our block reader must know its records writer before it writes.
-  if (block_reader_ > 0 && hears_writer(input_reader_, peer(input_.producer), kRecordsUserData) &&
-      !hears_writer(block_reader_, peer(input_.producer)))
+  if (block_reader_ > 0 && hears_writer(input_reader_, producer_guid, kRecordsUserData) &&
+      !hears_writer(block_reader_, producer_guid))
     return producer + "'s writer of blocks on " + role_info(input_.producer).records_topic;
   // Likewise our grants: an orchestrator that may send them in blocks says
   // so on its grant writer.
