@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # qcar watch follows runs over DDS (loopback):
-# 1. started before a 10 s paper run, it prints progress lines with rising
+# 1. started before a 100 s paper run, it prints progress lines with rising
 #    row counts and the run's end, and its last metrics are summary.json's;
 # 2. a run that fails (its participants never come) is reported as failed,
 #    with the orchestrator's message, exit 1;
@@ -15,16 +15,18 @@ trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 run="watch-$$"
 timeout 60 "$bin/qcar" watch --run "$run" --interval 0.2 --timeout 30 > "$work/watch.out" 2>&1 &
 watcher=$!
-timeout 60 "$bin/qcar" run "$paper" --run "$run" --set run.duration=10 --out "$work/run" > "$work/run.log" 2>&1
+# 100 s, not 10: with blocks (#21) 10 s took 0.15 s here, under two of
+# watch's 0.2 s intervals, and the check below saw only 2 progress lines.
+timeout 60 "$bin/qcar" run "$paper" --run "$run" --set run.duration=100 --out "$work/run" > "$work/run.log" 2>&1
 wait "$watcher" || { echo "FAIL: qcar watch exited $?"; cat "$work/watch.out"; exit 1; }
 cat "$work/watch.out"
 python3 - "$work/watch.out" "$work/run/summary.json" <<'PY'
 import json, re, sys
 text = open(sys.argv[1]).read()
-rows = [int(m) for m in re.findall(r"(\d+)/10001 rows", text)]
-if len(rows) < 3 or rows != sorted(rows) or len(set(rows)) != len(rows) or rows[-1] != 10001:
-    sys.exit(f"FAIL: progress rows {rows}: expected at least 3, rising, ending at 10001")
-if "run complete: 10001 of 10001 rows" not in text:
+rows = [int(m) for m in re.findall(r"(\d+)/100001 rows", text)]
+if len(rows) < 3 or rows != sorted(rows) or len(set(rows)) != len(rows) or rows[-1] != 100001:
+    sys.exit(f"FAIL: progress rows {rows}: expected at least 3, rising, ending at 100001")
+if "run complete: 100001 of 100001 rows" not in text:
     sys.exit("FAIL: no 'run complete' line")
 metrics = json.load(open(sys.argv[2]))["metrics"]
 last = text.strip().splitlines()[-2]
@@ -33,7 +35,7 @@ for label, key, unit in [("rms body acc", "rms_body_acc", "m/s"), ("peak body", 
     shown = re.search(label + r" ([0-9.e+-]+) " + unit, last).group(1)
     if shown != f"{metrics[key]:.4g}":
         sys.exit(f"FAIL: watch shows {label} {shown}, summary.json has {metrics[key]}")
-print(f"ok: {len(rows)} progress lines, rows rising to 10001, final metrics equal summary.json")
+print(f"ok: {len(rows)} progress lines, rows rising to 100001, final metrics equal summary.json")
 PY
 
 run="watch-fail-$$"
