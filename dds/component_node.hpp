@@ -12,6 +12,7 @@
 #include <cstring>
 #include <map>
 #include <memory>
+#include <memory_resource>
 #include <optional>
 #include <string>
 #include <utility>
@@ -34,6 +35,10 @@ namespace qcar::dds {
 template <typename Wire>
 class InputBuffer {
  public:
+  InputBuffer() = default;
+  InputBuffer(const InputBuffer&) = delete;  // samples_ allocates from nodes_
+  InputBuffer& operator=(const InputBuffer&) = delete;
+
   // retention_steps: how long a sample stays deliverable fresh (the link's
   // longest delay in steps, plus one); hold_on_missing: in real time,
   // whether a step with no new sample keeps the last one.
@@ -92,7 +97,10 @@ class InputBuffer {
     std::int64_t latency_ns = -1;   // send to receive, wall clock
     std::int64_t available_ns = 0;  // when it counts as arrived
   };
-  std::map<std::int64_t, Buffered> samples_;  // by step
+  // A node per step, recycled: a malloc and a free per step were a tenth of
+  // a node's time between its syscalls.
+  std::pmr::unsynchronized_pool_resource nodes_;
+  std::pmr::map<std::int64_t, Buffered> samples_{&nodes_};  // by step
   Buffered held_{};
   std::int64_t held_step_ = -1;
   std::int64_t retention_steps_ = 1;
