@@ -84,12 +84,13 @@ DdsTransport::DdsTransport(const Scenario& scenario, const DistributedOptions& o
   // A reader of each stage's output, and of its producer's records (optional:
   // a secure run whose PKI predates them records every output on its own).
   const std::vector<graph::Stage>& stages = graph::stages();
-  granted_input_.resize(stages.size());
+  for (std::size_t i = 0; i < stages.size(); ++i) granted_input_.emplace_back(&step_nodes_);
+  collected_.reserve(stages.size());  // a copy would allocate its map from the heap
   link_ns_.resize(graph::connections().size());
   for (std::size_t i = 0; i < stages.size(); ++i) {
     if (stages[i].output < 0) continue;
     const graph::Connection& connection = graph::connections()[static_cast<std::size_t>(stages[i].output)];
-    Collected c;
+    Collected c(&step_nodes_);
     c.producer = stages[i].role;
     c.connection = &connection;
     c.what = std::string("the ") + dds::role_name(c.producer) + "'s " + connection.sample;
@@ -237,7 +238,7 @@ bool DdsTransport::from_producer(dds_entity_t reader, dds_instance_handle_t writ
 // lockstep the current step's or one granted ahead; in real time a late one
 // for an earlier step may still come and is not used.
 template <typename Wire, typename Sample>
-bool DdsTransport::admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer) {
+bool DdsTransport::admit(const Wire& s, const StepMap<Sample>& received, std::int32_t producer) {
   const bool realtime = scenario_.run.pacing == Pacing::kRealtime;
   const std::int64_t oldest = realtime ? std::numeric_limits<std::int64_t>::min() : current_step_;
   const std::int64_t newest = realtime ? current_step_ : std::max(current_step_, granted_through_);
@@ -339,7 +340,7 @@ void DdsTransport::grant(std::int32_t role, std::int32_t action, std::int64_t st
   dds::check(dds_write(grant_writers_.at(role), &g), "dds_write(step grant)");
 }
 
-StageSample DdsTransport::await_output(std::map<std::int64_t, StageSample>& received, const std::string& what) {
+StageSample DdsTransport::await_output(StepMap<StageSample>& received, const std::string& what) {
   const std::int64_t step = current_step_;
   // Usually there already: one collection takes the records of many steps,
   // and collecting again for each output cost a fifth of the run's CPU. A

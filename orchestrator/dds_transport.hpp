@@ -20,6 +20,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <memory_resource>
 #include <optional>
 #include <set>
 #include <string>
@@ -45,6 +46,10 @@ struct DistributedOptions : dds::DdsOptions {
   double discovery_timeout_s = 10;
   double step_timeout_s = 10;
 };
+
+// Values by step whose nodes come from a pool (DdsTransport::step_nodes_).
+template <typename T>
+using StepMap = std::pmr::map<std::int64_t, T>;
 
 class DdsTransport final : public LockstepTransport {
  public:
@@ -123,17 +128,18 @@ class DdsTransport final : public LockstepTransport {
   // Whether an output sample may be recorded (else counted in rejected_);
   // RunAborted when it holds a non-finite value.
   template <typename Wire, typename Sample>
-  bool admit(const Wire& s, const std::map<std::int64_t, Sample>& received, std::int32_t producer);
+  bool admit(const Wire& s, const StepMap<Sample>& received, std::int32_t producer);
   // A producer's outputs: from its records samples once it records in
   // batches (records_from_), else from its output topic's `reader`.
   template <typename Wire, typename Record>
   void take_outputs(std::int32_t producer, dds_entity_t reader, const Record& record);
   // A lockstep connection's outputs, as the orchestrator collects them.
   struct Collected {
+    explicit Collected(std::pmr::memory_resource* nodes) : received(nodes) {}
     std::int32_t producer = 0;
     const graph::Connection* connection = nullptr;
     dds_entity_t reader = -1;  // on its output topic
-    std::map<std::int64_t, StageSample> received;
+    StepMap<StageSample> received;
     // The stage whose grant named the input an output carries (-1: none),
     // and whether that is the step before's (the plant's sample carries
     // the applied force of the advance before it).
@@ -167,8 +173,12 @@ class DdsTransport final : public LockstepTransport {
   // on the wall clock, then grants its action (sent at once).
   void release(std::size_t stage, std::int64_t input_step);
   // Waits for the current step's output in `received` and takes it.
-  StageSample await_output(std::map<std::int64_t, StageSample>& received, const std::string& what);
+  StageSample await_output(StepMap<StageSample>& received, const std::string& what);
 
+  // The nodes of the maps by step (received outputs, granted inputs),
+  // recycled: a malloc and a free per step and map were a tenth of the
+  // orchestrator's time. Declared first, so it outlives the maps.
+  std::pmr::unsynchronized_pool_resource step_nodes_;
   const Scenario& scenario_;
   DistributedOptions options_;
   std::function<void()> on_wake_;
@@ -198,7 +208,7 @@ class DdsTransport final : public LockstepTransport {
   std::map<std::int32_t, dds_entity_t> records_readers_;
   std::map<std::int32_t, bool> records_from_;
   // Lockstep: the input step each stage's grant named, by stage and step.
-  std::vector<std::map<std::int64_t, std::int64_t>> granted_input_;
+  std::vector<StepMap<std::int64_t>> granted_input_;
   bool running_ = false;  // participants are READY; losing one is now an error
   bool finishing_ = false;
   std::int64_t current_step_ = -1;
