@@ -60,18 +60,21 @@ for observer in "" --observer; do
 done
 
 # The lockstep: SFC at D = 0 (no lead), the paper's DBC at D = 35 ms, and
-# that DBC with a 10 ms command link; each in the three variants,
-# alternating so that all see the same machine.
-cases="sfc0:--set controller.type=sfc --set actuator.delay=0
-dbc35:--set controller.type=dbc
-dbc35_cmd10:--set controller.type=dbc --set network.command.delay=0.01"
+# that DBC with a 10 ms command link; each in the four variants,
+# alternating so that all see the same machine. "NAME:LOOKAHEAD:OPTIONS",
+# LOOKAHEAD the default before #21 (max(64, 4 cycles)), which the
+# run.block = 1 variant keeps, so that it is the defaults before #21.
+cases="sfc0:64:--set controller.type=sfc --set actuator.delay=0
+dbc35:148:--set controller.type=dbc
+dbc35_cmd10:188:--set controller.type=dbc --set network.command.delay=0.01"
 for r in $(seq 1 "$repeats"); do
   while IFS= read -r line; do
-    name=${line%%:*} sets=${line#*:}
+    name=${line%%:*} rest=${line#*:}
+    old_lookahead=${rest%%:*} sets=${rest#*:}
     for variant in new per_step step_order old; do
       case $variant in
         new) protocol="" ;;
-        per_step) protocol="--set run.block=1" ;;
+        per_step) protocol="--set run.block=1 --set run.lookahead=$old_lookahead" ;;
         step_order) protocol="--set run.schedule=step_order" ;;
         old) protocol="--set run.schedule=step_order --set run.record_batch=1 --set run.lookahead=32" ;;
       esac
@@ -96,7 +99,8 @@ wall() {  # wall LOG COMMAND...: runs it, appends its wall seconds to LOG
 sim_short=$duration sim_long=$(python3 -c "print(11 * $duration)") run_short=1 run_long=$(python3 -c "print($duration + 1)")
 for r in $(seq 1 "$repeats"); do
   while IFS= read -r line; do
-    name=${line%%:*} sets=${line#*:}
+    name=${line%%:*} rest=${line#*:}
+    old_lookahead=${rest%%:*} sets=${rest#*:}
     for d in "$sim_short" "$sim_long"; do
       # shellcheck disable=SC2086 # $sets is a list of options
       wall "$work/$name.simulate.$d" "$bin/qcar" simulate "$here/scenarios/paper.toml" --set run.duration="$d" \
@@ -108,7 +112,8 @@ for r in $(seq 1 "$repeats"); do
         --set run.record_every=0 --set run.abort_above=1e9 $sets --out "$work/run.$name.$d.$r"
       # shellcheck disable=SC2086
       wall "$work/$name.run_per_step.$d" "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration="$d" \
-        --set run.record_every=0 --set run.abort_above=1e9 --set run.block=1 $sets --out "$work/run1.$name.$d.$r"
+        --set run.record_every=0 --set run.abort_above=1e9 --set run.block=1 --set run.lookahead="$old_lookahead" $sets \
+        --out "$work/run1.$name.$d.$r"
     done
   done <<< "$cases"
   wall "$work/startup" "$bin/qcar" run "$here/scenarios/paper.toml" --set run.duration=0.001 --out "$work/startup.$r"

@@ -343,12 +343,17 @@ Scenario resolve(const ScenarioValues& values) {
   // orchestrator flushes grants in halves of the lookahead and the
   // participants send records in quarters of it, so four cycles keep a
   // whole cycle of grants in hand when the records of a quarter leave
-  // (measured: 2 cycles 38 us per paper step, 4 cycles 33 us, 8 no better).
+  // (measured before blocks: 2 cycles 38 us per paper step, 4 cycles 33 us,
+  // 8 no better). With blocks each grant sample costs every role a
+  // receive and an acknowledgement per block it covers, so sixteen: 12.6
+  // against 13.7 us per paper step, faster in 10 of 12 alternating runs,
+  // and 32 or 64 cycles no better.
   if (s.run.lookahead_steps == -1) {
     const std::int64_t h = s.run.step_ns;
     const std::int64_t cycle = 2 + s.actuator.delay_ns / h + s.network.sensor.nominal_delay_ns(h) / h +
                                s.network.command.nominal_delay_ns(h) / h;
-    s.run.lookahead_steps = std::max<std::int64_t>(64, 4 * cycle);
+    const auto most = static_cast<std::int64_t>(find_key("run.lookahead")->max);  // what a user could set
+    s.run.lookahead_steps = std::clamp<std::int64_t>(16 * cycle, 64, most);
   }
   // A quarter of the lookahead: the orchestrator, which grants in halves of
   // it, always has records coming while the participants still hold grants.

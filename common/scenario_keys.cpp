@@ -65,8 +65,8 @@ std::vector<KeySpec> build_base_keys() {
        -kInf, kInf, false, {"receiver", "qcar-link"}},
       {"run.lookahead", ValueType::kInteger, std::int64_t{-1}, "steps",
        "Lockstep over DDS: how many steps ahead the orchestrator grants, so the participants pass samples straight "
-       "to each other; 0 grants each step as it starts; -1: derived, max(64, 4 (2 + d + the links' nominal "
-       "delays (delay + mean jitter) in steps)), four times the longest cycle of run.schedule = \"dependencies\" "
+       "to each other; 0 grants each step as it starts; -1: derived, max(64, 16 (2 + d + the links' nominal "
+       "delays (delay + mean jitter) in steps)), sixteen times the longest cycle of run.schedule = \"dependencies\" "
        "(docs/protocol.md)",
        -1, 100000},
       {"run.schedule", ValueType::kString, std::string("dependencies"), "",

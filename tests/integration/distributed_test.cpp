@@ -903,18 +903,18 @@ std::string recorded_from(const std::string& out, const std::string& role) {
 }
 
 // Without blocks each participant sends the orchestrator its outputs a
-// quarter of the lookahead at a time (4 x 37 steps / 4 = 37 for the paper),
-// and the orchestrator reads no output topic: each output crosses the
-// network once per reader.
+// quarter of the lookahead at a time, at most 64 (16 x 37 steps / 4 = 148
+// for the paper), and the orchestrator reads no output topic: each output
+// crosses the network once per reader.
 TEST(RecordsInBatches, EachParticipantSendsItsOutputsInBatchesAndTheRunIsExact) {
   expect_distributed_equals_in_process("records", "--set run.duration=1 --set run.block=1");
   const std::string out = dir("records_dds");
   for (const char* role : {"plant", "controller", "actuator"}) {
     std::int64_t batch = 0;
     const std::int64_t sent = records_samples_sent(out, role, &batch);
-    EXPECT_EQ(batch, 37) << exit_message_of(out, role);
-    // 1001 outputs: at least 28 full batches' worth of samples, and far fewer than one per output.
-    EXPECT_GE(sent, 1001 / 37) << exit_message_of(out, role);
+    EXPECT_EQ(batch, 64) << exit_message_of(out, role);
+    // 1001 outputs: at least 15 full batches' worth of samples, and far fewer than one per output.
+    EXPECT_GE(sent, 1001 / 64) << exit_message_of(out, role);
     EXPECT_LE(sent, 1001 / 10) << exit_message_of(out, role);
     EXPECT_EQ(recorded_from(out, role), std::string("qcar_records_") + role);
   }
@@ -971,14 +971,14 @@ TEST(Blocks, EachProducerSendsBlocksOfTheLoopsSlackAndTheRunIsExact) {
     EXPECT_LE(sent, 1001 / 5) << exit_message_of(out, role);
     EXPECT_EQ(count_of(out, role, "per_step_readers"), -1) << exit_message_of(out, role);
     // Its grants came in blocks too: the orchestrator flushes them in halves
-    // of the lookahead (74 steps), so about 1001 / 74 of them, and the END.
-    EXPECT_GE(count_of(out, role, "grant_blocks"), 1001 / 74) << exit_message_of(out, role);
+    // of the lookahead (296 steps), so about 1001 / 296 of them, and the END.
+    EXPECT_GE(count_of(out, role, "grant_blocks"), 1001 / 296) << exit_message_of(out, role);
     EXPECT_LE(count_of(out, role, "grant_blocks"), 1001 / 10) << exit_message_of(out, role);
   }
 }
 
 // run.block = 1 is the protocol as before: outputs to the consumer one by
-// one, and records in batches of 37.
+// one, and records in batches of 64.
 TEST(Blocks, ABlockOfOneSendsEachOutputToItsConsumerOnItsOwn) {
   expect_distributed_equals_in_process("blocks_one", "--set run.duration=0.5 --set run.block=1");
   const std::string out = dir("blocks_one_dds");
@@ -986,7 +986,7 @@ TEST(Blocks, ABlockOfOneSendsEachOutputToItsConsumerOnItsOwn) {
   for (const char* role : {"plant", "controller", "actuator"}) {
     EXPECT_EQ(count_of(out, role, "block_steps"), -1) << exit_message_of(out, role);
     EXPECT_EQ(count_of(out, role, "grant_blocks"), -1) << exit_message_of(out, role);
-    EXPECT_EQ(count_of(out, role, "records_batch"), 37) << exit_message_of(out, role);
+    EXPECT_EQ(count_of(out, role, "records_batch"), 64) << exit_message_of(out, role);
   }
 }
 

@@ -145,15 +145,17 @@ INSTANTIATE_TEST_SUITE_P(
                  {"run.block = 8", "run.record_batch other than 1"}}),
     [](const auto& test) { return std::string(test.param.name); });
 
-// run.lookahead = -1 (the default) grants four times the longest cycle
-// ahead: the plant's step, the actuator's d and the links' nominal delays.
-TEST(Scenario, TheDerivedLookaheadCoversTheLongestCycleFourTimes) {
-  EXPECT_EQ(scenario_with({}).run.lookahead_steps, 4 * (2 + 35));
-  EXPECT_EQ(scenario_with({"network.command.delay=0.01"}).run.lookahead_steps, 4 * (2 + 35 + 10));
+// run.lookahead = -1 (the default) grants sixteen times the longest cycle
+// ahead: the plant's step, the actuator's d and the links' nominal delays;
+// at least 64 steps, at most what run.lookahead allows.
+TEST(Scenario, TheDerivedLookaheadCoversTheLongestCycleSixteenTimes) {
+  EXPECT_EQ(scenario_with({}).run.lookahead_steps, 16 * (2 + 35));
+  EXPECT_EQ(scenario_with({"network.command.delay=0.01"}).run.lookahead_steps, 16 * (2 + 35 + 10));
   EXPECT_EQ(scenario_with({"network.sensor.jitter=exponential", "network.sensor.jitter_mean=0.004"})
                 .run.lookahead_steps,
-            4 * (2 + 35 + 4));
+            16 * (2 + 35 + 4));
   EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.lookahead_steps, 64);
+  EXPECT_EQ(scenario_with({"network.command.delay=10", "network.command.max_delay=10"}).run.lookahead_steps, 100000);
   EXPECT_EQ(scenario_with({"run.lookahead=5"}).run.lookahead_steps, 5);
   EXPECT_EQ(scenario_with({"run.lookahead=0"}).run.lookahead_steps, 0);
 }
@@ -162,7 +164,8 @@ TEST(Scenario, TheDerivedLookaheadCoversTheLongestCycleFourTimes) {
 // records sample, within the IDL's bound of 64; real time records each
 // output on its own.
 TEST(Scenario, TheDerivedRecordBatchIsAQuarterOfTheLookahead) {
-  EXPECT_EQ(scenario_with({}).run.record_batch, 4 * (2 + 35) / 4);
+  EXPECT_EQ(scenario_with({}).run.record_batch, 64);
+  EXPECT_EQ(scenario_with({"run.lookahead=148"}).run.record_batch, 37);
   EXPECT_EQ(scenario_with({"run.lookahead=100"}).run.record_batch, 25);
   EXPECT_EQ(scenario_with({"run.lookahead=1000"}).run.record_batch, 64);
   EXPECT_EQ(scenario_with({"run.lookahead=3"}).run.record_batch, 1);
