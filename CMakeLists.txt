@@ -76,9 +76,16 @@ add_subdirectory(deploy/netdelay)
 add_subdirectory(bench)
 add_subdirectory(examples)
 
+# The paper's set of packages (deploy/install-deps.sh paper) has no
+# GoogleTest: the product builds without the suites.
 if(QCAR_BUILD_TESTS)
-  enable_testing()
-  add_subdirectory(tests)
+  find_package(GTest QUIET)
+  if(GTest_FOUND)
+    enable_testing()
+    add_subdirectory(tests)
+  else()
+    message(STATUS "GoogleTest not found: the test suites are not built (bash deploy/install-deps.sh test)")
+  endif()
 endif()
 
 # Two components, packaged as qcar and qcar-dev (deploy/packaging.cmake).

@@ -1,21 +1,53 @@
 #!/usr/bin/env bash
-# Installs every Debian package qcar needs to build, test and plot.
-# Idempotent: packages already present are left alone.
+# Installs the Debian packages qcar needs, in one of two sets:
+#   deploy/install-deps.sh paper   building qcar and running the paper
+#   deploy/install-deps.sh test    that, the figures of `qcar report` and the test tools (the default)
+#   deploy/install-deps.sh SET --list   prints the set's packages and installs nothing
+# Idempotent: packages already present are left alone. The build skips what
+# the paper set lacks (the suites, the benchmarks, the Fast DDS examples,
+# qcar-netdelay) and says so when it configures.
 set -euo pipefail
 
-packages=(
-  build-essential cmake pkg-config git
+usage() { sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; }
+set_name=test list=0
+for arg in "$@"; do
+  case $arg in
+    paper | test) set_name=$arg ;;
+    --list) list=1 ;;
+    -h | --help) usage; exit 0 ;;
+    *) echo "deploy/install-deps.sh: unknown argument '$arg' (a set, paper or test, and --list)" >&2; exit 2 ;;
+  esac
+done
+
+# Building (idlc is in cyclonedds-tools) and running, with the stability
+# analysis (libspectra-dev). libsundials-dev brings most of the weight
+# (MPI, PETSc, hypre: about 135 packages), and Debian has no lighter CVODE.
+paper=(
+  build-essential cmake pkg-config
   cyclonedds-dev cyclonedds-tools
-  libeigen3-dev libsundials-dev
+  libeigen3-dev libsundials-dev libspectra-dev
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
-  libgtest-dev libgmock-dev libbenchmark-dev
+)
+# The PNG figures of `qcar report` (matplotlib: about 47 packages), the
+# suites and benchmarks, Fast DDS interop, the network-delay tools
+# (qcar-netdelay, namespaces, captures), the fuzzers, secure runs' PKI,
+# load, sweeps on GNU parallel and Slurm.
+test_tools=(
+  python3 python3-matplotlib python3-numpy
+  git libgtest-dev libgmock-dev libbenchmark-dev
   libfastrtps-dev libfastcdr-dev
   iproute2 tcpdump iptables libnetfilter-queue-dev
-  python3 python3-matplotlib python3-numpy
   clang libclang-rt-dev openssl
-  libspectra-dev stress-ng time
+  stress-ng time
   parallel slurm-wlm munge
 )
+packages=("${paper[@]}")
+[ "$set_name" = paper ] || packages+=("${test_tools[@]}")
+
+if [ "$list" = 1 ]; then
+  printf '%s\n' "${packages[@]}"
+  exit 0
+fi
 
 missing=()
 for p in "${packages[@]}"; do
@@ -23,7 +55,7 @@ for p in "${packages[@]}"; do
 done
 
 if [ ${#missing[@]} -eq 0 ]; then
-  echo "deploy: all ${#packages[@]} packages already installed"
+  echo "deploy: all ${#packages[@]} packages of the $set_name set already installed"
   exit 0
 fi
 

@@ -4,7 +4,7 @@
 # (qcar run), into out/paper/<case>/: timeseries.csv, summary.json, logs/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash deploy/install-deps.sh
+bash deploy/install-deps.sh paper  # not the test tools: deploy/test.sh adds them
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j2
 

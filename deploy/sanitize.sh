@@ -7,7 +7,7 @@
 # A finding fails the run; its input is kept as build-sanitize/tests/fuzz/crash-*.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash deploy/install-deps.sh
+bash deploy/install-deps.sh test
 CC=clang CXX=clang++ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DQCAR_FUZZ=ON \
   -DQCAR_FUZZ_SECONDS="${QCAR_FUZZ_SECONDS:-20}" -DQCAR_TEST_TIMEOUT_SCALE=4
 cmake --build build-sanitize -j2

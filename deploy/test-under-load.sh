@@ -7,7 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repeats=${1:-1}
-command -v stress-ng > /dev/null || bash deploy/install-deps.sh
+command -v stress-ng > /dev/null || bash deploy/install-deps.sh test
 cpus=$(nproc)
 passed=0
 for ((i = 1; i <= repeats; i++)); do

@@ -18,11 +18,17 @@ import os
 import sys
 from collections import OrderedDict, defaultdict
 
-import matplotlib
+try:
+    import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: E402
+    import numpy as np  # noqa: E402
+except ImportError as missing:  # not in deploy/install-deps.sh's paper set
+    print(f"qcar report: error: the figures need Debian's python3-matplotlib and python3-numpy ({missing}); "
+          "install them with: bash deploy/install-deps.sh test, or apt-get install python3-matplotlib",
+          file=sys.stderr)
+    sys.exit(1)
 
 # Its sibling in the same directory (the source tree's studies/, or share/qcar/).
 from qcar_report_data import abort_above, base_value, fail, read_sweep, read_timeseries, run_state, value  # noqa: E402

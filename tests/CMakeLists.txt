@@ -1,4 +1,4 @@
-find_package(GTest REQUIRED)
+find_package(GTest REQUIRED)  # found already: the top level adds tests/ only then
 include(GoogleTest)
 
 # Instrumented builds run several times slower (deploy/sanitize.sh sets 4):
@@ -168,6 +168,11 @@ set_tests_properties(bench_udp_drops_smoke PROPERTIES LABELS bench TIMEOUT ${qca
 add_test(NAME folder_dependencies
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_folder_dependencies.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(folder_dependencies PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_60})
+# The product configures with the paper's set of packages alone (#22).
+add_test(NAME paper_set_configures
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/paper_set_configures.sh ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/paper_set_configures_work)
+set_tests_properties(paper_set_configures PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_60})
 # No product file over 450 lines, no folder over a quarter of the lines (#19).
 add_test(NAME product_shape
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_product_shape.py ${PROJECT_SOURCE_DIR})

@@ -1,4 +1,4 @@
-# Optional: needs Debian's libnetfilter-queue-dev (deploy/install-deps.sh installs it).
+# Optional: needs Debian's libnetfilter-queue-dev (in the test set: deploy/install-deps.sh test).
 find_package(PkgConfig)
 if(PkgConfig_FOUND)
   pkg_check_modules(NETFILTER_QUEUE IMPORTED_TARGET libnetfilter_queue)

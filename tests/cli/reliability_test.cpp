@@ -476,6 +476,22 @@ TEST(Report, ABadDirectoryOrATornTimeseriesIsAClearErrorNotATraceback) {
   EXPECT_EQ(torn.output.find("Traceback"), std::string::npos) << torn.output;
 }
 
+// Without python3-matplotlib (the paper set of deploy/install-deps.sh has
+// none) it names the package to install, with no traceback. A matplotlib
+// that cannot be imported stands in for a missing one.
+TEST(Report, WithoutMatplotlibItNamesThePackageToInstall) {
+  const std::string run = dir("report_no_matplotlib");
+  ASSERT_EQ(qcar("simulate " + kPaper + " --set run.duration=0.1 --out " + run).exit_code, 0);
+  const std::string shadow = dir("report_no_matplotlib_modules");
+  std::filesystem::create_directories(shadow + "/matplotlib");
+  std::ofstream(shadow + "/matplotlib/__init__.py") << "raise ImportError('No module named matplotlib')\n";
+  const Result r = sh("env PYTHONPATH=" + shadow + " " + kBin + "/qcar report " + run);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("the figures need Debian's python3-matplotlib"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("bash deploy/install-deps.sh test"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("Traceback"), std::string::npos) << r.output;
+}
+
 TEST(Report, AnInterruptedSweepIsDrawnFromItsDoneRunsAndSaysWhatIsLeftOut) {
   const std::string out = dir("report_sweep");
   ASSERT_EQ(qcar("sweep " + kPaper + " --set run.duration=0.2 --set run.record_every=0 "
