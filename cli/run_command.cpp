@@ -89,14 +89,26 @@ Subcommand add_watch(CLI::App& app) {
                   "Without a terminal, print a progress line every SECONDS (on a terminal the bar is redrawn)")
       ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS))
       ->capture_default_str();
+  wat->add_option("--serve", request->serve,
+                  "Serve the live view in a browser instead, on [ADDR:]PORT: plots of the body, the suspension, "
+                  "the forces, the effective delay against D and the links' latency, and the participants. ADDR "
+                  "is 127.0.0.1 unless given; port 0 picks a free one; the URL is printed")
+      ->type_name("[ADDR:]PORT");
+  wat->add_option("--linger", request->linger_s,
+                  "With --serve: after the run's end, serve its last state for SECONDS, then exit (default: until "
+                  "SIGINT)")
+      ->check(qcar::seconds_validator(0, qcar::kMaxTimeoutS, true));
   wat->footer(
       "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"
       "during it, and stop at any time. Exit codes: 0 the run completed, 1 it failed or the orchestrator\n"
-      "left or went silent (or no run appeared within --timeout), 2 bad input.\n"
+      "left or went silent (or no run appeared within --timeout), 2 bad input (also an address --serve\n"
+      "cannot listen on). The live view (--serve) is read-only: GET /, /api/state, /api/buckets?since=N,\n"
+      "/api/events (server-sent events, at most 4 clients); docs/protocol.md, \"Live view\".\n"
       "Examples:\n"
       "  qcar run scenarios/paper.toml --run lab1 --set run.duration=600 --out out/long &\n"
       "  qcar watch --run lab1\n"
-      "  qcar watch --run lab1 --interval 10 > watch.log   # one line every 10 s");
+      "  qcar watch --run lab1 --interval 10 > watch.log   # one line every 10 s\n"
+      "  qcar watch --run lab1 --serve 8080                 # then open http://127.0.0.1:8080/");
   return {wat, [=] { return qcar::orchestrator::watch_run(*request, stdout); }};
 }
 

@@ -24,6 +24,7 @@ const char* role_name(std::int32_t role);
 inline constexpr const char* kRunConfigTopic = "qcar_run_config";
 inline constexpr const char* kStatusTopic = "qcar_status";
 inline constexpr const char* kProgressTopic = "qcar_progress";
+inline constexpr const char* kLiveTopic = "qcar_live";  // the live view (qcar watch --serve)
 
 // The input_step of an ACTION_END that ends a run the orchestrator aborted
 // (a normal END carries -1): leave at once, the grants before it will not

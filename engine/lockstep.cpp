@@ -50,6 +50,7 @@ EffectiveDelayObserver::EffectiveDelayObserver(const Scenario& scenario, Effecti
 
 void EffectiveDelayObserver::on_row(const StepRecord& row, std::int64_t) {
   const std::int64_t k = row.sensor().step;
+  last_age_steps_ = -1;
   command_input_steps_.push(k, row.command().input_step);
   applied_input_steps_.push(k, row.applied().input_step);
   // u_k is the command the actuator took d_a steps ago.
@@ -58,6 +59,7 @@ void EffectiveDelayObserver::on_row(const StepRecord& row, std::int64_t) {
   const std::int64_t* origin = command_input_steps_.find(*taken);
   if (origin == nullptr || *origin < 0) return;
   const std::int64_t age = k - *origin;
+  last_age_steps_ = age;
   delay_.min_steps = delay_.count == 0 ? age : std::min(delay_.min_steps, age);
   delay_.max_steps = delay_.count == 0 ? age : std::max(delay_.max_steps, age);
   delay_.sum_steps += static_cast<double>(age);

@@ -114,10 +114,13 @@ class EffectiveDelayObserver final : public LockstepObserver {
  public:
   EffectiveDelayObserver(const Scenario& scenario, EffectiveDelay& into);
   void on_row(const StepRecord& row, std::int64_t rows) override;
+  // The last row's age in steps; -1 when it traced back to no sensor sample.
+  std::int64_t last_age_steps() const { return last_age_steps_; }
 
  private:
   std::int64_t actuator_steps_;
   EffectiveDelay& delay_;
+  std::int64_t last_age_steps_ = -1;
   // Which sensor step each command came from, and which command step the
   // actuator took at each step.
   StepWindow<std::int64_t> command_input_steps_, applied_input_steps_;

@@ -89,6 +89,10 @@ class DdsTransport final : public LockstepTransport {
   DistributedReport report(std::int64_t rows) const;
   dds_entity_t guard() const { return guard_; }
   std::uint64_t run_id() const { return run_id_; }
+  // The live view's (live_stream.hpp): where to publish, and each
+  // connection's input latencies so far.
+  dds::RunPartition& partition() { return partition_; }
+  const std::vector<LatencyHistogram>& link_latencies() const { return link_ns_; }
 
  private:
   struct Status {

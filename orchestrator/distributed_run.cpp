@@ -5,6 +5,7 @@
 #include <exception>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -16,6 +17,7 @@
 #include "dds/roles.hpp"
 #include "dds/signals.hpp"
 #include "common/child_processes.hpp"
+#include "orchestrator/live_stream.hpp"
 #include "results/recorded_run.hpp"
 
 namespace qcar::orchestrator {
@@ -118,6 +120,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   const dds::SignalGuard signals(transport.guard(), !request.attach);
 
   DistributedResult result;
+  std::optional<LiveStream> live;  // the live view's data, once the run starts
   bool started = false;
   try {
     transport.publish_config();
@@ -146,8 +149,10 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     Progress progress(scenario.run.steps() + 1, "steps", Progress::for_stderr(request.progress_interval_s),
                       request.progress_interval_s);
     WatchProgress watch_progress(transport, recorder);
+    live.emplace(scenario, transport);
     transport.publish_progress(qcar_PROGRESS_RUNNING, 0, nullptr, recorder.metrics(), "");
-    result.summary = execute_run(scenario, transport, recorder, &progress, {&watch_progress});
+    result.summary = execute_run(scenario, transport, recorder, &progress, {&watch_progress, &*live});
+    live->finish();
     if (result.summary.complete) {
       try {
         transport.finish();
@@ -168,6 +173,10 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
   result.signal = terminating_signal();
   result.summary.signal = result.signal;
   result.summary.distributed = transport.report(result.summary.outcome.rows);
+  if (live) {
+    result.summary.distributed->live_samples = live->samples_sent();
+    result.summary.distributed->live_samples_dropped = live->samples_dropped();
+  }
   // A summary that cannot be written fails the run, after the teardown.
   std::exception_ptr write_failure;
   try {

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -10,10 +11,12 @@
 #include "common/scenario.hpp"
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
+#include "dds/identity.hpp"
 #include "dds/process.hpp"
 #include "dds/roles.hpp"
 #include "qcar.h"
 #include "dds/signals.hpp"
+#include "orchestrator/live_server.hpp"
 
 namespace qcar::orchestrator {
 
@@ -70,8 +73,17 @@ struct WatchSession {
     waiter.attach_data(progress_reader);
     waiter.attach_guard(guard);
   }
+  // The live view's topics (--serve only).
+  void read_live() {
+    status_reader =
+        participant.reader(participant.topic(&qcar_ParticipantStatus_desc, dds::kStatusTopic), dds::status_qos().get());
+    live_reader = participant.reader(participant.topic(&qcar_LiveRows_desc, dds::kLiveTopic), dds::lockstep_qos().get());
+    waiter.attach_data(status_reader);
+    waiter.attach_data(live_reader);
+  }
   dds::RunPartition participant;
   dds_entity_t config_reader, progress_reader, guard;
+  dds_entity_t status_reader = 0, live_reader = 0;
   dds::SignalGuard signals;
   dds::Waiter waiter;
 };
@@ -137,11 +149,99 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
   }
 }
 
+const char* participant_state(std::int32_t state) {
+  switch (state) {
+    case qcar_STATE_JOINED: return "joined";
+    case qcar_STATE_READY: return "ready";
+    case qcar_STATE_EXITING: return "exiting";
+    case qcar_STATE_ERROR: return "error";
+    default: return "unknown";
+  }
+}
+
+// The statuses of the run's participants, and which of them are gone: a
+// participant whose status writer no longer matches (LiveView::mark_lost()
+// keeps one that said EXITING). `guids`: each role's participant.
+void take_statuses(dds_entity_t reader, std::uint64_t run_id, LiveView& view,
+                   std::map<std::string, std::string>& guids) {
+  dds::take_all<qcar_ParticipantStatus>(reader, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
+    if (s.run_id != run_id) return;
+    LiveParticipant p;
+    p.state = participant_state(s.state);
+    p.host = s.host;
+    p.pid = s.pid;
+    p.at_step = s.at_step;
+    p.message = s.message;
+    view.set_participant(dds::role_name(s.role), p);
+    guids[dds::role_name(s.role)] = dds::hex_guid(s.guid);
+  });
+  for (const auto& [role, guid] : guids)
+    if (!dds::hears_writer(reader, guid)) view.mark_lost(role);
+}
+
+// --serve: the same run followed into a LiveView that a LiveServer serves.
+int serve(const WatchRequest& request, WatchSession& session, std::FILE* out) {
+  const auto [host, port] = parse_listen_address(request.serve);
+  LiveView view(request.run_name);
+  LiveServer server(view, host, port);
+  session.read_live();
+  std::fprintf(out, "qcar watch: the live view of run '%s' is at %s\n", request.run_name.c_str(), server.url().c_str());
+  std::fflush(out);
+  std::optional<std::uint64_t> run_id;
+  std::optional<int> outcome;  // the run's exit code, once it ended
+  std::int64_t deadline = dds::wall_clock_ns() + static_cast<std::int64_t>(request.timeout_s * 1e9);
+  std::int64_t ended_ns = 0;
+  bool orchestrator_seen = false;
+  std::map<std::string, std::string> guids;  // by role
+  for (;;) {
+    session.waiter.wait(kPollNs);
+    if (terminating_signal() != 0) return outcome ? *outcome : exit_code_for_signal(terminating_signal());
+    const std::int64_t now = dds::wall_clock_ns();
+    if (outcome && request.linger_s >= 0 && now - ended_ns >= static_cast<std::int64_t>(request.linger_s * 1e9))
+      return *outcome;
+    dds::take_all<qcar_RunConfig>(session.config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+      if (run_id) return;
+      run_id = c.run_id;
+      view.set_headline(headline(request.run_name, c));
+    });
+    if (!run_id) {
+      if (now > deadline) {
+        std::fprintf(out, "qcar watch: no run '%s' appeared within %.3g s\n", request.run_name.c_str(),
+                     request.timeout_s);
+        return kExitFailed;
+      }
+      continue;
+    }
+    take_statuses(session.status_reader, *run_id, view, guids);
+    dds::take_all<qcar_LiveRows>(session.live_reader, [&](const qcar_LiveRows& live, const dds_sample_info_t&) {
+      if (live.run_id == *run_id) view.add(live);
+    });
+    dds::take_all<qcar_RunProgress>(session.progress_reader, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
+      if (p.run_id != *run_id) return;
+      view.set_progress(p);
+      if (p.state != qcar_PROGRESS_RUNNING && !outcome) {
+        outcome = p.state == qcar_PROGRESS_COMPLETE ? 0 : kExitFailed;
+        ended_ns = now;
+        std::fprintf(out, "qcar watch: run '%s' %s; serving its last state%s\n", request.run_name.c_str(),
+                     *outcome == 0 ? "complete" : "failed", request.linger_s >= 0 ? "" : " until SIGINT");
+        std::fflush(out);
+      }
+    });
+    const int32_t writers = dds::subscription_matched(session.progress_reader);
+    orchestrator_seen = orchestrator_seen || writers > 0;
+    if (orchestrator_seen && writers == 0 && !outcome) {
+      view.set_orchestrator_gone("the orchestrator of run '" + request.run_name + "' left without reporting the end");
+      outcome = kExitFailed;
+      ended_ns = now;
+    }
+  }
+}
+
 }  // namespace
 
 int watch_run(const WatchRequest& request, std::FILE* out) {
   auto session = std::make_unique<WatchSession>(request);
-  const int code = follow(request, *session, out);
+  const int code = request.serve.empty() ? follow(request, *session, out) : serve(request, *session, out);
   dds::leave_dds_within(dds::kTeardownDeadline, "qcar watch", code, [&] { session.reset(); });
   return code;
 }

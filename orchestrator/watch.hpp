@@ -16,10 +16,17 @@ struct WatchRequest : dds::DdsOptions {  // the domain and configuration; no sec
   std::string run_name = "qcar";
   double timeout_s = 30;   // for the run to appear, and between two progress samples
   double interval_s = 1;   // without a terminal: a line this often
+  // --serve [ADDR:]PORT: the live view in a browser instead (live_server.hpp);
+  // empty: none. After the run's end it serves its last state until SIGINT,
+  // or for linger_s seconds when that is >= 0.
+  std::string serve;
+  double linger_s = -1;
 };
 
 // Exit codes: 0 the run completed, 1 it failed, or the orchestrator left or
-// went silent, or no run appeared within the timeout; 128+N on signal N.
+// went silent, or no run appeared within the timeout; 128+N on signal N
+// (with --serve: only while the run has not ended); 2 bad input (an address
+// that cannot be listened on).
 int watch_run(const WatchRequest& request, std::FILE* out);
 
 }  // namespace qcar::orchestrator

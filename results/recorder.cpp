@@ -186,6 +186,23 @@ void LatencyHistogram::add(std::int64_t ns) {
   ++count_;
 }
 
+std::vector<std::int64_t> LatencyHistogram::counts_between(const std::vector<double>& edges_ns) const {
+  std::vector<std::int64_t> counts(edges_ns.size(), 0);
+  if (edges_ns.empty()) return counts;
+  std::size_t edge = 0;
+  for (std::size_t b = 0; b < bins_.size(); ++b) {
+    if (bins_[b] == 0) continue;
+    const double centre = std::exp((static_cast<double>(b) + 0.5) * kBinRatio);
+    if (centre < edges_ns.front()) {
+      counts.front() += bins_[b];  // below the first edge: counted with the first bin
+      continue;
+    }
+    while (edge + 1 < edges_ns.size() && centre >= edges_ns[edge + 1]) ++edge;
+    counts[edge] += bins_[b];
+  }
+  return counts;
+}
+
 LatencyStats LatencyHistogram::stats() const {
   LatencyStats s;
   s.count = count_;
@@ -269,6 +286,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
     transport["block"] = d.block;
     if (d.realtime) transport["overruns"] = d.overruns;
     if (!d.realtime) transport["waits_over_5ms"] = d.long_waits;
+    transport["live_samples"] = {{"sent", d.live_samples}, {"dropped", d.live_samples_dropped}};
     transport["rejected_samples"] = rejected_json(d.rejected);
     auto& links = transport["latency_us"] = nlohmann::ordered_json::object();
     for (const auto& [name, l] : d.link_latency)

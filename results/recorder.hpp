@@ -52,6 +52,9 @@ class LatencyHistogram {
   LatencyHistogram();
   void add(std::int64_t ns);
   LatencyStats stats() const;
+  // How many samples fell in each [edges_ns[i], edges_ns[i + 1]), by bin
+  // centre; the last count holds everything at or above the last edge.
+  std::vector<std::int64_t> counts_between(const std::vector<double>& edges_ns) const;
 
  private:
   std::vector<std::int64_t> bins_;
@@ -101,6 +104,9 @@ struct DistributedReport {
   // Lockstep: waits for an output that outlasted 5 ms and so flushed the
   // grant writers (a grant's retransmission waits in Cyclone's write batch).
   std::int64_t long_waits = 0;
+  // The live view's samples (topic qcar_live): sent, and lost to a viewer
+  // that could not keep up (sent again later).
+  std::int64_t live_samples = 0, live_samples_dropped = 0;
 };
 
 struct RunSummary {
