@@ -20,20 +20,23 @@ for arg in "$@"; do
 done
 
 # Building (idlc is in cyclonedds-tools) and running, with the stability
-# analysis (libspectra-dev). libsundials-dev brings most of the weight
-# (MPI, PETSc, hypre: about 135 packages), and Debian has no lighter CVODE.
+# analysis (libspectra-dev) and the live view (cpp-httplib, dygraphs).
+# libsundials-dev brings most of the weight (MPI, PETSc, hypre: about 135
+# packages), and Debian has no lighter CVODE.
 paper=(
   build-essential cmake pkg-config
   cyclonedds-dev cyclonedds-tools
   libeigen3-dev libsundials-dev libspectra-dev
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
+  libcpp-httplib-dev libjs-dygraphs
 )
 # The PNG figures of `qcar report` (matplotlib: about 47 packages), the
-# suites and benchmarks, Fast DDS interop, the network-delay tools
-# (qcar-netdelay, namespaces, captures), the fuzzers, secure runs' PKI,
-# load, sweeps on GNU parallel and Slurm.
+# suites and benchmarks, the browser the live view's tests load it in,
+# Fast DDS interop, the network-delay tools (qcar-netdelay, namespaces,
+# captures), the fuzzers, secure runs' PKI, load, sweeps on GNU parallel
+# and Slurm.
 test_tools=(
-  python3 python3-matplotlib python3-numpy
+  python3 python3-matplotlib python3-numpy chromium curl
   git libgtest-dev libgmock-dev libbenchmark-dev
   libfastrtps-dev libfastcdr-dev
   iproute2 tcpdump iptables libnetfilter-queue-dev

@@ -230,6 +230,12 @@ LiveServer::LiveServer(LiveView& view, const std::string& host, int port) : impl
   s.server.set_keep_alive_max_count(8);
   s.server.set_write_timeout(2, 0);  // a client that stops reading is dropped, never waited on for long
   s.server.set_read_timeout(5, 0);
+  // SO_REUSEADDR alone: httplib's default adds SO_REUSEPORT, with which a
+  // second server would share a port in use instead of failing.
+  s.server.set_socket_options([](int sock) {
+    const int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
   s.server.Get("/", [](const httplib::Request&, httplib::Response& res) {
     res.set_content(kLivePageHtml, "text/html; charset=utf-8");
   });

@@ -143,6 +143,11 @@ add_test(NAME qcar_watch
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/watch.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}
                  ${CMAKE_CURRENT_BINARY_DIR}/qcar_watch_work)
 set_tests_properties(qcar_watch PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_180})
+# The live view in headless Chromium and over curl (qcar watch --serve).
+add_test(NAME live_view
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/live_view.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/live_view_work)
+set_tests_properties(live_view PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_180} SKIP_RETURN_CODE 77)
 
 # A Fast DDS controller and observer in runs of Cyclone participants (examples/fastdds).
 if(TARGET fastdds_controller)
