@@ -7,6 +7,7 @@
 #   3 Figure 9 sweep wall time, in-process and distributed, 1 and N jobs
 #   4 scaling: distributed step cost against D and against concurrent runs
 #   5 outside participants on libqcar-participant vs qcar's own  (bench/participant_library.sh)
+#   6 the live view's cost to a lockstep run                     (bench/live_view_overhead.sh)
 # --smoke runs every part briefly (CI checks that they run, not their numbers).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -32,10 +33,10 @@ export CYCLONEDDS_URI="file://$here/deploy/cyclonedds-loopback.xml"
 
 if [ "$smoke" = 1 ]; then
   lockstep_args=(--duration 0.5 --repeats 1 --ddsperf-seconds 2) min_time=0.01 fig9_delays=0:0.002:0.001
-  scale_duration=0.3 concurrency="1 2" participant_args=(--long 2 --repeats 1)
+  scale_duration=0.3 concurrency="1 2" participant_args=(--long 2 --repeats 1) live_args=(--pairs 1 --duration 1)
 else
   lockstep_args=(--duration 20 --repeats 3 --ddsperf-seconds 5) min_time=0.5 fig9_delays=0:0.049:0.001
-  scale_duration=5 concurrency="1 2 4" participant_args=(--long 21 --repeats 5)
+  scale_duration=5 concurrency="1 2 4" participant_args=(--long 21 --repeats 5) live_args=()
 fi
 
 echo "## 1. Lockstep step cost (distributed, paper scenario)"
@@ -145,3 +146,6 @@ PY
 echo
 echo "## 5. Outside participants on libqcar-participant"
 bash "$here/bench/participant_library.sh" --bin "$bin" "${participant_args[@]}"
+echo
+echo "## 6. The live view (qcar watch --serve) against a lockstep run"
+bash "$here/bench/live_view_overhead.sh" --bin "$bin" "${live_args[@]}"

@@ -35,10 +35,6 @@ namespace qcar::dds {
 template <typename Wire>
 class InputBuffer {
  public:
-  InputBuffer() = default;
-  InputBuffer(const InputBuffer&) = delete;  // samples_ allocates from nodes_
-  InputBuffer& operator=(const InputBuffer&) = delete;
-
   // retention_steps: how long a sample stays deliverable fresh (the link's
   // longest delay in steps, plus one); hold_on_missing: in real time,
   // whether a step with no new sample keeps the last one.
@@ -97,13 +93,11 @@ class InputBuffer {
     std::int64_t latency_ns = -1;   // send to receive, wall clock
     std::int64_t available_ns = 0;  // when it counts as arrived
   };
-  // A node per step, recycled: a malloc and a free per step were a tenth of
-  // a node's time between its syscalls.
+  // Recycled nodes (not copyable): a malloc and a free per step cost a tenth.
   std::pmr::unsynchronized_pool_resource nodes_;
   std::pmr::map<std::int64_t, Buffered> samples_{&nodes_};  // by step
   Buffered held_{};
-  std::int64_t held_step_ = -1;
-  std::int64_t retention_steps_ = 1;
+  std::int64_t held_step_ = -1, retention_steps_ = 1;
   bool hold_on_missing_ = true;
 };
 
@@ -159,9 +153,8 @@ class RecordsBatcher {
 
  private:
   dds_entity_t writer_ = 0;
-  std::int64_t batch_ = 1;
+  std::int64_t batch_ = 1, sent_ = 0;
   std::uint64_t run_id_ = 0, seq_ = 0;
-  std::int64_t sent_ = 0;
   std::vector<OutputWire> outputs_;
 };
 
@@ -442,8 +435,7 @@ class ComponentNode final : public GrantServer {
 
   // On the way out: what is buffered goes now, without waiting for room.
   void send_records_now() override {
-    if (records_.empty() || !parked_.empty()) return;
-    send_records();
+    if (!records_.empty() && parked_.empty()) send_records();
   }
 
   std::unique_ptr<Served> binding_;

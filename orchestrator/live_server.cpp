@@ -1,6 +1,7 @@
 #include "orchestrator/live_server.hpp"
 
 #include <arpa/inet.h>
+#include <httplib.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -10,11 +11,9 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
-
-#include <httplib.h>
-#include <nlohmann/json.hpp>
 
 #include "common/errors.hpp"
 #include "orchestrator/live_page.hpp"
@@ -37,10 +36,14 @@ std::string read_whole(const std::string& path) {
 
 const char* progress_state(std::int32_t state) {
   switch (state) {
-    case qcar_PROGRESS_RUNNING: return "running";
-    case qcar_PROGRESS_COMPLETE: return "complete";
-    case qcar_PROGRESS_FAILED: return "failed";
-    default: return "waiting";
+    case qcar_PROGRESS_RUNNING:
+      return "running";
+    case qcar_PROGRESS_COMPLETE:
+      return "complete";
+    case qcar_PROGRESS_FAILED:
+      return "failed";
+    default:
+      return "waiting";
   }
 }
 
@@ -119,7 +122,8 @@ void LiveView::add(const qcar_LiveRows& live) {
     if (b.index < 0 || (buckets_.size() > 4096 && buckets_.count(b.index) == 0)) continue;
     buckets_[b.index] = b;
   }
-  latency_edges_us_.assign(live.latency_edges_us._buffer, live.latency_edges_us._buffer + live.latency_edges_us._length);
+  latency_edges_us_.assign(live.latency_edges_us._buffer,
+                           live.latency_edges_us._buffer + live.latency_edges_us._length);
   links_.clear();
   for (std::uint32_t i = 0; i < live.links._length; ++i) {
     const qcar_LiveLink& l = live.links._buffer[i];
@@ -180,11 +184,11 @@ std::string LiveView::buckets_json(std::int64_t since) const {
   const double bucket_s = static_cast<double>(bucket_ns_) * 1e-9;
   for (auto it = buckets_.lower_bound(since); it != buckets_.end(); ++it) {
     const qcar_LiveBucket& b = it->second;
-    rows.push_back({b.index, static_cast<double>(b.index) * bucket_s, b.body_min, b.body_max, b.susp_min,
-                    b.susp_max, b.command_min, b.command_max, b.applied_min, b.applied_max, b.delay_min, b.delay_max});
+    rows.push_back({b.index, static_cast<double>(b.index) * bucket_s, b.body_min, b.body_max, b.susp_min, b.susp_max,
+                    b.command_min, b.command_max, b.applied_min, b.applied_max, b.delay_min, b.delay_max});
   }
   nlohmann::ordered_json j;
-  j["columns"] = {"index",      "t_s",         "body_min",    "body_max",  "susp_min", "susp_max",
+  j["columns"] = {"index",       "t_s",         "body_min",    "body_max",    "susp_min",  "susp_max",
                   "command_min", "command_max", "applied_min", "applied_max", "delay_min", "delay_max"};
   j["rows"] = rows;
   return j.dump();
@@ -242,9 +246,8 @@ LiveServer::LiveServer(LiveView& view, const std::string& host, int port) : impl
   s.server.Get("/dygraph.min.js", [&s](const httplib::Request&, httplib::Response& res) {
     res.set_content(s.dygraph_js, "application/javascript");
   });
-  s.server.Get("/dygraph.min.css", [&s](const httplib::Request&, httplib::Response& res) {
-    res.set_content(s.dygraph_css, "text/css");
-  });
+  s.server.Get("/dygraph.min.css",
+               [&s](const httplib::Request&, httplib::Response& res) { res.set_content(s.dygraph_css, "text/css"); });
   s.server.Get("/api/state", [&s](const httplib::Request&, httplib::Response& res) {
     res.set_content(s.view.state_json(), "application/json");
   });

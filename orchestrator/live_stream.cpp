@@ -5,10 +5,10 @@
 #include <cstdio>
 #include <cstring>
 
+#include "common/run_graph.hpp"
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
 #include "dds/roles.hpp"
-#include "common/run_graph.hpp"
 
 namespace qcar::orchestrator {
 

@@ -1,7 +1,7 @@
 // The live view's data (topic qcar_live, idl/qcar.idl): the run's rows
 // decimated by simulated time into at most kMaxBuckets buckets, each with
 // the least and greatest value of its rows, and each link's latency so far.
-// At most 50 samples a second, and none while no reader matches: a run
+// At most 20 samples a second, and none while no reader matches: a run
 // nobody watches pays a clock read every 16 rows and the bucket upkeep.
 #pragma once
 
@@ -17,8 +17,8 @@ namespace qcar::orchestrator {
 
 class LiveStream final : public LockstepObserver {
  public:
-  static constexpr std::int64_t kMaxBuckets = 2000;  // a plot's width in points
-  static constexpr std::int64_t kPeriodNs = 20'000'000;  // 50 samples a second at most
+  static constexpr std::int64_t kMaxBuckets = 2000;         // a plot's width in points
+  static constexpr std::int64_t kPeriodNs = 50'000'000;     // 20 samples a second at most (a page redraws at 10)
   static constexpr std::int64_t kFinishNs = 2'000'000'000;  // finish(): the end, waited on at most this long
 
   LiveStream(const Scenario& scenario, DdsTransport& transport);

@@ -14,9 +14,9 @@
 #include "dds/identity.hpp"
 #include "dds/process.hpp"
 #include "dds/roles.hpp"
-#include "qcar.h"
 #include "dds/signals.hpp"
 #include "orchestrator/live_server.hpp"
+#include "qcar.h"
 
 namespace qcar::orchestrator {
 
@@ -29,7 +29,8 @@ std::string headline(const std::string& run_name, const qcar_RunConfig& config) 
   load_toml_text(values, config.scenario_toml != nullptr ? config.scenario_toml : "", "run configuration");
   const Scenario s = resolve(values);
   char text[256];
-  std::snprintf(text, sizeof text, "run '%s': %s, actuator.delay %.6g s, controller.model_delay %.6g s, %lld steps of %.6g s",
+  std::snprintf(text, sizeof text,
+                "run '%s': %s, actuator.delay %.6g s, controller.model_delay %.6g s, %lld steps of %.6g s",
                 run_name.c_str(), to_string(s.controller.type), to_seconds(s.actuator.delay_ns),
                 to_seconds(s.controller.model_delay_ns), static_cast<long long>(config.last_step + 1),
                 to_seconds(config.step_ns));
@@ -77,7 +78,8 @@ struct WatchSession {
   void read_live() {
     status_reader =
         participant.reader(participant.topic(&qcar_ParticipantStatus_desc, dds::kStatusTopic), dds::status_qos().get());
-    live_reader = participant.reader(participant.topic(&qcar_LiveRows_desc, dds::kLiveTopic), dds::lockstep_qos().get());
+    live_reader =
+        participant.reader(participant.topic(&qcar_LiveRows_desc, dds::kLiveTopic), dds::lockstep_qos().get());
     waiter.attach_data(status_reader);
     waiter.attach_data(live_reader);
   }
@@ -128,7 +130,9 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
       if (done) {
         if (terminal) std::fputc('\n', out);
         const bool complete = latest->state == qcar_PROGRESS_COMPLETE;
-        std::fprintf(out, complete ? "run complete: %lld of %lld rows in %.3f s\n" : "run failed after %lld of %lld rows (%.3f s): %s\n",
+        std::fprintf(out,
+                     complete ? "run complete: %lld of %lld rows in %.3f s\n"
+                              : "run failed after %lld of %lld rows (%.3f s): %s\n",
                      static_cast<long long>(latest->rows), static_cast<long long>(latest->total_rows),
                      static_cast<double>(latest->wall_elapsed_ns) * 1e-9, latest->message);
         std::fflush(out);
@@ -151,11 +155,16 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
 
 const char* participant_state(std::int32_t state) {
   switch (state) {
-    case qcar_STATE_JOINED: return "joined";
-    case qcar_STATE_READY: return "ready";
-    case qcar_STATE_EXITING: return "exiting";
-    case qcar_STATE_ERROR: return "error";
-    default: return "unknown";
+    case qcar_STATE_JOINED:
+      return "joined";
+    case qcar_STATE_READY:
+      return "ready";
+    case qcar_STATE_EXITING:
+      return "exiting";
+    case qcar_STATE_ERROR:
+      return "error";
+    default:
+      return "unknown";
   }
 }
 

@@ -8,9 +8,18 @@ set -euo pipefail
 source_dir=$1 work=$2
 rm -rf "$work"
 mkdir -p "$work"
-hidden=(GTest benchmark fastrtps fastcdr PkgConfig)
+hidden=(GTest benchmark fastrtps fastcdr)
 args=()
 for p in "${hidden[@]}"; do args+=("-DCMAKE_DISABLE_FIND_PACKAGE_$p=ON"); done
+# pkg-config sees every module but libnetfilter_queue's (qcar-netdelay).
+mkdir -p "$work/pkgconfig"
+for dir in $(pkg-config --variable pc_path pkg-config | tr : ' '); do
+  for pc in "$dir"/*.pc; do
+    [ -e "$pc" ] || continue
+    case $(basename "$pc") in libnetfilter_queue*) ;; *) ln -sf "$pc" "$work/pkgconfig/" ;; esac
+  done
+done
+export PKG_CONFIG_LIBDIR="$work/pkgconfig" PKG_CONFIG_PATH=
 if ! cmake -S "$source_dir" -B "$work/build" -DCMAKE_BUILD_TYPE=Release "${args[@]}" > "$work/configure.log" 2>&1; then
   cat "$work/configure.log"
   echo "FAIL: the product does not configure without the test set's packages"
