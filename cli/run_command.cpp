@@ -64,9 +64,18 @@ Subcommand add_run(CLI::App& app) {
                    "On a terminal a progress bar is always drawn")
       ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS, true))
       ->capture_default_str();
+  runc->add_option("--serve", request->serve,
+                   "Serve the live view of the run in a browser, on [ADDR:]PORT (qcar watch --serve beside it; "
+                   "127.0.0.1 unless ADDR is given, port 0 picks a free one, the URL is printed). After the run "
+                   "it serves the last state until SIGINT, or for --linger seconds")
+      ->type_name("[ADDR:]PORT");
+  runc->add_option("--linger", request->linger_s,
+                   "With --serve: after the run, serve its last state for SECONDS, then exit (default: until SIGINT)")
+      ->check(qcar::seconds_validator(0, qcar::kMaxTimeoutS, true));
   runc->footer(
       "Examples:\n"
       "  qcar run scenarios/paper.toml --out out/dbc\n"
+      "  qcar run scenarios/paper.toml --set run.pacing=realtime --serve 8080 --out out/live\n"
       "  qcar run scenarios/paper.toml --set controller.type=sfc --out out/sfc\n"
       "  qcar-plant --run lab1 & qcar-actuator --run lab1 & my-controller --run lab1 &\n"
       "  qcar run scenarios/paper.toml --attach --run lab1 --discovery-timeout 60 --out out/lab1");

@@ -1,5 +1,6 @@
 #include "orchestrator/distributed_run.hpp"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <exception>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "common/errors.hpp"
+#include "common/termination.hpp"
 #include "dds/connections.hpp"
 #include "dds/process.hpp"
 #include "dds/roles.hpp"
@@ -78,6 +80,61 @@ void start_participants(ChildProcesses& children, const RunRequest& request, con
   }
 }
 
+// --serve: `qcar watch --serve` beside the run, in its own process, so that
+// a slow browser costs the run nothing. Starts before the participants; a
+// watcher that cannot listen ends the start-up (exit 2, its words).
+class LiveViewer {
+ public:
+  LiveViewer(const RunRequest& request) {
+    const std::string logs = request.out_dir + "/logs";
+    std::filesystem::create_directories(logs);
+    log_ = logs + "/qcar-watch.log";
+    std::vector<std::string> args = {"watch",    "--run",   request.dds.run_name, "--serve", request.serve,
+                                     "--domain", std::to_string(request.dds.domain), "--timeout",
+                                     seconds_text(request.dds.discovery_timeout_s + request.dds.step_timeout_s + 30)};
+    if (!request.dds.dds_config.empty()) args.insert(args.end(), {"--dds-config", request.dds.dds_config});
+    if (request.linger_s >= 0) args.insert(args.end(), {"--linger", seconds_text(request.linger_s)});
+    process_.spawn("qcar-watch", executable_directory() + "/qcar", args, log_);
+    for (int i = 0; i < 200; ++i) {  // 10 s for it to listen
+      const std::string said = tail_of_file(log_, 1);
+      const std::size_t at = said.find("http://");
+      if (at != std::string::npos) {
+        url_ = said.substr(at, said.find_first_of(" \n", at) - at);
+        std::fprintf(stderr, "qcar: the live view of run '%s' is at %s\n", request.dds.run_name.c_str(), url_.c_str());
+        return;
+      }
+      if (process_.wait_for_exit(0.05)) {
+        // Its last line, "qcar: error: --serve ...: cannot listen: ...", without the quoting.
+        std::string why = tail_of_file(log_, 1);
+        why = why.substr(4, why.find('\n') - 4);
+        const std::string prefix = "qcar: error: ";
+        if (why.rfind(prefix, 0) == 0) why = why.substr(prefix.size());
+        if (process_.exit_code("qcar-watch") == kExitBadInput) throw InputError(why);
+        throw Error("the live view (qcar watch --serve) did not start: " + why);
+      }
+    }
+    throw Error("the live view (qcar watch --serve) did not listen within 10 s; its log: " + log_);
+  }
+  // After the run: the watcher serves its last state for --linger, or
+  // until SIGINT (which it gets as well, from the terminal or from us).
+  void serve_after_run(double linger_s) {
+    if (terminating_signal() == 0)
+      std::fprintf(stderr, "qcar: serving the run's last state at %s %s\n", url_.c_str(),
+                   linger_s >= 0 ? ("for " + seconds_text(linger_s) + " s").c_str() : "until SIGINT");
+    while (!process_.wait_for_exit(0.2))
+      if (terminating_signal() != 0) {
+        process_.kill_all(SIGINT);
+        process_.wait_for_exit(2);
+        break;
+      }
+    process_.stop_all(1.0);
+  }
+
+ private:
+  ChildProcesses process_;
+  std::string log_, url_;
+};
+
 // qcar watch's view (topic qcar_progress): the progress about five times a
 // second; the run's end is published by run_distributed.
 class WatchProgress final : public LockstepObserver {
@@ -113,6 +170,8 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     request.dds.run_name_is_fresh = !request.attach;
   }
   RunRecorder recorder(scenario, request.out_dir);
+  std::optional<LiveViewer> viewer;
+  if (!request.serve.empty()) viewer.emplace(request);
   ChildProcesses children;
   auto owned_transport =
       std::make_unique<DdsTransport>(scenario, request.dds, [&children] { children.check_failures(); });
@@ -185,6 +244,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     write_failure = std::current_exception();
     result.summary.complete = false;
   }
+  if (viewer) viewer->serve_after_run(request.linger_s);
   // Leaving the domain tells every participant at once that the run is
   // over (their grant readers unmatch), so that after an abort they exit
   // by themselves instead of waiting for a timeout or our SIGTERM.

@@ -22,6 +22,11 @@ struct RunRequest {
   // with the run's exit code (see leave_dds_within). Only for a process
   // that does this one run: a sweep's other runs would end with it.
   bool bounded_teardown = false;
+  // --serve [ADDR:]PORT: a `qcar watch --serve` beside the run (its log:
+  // logs/qcar-watch.log); after the run it serves the last state until
+  // SIGINT, or for linger_s seconds when that is >= 0.
+  std::string serve;
+  double linger_s = -1;
 };
 
 struct DistributedResult {

@@ -176,5 +176,35 @@ rc=0
 wait "$watcher" || rc=$?
 [ "$rc" = 1 ] || fail "the watcher of a failed run exited $rc on SIGINT, not 1"
 
+# ---- qcar run --serve: the same beside the run -------------------------------
+"$bin/qcar" run "$src/scenarios/paper.toml" --set run.pacing=realtime --set run.duration=3 --serve 127.0.0.1:0 \
+  --linger 4 --out "$work/run_served" > "$work/run_served.log" 2> "$work/run_served.err" &
+runner=$!
+pids+=("$runner")
+url=$(url_of "$work/run_served.err")
+for _ in $(seq 100); do
+  [ "$(get "${url}api/state" | json 's["state"]')" = complete ] && break
+  sleep 0.1
+done
+[ "$(get "${url}api/state" | json 's["state"]')" = complete ] || fail "qcar run --serve: the page does not show the end"
+grep -q "serving the run's last state at $url for 4 s" "$work/run_served.err" ||
+  fail "qcar run --serve does not say how long it serves: $(cat "$work/run_served.err")"
+rc=0
+wait "$runner" || rc=$?
+[ "$rc" = 0 ] || fail "qcar run --serve of a complete run exited $rc"
+port=${url##*:}
+port=${port%/}
+"$bin/qcar" watch --run nobody-$$ --serve "127.0.0.1:$port" --timeout 30 > /dev/null 2>&1 &
+holder=$!
+pids+=("$holder")
+sleep 1
+rc=0
+timeout 30 "$bin/qcar" run "$src/scenarios/paper.toml" --set run.duration=0.1 --serve "127.0.0.1:$port" \
+  --out "$work/run_in_use" > "$work/run_in_use.log" 2>&1 || rc=$?
+[ "$rc" = 2 ] || fail "qcar run --serve on a port in use exited $rc, not 2"
+grep -q "127.0.0.1:$port: cannot listen: Address already in use" "$work/run_in_use.log" ||
+  fail "qcar run --serve on a port in use does not name it: $(cat "$work/run_in_use.log")"
+kill "$holder" 2> /dev/null || true
+
 [ "$status" = 0 ] && echo "PASS: the live view, in Chromium and over curl"
 exit "$status"
