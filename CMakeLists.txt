@@ -104,6 +104,7 @@ install(FILES deploy/systemd/qcar-participant@.service deploy/systemd/participan
 install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar/scenarios COMPONENT runtime)
 install(PROGRAMS studies/qcar_report.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
 install(FILES studies/qcar_report_data.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
+install(PROGRAMS studies/qcar_report_html.py DESTINATION ${CMAKE_INSTALL_DATADIR}/qcar COMPONENT runtime)
 install(FILES README.md docs/architecture.md docs/road-aware-dbc.md docs/protocol.md docs/scenario-keys.md docs/interop-fastdds.md docs/participant-library.md deploy/netem-recipes.md
         DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
 

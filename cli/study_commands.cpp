@@ -175,17 +175,23 @@ Subcommand add_paper(CLI::App& app) {
 
 Subcommand add_report(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
-  auto* rep = app.add_subcommand("report", "PNG figures of a run, sweep or paper directory");
+  auto html = std::make_shared<bool>(false);
+  auto* rep = app.add_subcommand("report", "PNG figures of a run, sweep or paper directory, or its HTML page");
   rep->add_option("dir", *dir, "Output directory of qcar simulate, run, sweep or paper")->required();
+  rep->add_flag("--html", *html,
+                "Write DIR/report.html instead, with zoomable plots (a run's time series, a sweep's metrics "
+                "against its varied keys and a page per run), its data and Debian's dygraphs beside it: it "
+                "opens from the file system");
   rep->footer(
       "Examples:\n"
       "  qcar report out/dbc      # a run of qcar simulate or qcar run: its time series\n"
       "  qcar report out/paper    # a qcar paper directory: every figure\n"
+      "  qcar report --html out/dbc && chromium out/dbc/report.html\n"
       "  qcar sweep scenarios/paper.toml --vary actuator.delay=0:0.04:0.002 --out out/s && qcar report out/s");
   return {rep, [=] {
             qcar::catch_termination_signals();
             std::string log;
-            const int rc = qcar::run_report(*dir, log);
+            const int rc = qcar::run_report(*dir, log, *html);
             std::fputs(log.c_str(), rc == 0 ? stdout : stderr);
             return rc == 0 ? 0 : rc == 2 ? kExitBadInput : rc > 128 ? rc : qcar::kExitFailed;
           }};

@@ -115,7 +115,7 @@ std::string report_script_path() {
   return executable_directory() + "/../share/qcar/qcar_report.py";
 }
 
-int run_report(const std::string& dir, std::string& log) {
+int run_report(const std::string& dir, std::string& log, bool html) {
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec))
     throw InputError(dir + ": " + (std::filesystem::exists(dir, ec) ? "not a directory" : "no such directory"));
@@ -126,8 +126,9 @@ int run_report(const std::string& dir, std::string& log) {
   ::close(log_fd);
   const char* python = std::getenv("QCAR_PYTHON");
   ChildProcesses report;
-  report.spawn("qcar report", python != nullptr ? python : "/usr/bin/python3", {report_script_path(), dir},
-               log_path);
+  std::string script = report_script_path();
+  if (html) script = std::filesystem::path(script).replace_filename("qcar_report_html.py").string();  // its sibling
+  report.spawn("qcar report", python != nullptr ? python : "/usr/bin/python3", {script, dir}, log_path);
   // The figures take seconds: a signal to qcar stops the script too.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(600);
   while (!report.wait_for_exit(0.05) && terminating_signal() == 0 && std::chrono::steady_clock::now() < deadline) {

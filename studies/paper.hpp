@@ -24,6 +24,7 @@ int run_paper(const PaperOptions& options, const SweepRunner& runner);
 std::string report_script_path();
 
 // Runs the report script on DIR; returns its exit code, its output in `log`.
-int run_report(const std::string& dir, std::string& log);
+// html: the static page of qcar_report_html.py (a run or a sweep) instead of the PNGs.
+int run_report(const std::string& dir, std::string& log, bool html = false);
 
 }  // namespace qcar

@@ -148,6 +148,11 @@ add_test(NAME live_view
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/live_view.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}
                  ${CMAKE_CURRENT_BINARY_DIR}/live_view_work)
 set_tests_properties(live_view PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_180} SKIP_RETURN_CODE 77)
+# qcar report --html: static pages that open from the file system, bounded.
+add_test(NAME report_html
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/report_html.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/report_html_work)
+set_tests_properties(report_html PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_180} SKIP_RETURN_CODE 77)
 
 # A Fast DDS controller and observer in runs of Cyclone participants (examples/fastdds).
 if(TARGET fastdds_controller)
