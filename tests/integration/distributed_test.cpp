@@ -686,9 +686,11 @@ TEST(RunNameClash, TheLaterOrchestratorRefusesAtOnceAndTheEarlierRunIsUntouched)
   qcar::ChildProcesses first;
   const std::string out = dir("clash_first");
   std::system(("mkdir -p " + out).c_str());
-  // About 7 s of wall time (60000 steps).
+  // 600 000 steps, 5-8 s of wall time here: long enough for both tries
+  // below (with blocks and the lookahead of #21, 60 000 steps took 0.6 s,
+  // and the first run had ended before the second try).
   first.spawn("qcar", kBin + "/qcar",
-              {"run", kPaper, "--run", run, "--set", "run.duration=60", "--set", "run.record_every=10", "--out", out},
+              {"run", kPaper, "--run", run, "--set", "run.duration=600", "--set", "run.record_every=100", "--out", out},
               out + ".log");
   // Until it runs: its progress shows in summary.json only at the end, so wait for its participants.
   for (int i = 0; i < 300 && find_process("qcar-actuator", run) == 0; ++i)
@@ -706,9 +708,9 @@ TEST(RunNameClash, TheLaterOrchestratorRefusesAtOnceAndTheEarlierRunIsUntouched)
   first.stop_all(40.0);
   EXPECT_EQ(first.exit_code("qcar"), 0) << qcar::tail_of_file(out + ".log", 20);
   const std::string alone = dir("clash_alone");
-  ASSERT_EQ(
-      sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=60 --set run.record_every=10 --out " + alone).exit_code,
-      0);
+  ASSERT_EQ(sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=600 --set run.record_every=100 --out " + alone)
+                .exit_code,
+            0);
   EXPECT_TRUE(read(out + "/timeseries.csv") == read(alone + "/timeseries.csv"));
 }
 
