@@ -67,7 +67,7 @@ XML
 
 # Topics each role publishes and subscribes to (docs/protocol.md).
 declare -A publishes=(
-  [orchestrator]="qcar_run_config qcar_progress qcar_grant_plant qcar_grant_controller qcar_grant_actuator qcar_grant_sensor_link qcar_grant_command_link qcar_grants_plant qcar_grants_controller qcar_grants_actuator"
+  [orchestrator]="qcar_run_config qcar_progress qcar_live qcar_grant_plant qcar_grant_controller qcar_grant_actuator qcar_grant_sensor_link qcar_grant_command_link qcar_grants_plant qcar_grants_controller qcar_grants_actuator"
   [plant]="qcar_sensor qcar_road_preview qcar_records_plant qcar_status"
   [controller]="qcar_force_command qcar_records_controller qcar_status"
   [actuator]="qcar_applied_force qcar_records_actuator qcar_status"

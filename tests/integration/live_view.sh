@@ -6,7 +6,7 @@
 #     bad parameter 400, a POST 405, a fifth event stream 503; a port in use
 #     is exit 2, naming it;
 #   - after the run: the page shows the final state and the metrics, and the
-#     watcher exits 0 after --linger;
+#     watcher exits 0 on SIGINT (qcar run --serve: after --linger);
 #   - a killed participant shows as lost, with qcar run's message; exit 1.
 # A screenshot of the page is kept as WORK_DIR/live_view.png.
 #   live_view.sh BIN_DIR SOURCE_DIR WORK_DIR
@@ -45,12 +45,12 @@ points() { grep -o 'id="points">[0-9]*' "$1" | grep -o '[0-9]*$' || echo 0; }
 
 # ---- During a real-time run, and after it -----------------------------------
 run=live-$$
-"$bin/qcar" watch --run "$run" --serve 127.0.0.1:0 --linger 10 --timeout 60 > "$work/watch.log" 2>&1 &
+"$bin/qcar" watch --run "$run" --serve 127.0.0.1:0 --timeout 60 > "$work/watch.log" 2>&1 &
 watcher=$!
 pids+=("$watcher")
 url=$(url_of "$work/watch.log")
 echo "live view at $url"
-"$bin/qcar" run "$src/scenarios/paper.toml" --run "$run" --set run.pacing=realtime --set run.duration=30 \
+"$bin/qcar" run "$src/scenarios/paper.toml" --run "$run" --set run.pacing=realtime --set run.duration=45 \
   --out "$work/run" > "$work/run.log" 2>&1 &
 runner=$!
 pids+=("$runner")
@@ -68,7 +68,7 @@ state=$(get "${url}api/state")
 [ "$(json 'all(p["pid"] > 0 and p["host"] for p in s["participants"])' <<< "$state")" = True ] ||
   fail "a participant without host or pid: $state"
 [ "$(json 's["modelled_delay_s"]' <<< "$state")" = 0.035 ] || fail "modelled D: $state"
-[ "$(json 's["progress"]["total_rows"]' <<< "$state")" = 30001 ] || fail "total rows: $state"
+[ "$(json 's["progress"]["total_rows"]' <<< "$state")" = 45001 ] || fail "total rows: $state"
 for key in headline version bucket_s buckets latency_edges_us links message; do
   [ "$(json "'$key' in s" <<< "$state")" = True ] || fail "/api/state has no $key"
 done
@@ -79,6 +79,17 @@ buckets=$(get "${url}api/buckets?since=0")
 [ "$(json 'all(r[2] <= r[3] and r[6] <= r[7] for r in s["rows"])' <<< "$buckets")" = True ] ||
   fail "a bucket's least value above its greatest"
 
+# First the page in Chromium, twice during the run (on a loaded machine it
+# starts slowly): the points grow.
+browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page1.html" || fail "chromium failed (page 1)"
+browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page2.html" || fail "chromium failed (page 2)"
+grep -q "id=\"run\">$run<" "$work/page1.html" || fail "the page does not name the run"
+[ "$(grep -o 'class="participant"' "$work/page1.html" | wc -l)" = 3 ] || fail "the page does not show 3 participants"
+grep -q 'class="state-running">running<' "$work/page1.html" || fail "the page does not show the run running"
+[ "$(grep -o '<canvas' "$work/page2.html" | wc -l)" -ge 4 ] || fail "the page drew fewer than 4 charts"
+p1=$(points "$work/page1.html") p2=$(points "$work/page2.html")
+[ "$p1" -gt 0 ] && [ "$p2" -gt "$p1" ] || fail "the plotted points did not grow: $p1 then $p2"
+echo "plotted points: $p1, then $p2"
 [ "$(get -o "$work/404.json" -w '%{http_code}' "${url}no/such/page")" = 404 ] || fail "a bad path is not 404"
 grep -q 'no such page: /no/such/page' "$work/404.json" || fail "the 404 does not name the path: $(cat "$work/404.json")"
 [ "$(get -o /dev/null -w '%{http_code}' "${url}api/buckets?since=soon")" = 400 ] || fail "a bad since is not 400"
@@ -103,17 +114,6 @@ set -e
 grep -q "127.0.0.1:$port: cannot listen: Address already in use" "$work/in_use.log" ||
   fail "a port in use is not named: $(cat "$work/in_use.log")"
 
-# The page in Chromium, twice during the run: the points grow.
-browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page1.html" || fail "chromium failed (page 1)"
-sleep 2
-browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page2.html" || fail "chromium failed (page 2)"
-grep -q "id=\"run\">$run<" "$work/page1.html" || fail "the page does not name the run"
-[ "$(grep -o 'class="participant"' "$work/page1.html" | wc -l)" = 3 ] || fail "the page does not show 3 participants"
-grep -q 'class="state-running">running<' "$work/page1.html" || fail "the page does not show the run running"
-[ "$(grep -o '<canvas' "$work/page2.html" | wc -l)" -ge 4 ] || fail "the page drew fewer than 4 charts"
-p1=$(points "$work/page1.html") p2=$(points "$work/page2.html")
-[ "$p1" -gt 0 ] && [ "$p2" -gt "$p1" ] || fail "the plotted points did not grow: $p1 then $p2"
-echo "plotted points: $p1, then $p2"
 browser --virtual-time-budget=1500 --window-size=1400,1000 --screenshot="$work/live_view.png" "${url}?poll" \
   > /dev/null || fail "chromium failed (screenshot)"
 [ -s "$work/live_view.png" ] || fail "no screenshot"
@@ -121,14 +121,15 @@ browser --virtual-time-budget=1500 --window-size=1400,1000 --screenshot="$work/l
 wait "$runner" || fail "the run failed: $(tail -5 "$work/run.log")"
 final=$(get "${url}api/state")
 [ "$(json 's["state"]' <<< "$final")" = complete ] || fail "the final state is not complete: $final"
-[ "$(json 's["progress"]["rows"]' <<< "$final")" = 30001 ] || fail "the final state misses rows: $final"
+[ "$(json 's["progress"]["rows"]' <<< "$final")" = 45001 ] || fail "the final state misses rows: $final"
 [ "$(json 's["buckets"]' <<< "$final")" -ge 1000 ] || fail "the final state misses buckets: $final"
 browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page_end.html" || fail "chromium failed (end)"
 grep -q 'class="state-complete">complete<' "$work/page_end.html" || fail "the page after the run is not complete"
 grep -q 'rms body acc' "$work/page_end.html" || fail "the page after the run shows no metrics"
+kill -INT "$watcher"
 rc=0
 wait "$watcher" || rc=$?
-[ "$rc" = 0 ] || fail "the watcher of a complete run exited $rc after --linger"
+[ "$rc" = 0 ] || fail "the watcher of a complete run exited $rc on SIGINT, not 0"
 python3 -c "import json, sys; t = json.load(open('$work/run/summary.json'))['transport']['live_samples']; \
 sys.exit(0 if t['sent'] > 0 else 1)" || fail "summary.json counts no live samples"
 
