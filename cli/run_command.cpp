@@ -13,6 +13,19 @@
 namespace qcar::cli {
 namespace {
 
+// --serve and --linger, as qcar run and qcar watch share them.
+void add_live_view_options(CLI::App& app, const std::string& what, std::string& serve, double& linger_s) {
+  app.add_option("--serve", serve,
+                 what +
+                     ", on [ADDR:]PORT: ADDR is 127.0.0.1 unless given, port 0 picks a free one, the URL is "
+                     "printed. After the run it serves the last state until SIGINT, or for --linger seconds")
+      ->type_name("[ADDR:]PORT");
+  app.add_option("--linger", linger_s,
+                 "With --serve: after the run's end, serve its last state for SECONDS, then exit (default: until "
+                 "SIGINT)")
+      ->check(qcar::seconds_validator(0, qcar::kMaxTimeoutS, true));
+}
+
 int run(const ScenarioArgs& args, qcar::orchestrator::RunRequest request) {
   const qcar::Scenario scenario = qcar::load_scenario(args.path, args.overrides);
   if (request.dds.security_dir.empty()) request.dds.security_dir = scenario.run.security_dir;  // run.security
@@ -64,14 +77,8 @@ Subcommand add_run(CLI::App& app) {
                    "On a terminal a progress bar is always drawn")
       ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS, true))
       ->capture_default_str();
-  runc->add_option("--serve", request->serve,
-                   "Serve the live view of the run in a browser, on [ADDR:]PORT (qcar watch --serve beside it; "
-                   "127.0.0.1 unless ADDR is given, port 0 picks a free one, the URL is printed). After the run "
-                   "it serves the last state until SIGINT, or for --linger seconds")
-      ->type_name("[ADDR:]PORT");
-  runc->add_option("--linger", request->linger_s,
-                   "With --serve: after the run, serve its last state for SECONDS, then exit (default: until SIGINT)")
-      ->check(qcar::seconds_validator(0, qcar::kMaxTimeoutS, true));
+  add_live_view_options(*runc, "Serve the live view of the run in a browser (qcar watch --serve beside it)",
+                        request->serve, request->linger_s);
   runc->footer(
       "Examples:\n"
       "  qcar run scenarios/paper.toml --out out/dbc\n"
@@ -98,15 +105,10 @@ Subcommand add_watch(CLI::App& app) {
                   "Without a terminal, print a progress line every SECONDS (on a terminal the bar is redrawn)")
       ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS))
       ->capture_default_str();
-  wat->add_option("--serve", request->serve,
-                  "Serve the live view in a browser instead, on [ADDR:]PORT: plots of the body, the suspension, "
-                  "the forces, the effective delay against D and the links' latency, and the participants. ADDR "
-                  "is 127.0.0.1 unless given; port 0 picks a free one; the URL is printed")
-      ->type_name("[ADDR:]PORT");
-  wat->add_option("--linger", request->linger_s,
-                  "With --serve: after the run's end, serve its last state for SECONDS, then exit (default: until "
-                  "SIGINT)")
-      ->check(qcar::seconds_validator(0, qcar::kMaxTimeoutS, true));
+  add_live_view_options(*wat,
+                        "Serve the live view in a browser instead: plots of the body, the suspension, the forces, "
+                        "the effective delay against D and the links' latency, and the participants",
+                        request->serve, request->linger_s);
   wat->footer(
       "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"
       "during it, and stop at any time. Exit codes: 0 the run completed, 1 it failed or the orchestrator\n"
