@@ -4,7 +4,8 @@
 # run's progress every few seconds. It prints the RSS of each process at 10 %
 # of the run and at the end, and the step time per window. It fails when a
 # process grows by more than --max-growth-mb after the first 10 %, or when
-# the slowest window's step time exceeds --max-slowdown times the median.
+# the last third of the windows' median step time exceeds --max-slowdown
+# times the first third's (one slow window is a busy moment, not a slowdown).
 #   bench/soak.sh [--steps N] [--interval S] [--max-growth-mb M] [--max-slowdown X] [--bin DIR]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -74,8 +75,14 @@ for name in base[2]:
     failed |= growth > max_growth_mb
 windows = [((b[0] - a[0]) * 1e6 / (b[1] - a[1])) for a, b in zip(progress, progress[1:]) if b[1] > a[1] and b[0] > a[0]]
 median = statistics.median(windows)
+# A slowdown as the run goes on: the last third's median against the first
+# third's. One slow window (another process taking the cores for a moment,
+# which a 2-core machine shows now and then) is not one.
+third = max(1, len(windows) // 3)
+early, late = statistics.median(windows[:third]), statistics.median(windows[-third:])
 print(f"step time per {len(windows)} windows: median {median:.1f} us, min {min(windows):.1f}, max {max(windows):.1f}"
-      f" ({max(windows) / median:.2f}x the median)")
-failed |= max(windows) > max_slowdown * median or not summary["complete"]
+      f" ({max(windows) / median:.2f}x the median); last third {late:.1f} us against the first {early:.1f} us"
+      f" ({late / early:.2f}x)")
+failed |= late > max_slowdown * early or not summary["complete"]
 sys.exit(1 if failed else 0)
 PY

@@ -189,7 +189,7 @@ add_test(NAME product_shape
 set_tests_properties(product_shape PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_60})
 # Short smoke version of the soak test (the full one: bench/soak.sh, 1 000 000 steps).
 add_test(NAME bench_soak_smoke
-         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 500000 --interval 0.2 --max-slowdown 3
+         COMMAND bash ${PROJECT_SOURCE_DIR}/bench/soak.sh --steps 1000000 --interval 0.5 --max-slowdown 3
                  --bin $<TARGET_FILE_DIR:qcar>)
 set_tests_properties(bench_soak_smoke PROPERTIES LABELS bench TIMEOUT ${qcar_timeout_300} RUN_SERIAL TRUE)
 
