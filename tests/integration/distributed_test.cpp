@@ -585,7 +585,19 @@ TEST(Distributed, SimulateAndRunStopAlikeOnANonFiniteCommand) {
       << error(dir("nonfinite_sim"));
   EXPECT_EQ(error(dir("nonfinite_sim")), error(dir("nonfinite_dds")));
   const std::string rows = read(dir("nonfinite_sim") + "/timeseries.csv");
-  EXPECT_TRUE(rows == read(dir("nonfinite_dds") + "/timeseries.csv"));
+  const std::string dds_rows = read(dir("nonfinite_dds") + "/timeseries.csv");
+  // What differs, should they: the row counts and the first line that differs
+  // (it failed once in a loaded fresh-clone CI and never here, 16 tries).
+  const auto lines = [](const std::string& text) { return std::count(text.begin(), text.end(), '\n'); };
+  std::size_t at = 0;
+  while (at < rows.size() && at < dds_rows.size() && rows[at] == dds_rows[at]) ++at;
+  const std::size_t line_start = rows.rfind('\n', at == 0 ? 0 : at - 1);
+  EXPECT_TRUE(rows == dds_rows) << lines(rows) << " lines in process, " << lines(dds_rows)
+                                << " over DDS; first difference in process: "
+                                << rows.substr(line_start == std::string::npos ? 0 : line_start + 1, 200)
+                                << "\nover DDS: "
+                                << dds_rows.substr(line_start == std::string::npos ? 0 : line_start + 1, 200) << "\n"
+                                << run.output;
   EXPECT_EQ(rows.find("nan"), std::string::npos);
   EXPECT_EQ(rows.find("inf"), std::string::npos);
 }
