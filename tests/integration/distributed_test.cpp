@@ -717,7 +717,7 @@ TEST(RunNameClash, TheLaterOrchestratorRefusesAtOnceAndTheEarlierRunIsUntouched)
     EXPECT_LT(second.seconds, 3.0 * qcar::testing::time_scale()) << mode;
   }
   EXPECT_GT(find_process("qcar-actuator", run), 0) << "the first run must still be going";
-  first.stop_all(40.0);
+  first.stop_all(40.0 * qcar::testing::time_scale());  // 600 000 steps under the sanitizers: about a minute
   EXPECT_EQ(first.exit_code("qcar"), 0) << qcar::tail_of_file(out + ".log", 20);
   const std::string alone = dir("clash_alone");
   ASSERT_EQ(sh(kBin + "/qcar simulate " + kPaper + " --set run.duration=600 --set run.record_every=100 --out " + alone)
