@@ -16,6 +16,7 @@ namespace {
 
 constexpr std::size_t kMaxBucketsPerSample = 256;  // LiveRows.buckets' bound
 constexpr int kLatencyBins = 32;                   // LiveLink.counts' bound
+constexpr std::size_t kMaxLinks = 4;               // LiveRows.links' bound
 
 void widen(double& low, double& high, double v) {
   low = std::min(low, v);
@@ -33,7 +34,10 @@ LiveStream::LiveStream(const Scenario& scenario, DdsTransport& transport)
                  scenario.run.step_ns),
       modelled_delay_s_(to_seconds(scenario.controller.model_delay_ns)) {
   // Four bins a decade from 1 us: up to about 56 s.
-  for (int i = 0; i <= kLatencyBins; ++i) latency_edges_us_.push_back(std::pow(10.0, i / 4.0));
+  for (int i = 0; i <= kLatencyBins; ++i) {
+    latency_edges_us_.push_back(std::pow(10.0, i / 4.0));
+    latency_edges_ns_.push_back(latency_edges_us_.back() * 1e3);
+  }
   writer_ = transport.partition().optional_writer(
       &qcar_LiveRows_desc, dds::kLiveTopic, dds::nonblocking_lockstep_qos().get(), [](const char* why) {
         std::fprintf(stderr,
@@ -115,13 +119,11 @@ bool LiveStream::publish() {
   live.buckets._length = live.buckets._maximum = static_cast<std::uint32_t>(count);
   live.latency_edges_us._buffer = latency_edges_us_.data();
   live.latency_edges_us._length = live.latency_edges_us._maximum = static_cast<std::uint32_t>(latency_edges_us_.size());
-  std::vector<double> edges_ns;
-  for (double us : latency_edges_us_) edges_ns.push_back(us * 1e3);
   const std::vector<LatencyHistogram>& latencies = transport_.link_latencies();
   std::vector<qcar_LiveLink> links;
   std::vector<std::vector<std::int64_t>> counts;
-  for (std::size_t i = 0; i < latencies.size() && links.size() < 4; ++i) {
-    counts.push_back(latencies[i].counts_between(edges_ns));
+  for (std::size_t i = 0; i < latencies.size() && counts.size() < kMaxLinks; ++i) {
+    counts.push_back(latencies[i].counts_between(latency_edges_ns_));
     counts.back().resize(kLatencyBins);  // the last edge closes the last bin
   }
   for (std::size_t i = 0; i < counts.size(); ++i) {

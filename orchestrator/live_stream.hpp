@@ -39,8 +39,8 @@ class LiveStream final : public LockstepObserver {
   std::int64_t step_ns_;
   std::int64_t bucket_ns_;
   double modelled_delay_s_;
-  std::vector<double> latency_edges_us_;
-  dds_entity_t writer_ = -1;  // -1: refused by the permissions (a secure run's old PKI)
+  std::vector<double> latency_edges_us_, latency_edges_ns_;  // the same edges, as sent and as binned
+  dds_entity_t writer_ = -1;                                 // -1: refused by the permissions (a secure run's old PKI)
   std::vector<qcar_LiveBucket> buckets_;
   // buckets_[0, sent_) have gone, final, to the readers matched now.
   std::size_t sent_ = 0;
