@@ -123,8 +123,7 @@ bool LiveStream::publish() {
   std::vector<qcar_LiveLink> links;
   std::vector<std::vector<std::int64_t>> counts;
   for (std::size_t i = 0; i < latencies.size() && counts.size() < kMaxLinks; ++i) {
-    counts.push_back(latencies[i].counts_between(latency_edges_ns_));
-    counts.back().resize(kLatencyBins);  // the last edge closes the last bin
+    counts.push_back(latencies[i].counts_between(latency_edges_ns_));  // kLatencyBins of them
   }
   for (std::size_t i = 0; i < counts.size(); ++i) {
     qcar_LiveLink link{};

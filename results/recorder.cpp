@@ -187,17 +187,13 @@ void LatencyHistogram::add(std::int64_t ns) {
 }
 
 std::vector<std::int64_t> LatencyHistogram::counts_between(const std::vector<double>& edges_ns) const {
-  std::vector<std::int64_t> counts(edges_ns.size(), 0);
-  if (edges_ns.empty()) return counts;
+  if (edges_ns.size() < 2) return {};
+  std::vector<std::int64_t> counts(edges_ns.size() - 1, 0);
   std::size_t edge = 0;
   for (std::size_t b = 0; b < bins_.size(); ++b) {
     if (bins_[b] == 0) continue;
     const double centre = std::exp((static_cast<double>(b) + 0.5) * kBinRatio);
-    if (centre < edges_ns.front()) {
-      counts.front() += bins_[b];  // below the first edge: counted with the first bin
-      continue;
-    }
-    while (edge + 1 < edges_ns.size() && centre >= edges_ns[edge + 1]) ++edge;
+    while (edge + 1 < counts.size() && centre >= edges_ns[edge + 1]) ++edge;
     counts[edge] += bins_[b];
   }
   return counts;

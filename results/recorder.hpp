@@ -53,7 +53,8 @@ class LatencyHistogram {
   void add(std::int64_t ns);
   LatencyStats stats() const;
   // How many samples fell in each [edges_ns[i], edges_ns[i + 1]), by bin
-  // centre; the last count holds everything at or above the last edge.
+  // centre: edges_ns.size() - 1 counts. The first also holds what lies
+  // below the first edge, the last what lies at or above the last edge.
   std::vector<std::int64_t> counts_between(const std::vector<double>& edges_ns) const;
 
  private:

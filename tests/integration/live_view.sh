@@ -5,8 +5,9 @@
 #     points; the JSON endpoints carry their fields; a bad path is 404, a
 #     bad parameter 400, a POST 405, a fifth event stream 503; a port in use
 #     is exit 2, naming it;
-#   - after the run: the page shows the final state and the metrics, and the
-#     watcher exits 0 on SIGINT (qcar run --serve: after --linger);
+#   - a run stopped by SIGINT shows as failed, and so exits its watcher;
+#   - after a complete run: the page shows the final state and the metrics,
+#     and the watcher exits 0 on SIGINT (qcar run --serve: after --linger);
 #   - a killed participant shows as lost, with qcar run's message; exit 1.
 # A screenshot of the page is kept as WORK_DIR/live_view.png.
 #   live_view.sh BIN_DIR SOURCE_DIR WORK_DIR
@@ -23,14 +24,51 @@ cleanup() { for p in "${pids[@]}"; do kill "$p" 2> /dev/null || true; done; }
 trap cleanup EXIT
 # Every flag of ../shared/notes/headless-chromium.md: nothing leaves loopback.
 browser() {
+  local started=$EPOCHREALTIME
   timeout 60 chromium --headless --no-sandbox --disable-gpu --disable-background-networking \
     --disable-component-update --disable-sync --no-first-run --no-default-browser-check --disable-default-apps \
     --disable-extensions --metrics-recording-only \
     --host-resolver-rules="MAP * ~NOTFOUND, EXCLUDE localhost, EXCLUDE 127.0.0.1" \
     --user-data-dir="$work/chromium-profile" "$@" 2>> "$work/chromium.log"
+  local rc=$?
+  echo "chromium ${*: -1}: $(python3 -c "print(f'{$EPOCHREALTIME - $started:.1f}')") s, exit $rc" >> "$work/timings.log"
+  return $rc
 }
 json() { python3 -c "import json, sys; s = json.load(sys.stdin); print($1)" 2> /dev/null || echo "(not JSON)"; }
+# expect JSON EXPR WHAT [EXPR WHAT ...]: each EXPR of the document s holds,
+# or a failure names WHAT and shows the document.
+expect() {
+  local out
+  out=$(python3 - "$@" << 'PY'
+import json, sys
+text, checks = sys.argv[1], sys.argv[2:]
+try:
+    s = json.loads(text)
+except ValueError:
+    sys.exit(print("not JSON: " + text[:300]))
+for expr, what in zip(checks[::2], checks[1::2]):
+    try:
+        ok = eval(expr)
+    except Exception as e:
+        ok = False
+    if not ok:
+        print("expected " + what + "; got: " + text[:300])
+PY
+  )
+  [ -z "$out" ] || fail "$out"
+}
 get() { curl -s "$@" || true; }  # a server gone is a failed check below, not the end of the script
+# state_within SECONDS URL EXPR VALUE: polls URL's /api/state until EXPR is
+# VALUE, for at most SECONDS; prints EXPR's last value.
+state_within() {
+  local deadline=$((SECONDS + $1)) value
+  while :; do
+    value=$(get "${2}api/state" | json "$3")
+    [ "$value" = "$4" ] || [ "$SECONDS" -ge "$deadline" ] && break
+    sleep 0.1
+  done
+  echo "$value"
+}
 # url_of LOG: the URL the watcher printed (within 10 s)
 url_of() {
   for _ in $(seq 100); do
@@ -41,44 +79,46 @@ url_of() {
   echo "FAIL: the watcher printed no URL" >&2
   exit 1
 }
+mark() { echo "at ${SECONDS} s: $*" >> "$work/timings.log"; }
 points() { grep -o 'id="points">[0-9]*' "$1" | grep -o '[0-9]*$' || echo 0; }
 
-# ---- During a real-time run, and after it -----------------------------------
+mark "During a real-time run"
+# ---- During a real-time run --------------------------------------------------
+# The run lasts until the checks are done (at most 150 s), then it is stopped:
+# on a loaded machine one Chromium takes 10-40 s, so a run of fixed length
+# could end before the page is loaded. A new profile costs most: it is made now.
+browser --dump-dom about:blank > /dev/null || fail "chromium failed (warm-up)"
 run=live-$$
 "$bin/qcar" watch --run "$run" --serve 127.0.0.1:0 --timeout 60 > "$work/watch.log" 2>&1 &
 watcher=$!
 pids+=("$watcher")
 url=$(url_of "$work/watch.log")
 echo "live view at $url"
-"$bin/qcar" run "$src/scenarios/paper.toml" --run "$run" --set run.pacing=realtime --set run.duration=45 \
+"$bin/qcar" run "$src/scenarios/paper.toml" --run "$run" --set run.pacing=realtime --set run.duration=150 \
   --out "$work/run" > "$work/run.log" 2>&1 &
 runner=$!
 pids+=("$runner")
-for _ in $(seq 200); do
-  [ "$(get "${url}api/state" | json 's["state"]' 2> /dev/null)" = running ] && break
-  sleep 0.1
-done
+state_within 30 "$url" 's["state"]' running > /dev/null
 
+mark "running"
 state=$(get "${url}api/state")
-[ "$(json 's["run"]' <<< "$state")" = "$run" ] || fail "/api/state names another run: $state"
-[ "$(json 's["state"]' <<< "$state")" = running ] || fail "the run is not running: $state"
-[ "$(json 'len(s["participants"])' <<< "$state")" = 3 ] || fail "not three participants: $state"
-[ "$(json 'sorted(p["role"] for p in s["participants"])' <<< "$state")" = "['actuator', 'controller', 'plant']" ] ||
-  fail "participants: $state"
-[ "$(json 'all(p["pid"] > 0 and p["host"] for p in s["participants"])' <<< "$state")" = True ] ||
-  fail "a participant without host or pid: $state"
-[ "$(json 's["modelled_delay_s"]' <<< "$state")" = 0.035 ] || fail "modelled D: $state"
-[ "$(json 's["progress"]["total_rows"]' <<< "$state")" = 45001 ] || fail "total rows: $state"
-for key in headline version bucket_s buckets latency_edges_us links message; do
-  [ "$(json "'$key' in s" <<< "$state")" = True ] || fail "/api/state has no $key"
-done
-buckets=$(get "${url}api/buckets?since=0")
-[ "$(json 's["columns"][1]' <<< "$buckets")" = t_s ] || fail "/api/buckets columns: ${buckets:0:300}"
-[ "$(json 'len(s["rows"]) > 0 and all(len(r) == 12 for r in s["rows"])' <<< "$buckets")" = True ] ||
-  fail "/api/buckets rows: ${buckets:0:300}"
-[ "$(json 'all(r[2] <= r[3] and r[6] <= r[7] for r in s["rows"])' <<< "$buckets")" = True ] ||
-  fail "a bucket's least value above its greatest"
+# One Python for all the checks of a document: on a loaded machine each
+# start of python3 takes a second or more.
+expect "$state" \
+  "s['run'] == '$run'" "/api/state names the run" \
+  "s['state'] == 'running'" "the run is running" \
+  "sorted(p['role'] for p in s['participants']) == ['actuator', 'controller', 'plant']" "three participants" \
+  "all(p['pid'] > 0 and p['host'] for p in s['participants'])" "every participant has a host and a pid" \
+  "s['modelled_delay_s'] == 0.035" "the modelled D" \
+  "s['progress']['total_rows'] == 150001" "the total rows" \
+  "all(k in s for k in ['headline', 'version', 'bucket_s', 'buckets', 'latency_edges_us', 'links', 'message'])" \
+  "/api/state has every field"
+expect "$(get "${url}api/buckets?since=0")" \
+  "s['columns'][1] == 't_s'" "/api/buckets's columns" \
+  "len(s['rows']) > 0 and all(len(r) == 12 for r in s['rows'])" "/api/buckets's rows" \
+  "all(r[2] <= r[3] and r[6] <= r[7] for r in s['rows'])" "no bucket's least value above its greatest"
 
+mark "api checked"
 # First the page in Chromium, twice during the run (on a loaded machine it
 # starts slowly): the points grow.
 browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page1.html" || fail "chromium failed (page 1)"
@@ -94,6 +134,7 @@ echo "plotted points: $p1, then $p2"
 grep -q 'no such page: /no/such/page' "$work/404.json" || fail "the 404 does not name the path: $(cat "$work/404.json")"
 [ "$(get -o /dev/null -w '%{http_code}' "${url}api/buckets?since=soon")" = 400 ] || fail "a bad since is not 400"
 [ "$(get -o /dev/null -w '%{http_code}' -X POST -d x "${url}api/state")" = 405 ] || fail "a POST is not 405"
+mark "pages done"
 for i in 1 2 3 4; do
   curl -s -N -m 4 "${url}api/events" > "$work/events$i.txt" &
 done
@@ -104,6 +145,7 @@ wait_streams() { for j in $(jobs -p); do [ "$j" = "$watcher" ] || [ "$j" = "$run
 wait_streams
 grep -q '^data: {"version":' "$work/events1.txt" || fail "an event stream sent no version: $(head -c 200 "$work/events1.txt")"
 
+mark "streams done"
 port=${url##*:}
 port=${port%/}
 set +e
@@ -114,15 +156,44 @@ set -e
 grep -q "127.0.0.1:$port: cannot listen: Address already in use" "$work/in_use.log" ||
   fail "a port in use is not named: $(cat "$work/in_use.log")"
 
+mark "port in use done"
 browser --virtual-time-budget=1500 --window-size=1400,1000 --screenshot="$work/live_view.png" "${url}?poll" \
   > /dev/null || fail "chromium failed (screenshot)"
 [ -s "$work/live_view.png" ] || fail "no screenshot"
 
-wait "$runner" || fail "the run failed: $(tail -5 "$work/run.log")"
-final=$(get "${url}api/state")
-[ "$(json 's["state"]' <<< "$final")" = complete ] || fail "the final state is not complete: $final"
-[ "$(json 's["progress"]["rows"]' <<< "$final")" = 45001 ] || fail "the final state misses rows: $final"
-[ "$(json 's["buckets"]' <<< "$final")" -ge 1000 ] || fail "the final state misses buckets: $final"
+[ "$(get "${url}api/state" | json 's["state"]')" = running ] ||
+  fail "the run ended before the checks during it were done: the machine is too slow for them"
+mark "screenshot done"
+kill -INT "$runner"
+rc=0
+wait "$runner" || rc=$?
+[ "$rc" = 130 ] || fail "the run stopped by SIGINT exited $rc, not 130: $(tail -5 "$work/run.log")"
+state_within 10 "$url" 's["state"]' failed > /dev/null
+mark "run stopped"
+expect "$(get "${url}api/state")" \
+  "s['state'] == 'failed'" "the stopped run failed" \
+  "s['progress']['rows'] < 150001" "the stopped run without every row"
+kill -INT "$watcher"
+rc=0
+wait "$watcher" || rc=$?
+[ "$rc" = 1 ] || fail "the watcher of a stopped run exited $rc on SIGINT, not 1"
+python3 -c "import json, sys; t = json.load(open('$work/run/summary.json'))['transport']['live_samples']; \
+sys.exit(0 if t['sent'] > 0 else 1)" || fail "summary.json counts no live samples"
+
+mark "After a complete run (lockstep, 60 s simulated)"
+# ---- After a complete run (lockstep, 60 s simulated) ------------------------
+run=live-end-$$
+"$bin/qcar" watch --run "$run" --serve 127.0.0.1:0 --timeout 60 > "$work/watch_end.log" 2>&1 &
+watcher=$!
+pids+=("$watcher")
+url=$(url_of "$work/watch_end.log")
+"$bin/qcar" run "$src/scenarios/paper.toml" --run "$run" --set run.duration=60 --out "$work/run_end" \
+  > "$work/run_end.log" 2>&1 || fail "the run failed: $(tail -5 "$work/run_end.log")"
+state_within 10 "$url" 's["state"]' complete > /dev/null
+expect "$(get "${url}api/state")" \
+  "s['state'] == 'complete'" "the final state complete" \
+  "s['progress']['rows'] == 60001" "every row in the final state" \
+  "s['buckets'] >= 1000" "at least 1000 buckets in the final state"
 browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page_end.html" || fail "chromium failed (end)"
 grep -q 'class="state-complete">complete<' "$work/page_end.html" || fail "the page after the run is not complete"
 grep -q 'rms body acc' "$work/page_end.html" || fail "the page after the run shows no metrics"
@@ -130,9 +201,8 @@ kill -INT "$watcher"
 rc=0
 wait "$watcher" || rc=$?
 [ "$rc" = 0 ] || fail "the watcher of a complete run exited $rc on SIGINT, not 0"
-python3 -c "import json, sys; t = json.load(open('$work/run/summary.json'))['transport']['live_samples']; \
-sys.exit(0 if t['sent'] > 0 else 1)" || fail "summary.json counts no live samples"
 
+mark "A participant killed: lost, with qcar run's message"
 # ---- A participant killed: lost, with qcar run's message ---------------------
 run=live-lost-$$
 "$bin/qcar" watch --run "$run" --serve 127.0.0.1:0 --linger 20 --timeout 60 > "$work/watch_lost.log" 2>&1 &
@@ -143,12 +213,8 @@ url=$(url_of "$work/watch_lost.log")
   --out "$work/run_lost" > "$work/run_lost.log" 2>&1 &
 runner=$!
 pids+=("$runner")
-controller=
-for _ in $(seq 200); do
-  controller=$(get "${url}api/state" | json '[p["pid"] for p in s["participants"] if p["role"] == "controller" and s["state"] == "running"][0]')
-  [[ "$controller" =~ ^[0-9]+$ ]] && break
-  sleep 0.1
-done
+state_within 30 "$url" 's["state"]' running > /dev/null
+controller=$(get "${url}api/state" | json '[p["pid"] for p in s["participants"] if p["role"] == "controller" and s["state"] == "running"][0]')
 if [[ "$controller" =~ ^[0-9]+$ ]]; then
   kill -9 "$controller"
 else
@@ -158,18 +224,14 @@ fi
 rc=0
 wait "$runner" || rc=$?
 [ "$rc" = 1 ] || fail "qcar run exited $rc after its controller was killed"
-for _ in $(seq 50); do
-  [ "$(get "${url}api/state" | json '[p["state"] for p in s["participants"] if p["role"] == "controller"][0]')" = lost ] && break
-  sleep 0.1
-done
-lost=$(get "${url}api/state")
-error=$(python3 -c "import json; print(json.load(open('$work/run_lost/summary.json'))['error'])")
-[ "$(json '[p["state"] for p in s["participants"] if p["role"] == "controller"][0]' <<< "$lost")" = lost ] ||
-  fail "the killed controller is not lost: $lost"
-[ "$(json 's["state"]' <<< "$lost")" = failed ] || fail "the run is not failed: $lost"
-[ "$(json 's["message"]' <<< "$lost")" = "$error" ] || fail "the page's message is not qcar run's ($error): $lost"
-[ "$(json '[p["message"] for p in s["participants"] if p["role"] == "controller"][0]' <<< "$lost")" = "$error" ] ||
-  fail "the lost controller's message is not qcar run's: $lost"
+controller_of='[p for p in s["participants"] if p["role"] == "controller"][0]'
+state_within 10 "$url" "${controller_of}['state']" lost > /dev/null
+error="json.load(open('$work/run_lost/summary.json'))['error']"
+expect "$(get "${url}api/state")" \
+  "${controller_of}['state'] == 'lost'" "the killed controller lost" \
+  "s['state'] == 'failed'" "the run failed" \
+  "s['message'] == $error" "the page's message to be qcar run's" \
+  "${controller_of}['message'] == $error" "the lost controller's message to be qcar run's"
 browser --virtual-time-budget=1500 --dump-dom "${url}?poll" > "$work/page_lost.html" || fail "chromium failed (lost)"
 grep -q 'class="state-lost">lost<' "$work/page_lost.html" || fail "the page does not show the participant lost"
 kill -INT "$watcher"
@@ -177,17 +239,14 @@ rc=0
 wait "$watcher" || rc=$?
 [ "$rc" = 1 ] || fail "the watcher of a failed run exited $rc on SIGINT, not 1"
 
+mark "qcar run --serve: the same beside the run"
 # ---- qcar run --serve: the same beside the run -------------------------------
 "$bin/qcar" run "$src/scenarios/paper.toml" --set run.pacing=realtime --set run.duration=3 --serve 127.0.0.1:0 \
   --linger 4 --out "$work/run_served" > "$work/run_served.log" 2> "$work/run_served.err" &
 runner=$!
 pids+=("$runner")
 url=$(url_of "$work/run_served.err")
-for _ in $(seq 100); do
-  [ "$(get "${url}api/state" | json 's["state"]')" = complete ] && break
-  sleep 0.1
-done
-[ "$(get "${url}api/state" | json 's["state"]')" = complete ] || fail "qcar run --serve: the page does not show the end"
+[ "$(state_within 20 "$url" 's["state"]' complete)" = complete ] || fail "qcar run --serve: the page does not show the end"
 grep -q "serving the run's last state at $url for 4 s" "$work/run_served.err" ||
   fail "qcar run --serve does not say how long it serves: $(cat "$work/run_served.err")"
 rc=0
@@ -207,5 +266,6 @@ grep -q "127.0.0.1:$port: cannot listen: Address already in use" "$work/run_in_u
   fail "qcar run --serve on a port in use does not name it: $(cat "$work/run_in_use.log")"
 kill "$holder" 2> /dev/null || true
 
+mark end
 [ "$status" = 0 ] && echo "PASS: the live view, in Chromium and over curl"
 exit "$status"

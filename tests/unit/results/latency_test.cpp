@@ -59,4 +59,16 @@ TEST(LatencyHistogram, EmptyAndNegativeLatencies) {
   EXPECT_LT(s.median_us, 0.01);
 }
 
+// N edges close N - 1 bins, and every sample is in one of them: the live
+// view's histogram must not lose a latency beyond its last edge.
+TEST(LatencyHistogram, CountsBetweenEdgesHoldEverySampleInTheirBins) {
+  qcar::LatencyHistogram histogram;
+  histogram.add(100);              // below the first edge: the first bin
+  histogram.add(5'000);            // [1 us, 10 us)
+  histogram.add(50'000);           // [10 us, 100 us)
+  histogram.add(200'000'000'000);  // 200 s, beyond the last edge: the last bin
+  const std::vector<std::int64_t> counts = histogram.counts_between({1e3, 1e4, 1e5});
+  EXPECT_EQ(counts, (std::vector<std::int64_t>{2, 2}));
+}
+
 }  // namespace
