@@ -97,6 +97,11 @@ Subcommand add_watch(CLI::App& app) {
       ->check(qcar::run_name_validator())
       ->capture_default_str();
   qcar::dds::add_domain_options(*wat, *request);
+  wat->add_option("--secure", request->security_dir,
+                  "Watch a secured run: DDS Security with the PKI in DIR, the same as qcar run --secure (its "
+                  "identity 'watcher' may only read the run's configuration, progress, statuses and live view; "
+                  "deploy/security/make-pki.sh DIR adds it to an older PKI)")
+      ->option_text("DIR");
   wat->add_option("--timeout", request->timeout_s,
                   "Seconds to wait for the run to appear, and at most between two progress reports")
       ->check(qcar::seconds_validator(0.001, qcar::kMaxTimeoutS))

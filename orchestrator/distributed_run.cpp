@@ -93,6 +93,8 @@ class LiveViewer {
                                      "--domain", std::to_string(request.dds.domain), "--timeout",
                                      seconds_text(request.dds.discovery_timeout_s + request.dds.step_timeout_s + 30)};
     if (!request.dds.dds_config.empty()) args.insert(args.end(), {"--dds-config", request.dds.dds_config});
+    if (!request.dds.security_dir.empty())
+      args.insert(args.end(), {"--secure", std::filesystem::absolute(request.dds.security_dir).string()});
     if (request.linger_s >= 0) args.insert(args.end(), {"--linger", seconds_text(request.linger_s)});
     process_.spawn("qcar-watch", executable_directory() + "/qcar", args, log_);
     for (int i = 0; i < 200; ++i) {  // 10 s for it to listen

@@ -75,6 +75,13 @@ void LiveView::changed() {
 void LiveView::set_headline(const std::string& headline) {
   const std::lock_guard<std::mutex> lock(mutex_);
   headline_ = headline;
+  if (state_ == "waiting") message_.clear();  // the run appeared
+  changed();
+}
+
+void LiveView::set_waiting(const std::string& message) {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  message_ = message;
   changed();
 }
 

@@ -26,6 +26,7 @@ class LiveView {
  public:
   explicit LiveView(std::string run_name) : run_name_(std::move(run_name)) {}
   void set_headline(const std::string& headline);
+  void set_waiting(const std::string& message);  // what the page says before the run appears
   void set_progress(const qcar_RunProgress& p);
   void set_participant(const std::string& role, const LiveParticipant& p);
   void mark_lost(const std::string& role);

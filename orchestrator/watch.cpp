@@ -23,6 +23,9 @@ namespace qcar::orchestrator {
 namespace {
 
 constexpr dds_duration_t kPollNs = DDS_MSECS(200);
+// --secure: the watcher's DDS Security identity, which may only read what the
+// orchestrator publishes for watchers (deploy/security/make-pki.sh).
+constexpr const char* kWatcherIdentity = "watcher";
 
 std::string headline(const std::string& run_name, const qcar_RunConfig& config) {
   ScenarioValues values;
@@ -59,10 +62,19 @@ std::string progress_line(const qcar_RunProgress& p, bool bar) {
   return text;
 }
 
+// What follows "no run 'NAME' appeared ...": an unsecured watcher cannot see a secured run.
+std::string why_unseen(const WatchRequest& request) {
+  return request.security_dir.empty()
+             ? " (a secured run shows only to a watcher given the same --secure DIR as qcar run)"
+             : " (secured with the PKI in " + request.security_dir + ")";
+}
+
 // The watcher's DDS entities, deleted together (with a deadline).
 struct WatchSession {
   explicit WatchSession(const WatchRequest& request)
-      : participant(request.domain, dds::select_config(request.dds_config), dds::partition_for(request.run_name)),
+      : participant(request.domain,
+                    dds::secured_config(dds::select_config(request.dds_config), request.security_dir, kWatcherIdentity),
+                    dds::partition_for(request.run_name)),
         config_reader(participant.reader(participant.topic(&qcar_RunConfig_desc, dds::kRunConfigTopic),
                                          dds::run_config_qos().get())),
         progress_reader(participant.reader(participant.topic(&qcar_RunProgress_desc, dds::kProgressTopic),
@@ -146,8 +158,11 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
       return kExitFailed;
     }
     if (now > deadline) {
-      std::fprintf(out, "%sqcar watch: %s within %.3g s\n", terminal ? "\n" : "",
-                   run_id ? "no progress" : ("no run '" + request.run_name + "' appeared").c_str(), request.timeout_s);
+      const std::string what =
+          run_id ? "no progress"
+                 : "no run '" + request.run_name + "' appeared in domain " + std::to_string(request.domain);
+      std::fprintf(out, "%sqcar watch: %s within %.3g s%s\n", terminal ? "\n" : "", what.c_str(), request.timeout_s,
+                   run_id ? "" : why_unseen(request).c_str());
       return kExitFailed;
     }
   }
@@ -192,6 +207,8 @@ void take_statuses(dds_entity_t reader, std::uint64_t run_id, LiveView& view,
 int serve(const WatchRequest& request, WatchSession& session, std::FILE* out) {
   const auto [host, port] = parse_listen_address(request.serve);
   LiveView view(request.run_name);
+  view.set_waiting("waiting for run '" + request.run_name + "' to appear in domain " + std::to_string(request.domain) +
+                   why_unseen(request));
   LiveServer server(view, host, port);
   session.read_live();
   std::fprintf(out, "qcar watch: the live view of run '%s' is at %s\n", request.run_name.c_str(), server.url().c_str());
@@ -215,8 +232,8 @@ int serve(const WatchRequest& request, WatchSession& session, std::FILE* out) {
     });
     if (!run_id) {
       if (now > deadline) {
-        std::fprintf(out, "qcar watch: no run '%s' appeared within %.3g s\n", request.run_name.c_str(),
-                     request.timeout_s);
+        std::fprintf(out, "qcar watch: no run '%s' appeared in domain %d within %.3g s%s\n", request.run_name.c_str(),
+                     request.domain, request.timeout_s, why_unseen(request).c_str());
         return kExitFailed;
       }
       continue;

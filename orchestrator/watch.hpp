@@ -12,7 +12,7 @@
 
 namespace qcar::orchestrator {
 
-struct WatchRequest : dds::DdsOptions {  // the domain and configuration; no security, no lease of its own
+struct WatchRequest : dds::DdsOptions {  // the domain, configuration and security; no lease of its own
   std::string run_name = "qcar";
   double timeout_s = 30;   // for the run to appear, and between two progress samples
   double interval_s = 1;   // without a terminal: a line this often

@@ -6,7 +6,8 @@
 #   <role>.pem/.key                                    one identity per role
 #   governance.p7s                                     signed governance
 #   permissions_<role>.p7s                             signed permissions
-# for the roles orchestrator, plant, controller, actuator and link. The
+# for the roles orchestrator, plant, controller, actuator and link, and for
+# qcar watch --secure (identity watcher, which may only read). The
 # permissions let each role publish only its own topics: only the
 # controller force commands, only the actuator applied forces, only the
 # orchestrator grants and the run configuration. Everything is
@@ -28,7 +29,7 @@ for ca in identity_ca permissions_ca; do
     -subj "$(subject "qcar $ca")" 2> /dev/null
 done
 
-roles=(orchestrator plant controller actuator link)
+roles=(orchestrator plant controller actuator link watcher)
 for role in "${roles[@]}"; do
   [ -e "$role.pem" ] && continue
   openssl req -newkey rsa:2048 -nodes -keyout "$role.key" -out "$role.csr" -subj "$(subject "qcar-$role")" 2> /dev/null
@@ -71,19 +72,27 @@ declare -A publishes=(
   [plant]="qcar_sensor qcar_road_preview qcar_records_plant qcar_status"
   [controller]="qcar_force_command qcar_records_controller qcar_status"
   [actuator]="qcar_applied_force qcar_records_actuator qcar_status"
-  [link]="qcar_sensor_delivered qcar_force_command_delivered qcar_status")
+  [link]="qcar_sensor_delivered qcar_force_command_delivered qcar_status"
+  [watcher]="")
 declare -A subscribes=(
   [orchestrator]="qcar_run_config qcar_status qcar_sensor qcar_force_command qcar_applied_force qcar_records_plant qcar_records_controller qcar_records_actuator"
   [plant]="qcar_run_config qcar_status qcar_progress qcar_grant_plant qcar_grants_plant qcar_applied_force qcar_records_actuator"
   [controller]="qcar_run_config qcar_status qcar_progress qcar_grant_controller qcar_grants_controller qcar_sensor qcar_sensor_delivered qcar_road_preview qcar_records_plant"
   [actuator]="qcar_run_config qcar_status qcar_progress qcar_grant_actuator qcar_grants_actuator qcar_force_command qcar_force_command_delivered qcar_records_controller"
-  [link]="qcar_run_config qcar_status qcar_progress qcar_grant_sensor_link qcar_grant_command_link qcar_sensor qcar_force_command")
+  [link]="qcar_run_config qcar_status qcar_progress qcar_grant_sensor_link qcar_grant_command_link qcar_sensor qcar_force_command"
+  [watcher]="qcar_run_config qcar_progress qcar_status qcar_live")
 # (qcar_run_config for the orchestrator: it looks for another run under its
 # name; qcar_status for every role: participants match each other by the
 # GUIDs in the statuses; qcar_progress for every participant: when the
 # orchestrator aborts a run, its last progress says why; its producer's
 # records topic for every component: the blocks of its inputs come there.)
-topics() { for t in $1; do printf '            <topic>%s</topic>\n' "$t"; done; }
+# rule publish|subscribe TOPICS: the allow rule's part, none for no topics.
+rule() {
+  [ -n "$2" ] || return 0
+  printf '        <%s>\n          <topics>\n' "$1"
+  for t in $2; do printf '            <topic>%s</topic>\n' "$t"; done
+  printf '          </topics>\n          <partitions><partition>*</partition></partitions>\n        </%s>\n' "$1"
+}
 not_before=$(date -u +%Y-%m-%dT%H:%M:%S)
 not_after=$(date -u -d "+$days days" +%Y-%m-%dT%H:%M:%S)
 for role in "${roles[@]}"; do
@@ -97,18 +106,8 @@ for role in "${roles[@]}"; do
       <validity><not_before>$not_before</not_before><not_after>$not_after</not_after></validity>
       <allow_rule>
         <domains><id_range><min>0</min><max>230</max></id_range></domains>
-        <publish>
-          <topics>
-$(topics "${publishes[$role]}")
-          </topics>
-          <partitions><partition>*</partition></partitions>
-        </publish>
-        <subscribe>
-          <topics>
-$(topics "${subscribes[$role]}")
-          </topics>
-          <partitions><partition>*</partition></partitions>
-        </subscribe>
+$(rule publish "${publishes[$role]}")
+$(rule subscribe "${subscribes[$role]}")
       </allow_rule>
       <default>DENY</default>
     </grant>

@@ -94,6 +94,8 @@ watcher=$!
 pids+=("$watcher")
 url=$(url_of "$work/watch.log")
 echo "live view at $url"
+expect "$(get "${url}api/state")" "s['state'] == 'waiting' and 'a secured run shows only to a watcher given the same --secure DIR' in s['message']" \
+  "the page before the run waiting, and saying that a secured run needs --secure"
 "$bin/qcar" run "$src/scenarios/paper.toml" --run "$run" --set run.pacing=realtime --set run.duration=150 \
   --out "$work/run" > "$work/run.log" 2>&1 &
 runner=$!

@@ -146,3 +146,45 @@ wait "$plant" "$actuator" || true
 grep -q "qcar-plant (joined, waiting for qcar-controller to read our qcar_sensor)" "$work/secure-old-alone.log" ||
   { echo "without a controller, the plant matched by count became READY:"; cat "$work/secure-old-alone.log"; exit 1; }
 echo "6. matching by count (that PKI), the plant waits for the controller's reader, not the orchestrator's"
+
+# 7: qcar watch --secure follows a secured run, in the terminal and in the
+# live view (identity watcher); without --secure it sees no run, and says
+# that a secured run needs it.
+run="watched-$$"
+timeout 60 "$bin/qcar" watch --secure "$work/pki" --run "$run" --timeout 30 > "$work/watch_secure.log" 2>&1 &
+watcher=$!
+timeout 60 "$bin/qcar" watch --run "$run" --timeout 8 > "$work/watch_plain.log" 2>&1 &
+blind=$!
+timeout 60 "$bin/qcar" run "$paper" --secure "$work/pki" --run "$run" --set run.pacing=realtime --set run.duration=4 \
+  --serve 127.0.0.1:0 --linger 30 --out "$work/watched" > "$work/watched.log" 2> "$work/watched.err" &
+runner=$!
+url=
+for _ in $(seq 100); do
+  url=$(grep -o 'http://[^ ]*' "$work/watched.err" 2> /dev/null | head -1) && [ -n "$url" ] && break
+  sleep 0.1
+done
+[ -n "$url" ] || { echo "qcar run --secure --serve printed no URL:"; cat "$work/watched.err"; exit 1; }
+state=
+for _ in $(seq 150); do
+  state=$(curl -s "${url}api/state" || true)
+  python3 -c "import json, sys; s = json.loads(sys.argv[1]); sys.exit(s['state'] != 'complete')" "$state" \
+    2> /dev/null && break
+  sleep 0.1
+done
+python3 - "$state" <<'PY' || { echo "the secured run's live view:"; cat "$work/watched/logs/qcar-watch.log"; exit 1; }
+import json, sys
+s = json.loads(sys.argv[1])
+ok = s["state"] == "complete" and s["progress"]["rows"] == 4001 and len(s["participants"]) == 3 and s["buckets"] > 0
+sys.exit(0 if ok else f"the live view of the secured run is not its complete state: {sys.argv[1][:400]}")
+PY
+kill -INT "$runner"
+wait "$runner" || { echo "qcar run --secure --serve failed:"; cat "$work/watched.err"; exit 1; }
+wait "$watcher" || { echo "qcar watch --secure did not follow the secured run to its end:"; cat "$work/watch_secure.log"; exit 1; }
+grep -q "run complete: 4001 of 4001 rows" "$work/watch_secure.log" ||
+  { echo "qcar watch --secure:"; cat "$work/watch_secure.log"; exit 1; }
+status=0
+wait "$blind" || status=$?
+[ "$status" -eq 1 ] && grep -q "no run '$run' appeared in domain $QCAR_DOMAIN within 8 s (a secured run shows only to a watcher given the same --secure DIR" "$work/watch_plain.log" ||
+  { echo "qcar watch without --secure (exit $status):"; cat "$work/watch_plain.log"; exit 1; }
+echo "7. qcar watch --secure and qcar run --secure --serve follow the secured run to its end; without --secure it"
+echo "   is not seen, and the watcher says a secured run needs --secure"

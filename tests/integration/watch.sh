@@ -54,7 +54,7 @@ echo "ok: a failed run: $(tail -n 1 "$work/watch-fail.out" | cut -c1-100)..."
 
 status=0
 timeout 30 "$bin/qcar" watch --run "nobody-$$" --timeout 1 > "$work/none.out" 2>&1 || status=$?
-[ "$status" -eq 1 ] && grep -q "no run 'nobody-$$' appeared within 1 s" "$work/none.out" ||
+[ "$status" -eq 1 ] && grep -q "no run 'nobody-$$' appeared in domain [0-9]* within 1 s (a secured run shows only to a watcher given the same --secure DIR as qcar run)" "$work/none.out" ||
   { echo "FAIL: watch without a run (exit $status)"; cat "$work/none.out"; exit 1; }
 status=0
 "$bin/qcar" watch --timeout -1 > "$work/bad.out" 2>&1 || status=$?
