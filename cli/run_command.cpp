@@ -93,9 +93,11 @@ Subcommand add_watch(CLI::App& app) {
   auto request = std::make_shared<qcar::orchestrator::WatchRequest>();
   auto* wat =
       app.add_subcommand("watch", "Follow a running run over DDS: progress bar, step rate, ETA, latest metrics");
-  wat->add_option("--run", request->run_name, "Run name, as given to qcar run --run")
-      ->check(qcar::run_name_validator())
-      ->capture_default_str();
+  auto* run = wat->add_option("--run", request->run_name,
+                              "Run name, as given to qcar run --run; with --serve and no --run, the page lists "
+                              "the domain's runs and a user picks one")
+                  ->check(qcar::run_name_validator())
+                  ->capture_default_str();
   qcar::dds::add_domain_options(*wat, *request);
   wat->add_option("--secure", request->security_dir,
                   "Watch a secured run: DDS Security with the PKI in DIR, the same as qcar run --secure (its "
@@ -118,14 +120,20 @@ Subcommand add_watch(CLI::App& app) {
       "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"
       "during it, and stop at any time. Exit codes: 0 the run completed, 1 it failed or the orchestrator\n"
       "left or went silent (or no run appeared within --timeout), 2 bad input (also an address --serve\n"
-      "cannot listen on). The live view (--serve) is read-only: GET /, /api/state, /api/buckets?since=N,\n"
-      "/api/events (server-sent events, at most 4 clients); docs/protocol.md, \"Live view\".\n"
+      "cannot listen on). The live view (--serve) is read-only: GET /, /api/runs, /api/state,\n"
+      "/api/buckets?since=N, /api/events (server-sent events, at most 4 clients), each ?run=NAME\n"
+      "without --run; docs/protocol.md, \"Live view\". Without --run it serves until SIGINT (exit 0)\n"
+      "and follows at most 8 runs at once.\n"
       "Examples:\n"
       "  qcar run scenarios/paper.toml --run lab1 --set run.duration=600 --out out/long &\n"
       "  qcar watch --run lab1\n"
       "  qcar watch --run lab1 --interval 10 > watch.log   # one line every 10 s\n"
-      "  qcar watch --run lab1 --serve 8080                 # then open http://127.0.0.1:8080/");
-  return {wat, [=] { return qcar::orchestrator::watch_run(*request, stdout); }};
+      "  qcar watch --run lab1 --serve 8080                 # then open http://127.0.0.1:8080/\n"
+      "  qcar watch --serve 8080                            # the domain's runs, to pick one");
+  return {wat, [=] {
+            if (!request->serve.empty() && run->count() == 0) request->run_name.clear();  // the list of runs
+            return qcar::orchestrator::watch_run(*request, stdout);
+          }};
 }
 
 }  // namespace qcar::cli

@@ -11,7 +11,9 @@ add_library(qcar_orchestrator STATIC
   dds_transport.cpp
   distributed_run.cpp
   live_server.cpp
+  live_view.cpp
   live_stream.cpp
+  run_directory.cpp
   run_roster.cpp
   watch.cpp)
 target_link_libraries(qcar_orchestrator PUBLIC qcar_results qcar_dds PRIVATE PkgConfig::HTTPLIB qcar_warnings)

@@ -16,6 +16,7 @@
 #include "dds/roles.hpp"
 #include "dds/signals.hpp"
 #include "orchestrator/live_server.hpp"
+#include "orchestrator/run_directory.hpp"
 #include "qcar.h"
 
 namespace qcar::orchestrator {
@@ -203,71 +204,191 @@ void take_statuses(dds_entity_t reader, std::uint64_t run_id, LiveView& view,
     if (!dds::hears_writer(reader, guid)) view.mark_lost(role);
 }
 
-// --serve: the same run followed into a LiveView that a LiveServer serves.
-int serve(const WatchRequest& request, WatchSession& session, std::FILE* out) {
-  const auto [host, port] = parse_listen_address(request.serve);
-  LiveView view(request.run_name);
-  view.set_waiting("waiting for run '" + request.run_name + "' to appear in domain " + std::to_string(request.domain) +
-                   why_unseen(request));
-  LiveServer server(view, host, port);
-  session.read_live();
-  std::fprintf(out, "qcar watch: the live view of run '%s' is at %s\n", request.run_name.c_str(), server.url().c_str());
-  std::fflush(out);
-  std::optional<std::uint64_t> run_id;
-  std::optional<int> outcome;  // the run's exit code, once it ended
-  std::int64_t deadline = dds::wall_clock_ns() + static_cast<std::int64_t>(request.timeout_s * 1e9);
-  std::int64_t ended_ns = 0;
-  bool orchestrator_seen = false;
-  std::map<std::string, std::string> guids;  // by role
-  for (;;) {
-    session.waiter.wait(kPollNs);
-    if (terminating_signal() != 0) return outcome ? *outcome : exit_code_for_signal(terminating_signal());
-    const std::int64_t now = dds::wall_clock_ns();
-    if (outcome && request.linger_s >= 0 && now - ended_ns >= static_cast<std::int64_t>(request.linger_s * 1e9))
-      return *outcome;
-    dds::take_all<qcar_RunConfig>(session.config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
-      if (run_id) return;
-      run_id = c.run_id;
-      view.set_headline(headline(request.run_name, c));
+// One run followed into its LiveView, from the run's own partition.
+class RunFollower {
+ public:
+  RunFollower(const WatchRequest& request, std::shared_ptr<LiveView> view)
+      : session_(request), run_name_(request.run_name), view_(std::move(view)) {
+    session_.read_live();
+  }
+  dds::Waiter& waiter() { return session_.waiter; }
+  bool appeared() const { return run_id_.has_value(); }
+  // Takes what arrived. The run's exit code once it has ended (0 complete,
+  // 1 failed or its orchestrator gone), and when it ended.
+  std::optional<int> poll(std::int64_t now) {
+    dds::take_all<qcar_RunConfig>(session_.config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+      if (run_id_) return;
+      run_id_ = c.run_id;
+      view_->set_headline(headline(run_name_, c));
     });
-    if (!run_id) {
-      if (now > deadline) {
-        std::fprintf(out, "qcar watch: no run '%s' appeared in domain %d within %.3g s%s\n", request.run_name.c_str(),
-                     request.domain, request.timeout_s, why_unseen(request).c_str());
+    if (!run_id_) return outcome_;
+    take_statuses(session_.status_reader, *run_id_, *view_, guids_);
+    dds::take_all<qcar_LiveRows>(session_.live_reader, [&](const qcar_LiveRows& live, const dds_sample_info_t&) {
+      if (live.run_id == *run_id_) view_->add(live);
+    });
+    dds::take_all<qcar_RunProgress>(session_.progress_reader, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
+      if (p.run_id != *run_id_) return;
+      view_->set_progress(p);
+      if (p.state != qcar_PROGRESS_RUNNING && !outcome_) end(p.state == qcar_PROGRESS_COMPLETE ? 0 : kExitFailed, now);
+    });
+    const int32_t writers = dds::subscription_matched(session_.progress_reader);
+    orchestrator_seen_ = orchestrator_seen_ || writers > 0;
+    if (orchestrator_seen_ && writers == 0 && !outcome_) {
+      view_->set_orchestrator_gone("the orchestrator of run '" + run_name_ + "' left without reporting the end");
+      end(kExitFailed, now);
+    }
+    return outcome_;
+  }
+  std::int64_t ended_ns() const { return ended_ns_; }
+
+ private:
+  void end(int outcome, std::int64_t now) {
+    outcome_ = outcome;
+    ended_ns_ = now;
+  }
+
+  WatchSession session_;
+  const std::string run_name_;
+  std::shared_ptr<LiveView> view_;
+  std::optional<std::uint64_t> run_id_;
+  std::optional<int> outcome_;
+  std::int64_t ended_ns_ = 0;
+  bool orchestrator_seen_ = false;
+  std::map<std::string, std::string> guids_;  // each role's participant
+};
+
+// --serve with --run: that run followed into a LiveView that a LiveServer
+// serves, until SIGINT or --linger after its end. Its exit code is the run's.
+class OneRunView {
+ public:
+  explicit OneRunView(const WatchRequest& request)
+      : request_(request),
+        catalog_(request.run_name),
+        view_(catalog_.followed().at(request.run_name)),
+        follower_(request, view_) {
+    view_->set_waiting("waiting for run '" + request.run_name + "' to appear in domain " +
+                       std::to_string(request.domain) + why_unseen(request));
+  }
+
+  int serve(std::FILE* out) {
+    const auto [host, port] = parse_listen_address(request_.serve);
+    LiveServer server(catalog_, host, port);
+    std::fprintf(out, "qcar watch: the live view of run '%s' is at %s\n", request_.run_name.c_str(),
+                 server.url().c_str());
+    std::fflush(out);
+    const std::int64_t deadline = dds::wall_clock_ns() + static_cast<std::int64_t>(request_.timeout_s * 1e9);
+    std::optional<int> outcome;  // the run's exit code, once it ended
+    for (;;) {
+      follower_.waiter().wait(kPollNs);
+      if (terminating_signal() != 0) return outcome ? *outcome : exit_code_for_signal(terminating_signal());
+      const std::int64_t now = dds::wall_clock_ns();
+      if (outcome && request_.linger_s >= 0 &&
+          now - follower_.ended_ns() >= static_cast<std::int64_t>(request_.linger_s * 1e9))
+        return *outcome;
+      const std::optional<int> polled = follower_.poll(now);
+      if (!follower_.appeared() && now > deadline) {
+        std::fprintf(out, "qcar watch: no run '%s' appeared in domain %d within %.3g s%s\n", request_.run_name.c_str(),
+                     request_.domain, request_.timeout_s, why_unseen(request_).c_str());
         return kExitFailed;
       }
-      continue;
-    }
-    take_statuses(session.status_reader, *run_id, view, guids);
-    dds::take_all<qcar_LiveRows>(session.live_reader, [&](const qcar_LiveRows& live, const dds_sample_info_t&) {
-      if (live.run_id == *run_id) view.add(live);
-    });
-    dds::take_all<qcar_RunProgress>(session.progress_reader, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
-      if (p.run_id != *run_id) return;
-      view.set_progress(p);
-      if (p.state != qcar_PROGRESS_RUNNING && !outcome) {
-        outcome = p.state == qcar_PROGRESS_COMPLETE ? 0 : kExitFailed;
-        ended_ns = now;
-        std::fprintf(out, "qcar watch: run '%s' %s; serving its last state%s\n", request.run_name.c_str(),
-                     *outcome == 0 ? "complete" : "failed", request.linger_s >= 0 ? "" : " until SIGINT");
+      if (polled && !outcome) {
+        outcome = polled;
+        std::fprintf(out, "qcar watch: run '%s' %s; serving its last state%s\n", request_.run_name.c_str(),
+                     *outcome == 0 ? "complete" : "failed", request_.linger_s >= 0 ? "" : " until SIGINT");
         std::fflush(out);
       }
-    });
-    const int32_t writers = dds::subscription_matched(session.progress_reader);
-    orchestrator_seen = orchestrator_seen || writers > 0;
-    if (orchestrator_seen && writers == 0 && !outcome) {
-      view.set_orchestrator_gone("the orchestrator of run '" + request.run_name + "' left without reporting the end");
-      outcome = kExitFailed;
-      ended_ns = now;
     }
   }
+
+ private:
+  const WatchRequest request_;
+  LiveCatalog catalog_;
+  std::shared_ptr<LiveView> view_;
+  RunFollower follower_;
+};
+
+// --serve without --run: the page lists the domain's runs (RunDirectory),
+// and each run a page asks for is followed, until SIGINT (exit 0).
+class RunListView {
+ public:
+  explicit RunListView(const WatchRequest& request)
+      : request_(request),
+        // Its own entities' partition; the runs come from discovery.
+        partition_(request.domain,
+                   dds::secured_config(dds::select_config(request.dds_config), request.security_dir, kWatcherIdentity),
+                   dds::partition_for("qcar")),
+        directory_(partition_),
+        guard_(partition_.guard_condition()),
+        signals_(guard_, false),
+        waiter_(partition_),
+        catalog_("") {
+    waiter_.attach_data(directory_.reader());
+    waiter_.attach_guard(guard_);
+  }
+
+  int serve(std::FILE* out) {
+    const auto [host, port] = parse_listen_address(request_.serve);
+    LiveServer server(catalog_, host, port);
+    std::fprintf(out, "qcar watch: the runs of domain %d are listed at %s%s\n", request_.domain, server.url().c_str(),
+                 request_.security_dir.empty() ? " (secured ones only with --secure DIR)" : "");
+    std::fflush(out);
+    for (;;) {
+      waiter_.wait(kPollNs / 2);
+      if (terminating_signal() != 0) return 0;  // serving until told to stop is what was asked
+      const std::int64_t now = dds::wall_clock_ns();
+      directory_.update(now);
+      const std::vector<RunSeen> runs = directory_.runs();
+      catalog_.set_runs(runs);
+      const std::map<std::string, std::shared_ptr<LiveView>> wanted = catalog_.followed();
+      for (auto it = followers_.begin(); it != followers_.end();)
+        it = wanted.count(it->first) != 0 ? std::next(it) : followers_.erase(it);
+      for (const auto& [run, view] : wanted) {
+        auto& follower = followers_[run];
+        if (!follower) {
+          WatchRequest one = request_;
+          one.run_name = run;
+          follower = std::make_unique<RunFollower>(one, view);
+          const bool ended =
+              std::any_of(runs.begin(), runs.end(), [&](const RunSeen& r) { return r.name == run && !r.present; });
+          view->set_waiting(ended ? "run '" + run +
+                                        "' ended before this watcher followed it: DDS keeps nothing of a run whose "
+                                        "orchestrator has left (its results are in its --out folder)"
+                                  : "waiting for run '" + run + "' to appear in domain " +
+                                        std::to_string(request_.domain) + why_unseen(request_));
+        }
+        follower->poll(now);
+      }
+    }
+  }
+
+ private:
+  const WatchRequest request_;
+  dds::RunPartition partition_;
+  RunDirectory directory_;
+  dds_entity_t guard_;
+  dds::SignalGuard signals_;
+  dds::Waiter waiter_;
+  LiveCatalog catalog_;
+  std::map<std::string, std::unique_ptr<RunFollower>> followers_;  // by run
+};
+
+// Serves, then leaves DDS within the deadline (the entities go with `view`).
+template <typename View>
+int serve_then_leave(const WatchRequest& request, std::FILE* out) {
+  auto view = std::make_unique<View>(request);
+  const int code = view->serve(out);
+  dds::leave_dds_within(dds::kTeardownDeadline, "qcar watch", code, [&] { view.reset(); });
+  return code;
 }
 
 }  // namespace
 
 int watch_run(const WatchRequest& request, std::FILE* out) {
+  if (!request.serve.empty())
+    return request.run_name.empty() ? serve_then_leave<RunListView>(request, out)
+                                    : serve_then_leave<OneRunView>(request, out);
   auto session = std::make_unique<WatchSession>(request);
-  const int code = request.serve.empty() ? follow(request, *session, out) : serve(request, *session, out);
+  const int code = follow(request, *session, out);
   dds::leave_dds_within(dds::kTeardownDeadline, "qcar watch", code, [&] { session.reset(); });
   return code;
 }

@@ -8,7 +8,10 @@
 #   - a run stopped by SIGINT shows as failed, and so exits its watcher;
 #   - after a complete run: the page shows the final state and the metrics,
 #     and the watcher exits 0 on SIGINT (qcar run --serve: after --linger);
-#   - a killed participant shows as lost, with qcar run's message; exit 1.
+#   - a killed participant shows as lost, with qcar run's message; exit 1;
+#   - without --run: /api/runs and the page list the domain's runs, present
+#     and gone, each a link; a picked run shows as with --run; no run, a
+#     bad name 400; a ninth run followed at once 503; SIGINT exits 0.
 # A screenshot of the page is kept as WORK_DIR/live_view.png.
 #   live_view.sh BIN_DIR SOURCE_DIR WORK_DIR
 set -euo pipefail
@@ -58,12 +61,12 @@ PY
   [ -z "$out" ] || fail "$out"
 }
 get() { curl -s "$@" || true; }  # a server gone is a failed check below, not the end of the script
-# state_within SECONDS URL EXPR VALUE: polls URL's /api/state until EXPR is
-# VALUE, for at most SECONDS; prints EXPR's last value.
+# state_within SECONDS URL EXPR VALUE: polls URL (a JSON endpoint) until
+# EXPR is VALUE, for at most SECONDS; prints EXPR's last value.
 state_within() {
   local deadline=$((SECONDS + $1)) value
   while :; do
-    value=$(get "${2}api/state" | json "$3")
+    value=$(get "$2" | json "$3")
     [ "$value" = "$4" ] || [ "$SECONDS" -ge "$deadline" ] && break
     sleep 0.1
   done
@@ -100,7 +103,7 @@ expect "$(get "${url}api/state")" "s['state'] == 'waiting' and 'a secured run sh
   --out "$work/run" > "$work/run.log" 2>&1 &
 runner=$!
 pids+=("$runner")
-state_within 30 "$url" 's["state"]' running > /dev/null
+state_within 30 "${url}api/state" 's["state"]' running > /dev/null
 
 mark "running"
 state=$(get "${url}api/state")
@@ -170,7 +173,7 @@ kill -INT "$runner"
 rc=0
 wait "$runner" || rc=$?
 [ "$rc" = 130 ] || fail "the run stopped by SIGINT exited $rc, not 130: $(tail -5 "$work/run.log")"
-state_within 10 "$url" 's["state"]' failed > /dev/null
+state_within 10 "${url}api/state" 's["state"]' failed > /dev/null
 mark "run stopped"
 expect "$(get "${url}api/state")" \
   "s['state'] == 'failed'" "the stopped run failed" \
@@ -191,7 +194,7 @@ pids+=("$watcher")
 url=$(url_of "$work/watch_end.log")
 "$bin/qcar" run "$src/scenarios/paper.toml" --run "$run" --set run.duration=60 --out "$work/run_end" \
   > "$work/run_end.log" 2>&1 || fail "the run failed: $(tail -5 "$work/run_end.log")"
-state_within 10 "$url" 's["state"]' complete > /dev/null
+state_within 10 "${url}api/state" 's["state"]' complete > /dev/null
 expect "$(get "${url}api/state")" \
   "s['state'] == 'complete'" "the final state complete" \
   "s['progress']['rows'] == 60001" "every row in the final state" \
@@ -215,7 +218,7 @@ url=$(url_of "$work/watch_lost.log")
   --out "$work/run_lost" > "$work/run_lost.log" 2>&1 &
 runner=$!
 pids+=("$runner")
-state_within 30 "$url" 's["state"]' running > /dev/null
+state_within 30 "${url}api/state" 's["state"]' running > /dev/null
 controller=$(get "${url}api/state" | json '[p["pid"] for p in s["participants"] if p["role"] == "controller" and s["state"] == "running"][0]')
 if [[ "$controller" =~ ^[0-9]+$ ]]; then
   kill -9 "$controller"
@@ -227,7 +230,7 @@ rc=0
 wait "$runner" || rc=$?
 [ "$rc" = 1 ] || fail "qcar run exited $rc after its controller was killed"
 controller_of='[p for p in s["participants"] if p["role"] == "controller"][0]'
-state_within 10 "$url" "${controller_of}['state']" lost > /dev/null
+state_within 10 "${url}api/state" "${controller_of}['state']" lost > /dev/null
 error="json.load(open('$work/run_lost/summary.json'))['error']"
 expect "$(get "${url}api/state")" \
   "${controller_of}['state'] == 'lost'" "the killed controller lost" \
@@ -248,7 +251,7 @@ mark "qcar run --serve: the same beside the run"
 runner=$!
 pids+=("$runner")
 url=$(url_of "$work/run_served.err")
-[ "$(state_within 20 "$url" 's["state"]' complete)" = complete ] || fail "qcar run --serve: the page does not show the end"
+[ "$(state_within 20 "${url}api/state" 's["state"]' complete)" = complete ] || fail "qcar run --serve: the page does not show the end"
 grep -q "serving the run's last state at $url for 4 s" "$work/run_served.err" ||
   fail "qcar run --serve does not say how long it serves: $(cat "$work/run_served.err")"
 rc=0
@@ -267,6 +270,64 @@ timeout 30 "$bin/qcar" run "$src/scenarios/paper.toml" --set run.duration=0.1 --
 grep -q "127.0.0.1:$port: cannot listen: Address already in use" "$work/run_in_use.log" ||
   fail "qcar run --serve on a port in use does not name it: $(cat "$work/run_in_use.log")"
 kill "$holder" 2> /dev/null || true
+
+mark "Without --run: the domain's runs, to pick one"
+# ---- Without --run: the domain's runs, to pick one ---------------------------
+# A domain of its own: the list is of this test's runs alone.
+export QCAR_DOMAIN=11
+"$bin/qcar" watch --serve 127.0.0.1:0 > "$work/watch_list.log" 2>&1 &
+watcher=$!
+pids+=("$watcher")
+for _ in $(seq 100); do grep -q 'listed at http' "$work/watch_list.log" && break; sleep 0.1; done
+url=$(grep -o 'http://[^ ]*' "$work/watch_list.log" | head -1)
+grep -q "the runs of domain 11 are listed at $url" "$work/watch_list.log" ||
+  fail "the watcher without --run does not say where it lists the runs: $(cat "$work/watch_list.log")"
+long=list-long-$$ short=list-short-$$
+"$bin/qcar" run "$src/scenarios/paper.toml" --run "$long" --set run.pacing=realtime --set run.duration=120 \
+  --out "$work/run_long" > "$work/run_long.log" 2>&1 &
+runner=$!
+pids+=("$runner")
+"$bin/qcar" run "$src/scenarios/paper.toml" --run "$short" --set run.pacing=realtime --set run.duration=3 \
+  --out "$work/run_short" > "$work/run_short.log" 2>&1 || fail "the short run failed: $(tail -5 "$work/run_short.log")"
+listed="sorted((r['name'], r['present']) for r in s['runs'])"
+both="[('$long', True), ('$short', False)]"
+[ "$(state_within 30 "${url}api/runs" "$listed" "$both")" = "$both" ] ||
+  fail "/api/runs does not list the long run present and the short one gone: $(get "${url}api/runs")"
+expect "$(get "${url}api/runs")" "s['lists_runs'] is True" "/api/runs to say that it lists runs"
+browser --virtual-time-budget=2500 --dump-dom "${url}?poll" > "$work/page_list.html" || fail "chromium failed (list)"
+for r in "$long" "$short"; do
+  grep -q "<a href=\"?run=$r&amp;poll=\">$r</a>" "$work/page_list.html" || fail "the page does not list run $r as a link"
+done
+[ "$(state_within 20 "${url}api/state?run=$long" 's["state"]' running)" = running ] ||
+  fail "the picked run is not shown running: $(get "${url}api/state?run=$long")"
+browser --virtual-time-budget=2500 --dump-dom "${url}?run=$long&poll" > "$work/page_picked.html" ||
+  fail "chromium failed (picked)"
+grep -q "id=\"run\">$long<" "$work/page_picked.html" || fail "the picked run's page does not name it"
+grep -q 'class="state-running">running<' "$work/page_picked.html" || fail "the picked run's page does not show it running"
+[ "$(grep -o 'class="participant"' "$work/page_picked.html" | wc -l)" = 3 ] ||
+  fail "the picked run's page does not show 3 participants"
+[ "$(get -o "$work/which.json" -w '%{http_code}' "${url}api/state")" = 400 ] || fail "/api/state without a run is not 400"
+grep -q '?run=NAME' "$work/which.json" || fail "the 400 does not say how to name the run: $(cat "$work/which.json")"
+[ "$(get -o "$work/bad_run.json" -w '%{http_code}' "${url}api/state?run=a*b")" = 400 ] || fail "a bad run name is not 400"
+grep -q "run 'a\*b': contains '\*'" "$work/bad_run.json" || fail "the 400 does not name the bad run: $(cat "$work/bad_run.json")"
+# At most 8 runs followed at once: the long, the short, 6 more; the next is 503.
+# Followed since it appeared, the short run keeps its last state.
+expect "$(get "${url}api/runs")" "[r['state'] for r in s['runs'] if r['name'] == '$short'] == ['complete']" \
+  "the short run, gone, listed complete"
+expect "$(get "${url}api/state?run=$short")" "s['state'] == 'complete' and s['progress']['rows'] == 3001" \
+  "the short run, picked after its end, complete"
+for i in 1 2 3 4 5 6; do get -o /dev/null "${url}api/state?run=nobody-$i-$$"; done
+[ "$(get -o "$work/too_many_runs.json" -w '%{http_code}' "${url}api/state?run=nobody-7-$$")" = 503 ] ||
+  fail "a ninth run followed is not 503"
+grep -q 'following 8 runs already' "$work/too_many_runs.json" ||
+  fail "the 503 does not say why: $(cat "$work/too_many_runs.json")"
+kill -INT "$runner"
+wait "$runner" || true
+kill -INT "$watcher"
+rc=0
+wait "$watcher" || rc=$?
+[ "$rc" = 0 ] || fail "the watcher without --run exited $rc on SIGINT, not 0"
+unset QCAR_DOMAIN
 
 mark end
 [ "$status" = 0 ] && echo "PASS: the live view, in Chromium and over curl"
