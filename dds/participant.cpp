@@ -73,8 +73,19 @@ Participant::Participant(std::int32_t role, const NodeOptions& options)
 }
 
 Participant::~Participant() {
-  // Let the last status reach the orchestrator before leaving.
-  if (!leave_at_once_) dds_wait_for_acks(status_writer_, DDS_SECS(1));
+  // Let the last status reach the orchestrator before leaving: first its
+  // reader must have matched ours (a wait for acknowledgements ends at once
+  // while none has), then it must acknowledge. A participant that fails on
+  // the configuration leaves within a millisecond of joining, and on a
+  // loaded machine the orchestrator may not have matched it by then: its
+  // words were lost, and the run said "never seen" after its timeout.
+  if (leave_at_once_) return;
+  const dds_time_t deadline = dds_time() + kLastStatusDeadline;
+  if (!orchestrator_key_.empty())
+    while (!reaches_all(status_writer_, {orchestrator_key_}) && dds_time() < deadline &&
+           (hears_writer(config_reader_, orchestrator_key_) || hears_writer(grant_reader_, orchestrator_key_)))
+      dds_sleepfor(DDS_MSECS(5));
+  dds_wait_for_acks(status_writer_, std::max<dds_duration_t>(deadline - dds_time(), DDS_MSECS(100)));
 }
 
 void Participant::check_for_aborted_end() {

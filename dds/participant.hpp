@@ -156,6 +156,8 @@ class Participant {
   bool orchestrator_seen_ = false;
   std::uint64_t status_seq_ = 0;
   static constexpr dds_duration_t kAnnouncementPeriod = DDS_MSECS(500);
+  // How long the last status may take to reach a live orchestrator at exit.
+  static constexpr dds_duration_t kLastStatusDeadline = DDS_SECS(5);
   std::atomic<bool> announcing_{false};
   std::int32_t announced_state_ = 0;
   std::string announced_message_;
