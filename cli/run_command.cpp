@@ -122,7 +122,7 @@ Subcommand add_watch(CLI::App& app) {
       "left or went silent (or no run appeared within --timeout), 2 bad input (also an address --serve\n"
       "cannot listen on). The live view (--serve) is read-only: GET /, /api/runs, /api/state,\n"
       "/api/buckets?since=N, /api/events (server-sent events, at most 4 clients), each ?run=NAME\n"
-      "without --run; docs/protocol.md, \"Live view\". Without --run it serves until SIGINT (exit 0)\n"
+      "without --run; docs/protocol.md, \"LiveRows\". Without --run it serves until SIGINT (exit 0)\n"
       "and follows at most 8 runs at once.\n"
       "Examples:\n"
       "  qcar run scenarios/paper.toml --run lab1 --set run.duration=600 --out out/long &\n"
