@@ -159,13 +159,15 @@ timeout 60 "$bin/qcar" run "$paper" --secure "$work/pki" --run "$run" --set run.
   --serve 127.0.0.1:0 --linger 30 --out "$work/watched" > "$work/watched.log" 2> "$work/watched.err" &
 runner=$!
 url=
-for _ in $(seq 100); do
+deadline=$((SECONDS + 30))
+while [ "$SECONDS" -lt "$deadline" ]; do
   url=$(grep -o 'http://[^ ]*' "$work/watched.err" 2> /dev/null | head -1) && [ -n "$url" ] && break
   sleep 0.1
 done
 [ -n "$url" ] || { echo "qcar run --secure --serve printed no URL:"; cat "$work/watched.err"; exit 1; }
 state=
-for _ in $(seq 150); do
+deadline=$((SECONDS + 60))
+while [ "$SECONDS" -lt "$deadline" ]; do
   state=$(curl -s "${url}api/state" || true)
   python3 -c "import json, sys; s = json.loads(sys.argv[1]); sys.exit(s['state'] != 'complete')" "$state" \
     2> /dev/null && break
