@@ -129,4 +129,10 @@ bool WriterVerdicts::belongs(dds_entity_t reader, dds_instance_handle_t writer, 
   return ok;
 }
 
+void WriterVerdicts::learn(dds_entity_t reader, const std::string& expected) {
+  dds_instance_handle_t writers[64];
+  const dds_return_t n = dds_get_matched_publications(reader, writers, 64);
+  for (dds_return_t i = 0; i < n && i < 64; ++i) belongs(reader, writers[i], expected);
+}
+
 }  // namespace qcar::dds

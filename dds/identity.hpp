@@ -56,6 +56,10 @@ bool reaches_one_besides(dds_entity_t writer, const std::string& guid);
 class WriterVerdicts {
  public:
   bool belongs(dds_entity_t reader, dds_instance_handle_t writer, const std::string& expected);
+  // Asks now for every writer `reader` has matched (at most 64): the
+  // samples of a writer that leaves before its first sample is taken are
+  // still its own.
+  void learn(dds_entity_t reader, const std::string& expected);
 
  private:
   std::map<dds_instance_handle_t, bool> answers_;

@@ -155,24 +155,9 @@ void DdsTransport::collect_and_check() {
       throw RunAborted(std::string("lost the ") + dds::role_name(role) + " relay (" + dds::role_info(role).program +
                        ") at step " + std::to_string(current_step_) + ": the process died or left");
   }
-  for (const Collected& c : collected_) {
-    const std::int32_t role = c.producer;
-    if (dds::subscription_matched(producer_reader(role, c.reader)) < 1 && running_ && !finishing_) {
-      if (last_words_from(role)) {  // it said why: its error (also at a step granted ahead), or that it left
-        const Status& said = statuses_.at(role);
-        if (said.state == qcar_STATE_ERROR) throw participant_error(role, said);
-        check_statuses();
-      }
-      // Gone, or alive but silent past its lease (stopped, or starved on a loaded machine).
-      const auto st = statuses_.find(role);
-      const std::string alive =
-          st == statuses_.end() ? "" : dds::describe_if_alive(st->second.info.host, st->second.info.pid);
-      throw RunAborted(std::string("lost the ") + dds::role_name(role) + " at step " + std::to_string(current_step_) +
-                       (alive.empty() ? " (its writer is gone: the process died or left)"
-                                      : " (not responding: " + alive +
-                                            "; its DDS lease ran out; on a loaded machine a longer --lease helps)"));
-    }
-  }
+  for (const Collected& c : collected_)
+    if (dds::subscription_matched(producer_reader(c.producer, c.reader)) < 1 && running_ && !finishing_)
+      check_producer_gone(c.producer);
 }
 
 template <typename Wire, typename Record>

@@ -118,6 +118,11 @@ class DdsTransport final : public LockstepTransport {
   // "the <role> reported an error at step N: <its message>"
   static RunAborted participant_error(std::int32_t role, const Status& st);
   bool last_words_from(std::int32_t role);
+  // A producer whose writer has gone: RunAborted with its error, once the
+  // rows reach its step or kErrorGraceNs passes; lost otherwise.
+  void check_producer_gone(std::int32_t role);
+  static constexpr std::int64_t kErrorGraceNs = 1'000'000'000;
+  std::map<std::int32_t, std::int64_t> error_grace_until_;  // by role: see check_producer_gone()
   // Another orchestrator under our run name (docs/protocol.md, "Run names"):
   // before the run starts, the later of the two refuses (RunAborted).
   void check_name_clash();

@@ -143,6 +143,31 @@ bool DdsTransport::last_words_from(std::int32_t role) {
   }
 }
 
+void DdsTransport::check_producer_gone(std::int32_t role) {
+  if (last_words_from(role)) {  // it said why: its error (also at a step granted ahead), or that it left
+    const Status& said = statuses_.at(role);
+    if (said.state == qcar_STATE_ERROR) {
+      // An error at a step the rows have not reached yet (it ran ahead on
+      // its grants): what it sent before is in our readers, and the rows up
+      // to its step may still complete from it, as in process. They get a
+      // moment; check_statuses() throws once the rows reach the step.
+      const std::int64_t now = dds::wall_clock_ns();
+      const auto grace = error_grace_until_.try_emplace(role, now + kErrorGraceNs).first;
+      if (said.at_step > current_step_ && now < grace->second) return;
+      throw participant_error(role, said);
+    }
+    check_statuses();
+  }
+  // Gone, or alive but silent past its lease (stopped, or starved on a loaded machine).
+  const auto st = statuses_.find(role);
+  const std::string alive =
+      st == statuses_.end() ? "" : dds::describe_if_alive(st->second.info.host, st->second.info.pid);
+  throw RunAborted(std::string("lost the ") + dds::role_name(role) + " at step " + std::to_string(current_step_) +
+                   (alive.empty() ? " (its writer is gone: the process died or left)"
+                                  : " (not responding: " + alive +
+                                        "; its DDS lease ran out; on a loaded machine a longer --lease helps)"));
+}
+
 RunAborted DdsTransport::participant_error(std::int32_t role, const Status& st) {
   return RunAborted(std::string("the ") + dds::role_name(role) + " reported an error at step " +
                     std::to_string(st.at_step) + ": " + st.message);
@@ -254,6 +279,14 @@ void DdsTransport::await_participants() {
                      (waiting_for.empty() ? "" : "; the orchestrator waits for " + waiting_for));
   }
   may_start_ns_ = dds::wall_clock_ns();
+  // Each producer's writers, known now by identity: a producer that fails
+  // leaves at once, maybe before the orchestrator took its first sample,
+  // and a departed writer's participant can no longer be asked.
+  for (const Collected& c : collected_) {
+    const std::string& guid = statuses_.at(c.producer).info.guid;
+    producer_writers_.learn(c.reader, guid);
+    if (records_from_[c.producer]) producer_writers_.learn(records_readers_.at(c.producer), guid);
+  }
   running_ = true;
   if (scenario_.run.pacing != Pacing::kRealtime) {
     // Lockstep: the participants run ahead on the grants; the outputs are

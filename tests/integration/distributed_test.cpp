@@ -569,12 +569,14 @@ INSTANTIATE_TEST_SUITE_P(Signals, DistributedSignal, ::testing::Values(SIGINT, S
 
 // Issue #12 D13: a command that is not a number stops qcar simulate as it
 // stops qcar run: the same rows, the same message, and no NaN recorded.
+// Six runs over DDS: the controller fails about 250 steps ahead of the rows
+// (it runs ahead on its grants) and leaves at once. The rows before its step
+// were lost in about one run of three (0 rows instead of 251), when the
+// orchestrator saw it leave before it had taken its records.
 TEST(Distributed, SimulateAndRunStopAlikeOnANonFiniteCommand) {
   const std::string gain = " --set 'controller.gain=[-1e308,-1e308,-1e308,-1e308]' --out ";
   const Result sim = sh(kBin + "/qcar simulate " + kPaper + gain + dir("nonfinite_sim"));
-  const Result run = sh(kBin + "/qcar run " + kPaper + gain + dir("nonfinite_dds"));
   EXPECT_EQ(sim.exit_code, 1) << sim.output;
-  EXPECT_EQ(run.exit_code, 1) << run.output;
   const auto error = [](const std::string& out) {
     return nlohmann::json::parse(read(out + "/summary.json"))["error"].get<std::string>();
   };
@@ -583,23 +585,20 @@ TEST(Distributed, SimulateAndRunStopAlikeOnANonFiniteCommand) {
                                 std::regex("the controller reported an error at step ([0-9]+): its output for step \\1 "
                                            "has a non-finite value: force_n = ")))
       << error(dir("nonfinite_sim"));
-  EXPECT_EQ(error(dir("nonfinite_sim")), error(dir("nonfinite_dds")));
   const std::string rows = read(dir("nonfinite_sim") + "/timeseries.csv");
-  const std::string dds_rows = read(dir("nonfinite_dds") + "/timeseries.csv");
-  // What differs, should they: the row counts and the first line that differs
-  // (it failed once in a loaded fresh-clone CI and never here, 16 tries).
-  const auto lines = [](const std::string& text) { return std::count(text.begin(), text.end(), '\n'); };
-  std::size_t at = 0;
-  while (at < rows.size() && at < dds_rows.size() && rows[at] == dds_rows[at]) ++at;
-  const std::size_t line_start = rows.rfind('\n', at == 0 ? 0 : at - 1);
-  EXPECT_TRUE(rows == dds_rows) << lines(rows) << " lines in process, " << lines(dds_rows)
-                                << " over DDS; first difference in process: "
-                                << rows.substr(line_start == std::string::npos ? 0 : line_start + 1, 200)
-                                << "\nover DDS: "
-                                << dds_rows.substr(line_start == std::string::npos ? 0 : line_start + 1, 200) << "\n"
-                                << run.output;
   EXPECT_EQ(rows.find("nan"), std::string::npos);
   EXPECT_EQ(rows.find("inf"), std::string::npos);
+  const auto lines = [](const std::string& text) { return std::count(text.begin(), text.end(), '\n'); };
+  for (int attempt = 0; attempt < 6; ++attempt) {
+    const Result run = sh(kBin + "/qcar run " + kPaper + gain + dir("nonfinite_dds"));
+    EXPECT_EQ(run.exit_code, 1) << run.output;
+    EXPECT_EQ(error(dir("nonfinite_sim")), error(dir("nonfinite_dds"))) << "run " << attempt;
+    const std::string dds_rows = read(dir("nonfinite_dds") + "/timeseries.csv");
+    EXPECT_TRUE(rows == dds_rows) << "run " << attempt << ": " << lines(rows) << " lines in process, "
+                                  << lines(dds_rows) << " over DDS\n"
+                                  << run.output;
+    if (rows != dds_rows) break;
+  }
 }
 
 // Issue #12 D16: a participant that is alive but frozen (SIGSTOP) is named
