@@ -348,8 +348,9 @@ class RunListView {
           WatchRequest one = request_;
           one.run_name = run;
           follower = std::make_unique<RunFollower>(one, view);
-          const bool ended =
-              std::any_of(runs.begin(), runs.end(), [&](const RunSeen& r) { return r.name == run && !r.present; });
+          const bool ended = std::any_of(runs.begin(), runs.end(), [&one](const RunSeen& r) {
+            return r.name == one.run_name && !r.present;  // (a structured binding is not captured before C++20)
+          });
           view->set_waiting(ended ? "run '" + run +
                                         "' ended before this watcher followed it: DDS keeps nothing of a run whose "
                                         "orchestrator has left (its results are in its --out folder)"
