@@ -70,12 +70,26 @@ std::string why_unseen(const WatchRequest& request) {
              : " (secured with the PKI in " + request.security_dir + ")";
 }
 
+// The page's message while `run` has not appeared, and the watcher's when it gives up.
+std::string waiting_for(const WatchRequest& request, const std::string& run) {
+  return "waiting for run '" + run + "' to appear in domain " + std::to_string(request.domain) + why_unseen(request);
+}
+std::string never_appeared(const WatchRequest& request) {
+  char within[32];
+  std::snprintf(within, sizeof within, " within %.3g s", request.timeout_s);
+  return "no run '" + request.run_name + "' appeared in domain " + std::to_string(request.domain) + within +
+         why_unseen(request);
+}
+
+// The watcher's DDS configuration: the process's, secured as `watcher` with --secure.
+std::string watcher_config(const WatchRequest& request) {
+  return dds::secured_config(dds::select_config(request.dds_config), request.security_dir, kWatcherIdentity);
+}
+
 // The watcher's DDS entities, deleted together (with a deadline).
 struct WatchSession {
   explicit WatchSession(const WatchRequest& request)
-      : participant(request.domain,
-                    dds::secured_config(dds::select_config(request.dds_config), request.security_dir, kWatcherIdentity),
-                    dds::partition_for(request.run_name)),
+      : participant(request.domain, watcher_config(request), dds::partition_for(request.run_name)),
         config_reader(participant.reader(participant.topic(&qcar_RunConfig_desc, dds::kRunConfigTopic),
                                          dds::run_config_qos().get())),
         progress_reader(participant.reader(participant.topic(&qcar_RunProgress_desc, dds::kProgressTopic),
@@ -159,11 +173,10 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
       return kExitFailed;
     }
     if (now > deadline) {
-      const std::string what =
-          run_id ? "no progress"
-                 : "no run '" + request.run_name + "' appeared in domain " + std::to_string(request.domain);
-      std::fprintf(out, "%sqcar watch: %s within %.3g s%s\n", terminal ? "\n" : "", what.c_str(), request.timeout_s,
-                   run_id ? "" : why_unseen(request).c_str());
+      if (run_id)
+        std::fprintf(out, "%sqcar watch: no progress within %.3g s\n", terminal ? "\n" : "", request.timeout_s);
+      else
+        std::fprintf(out, "%sqcar watch: %s\n", terminal ? "\n" : "", never_appeared(request).c_str());
       return kExitFailed;
     }
   }
@@ -266,8 +279,7 @@ class OneRunView {
         catalog_(request.run_name),
         view_(catalog_.followed().at(request.run_name)),
         follower_(request, view_) {
-    view_->set_waiting("waiting for run '" + request.run_name + "' to appear in domain " +
-                       std::to_string(request.domain) + why_unseen(request));
+    view_->set_waiting(waiting_for(request, request.run_name));
   }
 
   int serve(std::FILE* out) {
@@ -287,8 +299,7 @@ class OneRunView {
         return *outcome;
       const std::optional<int> polled = follower_.poll(now);
       if (!follower_.appeared() && now > deadline) {
-        std::fprintf(out, "qcar watch: no run '%s' appeared in domain %d within %.3g s%s\n", request_.run_name.c_str(),
-                     request_.domain, request_.timeout_s, why_unseen(request_).c_str());
+        std::fprintf(out, "qcar watch: %s\n", never_appeared(request_).c_str());
         return kExitFailed;
       }
       if (polled && !outcome) {
@@ -314,9 +325,7 @@ class RunListView {
   explicit RunListView(const WatchRequest& request)
       : request_(request),
         // Its own entities' partition; the runs come from discovery.
-        partition_(request.domain,
-                   dds::secured_config(dds::select_config(request.dds_config), request.security_dir, kWatcherIdentity),
-                   dds::partition_for("qcar")),
+        partition_(request.domain, watcher_config(request), dds::partition_for("qcar")),
         directory_(partition_),
         guard_(partition_.guard_condition()),
         signals_(guard_, false),
@@ -354,8 +363,7 @@ class RunListView {
           view->set_waiting(ended ? "run '" + run +
                                         "' ended before this watcher followed it: DDS keeps nothing of a run whose "
                                         "orchestrator has left (its results are in its --out folder)"
-                                  : "waiting for run '" + run + "' to appear in domain " +
-                                        std::to_string(request_.domain) + why_unseen(request_));
+                                  : waiting_for(request_, run));
         }
         follower->poll(now);
       }

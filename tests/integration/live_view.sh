@@ -72,10 +72,10 @@ state_within() {
   done
   echo "$value"
 }
-# url_of LOG: the URL the watcher printed (within 10 s)
+# url_of LOG: the URL the watcher printed, "... is at URL" or "... are listed at URL" (within 10 s)
 url_of() {
   for _ in $(seq 100); do
-    grep -q 'is at http' "$1" 2> /dev/null && { grep -o 'http://[^ ]*' "$1" | head -1; return; }
+    grep -q ' at http' "$1" 2> /dev/null && { grep -o 'http://[^ ]*' "$1" | head -1; return; }
     sleep 0.1
   done
   cat "$1"
@@ -278,8 +278,7 @@ export QCAR_DOMAIN=11
 "$bin/qcar" watch --serve 127.0.0.1:0 > "$work/watch_list.log" 2>&1 &
 watcher=$!
 pids+=("$watcher")
-for _ in $(seq 100); do grep -q 'listed at http' "$work/watch_list.log" && break; sleep 0.1; done
-url=$(grep -o 'http://[^ ]*' "$work/watch_list.log" | head -1)
+url=$(url_of "$work/watch_list.log")
 grep -q "the runs of domain 11 are listed at $url" "$work/watch_list.log" ||
   fail "the watcher without --run does not say where it lists the runs: $(cat "$work/watch_list.log")"
 long=list-long-$$ short=list-short-$$
