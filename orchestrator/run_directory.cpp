@@ -34,9 +34,9 @@ std::string run_of(const dds_builtintopic_endpoint_t& endpoint) {
 }  // namespace
 
 RunDirectory::RunDirectory(const dds::RunPartition& partition)
-    : reader_(dds::check(dds_create_reader(partition.dds_participant(), DDS_BUILTIN_TOPIC_DCPSPUBLICATION, nullptr,
-                                           nullptr),
-                         "dds_create_reader(DCPSPublication)")) {}
+    : reader_(dds::check(
+          dds_create_reader(partition.dds_participant(), DDS_BUILTIN_TOPIC_DCPSPUBLICATION, nullptr, nullptr),
+          "dds_create_reader(DCPSPublication)")) {}
 
 RunDirectory::~RunDirectory() { dds_delete(reader_); }
 
@@ -46,7 +46,8 @@ void RunDirectory::update(std::int64_t now_ns) {
   dds::detail::each_loaned<dds_builtintopic_endpoint_t>(
       reader_,
       [this](void** s, dds_sample_info_t* i, int n) {
-        return dds_read_mask(reader_, s, i, n, n, DDS_NOT_READ_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ALIVE_INSTANCE_STATE);
+        return dds_read_mask(reader_, s, i, n, n,
+                             DDS_NOT_READ_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ALIVE_INSTANCE_STATE);
       },
       "dds_read_mask(DCPSPublication)",
       [&](const dds_builtintopic_endpoint_t& endpoint, const dds_sample_info_t&) {
@@ -65,11 +66,11 @@ void RunDirectory::update(std::int64_t now_ns) {
     constexpr int kBatch = 64;
     void* samples[kBatch] = {nullptr};
     dds_sample_info_t infos[kBatch];
-    const dds_return_t n = dds::check(
-        dds_take_mask(reader_, samples, infos, kBatch, kBatch,
-                      DDS_ANY_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_NOT_ALIVE_DISPOSED_INSTANCE_STATE |
-                          DDS_NOT_ALIVE_NO_WRITERS_INSTANCE_STATE),
-        "dds_take_mask(DCPSPublication)");
+    const dds_return_t n =
+        dds::check(dds_take_mask(reader_, samples, infos, kBatch, kBatch,
+                                 DDS_ANY_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_NOT_ALIVE_DISPOSED_INSTANCE_STATE |
+                                     DDS_NOT_ALIVE_NO_WRITERS_INSTANCE_STATE),
+                   "dds_take_mask(DCPSPublication)");
     for (dds_return_t i = 0; i < n; ++i)
       gone.push_back(key_text(static_cast<const dds_builtintopic_endpoint_t*>(samples[i])->key));
     if (n > 0) dds_return_loan(reader_, samples, n);
