@@ -91,6 +91,19 @@ const Stage* stage_of(std::int32_t role, std::int32_t action) {
   return nullptr;
 }
 
+std::int64_t block_phase_steps(const Scenario& s, std::int32_t role) {
+  const std::int64_t sensor_delay = s.network.sensor.delay_ns / s.run.step_ns;
+  if (role == kPlant) return 1;
+  if (role == kController) return 1 + sensor_delay;
+  return 0;
+}
+
+bool ends_block(const Scenario& s, std::int32_t role, std::int64_t step) {
+  const std::int64_t block = s.run.block;
+  const std::int64_t into = ((step + 1 - block_phase_steps(s, role)) % block + block) % block;
+  return into == 0 || step >= s.run.steps();
+}
+
 int consumer_stage(int connection) {
   const std::vector<Stage>& all = stages();
   for (std::size_t i = 0; i < all.size(); ++i)

@@ -84,6 +84,19 @@ const Stage* stage_of(std::int32_t role, std::int32_t action);
 // The stage that consumes connection `connection`, or -1 for none.
 int consumer_stage(int connection);
 
+// Blocks (docs/protocol.md, "Blocks"): where `role`'s blocks of
+// s.run.block steps start, as a step modulo the block. Around the loop
+// each role's outputs run ahead of its input by its own shift: the plant's
+// state k + 1 needs the force k, the controller's command k the sensor
+// sample k - delta_s, the actuator's force k the command k - L - delta_c.
+// With the actuator at 0, the plant at 1 and the controller at
+// 1 + delta_s, blocks of the loop's span (loop_span_steps()) are whole for
+// every role, each made from its producer's whole blocks; for any other
+// block the run is the same, only slower. 0 for every other role.
+std::int64_t block_phase_steps(const Scenario& s, std::int32_t role);
+// Whether `step` is the last of its block for `role`, or the run's last step.
+bool ends_block(const Scenario& s, std::int32_t role, std::int64_t step);
+
 // The connections every run has, by index: the quarter car's row is the
 // plant's state, the controller's command and the actuator's applied force.
 // (Variables, not calls: the loop's observers read them at every row.)

@@ -368,15 +368,14 @@ Scenario resolve(const ScenarioValues& values) {
   if (s.run.record_batch == -1)
     s.run.record_batch =
         s.run.pacing == Pacing::kRealtime ? 1 : std::clamp<std::int64_t>(s.run.lookahead_steps / 4, 1, 64);
-  // Blocks travel as records samples (docs/protocol.md, "Blocks"), on one
-  // grid of B steps. The plant's block b needs the actuator's block b (the
-  // state k + 1 needs the applied force k), whose last force needs the
-  // command sent L + delta steps before it (the actuator's lead L, the
-  // command link's base delay delta): with B at most L + delta that
-  // command is in the controller's block b - 1, which needs only the
-  // plant's block b - 1. And at most run.record_batch and a quarter of the
-  // lookahead, so that the grants (in halves of it) always cover the block
-  // and the orchestrator has rows coming while the participants hold grants.
+  // Blocks travel as records samples (docs/protocol.md, "Blocks"), by
+  // default of the loop's span S (loop_span_steps()), each role's blocks
+  // starting at its phase (graph::block_phase_steps): the plant's block b
+  // needs the actuator's block b, whose last force needs the controller's
+  // block b - 1, which needs the plant's block b - 1. And at most
+  // run.record_batch and a quarter of the lookahead, so that the grants (in
+  // halves of it) always cover the block and the orchestrator has rows
+  // coming while the participants hold grants.
   check_steps_per_sample("run.block", s.run.block, "in real time every output is sent as it comes");
   const ScenarioEntry& block = values.entry("run.block");
   if (s.run.block > 1 && s.run.record_batch == 1)
@@ -384,13 +383,12 @@ Scenario resolve(const ScenarioValues& values) {
                "needs run.record_batch other than 1 (derived, it is 1 when run.lookahead < 8): a block is a records "
                "sample, which the consumer reads too");
   if (s.run.block == -1) {
-    const std::int64_t h = s.run.step_ns;
-    const std::int64_t slack = actuator_lead_steps(s.actuator, h) + s.network.command.delay_ns / h;
-    // run.schedule = "step_order": no role runs ahead, so there is no slack.
+    const std::int64_t span = loop_span_steps(s.actuator, s.network, s.run.step_ns);
+    // run.schedule = "step_order": no role runs ahead, so a block is one step.
     s.run.block =
         s.run.pacing == Pacing::kRealtime || s.run.record_batch == 1 || s.run.schedule != Schedule::kDependencies
             ? 1
-            : std::clamp<std::int64_t>(std::min({slack, s.run.record_batch, s.run.lookahead_steps / 4}), 1, 64);
+            : std::clamp<std::int64_t>(std::min({span, s.run.record_batch, s.run.lookahead_steps / 4}), 1, 64);
   }
   return s;
 }
@@ -409,6 +407,12 @@ std::int64_t actuator_substeps(const ActuatorConfig& config, TimeNs step_ns) {
 
 std::int64_t actuator_lead_steps(const ActuatorConfig& config, TimeNs step_ns) {
   return config.delay_ns / step_ns > 0 ? actuator_cells(config, step_ns) / actuator_substeps(config, step_ns) : 0;
+}
+
+std::int64_t loop_span_steps(const ActuatorConfig& actuator, const NetworkConfig& network, TimeNs step_ns) {
+  // No lead and no delay: 1, the controller's command k needs the state k.
+  return 1 + actuator_lead_steps(actuator, step_ns) + network.sensor.delay_ns / step_ns +
+         network.command.delay_ns / step_ns;
 }
 
 TimeNs NetworkLinkConfig::nominal_delay_ns(TimeNs step_ns) const {

@@ -221,6 +221,12 @@ struct NetworkConfig {
   NetworkLinkConfig sensor, command;
 };
 
+// The loop plant -> controller -> actuator -> plant in steps, at the links'
+// base delays: the plant's step, the sensor and command links' delays and
+// the actuator's lead. run.block's default: blocks that long, each role's
+// starting at its phase (graph::block_phase_steps), are whole for all.
+std::int64_t loop_span_steps(const ActuatorConfig& actuator, const NetworkConfig& network, TimeNs step_ns);
+
 struct Scenario {
   ScenarioValues values;
   RunConfig run;

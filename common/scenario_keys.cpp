@@ -83,11 +83,12 @@ std::vector<KeySpec> build_base_keys() {
        -1, 64, false, {}, 0, "-1 (derived) or 1..64 steps"},
       {"run.block", ValueType::kInteger, std::int64_t{-1}, "steps",
        "Lockstep over DDS: a qcar participant sends its outputs to a qcar consumer, and to the orchestrator, in "
-       "blocks of this many steps (steps k with k / B the same), each one sample; 1: each output on its own, as "
-       "before (and always in real-time pacing, with run.record_batch = 1 or run.schedule = \"step_order\", and "
-       "where a reader of the output "
-       "topic reads no blocks); -1: derived, the loop's slack (the actuator's lead plus the command link's base "
-       "delay, in steps), at most run.record_batch and run.lookahead / 4 (docs/protocol.md, \"Blocks\"). A "
+       "blocks of this many steps (steps k with (k - p) / B the same, p the role's phase), each one sample; 1: "
+       "each output on its own, as before (and always in real-time pacing, with run.record_batch = 1 or "
+       "run.schedule = \"step_order\", and where a reader of the output "
+       "topic reads no blocks); -1: derived, the loop's span (1 plus the actuator's lead plus the sensor and "
+       "command links' base delays, in steps), at most run.record_batch and run.lookahead / 4 (docs/protocol.md, "
+       "\"Blocks\"). A "
        "larger block is not wrong, only slower: a block the loop does not let a participant finish leaves "
        "unfinished once it stopped growing for 1 ms. The numbers are the same",
        -1, 64, false, {}, 0, "-1 (derived) or 1..64 steps"},

@@ -134,8 +134,9 @@ class RecordsBatcher {
   // A block's samples are stamped as sent now: their latency is the
   // network's, not the time they waited for the block to fill.
   ParkedWrites::Write take(bool stamp_sent_now = false) {
+    const std::int64_t now = wall_clock_ns();
     if (stamp_sent_now)
-      for (OutputWire& out : outputs_) out.send_time_ns = wall_clock_ns();
+      for (OutputWire& out : outputs_) out.send_time_ns = now;
     auto samples = std::make_shared<const std::vector<OutputWire>>(std::move(outputs_));
     outputs_.clear();
     ++sent_;
@@ -191,10 +192,8 @@ class ComponentNode final : public GrantServer {
   }
 
  private:
-  // The readers and writers are created only now: with qcar-link relays
-  // the controller and the actuator read what the relay republishes, and
-  // whether the outputs go to the orchestrator in records samples is in the
-  // output writer's user data.
+  // The readers and writers are created only now: with qcar-link relays the controller and the actuator
+  // read what the relay republishes, and the output writer's user data says how the outputs are recorded.
   void prepare() override {
     binding_->prepare(*scenario_);
     const bool pipelined = scenario_->run.schedule == Schedule::kDependencies && binding_->pipelines();
@@ -205,8 +204,7 @@ class ComponentNode final : public GrantServer {
       inputs_.configure(input_.link->max_delay_ns / scenario_->run.step_ns + 1, input_.link->hold_on_missing);
   }
 
-  // Takes what has arrived and acts on every grant whose input is there, in
-  // order. Called with state_mutex_ held.
+  // Takes what has arrived and acts on every grant whose input is there, in order (state_mutex_ held).
   void act_while_ready() override {
     if (!parked_.empty()) return;  // serve() writes them first: outputs keep their order
     take_grants();
@@ -236,6 +234,7 @@ class ComponentNode final : public GrantServer {
   // a block brings many: output k before input k + 1 (a binding may keep
   // only the inputs it still needs; docs/participant-library.md).
   void act_pipelined() {
+    bool stamped = false;
     for (bool progress = true; progress;) {
       progress = false;
       const qcar_StepGrant* g = cursors_.next_to_consume();
@@ -248,7 +247,8 @@ class ComponentNode final : public GrantServer {
       for (const qcar_StepGrant* next; (next = cursors_.next_to_publish()) != nullptr;) {
         const qcar_StepGrant grant = *next;
         stop_announcing();  // a grant: the orchestrator has seen us READY
-        last_activity_ = dds_time();
+        if (!stamped) last_activity_ = dds_time();  // once a call: it bounds a wait of seconds
+        stamped = true;
         if (!may_write()) return;
         check_grant(grant, binding_->next_grant_step(last_step_));
         cursors_.published(grant.grant_step);
@@ -342,9 +342,9 @@ class ComponentNode final : public GrantServer {
     return !consumes(g.action) || inputs_.ready_for(g.input_step);
   }
 
-  // The sample a grant names (InputBuffer::take()).
+  // The sample a grant names (InputBuffer::take()); the clock only in real time.
   Delivered<InputWire> consume(int64_t grant_step, int64_t input_step) {
-    return inputs_.take(grant_step, input_step, wall_clock_ns());
+    return inputs_.take(grant_step, input_step, input_step == kNewestArrived ? wall_clock_ns() : 0);
   }
 
   void act(const qcar_StepGrant& g) {
@@ -361,15 +361,14 @@ class ComponentNode final : public GrantServer {
     out.run_id = run_id_;
     require_finite(out, "its output");
     out.seq_no = ++output_seq_;
-    out.send_time_ns = wall_clock_ns();
     if (sends_blocks_) {  // to the consumer and the orchestrator, in a block
-      // Blocks of B steps on one grid for every role: within the loop's
-      // span each computes a whole block from its producer's previous one.
+      // Blocks of B steps, each role's from its phase (graph::ends_block), stamped as they leave:
+      // within the loop's span each computes a whole block from its producer's previous one.
       records_.add(out, scenario_->run.block);
-      if ((out.sample_step + 1) % scenario_->run.block == 0 || out.sample_step >= scenario_->run.steps())
-        send_records();
+      if (graph::ends_block(*scenario_, role_, out.sample_step)) send_records();
       return;
     }
+    out.send_time_ns = wall_clock_ns();
     write_or_park(output_writer_, out);
     if (records_.active() && records_.add(out)) send_records();
   }

@@ -686,7 +686,7 @@ TEST(Identity, AnObserverPresentBeforeTheRunNeitherCountsNorStallsIt) {
               std::string::npos)
         << exit_message_of(dir("observed"), role);
   }
-  EXPECT_EQ(count_of(dir("observed"), "actuator", "block_steps"), 35) << exit_message_of(dir("observed"), "actuator");
+  EXPECT_EQ(count_of(dir("observed"), "actuator", "block_steps"), 36) << exit_message_of(dir("observed"), "actuator");
 }
 
 // Issue #12 A2: a second orchestrator under a run name already in use
@@ -966,21 +966,22 @@ TEST(RecordsInBatches, BatchesBeyondHalfTheLookaheadNeverStallTheRun) {
 
 // Blocks (docs/protocol.md, "Blocks"): by default every qcar producer
 // sends its consumer, and the orchestrator, its outputs in blocks of the
-// loop's slack (the actuator's lead of 35 steps for the paper), one sample
-// each, on one grid for all; the run is the in-process one, byte for byte.
-TEST(Blocks, EachProducerSendsBlocksOfTheLoopsSlackAndTheRunIsExact) {
+// loop's span (the plant's step and the actuator's lead of 35 steps, 36
+// for the paper), one sample each, each role's from its phase; the run is
+// the in-process one, byte for byte.
+TEST(Blocks, EachProducerSendsBlocksOfTheLoopsSpanAndTheRunIsExact) {
   expect_distributed_equals_in_process("blocks", "--set run.duration=1");
   const std::string out = dir("blocks_dds");
-  EXPECT_EQ(nlohmann::json::parse(read(out + "/summary.json"))["transport"]["block"].get<int>(), 35);
+  EXPECT_EQ(nlohmann::json::parse(read(out + "/summary.json"))["transport"]["block"].get<int>(), 36);
   for (const char* role : {"plant", "controller", "actuator"}) {
-    EXPECT_EQ(count_of(out, role, "block_steps"), 35) << exit_message_of(out, role);
-    EXPECT_NE(exit_message_of(out, role).find("sent its outputs in blocks of 35 steps"), std::string::npos)
+    EXPECT_EQ(count_of(out, role, "block_steps"), 36) << exit_message_of(out, role);
+    EXPECT_NE(exit_message_of(out, role).find("sent its outputs in blocks of 36 steps"), std::string::npos)
         << exit_message_of(out, role);
-    // 1001 outputs: at least 29 blocks; one sent unfinished now and then (a
+    // 1001 outputs: at least 27 blocks; one sent unfinished now and then (a
     // block that stopped growing for 1 ms on a loaded host), far fewer than
     // one per output.
     const std::int64_t sent = records_samples_sent(out, role);
-    EXPECT_GE(sent, 1001 / 35) << exit_message_of(out, role);
+    EXPECT_GE(sent, 1001 / 36) << exit_message_of(out, role);
     EXPECT_LE(sent, 1001 / 5) << exit_message_of(out, role);
     EXPECT_EQ(count_of(out, role, "per_step_readers"), -1) << exit_message_of(out, role);
     // Its grants came in blocks too: the orchestrator flushes them in halves

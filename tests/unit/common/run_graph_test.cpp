@@ -9,6 +9,7 @@
 #include <string>
 
 #include "engine/lockstep.hpp"
+#include "test_support.hpp"
 
 namespace qcar::graph {
 namespace {
@@ -75,6 +76,45 @@ TEST(RunGraph, TheQuarterCarsRowIsNamed) {
   EXPECT_EQ(connections()[static_cast<std::size_t>(kAppliedConnection)].kind, SampleKind::kForce);
   EXPECT_THROW(connection_index("no such"), Error);
   EXPECT_THROW(role_named("no such"), Error);
+}
+
+// Blocks (docs/protocol.md, "Blocks"): with blocks of the loop's span, each
+// role's last step of a block needs of its producer exactly a last step of
+// one of the producer's blocks, so every block is made whole from whole
+// blocks and none waits for a part (before the phases, one grid for all
+// made blocks of 36 steps stall at every block). For other blocks the run
+// is the same, only slower, so this holds for the derived one.
+TEST(RunGraph, BlocksOfTheLoopsSpanAreWholeForEveryRoleFromTheirProducersWholeBlocks) {
+  for (const std::vector<std::string>& sets :
+       {std::vector<std::string>{}, {"network.command.delay=0.01"}, {"network.sensor.delay=0.004"},
+        {"network.sensor.delay=0.003", "network.command.delay=0.002"}, {"actuator.cells=70", "actuator.courant=0.9"},
+        {"actuator.delay=0", "controller.model_delay=0", "network.sensor.delay=0.01"}}) {
+    const Scenario s = testing::scenario_with(sets);
+    const std::int64_t h = s.run.step_ns, b = s.run.block;
+    const std::int64_t sensor = s.network.sensor.delay_ns / h, command = s.network.command.delay_ns / h;
+    const std::int64_t lead = actuator_lead_steps(s.actuator, h);
+    ASSERT_EQ(b, 1 + lead + sensor + command) << ::testing::PrintToString(sets);
+    // The last input each role's output k needs: the plant's state k + 1 the
+    // force k, the controller's command k the state k - sensor, the
+    // actuator's force k the command k - lead - command.
+    struct Need {
+      std::int32_t role, producer;
+      std::int64_t shift;  // output k needs the producer's output k - shift
+    };
+    for (const Need& n : {Need{kPlant, kActuator, 1}, Need{kController, kPlant, sensor},
+                          Need{kActuator, kController, lead + command}}) {
+      int ends = 0;
+      for (std::int64_t k = 2 * b; k < 6 * b; ++k) {
+        if (!ends_block(s, n.role, k)) continue;
+        ++ends;
+        EXPECT_TRUE(ends_block(s, n.producer, k - n.shift))
+            << role(n.role).name << "'s block ending at step " << k << " needs " << role(n.producer).name
+            << "'s output " << k - n.shift << ", not the last of one of its blocks; " << ::testing::PrintToString(sets);
+      }
+      EXPECT_EQ(ends, 4) << role(n.role).name << ": one block end every " << b << " steps";
+    }
+    EXPECT_TRUE(ends_block(s, kPlant, s.run.steps()) && ends_block(s, kActuator, s.run.steps())) << "the last step";
+  }
 }
 
 }  // namespace

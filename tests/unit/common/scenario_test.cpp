@@ -175,17 +175,20 @@ TEST(Scenario, TheDerivedRecordBatchIsAQuarterOfTheLookahead) {
   EXPECT_EQ(scenario_with({"run.record_batch=64"}).run.record_batch, 64);
 }
 
-// run.block = -1 (the default): the loop's slack, the actuator's lead plus
-// the command link's base delay in steps, at most run.record_batch and a
-// quarter of the lookahead; 1 (per step) where there is none, in real
-// time, and without records samples.
-TEST(Scenario, TheDerivedBlockIsTheLoopsSlackWithinTheRecordBatch) {
-  EXPECT_EQ(scenario_with({}).run.block, 35);
-  EXPECT_EQ(scenario_with({"network.command.delay=0.004"}).run.block, 39);
-  EXPECT_EQ(scenario_with({"network.sensor.delay=0.004"}).run.block, 35) << "the sensor link adds no slack";
+// run.block = -1 (the default): the loop's span, the plant's step plus the
+// actuator's lead plus the sensor and command links' base delays in steps,
+// at most run.record_batch and a quarter of the lookahead; 1 (per step)
+// where nothing runs ahead, in real time, and without records samples.
+TEST(Scenario, TheDerivedBlockIsTheLoopsSpanWithinTheRecordBatch) {
+  EXPECT_EQ(scenario_with({}).run.block, 36);
+  EXPECT_EQ(scenario_with({"network.command.delay=0.004"}).run.block, 40);
+  EXPECT_EQ(scenario_with({"network.sensor.delay=0.004"}).run.block, 40);
   // The upwind actuator: 70 cells, 3 sub-steps a step (Courant 0.9), a lead of 23 steps.
-  EXPECT_EQ(scenario_with({"actuator.cells=70", "actuator.courant=0.9"}).run.block, 23);
-  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.block, 1);
+  EXPECT_EQ(scenario_with({"actuator.cells=70", "actuator.courant=0.9"}).run.block, 24);
+  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.block, 1) << "nothing runs ahead";
+  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0", "network.sensor.delay=0.01"}).run.block,
+            11)
+      << "a link's delay alone lets the loop run ahead";
   EXPECT_EQ(scenario_with({"run.lookahead=100"}).run.block, 25) << "at most run.record_batch";
   EXPECT_EQ(scenario_with({"run.lookahead=40", "run.record_batch=64"}).run.block, 10) << "at most run.lookahead / 4";
   EXPECT_EQ(scenario_with({"run.lookahead=0"}).run.block, 1);
