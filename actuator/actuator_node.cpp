@@ -14,7 +14,6 @@ int main(int argc, char** argv) {
   participant::Participant node(QCAR_ROLE_ACTUATOR);
   node.is_bad_input = [](const std::exception& e) { return dynamic_cast<const InputError*>(&e) != nullptr; };
   std::optional<TransportDelayActuator> actuator;
-  TimeNs step_ns = 0;
   std::map<std::int64_t, ForceSample> applied;  // consumed, not yet published (pipelining)
   node.on_force([&](const qcar_grant& g, const qcar_force& in) {
     return actuator->apply({g.step, g.time_ns, in.force_n}).force_N;
@@ -22,26 +21,20 @@ int main(int argc, char** argv) {
   node.on_prepare([&](const participant::Config& config) {
     const Scenario scenario = load_scenario_text(config.scenario_toml(), "run configuration");
     actuator.emplace(scenario.actuator, scenario.run.step_ns);
-    step_ns = scenario.run.step_ns;
     if (actuator->lead_steps() == 0) return;
-    // The consumed commands advance the actuator; an output beyond them
-    // comes from a copy stepped on with zero commands, which by the lead
-    // cannot reach the outlet in time: the same u_k, bit for bit.
+    // The consumed commands advance the actuator; an output beyond them is
+    // its force ahead with zero commands on (force_ahead()), which by the
+    // lead cannot reach the outlet in time: the same u_k, bit for bit.
     node.pipeline_force(
         actuator->lead_steps(),
         [&](const qcar_grant& g, const qcar_force& in) {
           applied[g.step] = actuator->apply({g.step, g.time_ns, in.force_n});
         },
         [&](const qcar_grant& g) {
-          ForceSample u;
-          if (const auto it = applied.find(g.step); it != applied.end()) {
-            u = it->second;
-          } else {
-            TransportDelayActuator ahead = *actuator;
-            for (std::int64_t k = actuator->next_step(); k <= g.step; ++k) u = ahead.apply({k, k * step_ns, 0.0});
-          }
+          const auto it = applied.find(g.step);
+          const double u = it != applied.end() ? it->second.force_N : actuator->force_ahead(g.step);
           applied.erase(applied.begin(), applied.upper_bound(g.step));
-          return u.force_N;
+          return u;
         });
   });
   return node.main(argc, argv);

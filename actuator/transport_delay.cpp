@@ -74,6 +74,31 @@ ForceSample TransportDelayActuator::apply(const ForceSample& command) {
   return {command.step, command.time_ns, force};
 }
 
+double TransportDelayActuator::force_ahead(std::int64_t step) const {
+  QCAR_DEMAND(step >= next_step_);
+  double force = 0;
+  if (!ring_.empty()) {
+    // The ring without its copy: the cell that leaves at `step`, after the
+    // lag has seen each one before it (zeros once past the ring's end).
+    const auto cells = static_cast<std::int64_t>(ring_.size());
+    const auto cell = [&](std::int64_t k) {
+      const std::int64_t i = k - next_step_;
+      return i < cells ? ring_[(ring_head_ + static_cast<std::size_t>(i)) % ring_.size()] : 0.0;
+    };
+    if (has_lag_) {
+      double y = lag_state_;
+      for (std::int64_t k = next_step_; k <= step; ++k) force = lag(y, cell(k));
+    } else {
+      force = cell(step);
+    }
+  } else {
+    Eigen::VectorXd state = state_;
+    for (std::int64_t k = next_step_; k <= step; ++k) force = step_state(state, 0.0);
+  }
+  if (limit_N_ > 0) force = std::clamp(force, -limit_N_, limit_N_);
+  return force;
+}
+
 DiscreteLinearSystem TransportDelayActuator::linear_model() const {
   const Eigen::Index n = state_.size();
   DiscreteLinearSystem sys{SparseMatrix(n, n), SparseMatrix(n, 1), SparseMatrix(1, n), SparseMatrix(1, 1)};

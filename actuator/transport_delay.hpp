@@ -30,6 +30,11 @@ class TransportDelayActuator {
 
   // U_k in, u_k out (same step and time stamp).
   ForceSample apply(const ForceSample& command);
+  // u at `step` (at or after next_step()) were every command from next_step()
+  // on zero, the actuator unchanged: bit for bit what apply() gives there if
+  // step - lead_steps() < next_step() (the commands to come cannot reach
+  // the outlet by then). A pipelined actuator publishes these ahead.
+  double force_ahead(std::int64_t step) const;
 
   std::int64_t delay_steps() const { return delay_steps_; }
   std::int64_t next_step() const { return next_step_; }  // the step apply() takes next

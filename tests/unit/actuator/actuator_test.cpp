@@ -98,6 +98,28 @@ TEST(TransportDelayActuator, SaturationClampsTheAppliedForce) {
   EXPECT_EQ(out, (std::vector<double>{0, 0, 1500, -1500, 100}));
 }
 
+// What a pipelined actuator publishes ahead of its input (force_ahead) is,
+// bit for bit, what the actuator gives there once the commands up to the
+// lead before it are in, on every grid, with the lag and the limit.
+TEST(TransportDelayActuator, TheForceAheadIsTheForceToComeWithinTheLead) {
+  for (const ActuatorConfig& c : {config(0.035), config(0.035, 0, 1.0, 0.004), config(0.035, 0, 1.0, 0.004, 900),
+                                  config(0.035, 70, 0.9), config(0.035, 70, 0.9, 0.004, 900), config(0.002)}) {
+    const std::vector<double> commands = random_commands(200);
+    TransportDelayActuator reference(c, kStep_ns), consumed(c, kStep_ns);
+    const std::vector<double> out = run(reference, commands);
+    const std::int64_t lead = consumed.lead_steps();
+    ASSERT_GT(lead, 0);
+    for (std::int64_t k = 0; k + lead < 200; ++k) {
+      // Consumed through k: the forces through k + lead are determined.
+      consumed.apply({k, 0, commands[static_cast<std::size_t>(k)]});
+      for (std::int64_t ahead = k + 1; ahead <= k + lead; ++ahead)
+        ASSERT_EQ(consumed.force_ahead(ahead), out[static_cast<std::size_t>(ahead)])
+            << "step " << ahead << " with commands through " << k << ", lead " << lead << ", cells " << c.cells
+            << ", lag " << c.lag_s << ", limit " << c.limit_N;
+    }
+  }
+}
+
 TEST(TransportDelayActuator, LinearModelReproducesTheStepMap) {
   for (const auto& c : {config(0.035), config(0.01, 23, 0.7, 0.005), config(0, 0, 1, 0.01)}) {
     TransportDelayActuator act(c, kStep_ns);
