@@ -86,8 +86,11 @@ TEST(RunGraph, TheQuarterCarsRowIsNamed) {
 // is the same, only slower, so this holds for the derived one.
 TEST(RunGraph, BlocksOfTheLoopsSpanAreWholeForEveryRoleFromTheirProducersWholeBlocks) {
   for (const std::vector<std::string>& sets :
-       {std::vector<std::string>{}, {"network.command.delay=0.01"}, {"network.sensor.delay=0.004"},
-        {"network.sensor.delay=0.003", "network.command.delay=0.002"}, {"actuator.cells=70", "actuator.courant=0.9"},
+       {std::vector<std::string>{},
+        {"network.command.delay=0.01"},
+        {"network.sensor.delay=0.004"},
+        {"network.sensor.delay=0.003", "network.command.delay=0.002"},
+        {"actuator.cells=70", "actuator.courant=0.9"},
         {"actuator.delay=0", "controller.model_delay=0", "network.sensor.delay=0.01"}}) {
     const Scenario s = testing::scenario_with(sets);
     const std::int64_t h = s.run.step_ns, b = s.run.block;

@@ -186,8 +186,7 @@ TEST(Scenario, TheDerivedBlockIsTheLoopsSpanWithinTheRecordBatch) {
   // The upwind actuator: 70 cells, 3 sub-steps a step (Courant 0.9), a lead of 23 steps.
   EXPECT_EQ(scenario_with({"actuator.cells=70", "actuator.courant=0.9"}).run.block, 24);
   EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0"}).run.block, 1) << "nothing runs ahead";
-  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0", "network.sensor.delay=0.01"}).run.block,
-            11)
+  EXPECT_EQ(scenario_with({"actuator.delay=0", "controller.model_delay=0", "network.sensor.delay=0.01"}).run.block, 11)
       << "a link's delay alone lets the loop run ahead";
   EXPECT_EQ(scenario_with({"run.lookahead=100"}).run.block, 25) << "at most run.record_batch";
   EXPECT_EQ(scenario_with({"run.lookahead=40", "run.record_batch=64"}).run.block, 10) << "at most run.lookahead / 4";
