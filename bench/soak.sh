@@ -9,7 +9,7 @@
 #   bench/soak.sh [--steps N] [--interval S] [--max-growth-mb M] [--max-slowdown X] [--bin DIR]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-steps=1000000 interval=5 max_growth_mb=8 max_slowdown=2.0 bin="$here/build/bin"
+steps=1000000 interval=0.5 max_growth_mb=8 max_slowdown=2.0 bin="$here/build/bin"
 while [ $# -gt 0 ]; do
   case $1 in
     --steps) steps=$2; shift 2 ;;
