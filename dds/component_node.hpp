@@ -134,9 +134,10 @@ class RecordsBatcher {
   // A block's samples are stamped as sent now: their latency is the
   // network's, not the time they waited for the block to fill.
   ParkedWrites::Write take(bool stamp_sent_now = false) {
-    const std::int64_t now = wall_clock_ns();
-    if (stamp_sent_now)
+    if (stamp_sent_now) {
+      const std::int64_t now = wall_clock_ns();
       for (OutputWire& out : outputs_) out.send_time_ns = now;
+    }
     auto samples = std::make_shared<const std::vector<OutputWire>>(std::move(outputs_));
     outputs_.clear();
     ++sent_;
@@ -247,8 +248,7 @@ class ComponentNode final : public GrantServer {
       for (const qcar_StepGrant* next; (next = cursors_.next_to_publish()) != nullptr;) {
         const qcar_StepGrant grant = *next;
         stop_announcing();  // a grant: the orchestrator has seen us READY
-        if (!stamped) last_activity_ = dds_time();  // once a call: it bounds a wait of seconds
-        stamped = true;
+        if (!std::exchange(stamped, true)) last_activity_ = dds_time();  // once a call: it bounds a wait of seconds
         if (!may_write()) return;
         check_grant(grant, binding_->next_grant_step(last_step_));
         cursors_.published(grant.grant_step);
