@@ -168,14 +168,24 @@ echo "ok: a Python step that raises ends the run, the exception named"
 
 # Ctrl-C: the Python participant waiting for a run ends at once, exit 130.
 # (env --default-signal: a shell's background jobs inherit SIGINT ignored.)
+# SIGINT once it waits, that is once its DDS threads run (a fixed 1.5 s
+# came before python3 had started under stress-ng), within 30 s.
+env --default-signal=INT python3 "$python_controller" --run "lib-$$-ctrl-c" > "$work/python-sigint.log" 2>&1 &
+python_pid=$!
+for _ in $(seq 300); do
+  [ "$(ls "/proc/$python_pid/task" 2> /dev/null | wc -l)" -ge 5 ] && break
+  sleep 0.1
+done
+[ "$(ls "/proc/$python_pid/task" 2> /dev/null | wc -l)" -ge 5 ] ||
+  { kill -KILL "$python_pid" 2> /dev/null; echo "FAIL: the Python participant did not start waiting within 30 s"; exit 1; }
 started=$(date +%s%N) status=0
-timeout --preserve-status -s INT 1.5 env --default-signal=INT python3 "$python_controller" --run "lib-$$-ctrl-c" \
-  > "$work/python-sigint.log" 2>&1 || status=$?
+kill -INT "$python_pid"
+wait "$python_pid" || status=$?
 elapsed_ms=$(( ($(date +%s%N) - started) / 1000000 ))
 [ "$status" -eq 130 ] && grep -q "interrupted by SIGINT" "$work/python-sigint.log" ||
   { echo "FAIL: Ctrl-C: exit $status, not 130"; cat "$work/python-sigint.log"; exit 1; }
-[ "$elapsed_ms" -lt 6500 ] || { echo "FAIL: Ctrl-C 1.5 s after the start took until $elapsed_ms ms"; exit 1; }
-echo "ok: Ctrl-C ends a waiting Python participant (exit 130, $elapsed_ms ms after its start, SIGINT at 1500 ms)"
+[ "$elapsed_ms" -lt 5000 ] || { echo "FAIL: Ctrl-C took $elapsed_ms ms to end it"; exit 1; }
+echo "ok: Ctrl-C ends a waiting Python participant (exit 130, $elapsed_ms ms after SIGINT)"
 fi
 
 # An orchestrator of another wire protocol (qcar_rogue --mode protocol2):
