@@ -9,6 +9,7 @@
 
 #include "actuator/transport_delay.hpp"
 #include "common/linear.hpp"
+#include "common/termination.hpp"
 #include "controller/controller.hpp"
 #include "plant/quarter_car.hpp"
 
@@ -50,13 +51,30 @@ double dense_spectral_radius(const SparseMatrix& m) {
   return Eigen::EigenSolver<Eigen::MatrixXd>(Eigen::MatrixXd(m), false).eigenvalues().cwiseAbs().maxCoeff();
 }
 
+// The sparse product, which answers a terminating signal between two
+// products (Interrupted): a long iteration must not outlast SIGINT.
+class InterruptibleProduct {
+ public:
+  using Scalar = double;
+  explicit InterruptibleProduct(const SparseMatrix& m) : product_(m) {}
+  Eigen::Index rows() const { return product_.rows(); }
+  Eigen::Index cols() const { return product_.cols(); }
+  void perform_op(const Scalar* x_in, Scalar* y_out) const {
+    if (const int sig = terminating_signal(); sig != 0) throw Interrupted(sig);
+    product_.perform_op(x_in, y_out);
+  }
+
+ private:
+  Spectra::SparseGenMatProd<double> product_;
+};
+
 std::optional<double> sparse_spectral_radius(const SparseMatrix& m) {
-  Spectra::SparseGenMatProd<double> op(m);
+  InterruptibleProduct op(m);
   const Eigen::Index n = m.rows();
   const Eigen::Index ncv = std::min<Eigen::Index>(30, n);
   // Bounded work: about 3000 restarts up to 30000 states, fewer above.
   const Eigen::Index iterations = std::max<Eigen::Index>(200, std::min<Eigen::Index>(3000, Eigen::Index{90000000} / n));
-  Spectra::GenEigsSolver<Spectra::SparseGenMatProd<double>> eigs(op, 1, ncv);
+  Spectra::GenEigsSolver<InterruptibleProduct> eigs(op, 1, ncv);
   eigs.init();
   eigs.compute(Spectra::SortRule::LargestMagn, iterations, 1e-10);
   if (eigs.info() != Spectra::CompInfo::Successful) return std::nullopt;

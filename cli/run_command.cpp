@@ -112,6 +112,10 @@ Subcommand add_watch(CLI::App& app) {
                   "Without a terminal, print a progress line every SECONDS (on a terminal the bar is redrawn)")
       ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS))
       ->capture_default_str();
+  wat->add_option("--exit-with-parent", request->exit_with_parent,
+                  "(for qcar run --serve) End when the process PID ends")
+      ->group("")  // internal: not in --help
+      ->check(CLI::PositiveNumber);
   add_live_view_options(*wat,
                         "Serve the live view in a browser instead: plots of the body, the suspension, the forces, "
                         "the effective delay against D and the links' latency, and the participants",

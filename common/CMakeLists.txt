@@ -5,6 +5,7 @@ add_library(qcar_common STATIC
   run_name.cpp
   termination.cpp
   text_file.cpp
+  utf8.cpp
   cvode_integrator.cpp
   linear.cpp
   run_graph.cpp

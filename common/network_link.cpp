@@ -110,12 +110,15 @@ std::optional<std::int64_t> NetworkLink::draw_wall_clock_delay_ns(double realtim
 void NetworkLink::send(std::int64_t stamp) {
   ++stats_.sent;
   const LinkDraw d = draw();
-  const bool lost = d.lost;
-  const std::int64_t delay = delay_steps_ + std::llround(d.extra_delay_s / step_s_);
-  if (lost || delay > max_delay_steps_) {
+  // Compared before it becomes an integer: a trace's 1e300 s would
+  // overflow llround and arrive at once; it is lost, as qcar-link drops it.
+  const double extra_steps = std::round(d.extra_delay_s / step_s_);
+  const bool late = !(static_cast<double>(delay_steps_) + extra_steps <= static_cast<double>(max_delay_steps_));
+  if (d.lost || late) {
     ++stats_.lost;
     return;
   }
+  const std::int64_t delay = delay_steps_ + static_cast<std::int64_t>(extra_steps);
   const bool first = stats_.sent - stats_.lost == 1;
   stats_.delay_min_steps = first ? delay : std::min(stats_.delay_min_steps, delay);
   stats_.delay_max_steps = first ? delay : std::max(stats_.delay_max_steps, delay);

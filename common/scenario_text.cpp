@@ -9,6 +9,7 @@
 #include "common/scenario.hpp"
 #include "common/scenario_detail.hpp"
 #include "common/text_file.hpp"
+#include "common/utf8.hpp"
 
 namespace qcar {
 namespace {
@@ -145,6 +146,16 @@ const ScenarioEntry& ScenarioValues::entry(const std::string& key) const {
 void ScenarioValues::set(const std::string& key, Value value, std::string origin) {
   const auto it = entries_.find(key);
   if (it == entries_.end()) fail_unknown_key(origin, key);
+  // TOML strings are UTF-8, and the run's configuration travels as TOML.
+  if (const auto* text = std::get_if<std::string>(&value))
+    if (const auto bad = first_invalid_utf8(*text)) {
+      char byte[8];
+      std::snprintf(byte, sizeof byte, "0x%02x", static_cast<unsigned>(static_cast<unsigned char>((*text)[*bad])));
+      throw InputError(origin + ": " + key + " = \"" + escape_invalid_utf8(*text) + "\": not UTF-8 (byte " + byte +
+                       " at offset " + std::to_string(*bad) +
+                       "); scenario strings must be UTF-8, as TOML's are (rename the file, or name it through a "
+                       "link whose name is UTF-8)");
+    }
   it->second = {std::move(value), std::move(origin)};
 }
 

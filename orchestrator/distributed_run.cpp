@@ -88,7 +88,10 @@ class LiveViewer {
   LiveViewer(const RunRequest& request) {
     const std::string logs = request.out_dir + "/logs";
     std::filesystem::create_directories(logs);
-    log_ = logs + "/qcar-watch.log";
+    // Its own name until the run has taken DIR (keep_log): an earlier run's
+    // log stays if the start-up is refused.
+    log_ = logs + "/.qcar-watch." + std::to_string(getpid()) + ".log";
+    kept_log_ = logs + "/qcar-watch.log";
     std::vector<std::string> args = {"watch",    "--run",   request.dds.run_name, "--serve", request.serve,
                                      "--domain", std::to_string(request.dds.domain), "--timeout",
                                      seconds_text(request.dds.discovery_timeout_s + request.dds.step_timeout_s + 30)};
@@ -96,6 +99,7 @@ class LiveViewer {
     if (!request.dds.security_dir.empty())
       args.insert(args.end(), {"--secure", std::filesystem::absolute(request.dds.security_dir).string()});
     if (request.linger_s >= 0) args.insert(args.end(), {"--linger", seconds_text(request.linger_s)});
+    args.insert(args.end(), {"--exit-with-parent", std::to_string(getpid())});
     process_.spawn("qcar-watch", executable_directory() + "/qcar", args, log_);
     for (int i = 0; i < 200; ++i) {  // 10 s for it to listen
       const std::string said = tail_of_file(log_, 1);
@@ -117,6 +121,17 @@ class LiveViewer {
     }
     throw Error("the live view (qcar watch --serve) did not listen within 10 s; its log: " + log_);
   }
+  ~LiveViewer() {
+    std::error_code ec;
+    if (log_ != kept_log_) std::filesystem::remove(log_, ec);
+  }
+  LiveViewer(const LiveViewer&) = delete;
+  LiveViewer& operator=(const LiveViewer&) = delete;
+  // The run has taken DIR: the watcher's log gets its name there.
+  void keep_log() {
+    std::filesystem::rename(log_, kept_log_);
+    log_ = kept_log_;
+  }
   // After the run: the watcher serves its last state for --linger, or
   // until SIGINT (which it gets as well, from the terminal or from us).
   void serve_after_run(double linger_s) {
@@ -134,7 +149,7 @@ class LiveViewer {
 
  private:
   ChildProcesses process_;
-  std::string log_, url_;
+  std::string log_, kept_log_, url_;
 };
 
 // qcar watch's view (topic qcar_progress): the progress about five times a
@@ -171,13 +186,17 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     request.dds.run_name = request.attach ? "qcar" : fresh_run_name();
     request.dds.run_name_is_fresh = !request.attach;
   }
-  RunRecorder recorder(scenario, request.out_dir);
+  // Everything that can refuse the run's input (the live view's address, the
+  // DDS configuration, the PKI) comes before the recorder takes DIR, so that
+  // bad input leaves an earlier run's results as they were.
   std::optional<LiveViewer> viewer;
   if (!request.serve.empty()) viewer.emplace(request);
   ChildProcesses children;
   auto owned_transport =
       std::make_unique<DdsTransport>(scenario, request.dds, [&children] { children.check_failures(); });
   DdsTransport& transport = *owned_transport;
+  RunRecorder recorder(scenario, request.out_dir);
+  if (viewer) viewer->keep_log();
   const dds::SignalGuard signals(transport.guard(), !request.attach);
 
   DistributedResult result;
@@ -201,7 +220,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
     result.summary.error = e.what();
     const std::string running = children.describe_running(4);
     if (!running.empty()) result.summary.error += "\n" + running;
-    result.summary.stability = analyse_stability(scenario);
+    analyse_after_run(scenario, result.summary);
     transport.publish_progress(qcar_PROGRESS_FAILED, 0, nullptr, RunMetrics{}, result.summary.error);
     transport.withdraw_config();
   }
@@ -222,7 +241,7 @@ DistributedResult run_distributed(const Scenario& scenario, RunRequest request) 
         result.summary.error = std::string("every row was recorded, but the shutdown failed: ") + e.what();
       }
     }
-    result.summary.stability = analyse_stability(scenario);  // the participants have left
+    analyse_after_run(scenario, result.summary);  // the participants have left
     const std::int64_t rows = result.summary.outcome.rows;
     transport.publish_progress(result.summary.complete ? qcar_PROGRESS_COMPLETE : qcar_PROGRESS_FAILED, rows,
                                rows > 0 ? &watch_progress.last_row() : nullptr, result.summary.metrics, result.summary.error);

@@ -5,6 +5,7 @@
 
 #include "common/run_name.hpp"
 #include "dds/entities.hpp"
+#include "results/json_text.hpp"
 
 namespace qcar::orchestrator {
 
@@ -142,7 +143,7 @@ std::string LiveView::state_json() const {
   j["latency_edges_us"] = latency_edges_us_;
   auto& links = j["links"] = nlohmann::ordered_json::array();
   for (const auto& [name, counts] : links_) links.push_back({{"name", name}, {"counts", counts}});
-  return j.dump();
+  return json_text(j);
 }
 
 std::string LiveView::buckets_json(std::int64_t since) const {
@@ -158,7 +159,7 @@ std::string LiveView::buckets_json(std::int64_t since) const {
   j["columns"] = {"index",       "t_s",         "body_min",    "body_max",    "susp_min",  "susp_max",
                   "command_min", "command_max", "applied_min", "applied_max", "delay_min", "delay_max"};
   j["rows"] = rows;
-  return j.dump();
+  return json_text(j);
 }
 
 std::uint64_t LiveView::wait_for_change(std::uint64_t seen, int timeout_ms) const {
@@ -253,7 +254,7 @@ std::string LiveCatalog::runs_json() const {
   } else {
     for (const RunSeen& r : runs_) add(r.name, r.present);
   }
-  return j.dump();
+  return json_text(j);
 }
 
 void LiveCatalog::close() {

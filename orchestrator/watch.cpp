@@ -1,6 +1,11 @@
 #include "orchestrator/watch.hpp"
 
+#include <sys/prctl.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <csignal>
+#include <cstring>
 
 #include <map>
 #include <memory>
@@ -9,6 +14,7 @@
 
 #include "common/errors.hpp"
 #include "common/scenario.hpp"
+#include "common/utf8.hpp"
 #include "dds/config.hpp"
 #include "dds/entities.hpp"
 #include "dds/identity.hpp"
@@ -134,8 +140,16 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
     }
     dds::take_all<qcar_RunConfig>(config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
       if (run_id) return;
-      run_id = c.run_id;
-      std::fprintf(out, "%s\n", headline(request.run_name, c).c_str());
+      // A configuration this qcar cannot resolve (a stranger's, or a newer
+      // qcar's) is skipped and said: the run's own may still come.
+      try {
+        const std::string line = headline(request.run_name, c);
+        run_id = c.run_id;
+        std::fprintf(out, "%s\n", line.c_str());
+      } catch (const InputError& e) {
+        std::fprintf(out, "qcar watch: skipped a configuration of run '%s' that this qcar cannot read: %s\n",
+                     request.run_name.c_str(), printable_text(e.what()).c_str());
+      }
       std::fflush(out);
     });
     std::optional<qcar_RunProgress> latest;
@@ -161,7 +175,8 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
                      complete ? "run complete: %lld of %lld rows in %.3f s\n"
                               : "run failed after %lld of %lld rows (%.3f s): %s\n",
                      static_cast<long long>(latest->rows), static_cast<long long>(latest->total_rows),
-                     static_cast<double>(latest->wall_elapsed_ns) * 1e-9, latest->message);
+                     static_cast<double>(latest->wall_elapsed_ns) * 1e-9,
+                     printable_text(latest->message).c_str());
         std::fflush(out);
         return complete ? 0 : 1;
       }
@@ -231,8 +246,15 @@ class RunFollower {
   std::optional<int> poll(std::int64_t now) {
     dds::take_all<qcar_RunConfig>(session_.config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
       if (run_id_) return;
-      run_id_ = c.run_id;
-      view_->set_headline(headline(run_name_, c));
+      try {
+        view_->set_headline(headline(run_name_, c));
+        run_id_ = c.run_id;
+      } catch (const InputError& e) {  // a configuration this qcar cannot read: the run's own may come
+        view_->set_waiting("a configuration of run '" + run_name_ + "' that this qcar cannot read was skipped: " +
+                           printable_text(e.what()));
+        std::fprintf(stderr, "qcar watch: skipped a configuration of run '%s' that this qcar cannot read: %s\n",
+                     run_name_.c_str(), printable_text(e.what()).c_str());
+      }
     });
     if (!run_id_) return outcome_;
     take_statuses(session_.status_reader, *run_id_, *view_, guids_);
@@ -393,6 +415,11 @@ int serve_then_leave(const WatchRequest& request, std::FILE* out) {
 }  // namespace
 
 int watch_run(const WatchRequest& request, std::FILE* out) {
+  if (request.exit_with_parent > 0) {
+    // SIGKILL: nothing of the watcher's is worth keeping once qcar run is gone.
+    if (prctl(PR_SET_PDEATHSIG, SIGKILL) != 0) throw Error(std::string("prctl(PR_SET_PDEATHSIG): ") + std::strerror(errno));
+    if (getppid() != static_cast<pid_t>(request.exit_with_parent)) return kExitFailed;  // it died before prctl
+  }
   if (!request.serve.empty())
     return request.run_name.empty() ? serve_then_leave<RunListView>(request, out)
                                     : serve_then_leave<OneRunView>(request, out);

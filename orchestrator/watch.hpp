@@ -21,6 +21,10 @@ struct WatchRequest : dds::DdsOptions {  // the domain, configuration and securi
   // or for linger_s seconds when that is >= 0.
   std::string serve;
   double linger_s = -1;
+  // qcar run --serve's watcher: the pid of that qcar run, whose death (even
+  // by SIGKILL) ends the watcher too, so that it never holds the port on
+  // its own. 0: none.
+  long exit_with_parent = 0;
 };
 
 // Exit codes: 0 the run completed, 1 it failed, or the orchestrator left or

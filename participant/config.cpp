@@ -8,6 +8,13 @@
 namespace {
 
 // The entry of `key` if it exists and has `type`; else the words, and null.
+// QCAR_BAD_USE with words when an argument the getter needs is NULL.
+qcar_result null_argument(const qcar_config* c, const char* getter, const char* argument) {
+  if (c != nullptr && c->owner != nullptr)
+    c->owner->callback_error = std::string(getter) + ": " + argument + " is NULL";
+  return QCAR_BAD_USE;
+}
+
 const qcar::ScenarioEntry* config_entry(const qcar_config* c, const char* key, qcar::ValueType type) {
   if (c->scenario == nullptr || key == nullptr) return nullptr;
   static const char* const kTypeNames[] = {"a float", "an integer", "a string", "a float array"};
@@ -31,6 +38,7 @@ extern "C" {
 
 qcar_result qcar_config_int(const qcar_config* c, const char* key, int64_t* out) {
   if (c == nullptr || out == nullptr) return QCAR_BAD_USE;
+  if (key == nullptr) return null_argument(c, "qcar_config_int", "key");
   const qcar::ScenarioEntry* e = config_entry(c, key, qcar::ValueType::kInteger);
   if (e == nullptr) return QCAR_BAD_INPUT;
   *out = std::get<std::int64_t>(e->value);
@@ -39,6 +47,7 @@ qcar_result qcar_config_int(const qcar_config* c, const char* key, int64_t* out)
 
 qcar_result qcar_config_double(const qcar_config* c, const char* key, double* out) {
   if (c == nullptr || out == nullptr) return QCAR_BAD_USE;
+  if (key == nullptr) return null_argument(c, "qcar_config_double", "key");
   const qcar::ScenarioEntry* e = config_entry(c, key, qcar::ValueType::kFloat);
   if (e == nullptr) return QCAR_BAD_INPUT;
   *out = std::get<double>(e->value);
@@ -47,6 +56,7 @@ qcar_result qcar_config_double(const qcar_config* c, const char* key, double* ou
 
 qcar_result qcar_config_string(const qcar_config* c, const char* key, const char** out) {
   if (c == nullptr || out == nullptr) return QCAR_BAD_USE;
+  if (key == nullptr) return null_argument(c, "qcar_config_string", "key");
   const qcar::ScenarioEntry* e = config_entry(c, key, qcar::ValueType::kString);
   if (e == nullptr) return QCAR_BAD_INPUT;
   *out = std::get<std::string>(e->value).c_str();
@@ -55,6 +65,7 @@ qcar_result qcar_config_string(const qcar_config* c, const char* key, const char
 
 qcar_result qcar_config_doubles(const qcar_config* c, const char* key, double* out, size_t capacity, size_t* count) {
   if (c == nullptr || count == nullptr || (out == nullptr && capacity > 0)) return QCAR_BAD_USE;
+  if (key == nullptr) return null_argument(c, "qcar_config_doubles", "key");
   const qcar::ScenarioEntry* e = config_entry(c, key, qcar::ValueType::kFloatArray);
   if (e == nullptr) return QCAR_BAD_INPUT;
   const std::vector<double>& values = std::get<std::vector<double>>(e->value);
@@ -65,6 +76,7 @@ qcar_result qcar_config_doubles(const qcar_config* c, const char* key, double* o
 
 qcar_result qcar_config_data_file(const qcar_config* c, const char* key, const char** content, size_t* size) {
   if (c == nullptr || content == nullptr || size == nullptr) return QCAR_BAD_USE;
+  if (key == nullptr) return null_argument(c, "qcar_config_data_file", "key");
   const qcar::ScenarioEntry* e = config_entry(c, key, qcar::ValueType::kString);
   if (e == nullptr) return QCAR_BAD_INPUT;
   const auto& files = c->scenario->values.data_files;

@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "common/errors.hpp"
+#include "common/utf8.hpp"
 #include "dds/process.hpp"
 #include "participant/handle.hpp"
 
@@ -27,6 +28,11 @@ static_assert(QCAR_ROLE_PLANT == qcar_ROLE_PLANT && QCAR_ROLE_CONTROLLER == qcar
 namespace {
 
 using qcar::participant_library::make_node;
+
+// A count's name, and the room for the caller's counts in the last status
+// (255 bytes, with the library's own counts after them).
+constexpr std::size_t kMaxCountNameBytes = 64;
+constexpr std::size_t kMaxCountsBytes = 160;
 
 // A call from another thread than the handle's: its words are that thread's.
 thread_local std::string t_wrong_thread_error;
@@ -88,13 +94,30 @@ qcar_participant* qcar_participant_create(qcar_role role) {
   }
 }
 
-void qcar_participant_destroy(qcar_participant* p) { delete p; }
+void qcar_participant_destroy(qcar_participant* p) {
+  if (p == nullptr) return;
+  // The run is using the handle: freeing it there would crash the run.
+  if (p->running || qcar::participant_library::t_in_callback) {
+    std::fprintf(stderr,
+                 "qcar-participant: error: qcar_participant_destroy: called while the participant runs (in a "
+                 "callback, or before qcar_participant_run() returned); ignored\n");
+    return;
+  }
+  delete p;
+}
 
 qcar_result qcar_participant_parse_args(qcar_participant* p, int argc, char** argv) {
   if (const qcar_result r = check_use(p, "qcar_participant_parse_args"); r != QCAR_OK) return r;
+  if (argc < 1 || argv == nullptr)
+    return fail(p, QCAR_BAD_USE, "qcar_participant_parse_args: argc must be >= 1 and argv given (argv[0] is the "
+                                 "program), got argc " + std::to_string(argc) + (argv == nullptr ? " and argv NULL" : ""));
+  for (int i = 0; i < argc; ++i)
+    if (argv[i] == nullptr)
+      return fail(p, QCAR_BAD_USE, "qcar_participant_parse_args: argv[" + std::to_string(i) + "] is NULL (argc " +
+                                       std::to_string(argc) + ")");
   int code = 0;
   try {  // nothing may cross into C
-    std::string program = argc > 0 && argv[0] != nullptr ? argv[0] : "participant";
+    std::string program = argv[0];
     program = basename(program.data());
     p->options.program = program;
     CLI::App app{program + ": a " + qcar::dds::role_name(p->role) + " participant of a qcar run (libqcar-participant)"};
@@ -192,6 +215,29 @@ qcar_result qcar_participant_on_road_preview(qcar_participant* p, qcar_road_prev
 
 qcar_result qcar_participant_set_count(qcar_participant* p, const char* name, int64_t value) {
   if (p == nullptr || name == nullptr) return QCAR_BAD_USE;
+  // The counts travel as "counts NAME=VALUE ..." in a status of 255 bytes.
+  const std::string candidate = name;
+  const bool well_formed =
+      !candidate.empty() && candidate.size() <= kMaxCountNameBytes &&
+      candidate.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.-") ==
+          std::string::npos;
+  if (!well_formed) {
+    p->callback_error = "qcar_participant_set_count: the name '" + qcar::printable_text(candidate) +
+                        "' must be 1 to " + std::to_string(kMaxCountNameBytes) +
+                        " letters, digits, '_', '.' or '-' (no space or '=')";
+    return QCAR_BAD_USE;
+  }
+  std::size_t used = 0;
+  bool known = false;
+  for (const auto& [n, v] : p->counts) {
+    used += n.size() + 22;  // " NAME=" and the longest int64
+    known = known || n == candidate;
+  }
+  if (!known && used + candidate.size() + 22 > kMaxCountsBytes) {
+    p->callback_error = "qcar_participant_set_count: no room for the count '" + candidate + "': the counts of a " +
+                        "participant fit in " + std::to_string(kMaxCountsBytes) + " bytes (fewer or shorter names)";
+    return QCAR_BAD_USE;
+  }
   for (auto& [n, v] : p->counts)
     if (n == name) {
       v = value;
@@ -221,6 +267,11 @@ qcar_result qcar_participant_leave_within(qcar_participant* p, double seconds) {
 
 void qcar_participant_interrupt(qcar_participant* p, int signal) {
   if (p == nullptr) return;
+  if (signal < 0 || signal >= NSIG) {
+    std::fprintf(stderr, "qcar-participant: error: qcar_participant_interrupt: %d is not a signal (1 to %d, or 0 for "
+                         "SIGINT); ignored\n", signal, NSIG - 1);
+    return;
+  }
   const int sig = signal > 0 ? signal : SIGINT;
   const std::lock_guard<std::mutex> lock(p->node_mutex);
   if (p->node != nullptr)
@@ -232,10 +283,17 @@ void qcar_participant_interrupt(qcar_participant* p, int signal) {
 qcar_result qcar_participant_run(qcar_participant* p) {
   if (const qcar_result r = check_use(p, "qcar_participant_run"); r != QCAR_OK) return r;
   if (!is_role(p->role)) return QCAR_BAD_USE;  // error set by create
-  if (p->state_step == nullptr && p->force_step == nullptr && p->sample == nullptr && p->prepare == nullptr)
-    return fail(p, QCAR_BAD_USE,
-                "qcar_participant_run: no step callback (qcar_participant_on_plant, _on_state, _on_force or "
-                "_pipeline_force)");
+  // What each role must compute; an actuator may instead pipeline its
+  // force, which its prepare callback sets up.
+  const char* missing = nullptr;
+  if (p->role == QCAR_ROLE_PLANT && (p->sample == nullptr || p->advance == nullptr))
+    missing = "a plant needs qcar_participant_on_plant with both a sample and an advance callback";
+  if (p->role == QCAR_ROLE_CONTROLLER && p->state_step == nullptr)
+    missing = "a controller needs qcar_participant_on_state";
+  if (p->role == QCAR_ROLE_ACTUATOR && p->force_step == nullptr && p->prepare == nullptr)
+    missing = "an actuator needs qcar_participant_on_force, or a prepare callback that calls "
+              "qcar_participant_pipeline_force";
+  if (missing != nullptr) return fail(p, QCAR_BAD_USE, std::string("qcar_participant_run: no step callback: ") + missing);
   p->running = true;
   p->error.clear();
   int code = 0;

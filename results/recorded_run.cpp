@@ -57,6 +57,20 @@ RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, R
   return summary;
 }
 
+void analyse_after_run(const Scenario& scenario, RunSummary& summary) {
+  try {
+    summary.stability = analyse_stability(scenario);
+  } catch (const Interrupted& e) {
+    summary.stability = StabilityReport{};
+    summary.stability.note = "not analysed: interrupted by " + signal_name(e.signal);
+    if (summary.signal == 0) summary.signal = e.signal;
+    if (summary.complete) {
+      summary.complete = false;
+      summary.error = "interrupted by " + signal_name(e.signal) + " during the stability analysis (every row was recorded)";
+    }
+  }
+}
+
 RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir) {
   if (scenario.run.pacing == Pacing::kRealtime)
     throw InputError(scenario.values.entry("run.pacing").origin +
@@ -64,7 +78,7 @@ RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_
   RunRecorder recorder(scenario, out_dir);
   InProcessTransport transport(scenario);
   RunSummary summary = execute_run(scenario, transport, recorder);
-  summary.stability = analyse_stability(scenario);
+  analyse_after_run(scenario, summary);
   recorder.finish(summary);
   return summary;
 }

@@ -26,6 +26,11 @@ namespace qcar {
 RunSummary execute_run(const Scenario& scenario, LockstepTransport& transport, RunRecorder& recorder,
                        Progress* progress = nullptr, const std::vector<LockstepObserver*>& observers = {});
 
+// summary.stability, after the run. A terminating signal during the
+// analysis ends it at once: the run is then incomplete (not everything asked
+// for was done), interrupted by that signal, with every row kept.
+void analyse_after_run(const Scenario& scenario, RunSummary& summary);
+
 RunSummary simulate_in_process(const Scenario& scenario, const std::string& out_dir);
 
 // A few lines for people: case, metrics, stability, divergence.

@@ -14,6 +14,7 @@
 #include "common/termination.hpp"
 #include "controller/controller.hpp"
 #include "qcar_version.hpp"
+#include "results/json_text.hpp"
 
 namespace qcar {
 namespace {
@@ -291,7 +292,7 @@ std::string summary_json(const Scenario& scenario, const RunSummary& s) {
                                 : nlohmann::ordered_json{{"samples", 0}, {"median", nullptr}, {"p99", nullptr},
                                                          {"max", nullptr}};
   }
-  return j.dump(2);
+  return json_text(j, 2);
 }
 
 }  // namespace qcar

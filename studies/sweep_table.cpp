@@ -13,6 +13,7 @@
 #include "common/data_files.hpp"
 #include "common/errors.hpp"
 #include "common/text_file.hpp"
+#include "results/json_text.hpp"
 
 namespace qcar::sweep_table {
 namespace {
@@ -162,7 +163,7 @@ std::string plan_json(const SweepOptions& o, const std::string& base_toml, const
   auto& data = j["data_files"] = nlohmann::ordered_json::array();  // and so is a data file with other contents
   for (const SweepDataFile& f : files) data.push_back({{"key", f.key}, {"path", f.path}, {"fnv1a64", f.fnv1a64}});
   if (o.shard.count > 1) j["shard"] = {{"index", o.shard.index}, {"count", o.shard.count}};
-  return j.dump(2) + "\n";
+  return json_text(j, 2) + "\n";
 }
 
 Plan read_plan(const std::string& dir, const std::string& flag) {

@@ -25,6 +25,7 @@ add_executable(qcar_unit_tests
   unit/common/data_files_test.cpp
   unit/common/run_graph_test.cpp
   unit/common/scenario_test.cpp
+  unit/common/utf8_test.cpp
   unit/controller/controller_test.cpp
   unit/controller/road_estimate_test.cpp
   unit/controller/road_preview_test.cpp

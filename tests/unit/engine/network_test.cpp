@@ -201,5 +201,19 @@ TEST(NetworkLink, SequenceTraceIsPlayedBackInOrder) {
   EXPECT_DOUBLE_EQ(link.statistics().mean_delay_steps(), 1.0);
 }
 
+// A trace delay far beyond max_delay (1e300 s) is lost, as qcar-link drops
+// it, not wrapped into an integer that arrives at once.
+TEST(NetworkLink, AnEnormousTraceDelayIsLostNotArrivedAtOnce) {
+  NetworkLinkConfig c;
+  c.max_delay_ns = 1'000'000'000;
+  c.trace_delay_s = {0.002, 1e300, 0.001};
+  NetworkLink link(c, 1'000'000);
+  for (std::int64_t k = 0; k < 3000; ++k) link.send(k);
+  EXPECT_EQ(link.statistics().lost, 1000);
+  EXPECT_EQ(link.statistics().delay_min_steps, 1);
+  EXPECT_EQ(link.statistics().delay_max_steps, 2);
+  EXPECT_DOUBLE_EQ(link.statistics().mean_delay_steps(), 1.5);
+}
+
 }  // namespace
 }  // namespace qcar

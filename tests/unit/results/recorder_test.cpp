@@ -126,5 +126,39 @@ TEST(Recorder, ASecondRecorderOnTheSameDirectoryIsRefusedNamingTheHolder) {
   EXPECT_NE(message.find(dir), std::string::npos) << message;
 }
 
+// Words from outside the process (a participant's error, its count names,
+// a stranger's host) need not be UTF-8: the summary keeps them, each bad
+// byte as "\xNN", and keeps the run's own outcome.
+TEST(Recorder, WordsThatAreNotUtf8AreWrittenEscapedAndTheOutcomeStands) {
+  const Scenario s = short_run("1");
+  const std::string dir = fresh_dir("latin1");
+  RunRecorder recorder(s, dir);
+  RunSummary summary;
+  summary.complete = true;
+  DistributedReport report;
+  ParticipantInfo controller;
+  controller.role = "controller";
+  controller.host = "h\xf4" "te";
+  controller.exit_message = "\xe9" "chec du contr\xf4" "le";
+  controller.counts = {{"\xe9" "checs", 3}, {"steps", 25}};
+  report.participants.push_back(controller);
+  summary.distributed = report;
+  recorder.finish(summary);
+  const nlohmann::json written = summary_in(dir);
+  EXPECT_EQ(written["complete"], true);
+  EXPECT_TRUE(written["error"].is_null()) << written["error"];
+  const nlohmann::json& p = written["participants"][0];
+  EXPECT_EQ(p["host"], "h\\xf4te");
+  EXPECT_EQ(p["exit_message"], "\\xe9chec du contr\\xf4le");
+  EXPECT_EQ(p["counts"]["\\xe9checs"], 3);
+  EXPECT_EQ(p["counts"]["steps"], 25);
+
+  RunSummary failed;
+  failed.error = "the controller aborted the run at step 7: \xe9" "chec";
+  const nlohmann::json failed_json = nlohmann::json::parse(summary_json(s, failed));
+  EXPECT_EQ(failed_json["complete"], false);
+  EXPECT_EQ(failed_json["error"], "the controller aborted the run at step 7: \\xe9chec");
+}
+
 }  // namespace
 }  // namespace qcar
