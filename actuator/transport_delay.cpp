@@ -99,7 +99,7 @@ double TransportDelayActuator::force_ahead(std::int64_t step) const {
   return force;
 }
 
-DiscreteLinearSystem TransportDelayActuator::linear_model() const {
+DiscreteLinearSystem TransportDelayActuator::linear_model(const std::function<void()>& between_columns) const {
   const Eigen::Index n = state_.size();
   DiscreteLinearSystem sys{SparseMatrix(n, n), SparseMatrix(n, 1), SparseMatrix(1, n), SparseMatrix(1, 1)};
   std::vector<Eigen::Triplet<double>> f, g, h, j;
@@ -112,6 +112,7 @@ DiscreteLinearSystem TransportDelayActuator::linear_model() const {
     // Any other grid: the step map of each unit state, column by column
     // (O(n^2) time, which the finer grids' sizes keep small).
     for (Eigen::Index i = 0; i < n; ++i) {
+      if (between_columns) between_columns();
       Eigen::VectorXd s = Eigen::VectorXd::Unit(n, i);
       const double out = step_state(s, 0.0);
       if (out != 0.0) h.emplace_back(0, i, out);

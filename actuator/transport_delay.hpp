@@ -13,6 +13,8 @@
 // With D = 0 the command passes straight through: u_k = U_k.
 #pragma once
 
+#include <functional>
+
 #include <vector>
 
 #include <Eigen/Dense>
@@ -49,7 +51,9 @@ class TransportDelayActuator {
 
   // The unsaturated actuator as s' = F s + G U, u = H s + J U, obtained by
   // applying the step map to unit vectors (the map is linear without the limit).
-  DiscreteLinearSystem linear_model() const;
+  // `between_columns`, when given, is called before each column of a fine
+  // grid's model (O(n^2) steps of O(n)): it may throw to abandon a long build.
+  DiscreteLinearSystem linear_model(const std::function<void()>& between_columns = {}) const;
 
  private:
   // One lockstep step of the unsaturated actuator on state [nodes, lag].

@@ -15,6 +15,13 @@
 
 namespace qcar {
 
+namespace {
+// A long analysis answers SIGINT and SIGTERM at once (Interrupted).
+void throw_if_signalled() {
+  if (const int sig = terminating_signal(); sig != 0) throw Interrupted(sig);
+}
+}  // namespace
+
 SparseMatrix lifted_closed_loop(const Scenario& s) {
   const QuarterCarModel model(s.vehicle);
   const ZeroOrderHold zoh = zero_order_hold(model.a(), model.b(), to_seconds(s.run.step_ns));
@@ -28,7 +35,7 @@ SparseMatrix lifted_closed_loop(const Scenario& s) {
   const DiscreteLinearSystem links =
       delay_line(1, (s.network.sensor.delay_ns + s.network.command.delay_ns) / s.run.step_ns);
   const DiscreteLinearSystem chain = series(series(make_controller(s)->linear_model(), links),
-                                            TransportDelayActuator(s.actuator, s.run.step_ns).linear_model());
+                                            TransportDelayActuator(s.actuator, s.run.step_ns).linear_model(throw_if_signalled));
   // With u_k = H c_k + J X_k:  X' = (Phi + Gamma J) X + Gamma H c,  c' = F c + G X.
   const SparseMatrix gamma = zoh.gamma.sparseView(0.0, 0.0);
   const Eigen::MatrixXd plant = zoh.phi + zoh.gamma * Eigen::MatrixXd(chain.j);
@@ -46,6 +53,8 @@ namespace {
 // long delay): then dense if still affordable, else a note.
 constexpr Eigen::Index kDenseUpTo = 150;
 constexpr Eigen::Index kDenseFallbackUpTo = 800;
+constexpr double kSparseSecondsAt10kStates = 6.2;
+constexpr double kMaxAnalysisSeconds = 60;
 
 double dense_spectral_radius(const SparseMatrix& m) {
   return Eigen::EigenSolver<Eigen::MatrixXd>(Eigen::MatrixXd(m), false).eigenvalues().cwiseAbs().maxCoeff();
@@ -60,7 +69,7 @@ class InterruptibleProduct {
   Eigen::Index rows() const { return product_.rows(); }
   Eigen::Index cols() const { return product_.cols(); }
   void perform_op(const Scalar* x_in, Scalar* y_out) const {
-    if (const int sig = terminating_signal(); sig != 0) throw Interrupted(sig);
+    throw_if_signalled();
     product_.perform_op(x_in, y_out);
   }
 
@@ -97,6 +106,25 @@ StabilityReport analyse_stability(const Scenario& s) {
     std::snprintf(note, sizeof note,
                   "not analysed: the lifted loop has about %lld states, more than the %lld this analysis handles",
                   static_cast<long long>(estimate), static_cast<long long>(kMaxLiftedStates));
+    r.note = note;
+    return r;
+  }
+  // The sparse iteration's time grows as the cube of the states here
+  // (0.12 s at 2 000, 0.82 s at 5 000, 6.2 s at 10 000, 48 s at 20 000 on
+  // the 2-core CI machine): beyond about a minute, skip it and say why.
+  const double estimated_s = kSparseSecondsAt10kStates * std::pow(static_cast<double>(estimate) / 1e4, 3);
+  if (estimate > kDenseFallbackUpTo && estimated_s > kMaxAnalysisSeconds) {
+    r.lifted_states = estimate;
+    const bool cells = s.actuator.cells > 0;
+    char note[400];
+    std::snprintf(note, sizeof note,
+                  "not analysed: the lifted loop has about %lld states (%s = %lld), and the analysis would take "
+                  "about %.3g s, more than %g s (its time grows as the cube of the states; about %lld states take "
+                  "a minute)",
+                  static_cast<long long>(estimate), cells ? "actuator.cells" : "actuator.delay in steps",
+                  static_cast<long long>(cells ? s.actuator.cells : s.actuator.delay_ns / h), estimated_s,
+                  kMaxAnalysisSeconds,
+                  static_cast<long long>(1e4 * std::cbrt(kMaxAnalysisSeconds / kSparseSecondsAt10kStates)));
     r.note = note;
     return r;
   }

@@ -92,6 +92,44 @@ class LiveViewer {
     // log stays if the start-up is refused.
     log_ = logs + "/.qcar-watch." + std::to_string(getpid()) + ".log";
     kept_log_ = logs + "/qcar-watch.log";
+    try {
+      start(request);
+    } catch (...) {
+      process_.stop_all(0.5);
+      std::error_code ec;
+      std::filesystem::remove(log_, ec);
+      throw;
+    }
+  }
+  ~LiveViewer() {
+    std::error_code ec;
+    if (log_ != kept_log_) std::filesystem::remove(log_, ec);
+  }
+  LiveViewer(const LiveViewer&) = delete;
+  LiveViewer& operator=(const LiveViewer&) = delete;
+  // The run has taken DIR: the watcher's log gets its name there.
+  void keep_log() {
+    std::error_code ec;
+    std::filesystem::rename(log_, kept_log_, ec);
+    if (!ec) log_ = kept_log_;
+  }
+  // After the run: the watcher serves its last state for --linger, or
+  // until SIGINT (which it gets as well, from the terminal or from us).
+  void serve_after_run(double linger_s) {
+    if (terminating_signal() == 0)
+      std::fprintf(stderr, "qcar: serving the run's last state at %s %s\n", url_.c_str(),
+                   linger_s >= 0 ? ("for " + seconds_text(linger_s) + " s").c_str() : "until SIGINT");
+    while (!process_.wait_for_exit(0.2))
+      if (terminating_signal() != 0) {
+        process_.kill_all(SIGINT);
+        process_.wait_for_exit(2);
+        break;
+      }
+    process_.stop_all(1.0);
+  }
+
+ private:
+  void start(const RunRequest& request) {
     std::vector<std::string> args = {"watch",    "--run",   request.dds.run_name, "--serve", request.serve,
                                      "--domain", std::to_string(request.dds.domain), "--timeout",
                                      seconds_text(request.dds.discovery_timeout_s + request.dds.step_timeout_s + 30)};
@@ -119,35 +157,9 @@ class LiveViewer {
         throw Error("the live view (qcar watch --serve) did not start: " + why);
       }
     }
-    throw Error("the live view (qcar watch --serve) did not listen within 10 s; its log: " + log_);
-  }
-  ~LiveViewer() {
-    std::error_code ec;
-    if (log_ != kept_log_) std::filesystem::remove(log_, ec);
-  }
-  LiveViewer(const LiveViewer&) = delete;
-  LiveViewer& operator=(const LiveViewer&) = delete;
-  // The run has taken DIR: the watcher's log gets its name there.
-  void keep_log() {
-    std::filesystem::rename(log_, kept_log_);
-    log_ = kept_log_;
-  }
-  // After the run: the watcher serves its last state for --linger, or
-  // until SIGINT (which it gets as well, from the terminal or from us).
-  void serve_after_run(double linger_s) {
-    if (terminating_signal() == 0)
-      std::fprintf(stderr, "qcar: serving the run's last state at %s %s\n", url_.c_str(),
-                   linger_s >= 0 ? ("for " + seconds_text(linger_s) + " s").c_str() : "until SIGINT");
-    while (!process_.wait_for_exit(0.2))
-      if (terminating_signal() != 0) {
-        process_.kill_all(SIGINT);
-        process_.wait_for_exit(2);
-        break;
-      }
-    process_.stop_all(1.0);
+    throw Error("the live view (qcar watch --serve) did not listen within 10 s; it said:\n" + tail_of_file(log_, 8));
   }
 
- private:
   ChildProcesses process_;
   std::string log_, kept_log_, url_;
 };
