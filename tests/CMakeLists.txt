@@ -134,6 +134,10 @@ if(QCAR_SANITIZE)  # the sanitizers' C++ runtime comes with the C++ driver only
   set_target_properties(participant_misuse PROPERTIES LINKER_LANGUAGE CXX)
 endif()
 add_dependencies(qcar_cli_tests c_controller c_actuator participant_misuse)
+# The C API's misuse, through the shared library as a user's program links it.
+add_executable(participant_api_tests unit/participant/participant_api_test.cpp)
+target_link_libraries(participant_api_tests PRIVATE qcar::participant qcar_warnings GTest::gtest_main)
+gtest_discover_tests(participant_api_tests PROPERTIES LABELS unit TIMEOUT ${qcar_timeout_60})
 add_test(NAME participant_abi
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/participant_abi.sh $<TARGET_FILE:qcar_participant>
                  ${PROJECT_SOURCE_DIR}/participant/include/qcar/participant.h)

@@ -95,7 +95,8 @@ expect_misuse() {  # MODE EXIT WANTED WORDS LOG
 for case in "wrong-type|2|controller.gain is a float array, not a float" \
             "unknown-key|2|the configuration has no key 'controller.no_such_key'" \
             "step-error|1|the test's controller failed at step 10" \
-            "stale-words|1|the step callback returned [0-9]+"; do
+            "stale-words|1|the step callback returned [0-9]+" \
+            "null-key|2|null-key: result 4: qcar_config_int: key is NULL"; do
   IFS='|' read -r mode want words <<< "$case"
   name=misuse-$mode status=0 code=0
   participant_pids=()
@@ -125,6 +126,17 @@ timeout 60 "$bin/qcar" run "$paper" --attach --run "lib-$$-slow" --discovery-tim
   --set controller.type=sfc --set run.duration=0.5 --out "$work/misuse-slow" > "$work/misuse-slow.log" 2>&1 || status=$?
 wait "${participant_pids[@]}" 2>/dev/null || true
 expect_misuse slow "$status" 1 "waiting for the controller's command|lost the controller" "$work/misuse-slow.log"
+
+# destroy() in a callback is refused with words, and the run goes on to its end.
+participant_pids=()
+start_participant "$bin/qcar-plant" misuse-destroy "lib-$$-destroy" plant
+start_participant "$bin/qcar-actuator" misuse-destroy "lib-$$-destroy" actuator
+timeout 60 "$misuse" destroy-in-step --run "lib-$$-destroy" > "$work/misuse-destroy-controller.log" 2>&1 & participant_pids+=($!)
+finish_attached_run misuse-destroy "lib-$$-destroy" --set controller.type=sfc --set run.duration=0.2 ||
+  { echo "FAIL: destroy() in a callback broke the run"; tail -n 5 "$work"/misuse-destroy*.log; exit 1; }
+grep -q "qcar_participant_destroy: called while the participant runs" "$work/misuse-destroy-controller.log" ||
+  { echo "FAIL: destroy() in a callback was not refused with words"; cat "$work/misuse-destroy-controller.log"; exit 1; }
+echo "ok: destroy() in a callback is refused, and the run completes"
 
 status=0
 timeout 30 "$misuse" second-thread --run "lib-$$-unused" > "$work/misuse-thread.log" 2>&1 || status=$?
@@ -165,6 +177,53 @@ attached_run "$source_dir/tests/integration/participant_raises.py" python-raises
 grep -q "the step callback raised ZeroDivisionError: division by zero" "$work/python-raises.log" ||
   { echo "FAIL: the orchestrator did not name the exception"; cat "$work/python-raises.log"; exit 1; }
 echo "ok: a Python step that raises ends the run, the exception named"
+
+# The Python module used wrongly (tests/integration/participant_python_misuse.py).
+python_misuse=$source_dir/tests/integration/participant_python_misuse.py
+status=0
+PYTHON_MISUSE_MODE=no-step timeout 30 python3 "$python_misuse" --run "lib-$$-nostep" > "$work/python-nostep.log" 2>&1 || status=$?
+expect_misuse python-no-step "$status" 2 "a controller needs a step: decorate one with on_state" "$work/python-nostep.log"
+for case in "run-in-prepare|RuntimeError: qcar_participant: run\(\) called while the participant runs" \
+            "unencodable|the step callback raised ValueError: bad \\\\udcff surrogate"; do
+  IFS='|' read -r mode words <<< "$case"
+  status=0
+  export PYTHON_MISUSE_MODE=$mode
+  attached_run "$python_misuse" "python-$mode" --set controller.type=sfc --set run.duration=0.2 || status=$?
+  [ "$status" -ne 0 ] || { echo "FAIL: python $mode: the run succeeded"; exit 1; }
+  expect_misuse "python-$mode" 1 1 "$words" "$work/python-$mode.log"
+done
+# A pipelined Python actuator: byte-identical, in blocks.
+name=python-pipelined run="lib-$$-pypipe"
+participant_pids=()
+start_participant "$bin/qcar-plant" "$name" "$run" plant
+start_participant "$bin/qcar-controller" "$name" "$run" controller
+PYTHON_MISUSE_MODE=pipelined timeout 60 python3 "$python_misuse" --run "$run" > "$work/$name-actuator.log" 2>&1 & participant_pids+=($!)
+finish_attached_run "$name" "$run" --set run.duration=1.0 ||
+  { echo "FAIL: $name run"; tail -n 5 "$work/$name.log" "$work/$name-actuator.log"; exit 1; }
+same_as_simulate "$name" --set run.duration=1.0
+# A callback that blocks holds neither SIGINT nor SIGTERM beyond 2 s (the module waits 1 s for it).
+for sig in INT TERM; do
+  name=python-blocking-$sig run="lib-$$-block-$sig"
+  participant_pids=()
+  start_participant "$bin/qcar-plant" "$name" "$run" plant
+  start_participant "$bin/qcar-actuator" "$name" "$run" actuator
+  PYTHON_MISUSE_MODE=blocking env --default-signal=INT python3 "$python_misuse" --run "$run" > "$work/$name-controller.log" 2>&1 &
+  python_pid=$!
+  timeout 60 "$bin/qcar" run "$paper" --attach --run "$run" --discovery-timeout 30 --step-timeout 30 \
+    --set controller.type=sfc --set run.duration=0.2 --out "$work/$name" > "$work/$name.log" 2>&1 & run_pid=$!
+  for _ in $(seq 300); do grep -q "preparing" "$work/$name-controller.log" && break; sleep 0.1; done
+  grep -q "preparing" "$work/$name-controller.log" || { echo "FAIL: $name: the prepare callback never ran"; exit 1; }
+  started=$(date +%s%N) status=0
+  kill -"$sig" "$python_pid"
+  wait "$python_pid" || status=$?
+  elapsed_ms=$(( ($(date +%s%N) - started) / 1000000 ))
+  want=$(( 128 + $(kill -l "$sig") ))
+  [ "$status" -eq "$want" ] || { echo "FAIL: $name: exit $status, not $want"; cat "$work/$name-controller.log"; exit 1; }
+  [ "$elapsed_ms" -lt 2000 ] || { echo "FAIL: $name: ended $elapsed_ms ms after SIG$sig"; exit 1; }
+  wait "$run_pid" 2> /dev/null || true
+  wait "${participant_pids[@]}" 2> /dev/null || true
+  echo "ok: SIG$sig ends a Python participant whose callback blocks ($elapsed_ms ms, exit $want)"
+done
 
 # Ctrl-C: the Python participant waiting for a run ends at once, exit 130.
 # (env --default-signal: a shell's background jobs inherit SIGINT ignored.)

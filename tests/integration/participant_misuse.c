@@ -7,7 +7,8 @@
  * waiting for a run), data-file (a passive controller that reports the
  * road.file the run configuration carries), stale-words (prepare reads an
  * optional key that is not there and goes on; the step fails at step 10
- * without words of its own). */
+ * without words of its own), null-key (prepare reads a NULL key), destroy-in-step (the step destroys
+ * the handle at step 3, which must be refused; the run goes on). */
 #include <pthread.h>
 #include <qcar/participant.h>
 #include <stdio.h>
@@ -26,6 +27,13 @@ static int prepare(void* user, const qcar_config* config) {
     return QCAR_BAD_INPUT;
   }
   if (strcmp(mode, "unknown-key") == 0) return qcar_config_int(config, "controller.no_such_key", &n);
+  if (strcmp(mode, "null-key") == 0) {
+    const qcar_result r = qcar_config_int(config, NULL, &n);
+    char words[300];
+    snprintf(words, sizeof words, "null-key: result %d: %s", (int)r, qcar_participant_error(p));
+    qcar_participant_set_error(p, words);
+    return QCAR_BAD_INPUT;
+  }
   if (strcmp(mode, "stale-words") == 0 && qcar_config_int(config, "controller.optional_key", &n) != QCAR_OK)
     n = 0; /* an optional key: its default */
   if (strcmp(mode, "data-file") == 0) {
@@ -47,6 +55,7 @@ static int step(void* user, const qcar_grant* grant, const qcar_state* in, qcar_
     return QCAR_FAILED;
   }
   if (strcmp(mode, "stale-words") == 0 && grant->step == 10) return QCAR_FAILED;
+  if (strcmp(mode, "destroy-in-step") == 0 && grant->step == 3) qcar_participant_destroy(p);
   return QCAR_OK;
 }
 
