@@ -20,7 +20,8 @@ for arg in "$@"; do
 done
 
 # Building (idlc is in cyclonedds-tools) and running, with the stability
-# analysis (libspectra-dev) and the live view (cpp-httplib, dygraphs).
+# analysis (libspectra-dev), the live view (cpp-httplib, dygraphs) and the
+# paper's HTML page (python3-numpy: 2 packages, 5 MB more).
 # libsundials-dev brings most of the weight (MPI, PETSc, hypre: about 135
 # packages), and Debian has no lighter CVODE.
 paper=(
@@ -28,7 +29,7 @@ paper=(
   cyclonedds-dev cyclonedds-tools
   libeigen3-dev libsundials-dev libspectra-dev
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
-  libcpp-httplib-dev libjs-dygraphs
+  libcpp-httplib-dev libjs-dygraphs python3 python3-numpy
 )
 # The PNG figures of `qcar report` (matplotlib: about 47 packages), the
 # suites and benchmarks, the browser the live view's tests load it in,
@@ -36,7 +37,7 @@ paper=(
 # captures), the fuzzers, secure runs' PKI, load, sweeps on GNU parallel
 # and Slurm.
 test_tools=(
-  python3 python3-matplotlib python3-numpy chromium curl
+  python3-matplotlib chromium curl
   git libgtest-dev libgmock-dev libbenchmark-dev
   libfastrtps-dev libfastcdr-dev
   iproute2 tcpdump iptables libnetfilter-queue-dev

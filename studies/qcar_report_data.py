@@ -17,25 +17,38 @@ def fail(message):
     sys.exit(2)
 
 
-def read_timeseries(path):
+class Unreadable(ValueError):
+    """A torn or edited file; the message names it (and the line where known)."""
+
+
+def load_timeseries(path):
+    """The rows of a timeseries.csv; Unreadable when it is torn, edited or empty."""
     with open(path, "rb") as f:
         f.seek(0, os.SEEK_END)
         if f.tell() > 0:
             f.seek(-1, os.SEEK_END)
             if f.read(1) != b"\n":
-                fail(f"{path}: not a complete qcar timeseries (its last line is cut short: a torn write)")
+                raise Unreadable(f"{path}: not a complete qcar timeseries (its last line is cut short: a torn write)")
     try:
         data = np.genfromtxt(path, delimiter=",", names=True, invalid_raise=True)
     except ValueError as e:
         # e.g. a line torn by a full disk: name the first bad line, not a traceback.
         first = str(e).strip().splitlines()
-        fail(f"{path}: not a complete qcar timeseries ({first[-1].strip() if first else e})")
+        raise Unreadable(f"{path}: not a complete qcar timeseries ({first[-1].strip() if first else e})") from None
     if data.size == 0 or data.dtype.names is None or "t" not in data.dtype.names:
-        fail(f"{path}: no rows")
+        raise Unreadable(f"{path}: no rows")
     data = np.atleast_1d(data)
     if not np.all(np.isfinite(data["t"])):
-        fail(f"{path}: not a complete qcar timeseries (a row has no time)")
+        raise Unreadable(f"{path}: not a complete qcar timeseries (a row has no time)")
     return data
+
+
+def read_timeseries(path):
+    """load_timeseries, ending the report (exit code 2) on a torn or edited file."""
+    try:
+        return load_timeseries(path)
+    except Unreadable as e:
+        fail(str(e))
 
 
 def run_state(run_dir):

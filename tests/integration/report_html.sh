@@ -31,7 +31,7 @@ for duration in 3 100; do
   [ "$(grep -o '<canvas' "$work/page$duration.html" | wc -l)" -ge 6 ] || fail "run of $duration s: fewer than 6 charts"
   p=$(points "$work/page$duration.html")
   [ "$p" -gt 0 ] && [ "$p" -le 2000 ] || fail "run of $duration s: $p plotted points, not 1..2000"
-  grep -q '<th>rms_body_acc</th>' "$work/page$duration.html" || fail "run of $duration s: no metrics"
+  grep -q '<th>rms_body_acc (m/s²)</th>' "$work/page$duration.html" || fail "run of $duration s: no metrics with units"
 done
 small=$(stat -c %s "$work/run3/report.html") large=$(stat -c %s "$work/run100/report.html")
 echo "report.html: $small bytes for 3001 rows, $large bytes for 100001 rows"
@@ -52,11 +52,53 @@ for link in $links; do
   browser --dump-dom "file://$work/sweep/$link" > "$work/linked.html" || fail "chromium failed ($link)"
   [ "$(grep -o '<canvas' "$work/linked.html" | wc -l)" -ge 6 ] || fail "$link does not draw"
 done
+# A folder of runs, as deploy/run-paper.sh leaves out/paper: the four cases
+# on one page, their metrics with units and four significant digits.
+for c in "passive:controller.type=passive" "sfc-no-delay:controller.type=sfc --set actuator.delay=0" \
+         "sfc-35ms:controller.type=sfc" "dbc-35ms:controller.type=dbc"; do
+  # shellcheck disable=SC2086
+  "$bin/qcar" simulate "$src/scenarios/paper.toml" --set ${c#*:} --out "$work/paper/${c%%:*}" > /dev/null
+done
+"$bin/qcar" report --html "$work/paper" > "$work/report_paper.log" || fail "qcar report --html of the paper's cases failed"
+browser --dump-dom "file://$work/paper/report.html" > "$work/paper_page.html" || fail "chromium failed (paper)"
+[ "$(grep -o '<canvas' "$work/paper_page.html" | wc -l)" -ge 3 ] || fail "the paper's page drew no charts"
+for label in "passive" "SFC, no delay" "SFC, D = 35 ms" "DBC, D = 35 ms"; do
+  grep -q "<td>$label</td>" "$work/paper_page.html" || fail "the paper's page has no row for $label"
+done
+grep -q '<th>rms_body_acc (m/s²)</th>' "$work/paper_page.html" || fail "the paper's metrics carry no units"
+grep -q '<td>0.8554</td>' "$work/paper_page.html" || fail "DBC's rms body acc is not 0.8554 (four significant digits)"
+browser --window-size=1400,1000 --screenshot="$work/paper.png" "file://$work/paper/report.html" > /dev/null || true
+
+# What a planted file cannot do: a script in an edited sweep.csv header
+# runs in no page, and a link planted in DIR is replaced, not written through.
+cp -r "$work/sweep" "$work/hostile"
+sed -i '1s|^actuator.delay|</script><script>document.title="pwned"</script><img src=x onerror="document.title=1">|' \
+  "$work/hostile/sweep.csv"
+echo "victim" > "$work/victim"
+ln -sf "$work/victim" "$work/hostile/dygraph.min.css"
+ln -sf "$work/victim" "$work/hostile/report.html"
+"$bin/qcar" report --html "$work/hostile" > "$work/report_hostile.log" 2>&1 || fail "the hostile sweep's report failed"
+[ "$(cat "$work/victim")" = victim ] || fail "qcar report --html wrote through a planted link"
+[ -L "$work/hostile/dygraph.min.css" ] && fail "the planted link dygraph.min.css is still a link"
+browser --dump-dom "file://$work/hostile/report.html" > "$work/hostile_page.html" || fail "chromium failed (hostile)"
+grep -q '<title>qcar sweep' "$work/hostile_page.html" || fail "a script from sweep.csv ran: $(grep -o '<title>[^<]*' "$work/hostile_page.html")"
+[ "$(grep -o '<canvas' "$work/hostile_page.html" | wc -l)" -ge 3 ] || fail "the hostile sweep's page drew no charts"
+# One run's torn timeseries.csv: that run is marked, the others are drawn.
+cp -r "$work/sweep" "$work/torn"
+head -c -7 "$work/sweep/runs/0001/timeseries.csv" > "$work/torn/runs/0001/timeseries.csv"
+"$bin/qcar" report --html "$work/torn" > "$work/report_torn.log" 2>&1 || fail "one torn run failed the sweep's page"
+grep -q 'not drawn: .*runs/0001/timeseries.csv: not a complete qcar timeseries' "$work/torn/report.html" ||
+  fail "the torn run is not marked on the sweep's page"
+[ "$(grep -o 'href="runs/[0-9]*/report.html"' "$work/torn/report.html" | wc -l)" = 3 ] ||
+  fail "the sweep's other runs are not linked"
+
 set +e
-"$bin/qcar" report --html "$work/sweep/runs" > "$work/bad.log" 2>&1
+mkdir -p "$work/nothing/logs"
+"$bin/qcar" report --html "$work/nothing" > "$work/bad.log" 2>&1
 rc=$?
 set -e
 [ "$rc" = 2 ] || fail "a directory with nothing to report exited $rc, not 2"
-grep -q 'no timeseries.csv or sweep.csv to report on' "$work/bad.log" || fail "no clear error: $(cat "$work/bad.log")"
+grep -q 'no timeseries.csv, sweep.csv or runs in its folders to report on' "$work/bad.log" ||
+  fail "no clear error: $(cat "$work/bad.log")"
 [ "$status" = 0 ] && echo "PASS: qcar report --html opens from the file system and draws, bounded"
 exit "$status"
