@@ -25,7 +25,10 @@ bool parse_number(const std::string& text, double& out) {
   errno = 0;
   char* end = nullptr;
   out = std::strtod(text.c_str(), &end);
-  return end == text.c_str() + text.size() && errno != ERANGE;
+  // ERANGE with a result below DBL_MIN is an underflow (1e-400 is 0): a
+  // number; only an overflow (1e400) is refused.
+  const bool overflow = errno == ERANGE && std::fabs(out) > 1.0;
+  return end == text.c_str() + text.size() && !overflow;
 }
 
 }  // namespace

@@ -272,6 +272,10 @@ void GrantServer::check_grant(const qcar_StepGrant& g, std::int64_t expected) co
   if (stage_for(g.action) == nullptr)
     throw ProtocolError("step grant with action " + std::to_string(g.action) + ", which the " + role_name(role_) +
                         " does not perform");
+  if (expected == 0 && g.grant_step > 0)  // a run that had started: its role is another participant's
+    throw InputError("joined run '" + options_.run_name + "' at step " + std::to_string(g.grant_step) +
+                     ", after it had started: its " + role_name(role_) +
+                     " is another participant's (a run takes one per role, and none joins a running run)");
   if (g.grant_step != expected)
     throw ProtocolError("step grant for step " + std::to_string(g.grant_step) + " (action " + std::to_string(g.action) +
                         ") out of order: expected step " + std::to_string(expected));

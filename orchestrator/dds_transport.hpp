@@ -227,6 +227,7 @@ class DdsTransport final : public LockstepTransport {
   dds_time_t next_wake_check_ = 0;
   std::uint64_t grant_seq_ = 0;
   std::map<std::int32_t, Status> statuses_;
+  std::set<std::string> late_duplicates_;  // GUIDs of a role's second participant, heard once the run ran
   std::vector<LatencyHistogram> link_ns_;  // by connection
   LatencyHistogram step_time_ns_;
   std::int64_t last_opening_step_ = -1, last_opening_send_ns_ = 0;

@@ -2,9 +2,11 @@
 // configuration and the name clash, the participants' statuses and their
 // start-up, their liveness and errors, the progress for watchers, and the
 // report of who took part.
+#include <algorithm>
 #include <cstdio>
 #include <string>
 
+#include "common/utf8.hpp"
 #include "dds/config.hpp"
 #include "dds/exit_counts.hpp"
 #include "dds/process.hpp"
@@ -95,17 +97,34 @@ void DdsTransport::check_name_clash() {
 void DdsTransport::take_statuses() {
   dds::take_all<qcar_ParticipantStatus>(status_reader_, [&](const qcar_ParticipantStatus& s, const dds_sample_info_t&) {
     if (s.run_id != run_id_) return;
+    // A role this run does not have is a stranger's: ignored, and counted.
+    if (std::find(roles_.begin(), roles_.end(), s.role) == roles_.end()) {
+      ++rejected_.unexpected;
+      return;
+    }
     const auto known = statuses_.find(s.role);
     if (known != statuses_.end() && known->second.info.guid != dds::hex_guid(s.guid)) {
       // Two processes in one role: each would take the other's grants.
       const ParticipantInfo& first = known->second.info;
       const std::string both = first.host + " pid " + std::to_string(first.pid) + " and " + s.host + " pid " +
                                std::to_string(s.pid);
-      // Refused at start-up; one that comes later (the two joined within
-      // milliseconds of each other) ends the run as soon as it is heard.
       if (finishing_) return;
-      throw RunAborted((running_ ? "at step " + std::to_string(current_step_) + ": " : std::string()) +
-                       "two participants joined run '" + options_.run_name + "' as the " + dds::role_name(s.role) +
+      // Once the run has started the first participant of a role stands: a
+      // late one is ignored and counted (its grants fail it: it joined a
+      // running run), and the run goes on.
+      if (running_) {
+        ++rejected_.unexpected;
+        if (late_duplicates_.insert(dds::hex_guid(s.guid)).second)
+          std::fprintf(stderr,
+                       "qcar: warning: at step %lld: a second %s (%s pid %lld) joined run '%s', which has one: "
+                       "ignored, the first stands\n",
+                       static_cast<long long>(current_step_), dds::role_name(s.role),
+                       printable_text(s.host).c_str(), static_cast<long long>(s.pid), options_.run_name.c_str());
+        return;
+      }
+      // At start-up (the two joined within moments of each other) neither
+      // can be told to be first: the run is refused, naming both.
+      throw RunAborted("two participants joined run '" + options_.run_name + "' as the " + dds::role_name(s.role) +
                        ": " + both + "; a run takes one per role: stop one of them");
     }
     Status& st = statuses_[s.role];

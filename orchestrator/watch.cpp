@@ -34,7 +34,16 @@ constexpr dds_duration_t kPollNs = DDS_MSECS(200);
 // orchestrator publishes for watchers (deploy/security/make-pki.sh).
 constexpr const char* kWatcherIdentity = "watcher";
 
-std::string headline(const std::string& run_name, const qcar_RunConfig& config) {
+// Throws InputError, naming why, for a configuration this qcar cannot
+// follow: another wire protocol, or a scenario it cannot resolve.
+std::string headline(const std::string& run_name, const qcar_RunConfig& config, dds_entity_t reader,
+                     const dds_sample_info_t& info) {
+  const std::optional<int> version = dds::writer_wire_protocol(reader, info.publication_handle);
+  if (version && *version != dds::kWireProtocol)
+    throw InputError("its orchestrator speaks " +
+                     (*version < 0 ? std::string("an unknown wire protocol") : "wire protocol " + std::to_string(*version)) +
+                     ", this qcar watch wire protocol " + std::to_string(dds::kWireProtocol) +
+                     " (docs/protocol.md, \"Versions\")");
   ScenarioValues values;
   load_toml_text(values, config.scenario_toml != nullptr ? config.scenario_toml : "", "run configuration");
   const Scenario s = resolve(values);
@@ -138,12 +147,12 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
       if (terminal) std::fputc('\n', out);
       return exit_code_for_signal(terminating_signal());
     }
-    dds::take_all<qcar_RunConfig>(config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+    dds::take_all<qcar_RunConfig>(config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t& info) {
       if (run_id) return;
       // A configuration this qcar cannot resolve (a stranger's, or a newer
       // qcar's) is skipped and said: the run's own may still come.
       try {
-        const std::string line = headline(request.run_name, c);
+        const std::string line = headline(request.run_name, c, config_reader, info);
         run_id = c.run_id;
         std::fprintf(out, "%s\n", line.c_str());
       } catch (const InputError& e) {
@@ -244,10 +253,10 @@ class RunFollower {
   // Takes what arrived. The run's exit code once it has ended (0 complete,
   // 1 failed or its orchestrator gone), and when it ended.
   std::optional<int> poll(std::int64_t now) {
-    dds::take_all<qcar_RunConfig>(session_.config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+    dds::take_all<qcar_RunConfig>(session_.config_reader, [&](const qcar_RunConfig& c, const dds_sample_info_t& info) {
       if (run_id_) return;
       try {
-        view_->set_headline(headline(run_name_, c));
+        view_->set_headline(headline(run_name_, c, session_.config_reader, info));
         run_id_ = c.run_id;
       } catch (const InputError& e) {  // a configuration this qcar cannot read: the run's own may come
         view_->set_waiting("a configuration of run '" + run_name_ + "' that this qcar cannot read was skipped: " +

@@ -40,9 +40,14 @@ target_compile_options(qcar_participant PRIVATE -fno-semantic-interposition)
 # The Python module (ctypes): the build tree's copy loads this build's
 # library; the package's loads the installed one through the loader.
 set(QCAR_PARTICIPANT_LIBRARY_FILE ${PROJECT_BINARY_DIR}/lib/libqcar-participant.so.${QCAR_PARTICIPANT_MAJOR})
+set(QCAR_PARTICIPANT_LIBDIR_FROM_MODULE "")
 configure_file(python/qcar_participant.py.in ${PROJECT_BINARY_DIR}/python/qcar_participant.py @ONLY)
 set(QCAR_PARTICIPANT_LIBRARY_FILE "")
+# Installed under PREFIX/lib/python3/dist-packages, the module also looks
+# in PREFIX/${CMAKE_INSTALL_LIBDIR}, so that any --prefix works without LD_LIBRARY_PATH.
+set(QCAR_PARTICIPANT_LIBDIR_FROM_MODULE ../../../${CMAKE_INSTALL_LIBDIR})
 configure_file(python/qcar_participant.py.in ${PROJECT_BINARY_DIR}/python-install/qcar_participant.py @ONLY)
+set(QCAR_PARTICIPANT_LIBDIR_FROM_MODULE "")
 
 # Packaged: the library in qcar (runtime) with the Python module, the
 # header, the namelink, find_package(qcar)'s qcar::participant and the
@@ -53,6 +58,17 @@ install(TARGETS qcar_participant EXPORT qcarTargets
 install(FILES include/qcar/participant.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/qcar COMPONENT dev)
 install(FILES ${PROJECT_BINARY_DIR}/python-install/qcar_participant.py
         DESTINATION lib/python3/dist-packages COMPONENT runtime)
+# Two pkg-config files: the installed one finds the prefix from where it
+# lies (any --prefix); the build tree's (PKG_CONFIG_PATH=build/lib/pkgconfig)
+# names this build's library and the source tree's header.
 file(RELATIVE_PATH QCAR_PC_TO_PREFIX /${CMAKE_INSTALL_LIBDIR}/pkgconfig /)
-configure_file(qcar-participant.pc.in ${PROJECT_BINARY_DIR}/qcar-participant.pc @ONLY)
-install(FILES ${PROJECT_BINARY_DIR}/qcar-participant.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)
+set(QCAR_PC_PREFIX "\${pcfiledir}/${QCAR_PC_TO_PREFIX}")
+set(QCAR_PC_LIBDIR "\${prefix}/${CMAKE_INSTALL_LIBDIR}")
+set(QCAR_PC_INCLUDEDIR "\${prefix}/${CMAKE_INSTALL_INCLUDEDIR}")
+configure_file(qcar-participant.pc.in ${PROJECT_BINARY_DIR}/pkgconfig-install/qcar-participant.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/pkgconfig-install/qcar-participant.pc
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)
+set(QCAR_PC_PREFIX ${PROJECT_BINARY_DIR})
+set(QCAR_PC_LIBDIR ${PROJECT_BINARY_DIR}/lib)
+set(QCAR_PC_INCLUDEDIR ${CMAKE_CURRENT_SOURCE_DIR}/include)
+configure_file(qcar-participant.pc.in ${PROJECT_BINARY_DIR}/lib/pkgconfig/qcar-participant.pc @ONLY)

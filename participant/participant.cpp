@@ -14,7 +14,9 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
+#include <tuple>
 #include <thread>
 
 #include "common/errors.hpp"
@@ -59,6 +61,33 @@ qcar_result check_use(qcar_participant* p, const char* call) {
 bool is_role(qcar_role role) {
   return role == QCAR_ROLE_PLANT || role == QCAR_ROLE_CONTROLLER || role == QCAR_ROLE_ACTUATOR;
 }
+
+// The roles this process runs now, by domain and run: two handles of one
+// role in one run share the process's DDS participant, so the run could
+// not tell them apart (which one drove it was chance).
+std::mutex g_running_mutex;
+std::set<std::tuple<int, int, std::string>> g_running;
+
+class RoleInProcess {
+ public:
+  explicit RoleInProcess(const qcar_participant* p)
+      : key_(static_cast<int>(p->role), p->options.dds.domain, p->options.run_name) {
+    const std::lock_guard<std::mutex> lock(g_running_mutex);
+    taken_ = !g_running.insert(key_).second;
+  }
+  ~RoleInProcess() {
+    if (taken_) return;
+    const std::lock_guard<std::mutex> lock(g_running_mutex);
+    g_running.erase(key_);
+  }
+  RoleInProcess(const RoleInProcess&) = delete;
+  RoleInProcess& operator=(const RoleInProcess&) = delete;
+  bool taken() const { return taken_; }
+
+ private:
+  std::tuple<int, int, std::string> key_;
+  bool taken_ = false;
+};
 
 qcar_result result_for_exit_code(int code) {
   if (code == 0) return QCAR_OK;
@@ -294,6 +323,11 @@ qcar_result qcar_participant_run(qcar_participant* p) {
     missing = "an actuator needs qcar_participant_on_force, or a prepare callback that calls "
               "qcar_participant_pipeline_force";
   if (missing != nullptr) return fail(p, QCAR_BAD_USE, std::string("qcar_participant_run: no step callback: ") + missing);
+  const RoleInProcess role_in_process(p);
+  if (role_in_process.taken())
+    return fail(p, QCAR_BAD_USE,
+                std::string("qcar_participant_run: this process runs a ") + qcar::dds::role_name(p->role) + " of run '" +
+                    p->options.run_name + "' already (another handle): a run takes one participant per role");
   p->running = true;
   p->error.clear();
   int code = 0;

@@ -66,7 +66,7 @@ endfunction()
 
 qcar_program_test(qcar_cli_tests cli/cli_test.cpp cli 120)
 target_sources(qcar_cli_tests PRIVATE cli/reliability_test.cpp cli/reliability4_test.cpp cli/second_pass_test.cpp)
-add_dependencies(qcar_cli_tests byo_controller)
+add_dependencies(qcar_cli_tests byo_controller qcar_rogue)
 if(TARGET fastdds_controller)
   add_dependencies(qcar_cli_tests fastdds_controller fastdds_observer)
 endif()

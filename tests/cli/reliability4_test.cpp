@@ -190,3 +190,76 @@ TEST(LiveView, TheWatcherOfAKilledRunEndsWithIt) {
 }
 
 }  // namespace
+
+namespace {
+
+// ---- 3 and 14. A run configuration that qcar watch cannot follow ---------------
+
+// A stranger's configuration whose scenario is not TOML, and one of another
+// wire protocol: the watcher skips each, naming why, and goes on waiting for
+// the run (it exited 2 on the first, and followed the second).
+TEST(Watch, AConfigurationItCannotFollowIsSkippedAndNamed) {
+  for (const std::string mode : {"badconfig", "protocol2"}) {
+    const std::string run_name = "r4-watch-" + mode + "-" + std::to_string(getpid());
+    const std::string log = fresh_dir("watch_" + mode) + "/rogue.log";
+    qcar::ChildProcesses rogue;
+    rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run_name, "--mode", mode, "--seconds", "20"}, log);
+    ASSERT_TRUE(qcar::testing::eventually([&] { return read_file(log).find("published") != std::string::npos; }, 20))
+        << read_file(log);
+    const Result r = qcar("watch --run " + run_name + " --timeout 3 --interval 1", 30);
+    EXPECT_EQ(r.exit_code, 1) << mode << ":\n" << r.output;
+    EXPECT_TRUE(has(r, "skipped a configuration of run '" + run_name + "' that this qcar cannot read")) << r.output;
+    EXPECT_TRUE(has(r, mode == "badconfig" ? "run configuration" : "speaks wire protocol 2")) << r.output;
+    EXPECT_TRUE(has(r, "no run '" + run_name + "' appeared")) << r.output;
+    rogue.stop_all(0.5);
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// ---- 5. A stray participant cannot break a run --------------------------------
+
+// A second qcar-controller, started 1.5 s into a healthy real-time run:
+// the run goes on to its end, and the late one is refused itself.
+TEST(StrayParticipant, ALateSecondControllerIsRefusedAndTheRunGoesOn) {
+  const std::string out = fresh_dir("late_duplicate") + "/o";
+  const std::string run_name = "r4-late-" + std::to_string(getpid());
+  qcar::ChildProcesses run;
+  run.spawn("qcar", kBin + "/qcar",
+            {"run", kPaper, "--set", "run.pacing=realtime", "--set", "run.duration=4", "--run", run_name, "--out", out},
+            out + ".log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  qcar::ChildProcesses late;
+  late.spawn("late", kBin + "/qcar-controller", {"--run", run_name, "--config-timeout", "10"}, out + "-late.log");
+  ASSERT_TRUE(late.wait_for_exit(20)) << read_file(out + "-late.log");
+  EXPECT_NE(late.exit_code("late"), 0);
+  EXPECT_NE(read_file(out + "-late.log").find("after it had started"), std::string::npos) << read_file(out + "-late.log");
+  ASSERT_TRUE(run.wait_for_exit(30)) << read_file(out + ".log");
+  EXPECT_EQ(run.exit_code("qcar"), 0) << read_file(out + ".log");
+  const nlohmann::json s = summary_of(out);
+  EXPECT_TRUE(s["complete"].get<bool>()) << s["error"];
+}
+
+// A stranger's ERROR status for a role the run does not have is ignored and
+// counted, as a stranger's samples are (it aborted an unsecured run).
+TEST(StrayParticipant, AStrangersErrorStatusOfAnotherRoleIsIgnoredAndCounted) {
+  const std::string out = fresh_dir("stray_error") + "/o";
+  const std::string run_name = "r4-stray-" + std::to_string(getpid());
+  qcar::ChildProcesses rogue;
+  rogue.spawn("qcar_rogue", kBin + "/qcar_rogue", {"--run", run_name, "--mode", "strayerror", "--seconds", "15"},
+              out + "-rogue.log");
+  const Result r = qcar("run " + kPaper + " --set run.pacing=realtime --set run.duration=2 --run " + run_name +
+                            " --out " + out,
+                        60);
+  rogue.stop_all(0.5);
+  ASSERT_NE(read_file(out + "-rogue.log").find("published an ERROR status"), std::string::npos)
+      << read_file(out + "-rogue.log");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json s = summary_of(out);
+  EXPECT_TRUE(s["complete"].get<bool>()) << s["error"];
+  EXPECT_GE(s["transport"]["rejected_samples"]["unexpected"].get<int>(), 1) << s["transport"]["rejected_samples"];
+}
+
+}  // namespace

@@ -57,3 +57,28 @@ wait
 "$bin/qcar" simulate "$paper" "${sets[@]}" --out "$work/byo-sim" > /dev/null
 cmp "$work/byo-sim/timeseries.csv" "$work/byo-run/timeseries.csv"
 echo "ok: the installed C template builds against qcar::idl and equals qcar simulate"
+
+# 4. Outside the tree, without the .deb: a C participant built with
+# pkg-config, against the build tree and against the prefix, and the
+# Python module from the prefix, with no LD_LIBRARY_PATH.
+example="$source_dir/examples/c-participant/controller.c"
+pc_build="$build/lib/pkgconfig"
+# shellcheck disable=SC2046
+cc -o "$work/pc-build-controller" "$example" $(PKG_CONFIG_PATH="$pc_build" pkg-config --cflags --libs qcar-participant) \
+  -Wl,-rpath,"$(PKG_CONFIG_PATH="$pc_build" pkg-config --variable=libdir qcar-participant)" ||
+  { echo "FAIL: a C participant does not build with the build tree's qcar-participant.pc"; exit 1; }
+pc_prefix=$(dirname "$(find "$prefix" -name qcar-participant.pc | head -n 1)")
+# shellcheck disable=SC2046
+cc -o "$work/pc-prefix-controller" "$example" $(PKG_CONFIG_PATH="$pc_prefix" pkg-config --cflags --libs qcar-participant) \
+  -Wl,-rpath,"$(PKG_CONFIG_PATH="$pc_prefix" pkg-config --variable=libdir qcar-participant)" ||
+  { echo "FAIL: a C participant does not build with the installed qcar-participant.pc"; exit 1; }
+for program in pc-build-controller pc-prefix-controller; do
+  "$work/$program" --help | grep -q -- "--run" || { echo "FAIL: $program does not start"; exit 1; }
+done
+ldd "$work/pc-prefix-controller" | grep -q "$prefix" || { echo "FAIL: not linked to the prefix's library"; exit 1; }
+module_dir=$(dirname "$(find "$prefix" -name qcar_participant.py | head -n 1)")
+version=$(env -u LD_LIBRARY_PATH -u QCAR_PARTICIPANT_LIBRARY PYTHONPATH="$module_dir" python3 -c \
+  'import qcar_participant as qp; print(qp.library_version(), qp._lib._name)') ||
+  { echo "FAIL: the installed Python module does not find the prefix's library"; exit 1; }
+case $version in *"$prefix"*) ;; *) echo "FAIL: the Python module loaded $version, not the prefix's"; exit 1 ;; esac
+echo "ok: outside the tree, pkg-config (build tree and prefix) and the Python module find the library ($version)"

@@ -10,6 +10,12 @@
 //   --mode protocol2  an orchestrator of a wire protocol to come: publishes
 //                     a run configuration whose writer announces
 //                     "qcar.protocol=2", which a participant must refuse;
+//   --mode badconfig  a stranger's run configuration of wire protocol 1
+//                     whose scenario is not TOML, which qcar watch must
+//                     skip, and name;
+//   --mode strayerror once it has the run's configuration, an ERROR status
+//                     of the run with a role the run does not have (9),
+//                     which the orchestrator must ignore and count;
 //   --mode earlier    another orchestrator of the run's name, heard late: once
 //                     it has the run's configuration, it publishes one of
 //                     another run id, first published 1 ms before the run's;
@@ -60,29 +66,29 @@ int main(int argc, char** argv) {
       domain = std::atoi(argv[i + 1]);
   }
   if (run.empty() ||
-      (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2" && mode != "earlier" &&
+      (mode != "untrusted" && mode != "nan" && mode != "observe" && mode != "protocol2" && mode != "badconfig" && mode != "strayerror" && mode != "earlier" &&
        mode != "tie" && mode != "vanish") ||
       (mode == "vanish") != !scenario.empty()) {
     std::fprintf(
         stderr,
-        "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2|earlier|tie|vanish] [--seconds S] "
+        "usage: qcar_rogue --run NAME [--mode untrusted|nan|observe|protocol2|badconfig|strayerror|earlier|tie|vanish] [--seconds S] "
         "[--scenario FILE (vanish only)] [--secure DIR --identity ROLE] [--domain D]\n");
     return 2;
   }
   RunPartition p(domain, secured_config(select_config(""), secure, identity), partition_for(run));
-  if (mode == "protocol2") {
+  if (mode == "protocol2" || mode == "badconfig") {
     Qos qos = run_config_qos();
-    const char version[] = "qcar.protocol=2";
-    dds_qset_userdata(qos.get(), version, sizeof version - 1);
+    const std::string version = std::string("qcar.protocol=") + (mode == "protocol2" ? "2" : "1");
+    dds_qset_userdata(qos.get(), version.data(), version.size());
     const dds_entity_t writer = p.writer(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), qos.get());
     qcar_RunConfig c{};
     c.run_id = 0x2222;
     c.seq_no = 1;
     c.step_ns = 1000000;
     c.last_step = 10;
-    c.scenario_toml = const_cast<char*>("");
+    c.scenario_toml = const_cast<char*>(mode == "protocol2" ? "" : "this is [not toml");
     dds_write(writer, &c);
-    std::printf("qcar_rogue: published a protocol-2 run configuration\n");
+    std::printf("qcar_rogue: published a %s run configuration\n", mode == "protocol2" ? "protocol-2" : "bad");
     std::fflush(stdout);
     const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
     while (dds_time() < until) dds_sleepfor(DDS_MSECS(50));
@@ -120,6 +126,31 @@ int main(int argc, char** argv) {
     }
     std::printf("qcar_rogue: %s, leaving\n", joined ? "a participant joined" : "nobody joined");
     return joined ? 0 : 1;
+  }
+  if (mode == "strayerror") {
+    const dds_entity_t reader = p.reader(p.topic(&qcar_RunConfig_desc, kRunConfigTopic), run_config_qos().get());
+    const dds_entity_t writer = p.writer(p.topic(&qcar_ParticipantStatus_desc, kStatusTopic), status_qos().get());
+    const dds_time_t until = dds_time() + static_cast<dds_duration_t>(seconds * 1e9);
+    int sent = 0;
+    while (dds_time() < until) {
+      take_all<qcar_RunConfig>(reader, [&](const qcar_RunConfig& c, const dds_sample_info_t&) {
+        qcar_ParticipantStatus st{};
+        st.run_id = c.run_id;
+        st.role = 9;
+        st.seq_no = 1;
+        st.state = qcar_STATE_ERROR;
+        st.pid = 1;
+        std::snprintf(st.host, sizeof st.host, "stranger");
+        std::snprintf(st.message, sizeof st.message, "a stranger's error");
+        dds_write(writer, &st);
+        std::printf("qcar_rogue: published an ERROR status of role 9 in run %016llx\n",
+                    static_cast<unsigned long long>(c.run_id));
+        std::fflush(stdout);
+        ++sent;
+      });
+      dds_sleepfor(DDS_MSECS(10));
+    }
+    return sent > 0 ? 0 : 1;
   }
   if (mode == "earlier" || mode == "tie") {
     const dds_entity_t topic = p.topic(&qcar_RunConfig_desc, kRunConfigTopic);

@@ -127,5 +127,15 @@ TEST(Csv, AUtf8ByteOrderMarkIsNotTakenForAHeader) {
   EXPECT_EQ(trace.rows(), 3u);
 }
 
+// 1e-400 underflows to 0 (strtod says ERANGE): a number, not "not a number";
+// 1e400 overflows and stays refused, naming the column.
+TEST(Csv, AnUnderflowIsANumberAndAnOverflowIsNot) {
+  const NumericTable t = parse_numeric_csv("0,1e-400\n5,0.02\n", "tiny.csv", 2);
+  EXPECT_EQ(t.columns[1][0], 0.0);
+  const std::string message = input_error([] { parse_numeric_csv("distance,height\n0,1e400\n5,0.02\n", "huge.csv", 2); });
+  EXPECT_NE(message.find("huge.csv"), std::string::npos) << message;
+  EXPECT_NE(message.find("column 2"), std::string::npos) << message;
+}
+
 }  // namespace
 }  // namespace qcar

@@ -8,8 +8,11 @@
 
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <string>
+#include <thread>
 
 namespace {
 
@@ -35,7 +38,7 @@ TEST(ParseArgs, NoArgumentsOrANullArgumentIsBadUseWithWords) {
 
 TEST(SetCount, ANameThatWouldSpoilTheCountsIsRefused) {
   Handle h(QCAR_ROLE_CONTROLLER);
-  for (const std::string bad : {std::string("two words"), std::string("a=b"), std::string(""), std::string(300, 'n'),
+  for (const std::string& bad : {std::string("two words"), std::string("a=b"), std::string(""), std::string(300, 'n'),
                                 std::string("tab\there")}) {
     EXPECT_EQ(qcar_participant_set_count(h.p, bad.c_str(), 1), QCAR_BAD_USE) << "'" << bad << "'";
   }
@@ -83,6 +86,36 @@ TEST(Interrupt, ANumberThatIsNoSignalIsIgnored) {
   const qcar_result r = qcar_participant_run(h.p);
   EXPECT_EQ(r, QCAR_FAILED) << words(h);
   EXPECT_EQ(qcar_participant_exit_code(r, h.p), 1);
+}
+
+// Two handles of one role of one run in one process share its DDS
+// participant, so the run cannot tell them apart: the second is refused
+// (both were accepted, and which one drove the run was chance).
+TEST(Run, ASecondHandleOfTheSameRoleAndRunInOneProcessIsBadUse) {
+  char name[64];
+  std::snprintf(name, sizeof name, "api-twice-%d", static_cast<int>(getpid()));
+  std::atomic<bool> first_running{false};
+  qcar_result first_result = QCAR_OK;
+  std::thread first([&] {
+    Handle h(QCAR_ROLE_CONTROLLER);
+    char program[] = "controller", run[] = "--run", timeout[] = "--config-timeout", seconds[] = "3";
+    char* argv[] = {program, run, name, timeout, seconds, nullptr};
+    qcar_participant_parse_args(h.p, 5, argv);
+    qcar_participant_on_state(h.p, [](void*, const qcar_grant*, const qcar_state*, qcar_force*) { return 0; }, nullptr);
+    first_running = true;
+    first_result = qcar_participant_run(h.p);
+  });
+  while (!first_running) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // it waits for its configuration (3 s)
+  Handle second(QCAR_ROLE_CONTROLLER);
+  ASSERT_EQ(qcar_participant_set_run(second.p, name), QCAR_OK);
+  ASSERT_EQ(qcar_participant_on_state(
+                second.p, [](void*, const qcar_grant*, const qcar_state*, qcar_force*) { return 0; }, nullptr),
+            QCAR_OK);
+  EXPECT_EQ(qcar_participant_run(second.p), QCAR_BAD_USE);
+  EXPECT_NE(words(second).find("runs a controller of run"), std::string::npos) << words(second);
+  first.join();
+  EXPECT_EQ(first_result, QCAR_FAILED);  // its configuration never came
 }
 
 }  // namespace
