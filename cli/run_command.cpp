@@ -14,7 +14,8 @@ namespace qcar::cli {
 namespace {
 
 // --serve and --linger, as qcar run and qcar watch share them.
-void add_live_view_options(CLI::App& app, const std::string& what, std::string& serve, double& linger_s) {
+void add_live_view_options(CLI::App& app, const std::string& what, std::string& serve, double& linger_s,
+                           std::vector<std::string>& allow_hosts) {
   app.add_option("--serve", serve,
                  what +
                      ", on [ADDR:]PORT: ADDR is 127.0.0.1 unless given, port 0 picks a free one, the URL is "
@@ -24,6 +25,10 @@ void add_live_view_options(CLI::App& app, const std::string& what, std::string& 
                  "With --serve: after the run's end, serve its last state for SECONDS, then exit (default: until "
                  "SIGINT)")
       ->check(qcar::seconds_validator(0, qcar::kMaxTimeoutS, true));
+  app.add_option("--allow-host", allow_hosts,
+                 "With --serve: a host name (or address) browsers may reach the page by, beside 127.0.0.1, "
+                 "localhost and the --serve address; other Host headers get 403 (DNS rebinding). Repeatable")
+      ->type_name("NAME");
 }
 
 int run(const ScenarioArgs& args, qcar::orchestrator::RunRequest request) {
@@ -78,7 +83,7 @@ Subcommand add_run(CLI::App& app) {
       ->check(qcar::seconds_validator(0.01, qcar::kMaxTimeoutS, true))
       ->capture_default_str();
   add_live_view_options(*runc, "Serve the live view of the run in a browser (qcar watch --serve beside it)",
-                        request->serve, request->linger_s);
+                        request->serve, request->linger_s, request->allow_hosts);
   runc->footer(
       "Examples:\n"
       "  qcar run scenarios/paper.toml --out out/dbc\n"
@@ -119,7 +124,7 @@ Subcommand add_watch(CLI::App& app) {
   add_live_view_options(*wat,
                         "Serve the live view in a browser instead: plots of the body, the suspension, the forces, "
                         "the effective delay against D and the links' latency, and the participants",
-                        request->serve, request->linger_s);
+                        request->serve, request->linger_s, request->allow_hosts);
   wat->footer(
       "It reads only what the orchestrator publishes for watchers, so it may start before the run or\n"
       "during it, and stop at any time. Exit codes: 0 the run completed, 1 it failed or the orchestrator\n"

@@ -103,6 +103,19 @@ void Participant::check_for_aborted_end() {
   if (end) check_aborted(*end);
 }
 
+void Participant::check_for_failed_start() {
+  if (progress_reader_ <= 0) return;
+  std::string reason;
+  take_all<qcar_RunProgress>(progress_reader_, [&](const qcar_RunProgress& p, const dds_sample_info_t&) {
+    if (p.run_id == run_id_ && p.state == qcar_PROGRESS_FAILED) reason = p.message;
+  });
+  // A failed start-up (a peer's error, a duplicate role, a timeout) is
+  // named by the orchestrator's last progress: it ended no running run.
+  if (!reason.empty())
+    throw RunEndedByOrchestrator("the orchestrator ended the run before it started: " +
+                                 reason.substr(0, reason.find('\n')));
+}
+
 void Participant::check_aborted(const qcar_StepGrant& grant) {
   if (grant.action != qcar_ACTION_END || grant.input_step != kAbortedRunInputStep) return;
   leave_at_once_ = true;
@@ -199,6 +212,7 @@ void Participant::wake_by(dds_time_t deadline) {
       // Its END of an aborted run may still wait in our reader (it left right
       // after sending it, and our listener is behind): that END says why.
       check_for_aborted_end();
+      check_for_failed_start();
       throw RunAborted("the orchestrator disappeared (its grant and configuration writers are gone)");
     }
   }

@@ -111,6 +111,9 @@ class Participant {
   // aborted run, naming the orchestrator's reason (its last progress).
   void check_aborted(const qcar_StepGrant& grant);
   // check_aborted() for an END of an aborted run still unread in the grant reader.
+  // After the orchestrator left before the run started: its FAILED progress
+  // names why (RunEndedByOrchestrator), if it reached us.
+  void check_for_failed_start();
   void check_for_aborted_end();
 
   const std::int32_t role_;

@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <fstream>
 #include <iterator>
 
@@ -19,6 +20,15 @@ std::string describe_if_alive(const std::string& host, std::int64_t pid) {
   const char state = close != std::string::npos && close + 2 < text.size() ? text[close + 2] : '?';
   return "alive, pid " + std::to_string(pid) +
          (state == 'T' || state == 't' ? ", stopped (SIGSTOP or a debugger)" : ", running but silent");
+}
+
+bool known_dead(const std::string& host, std::int64_t pid) {
+  if (pid <= 0 || host != host_name()) return false;
+  if (::kill(static_cast<pid_t>(pid), 0) != 0) return errno == ESRCH;
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+  const auto close = text.rfind(')');
+  return close != std::string::npos && close + 2 < text.size() && text[close + 2] == 'Z';
 }
 
 std::string host_name() {

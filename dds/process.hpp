@@ -15,6 +15,10 @@ std::string host_name();
 // What a lost participant on this host is doing: "alive, pid N, stopped"
 // or "alive, pid N, running"; empty when it is gone or on another host.
 std::string describe_if_alive(const std::string& host, std::int64_t pid);
+// Whether the process `pid` on `host` is known to have ended: `host` is
+// this host, and the pid is gone or a zombie. False when it cannot be known
+// (another host).
+bool known_dead(const std::string& host, std::int64_t pid);
 
 // How long leaving DDS may take before leave_dds_within() gives up.
 inline constexpr std::chrono::seconds kTeardownDeadline{5};

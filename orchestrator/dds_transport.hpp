@@ -227,6 +227,8 @@ class DdsTransport final : public LockstepTransport {
   dds_time_t next_wake_check_ = 0;
   std::uint64_t grant_seq_ = 0;
   std::map<std::int32_t, Status> statuses_;
+  // abort_run(): how long the survivors get to say their last status.
+  static constexpr dds_duration_t kSurvivorsLastWordsNs = DDS_SECS(2);
   std::set<std::string> late_duplicates_;  // GUIDs of a role's second participant, heard once the run ran
   std::vector<LatencyHistogram> link_ns_;  // by connection
   LatencyHistogram step_time_ns_;

@@ -138,6 +138,7 @@ class LiveViewer {
       args.insert(args.end(), {"--secure", std::filesystem::absolute(request.dds.security_dir).string()});
     if (request.linger_s >= 0) args.insert(args.end(), {"--linger", seconds_text(request.linger_s)});
     args.insert(args.end(), {"--exit-with-parent", std::to_string(getpid())});
+    for (const std::string& name : request.allow_hosts) args.insert(args.end(), {"--allow-host", name});
     process_.spawn("qcar-watch", executable_directory() + "/qcar", args, log_);
     for (int i = 0; i < 200; ++i) {  // 10 s for it to listen
       const std::string said = tail_of_file(log_, 1);

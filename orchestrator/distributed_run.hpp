@@ -6,6 +6,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "common/scenario.hpp"
 #include "orchestrator/dds_transport.hpp"
@@ -27,6 +28,7 @@ struct RunRequest {
   // SIGINT, or for linger_s seconds when that is >= 0.
   std::string serve;
   double linger_s = -1;
+  std::vector<std::string> allow_hosts;  // --allow-host, passed on to the watcher
 };
 
 struct DistributedResult {

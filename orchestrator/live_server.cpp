@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <strings.h>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -66,12 +67,37 @@ struct LiveServer::Impl {
   std::atomic<int> streams{0};
   std::thread listener;
   std::string dygraph_js, dygraph_css;
+  std::vector<std::string> allowed_names;  // Host names without the port
   explicit Impl(LiveCatalog& c) : catalog(c) {}
+
+  // "NAME:PORT" (or "NAME" with port 80) of one of allowed_names.
+  bool allows_host(const std::string& header) const {
+    std::string name = header;
+    std::string port_text = "80";
+    const std::size_t colon = header.rfind(':');
+    if (colon != std::string::npos && header.find(']', colon) == std::string::npos) {
+      name = header.substr(0, colon);
+      port_text = header.substr(colon + 1);
+    }
+    if (port_text != std::to_string(port)) return false;
+    for (const std::string& allowed : allowed_names)
+      if (strcasecmp(name.c_str(), allowed.c_str()) == 0) return true;
+    return false;
+  }
+  std::string allowed_hosts_text() const {
+    std::string text;
+    for (const std::string& name : allowed_names) text += (text.empty() ? "" : ", ") + name + ":" + std::to_string(port);
+    return text;
+  }
 };
 
-LiveServer::LiveServer(LiveCatalog& catalog, const std::string& host, int port)
+LiveServer::LiveServer(LiveCatalog& catalog, const std::string& host, int port,
+                       const std::vector<std::string>& allowed_hosts)
     : impl_(std::make_unique<Impl>(catalog)) {
   Impl& s = *impl_;
+  s.allowed_names = {"127.0.0.1", "localhost", "[::1]"};
+  if (host != "0.0.0.0") s.allowed_names.push_back(host);
+  s.allowed_names.insert(s.allowed_names.end(), allowed_hosts.begin(), allowed_hosts.end());
   s.dygraph_js = read_whole(std::string(kDygraphsDir) + "dygraph.min.js");
   s.dygraph_css = read_whole(std::string(kDygraphsDir) + "dygraph.min.css");
   s.host = host;
@@ -80,6 +106,24 @@ LiveServer::LiveServer(LiveCatalog& catalog, const std::string& host, int port)
   s.server.set_keep_alive_max_count(8);
   s.server.set_write_timeout(2, 0);  // a client that stops reading is dropped, never waited on for long
   s.server.set_read_timeout(5, 0);
+  s.server.set_payload_max_length(kMaxBodyBytes);  // a larger body is refused (413) before it is read
+  // Before any route: the Host a browser sent (DNS rebinding: a page of
+  // another site whose name resolves here must not read the live view),
+  // the methods of a read-only server, and no multi-part ranges.
+  s.server.set_pre_routing_handler([&s](const httplib::Request& req, httplib::Response& res) {
+    const auto refuse = [&res](int status, const std::string& why) {
+      res.status = status;
+      res.set_content(error_json(why), "application/json");
+      return httplib::Server::HandlerResponse::Handled;
+    };
+    if (!s.allows_host(req.get_header_value("Host")))
+      return refuse(403, "the Host '" + req.get_header_value("Host").substr(0, 80) +
+                             "' is not this server's (" + s.allowed_hosts_text() + "; --allow-host NAME adds one)");
+    if (req.method != "GET" && req.method != "HEAD") return refuse(405, "read-only: only GET");
+    if (req.get_header_value("Range").find(',') != std::string::npos)
+      return refuse(416, "one range at most");
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
   // SO_REUSEADDR alone: httplib's default adds SO_REUSEPORT, with which a
   // second server would share a port in use instead of failing.
   s.server.set_socket_options([](int sock) {
@@ -118,7 +162,7 @@ LiveServer::LiveServer(LiveCatalog& catalog, const std::string& host, int port)
       char* end = nullptr;
       errno = 0;
       since = std::strtoll(text.c_str(), &end, 10);
-      if (text.empty() || *end != '\0' || errno != 0 || since < 0) {
+      if (text.empty() || end != text.c_str() + text.size() || errno != 0 || since < 0) {
         res.status = 400;
         res.set_content(error_json("since must be a bucket index >= 0, got '" + text.substr(0, 32) + "'"),
                         "application/json");
@@ -165,6 +209,7 @@ LiveServer::LiveServer(LiveCatalog& catalog, const std::string& host, int port)
     res.status = 405;
     res.set_content("{\"error\":\"read-only: only GET\"}", "application/json");
   };
+  s.server.Options(".*", read_only);
   s.server.Post(".*", read_only);
   s.server.Put(".*", read_only);
   s.server.Delete(".*", read_only);

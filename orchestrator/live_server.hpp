@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "orchestrator/live_view.hpp"
 
@@ -15,9 +16,14 @@ namespace qcar::orchestrator {
 class LiveServer {
  public:
   static constexpr int kMaxStreams = 4;  // concurrent /api/events clients; more get 503
+  static constexpr std::size_t kMaxBodyBytes = 4096;  // a GET needs none; larger is refused unread
   // Listens on host:port (0: any free port). InputError naming the address
   // when it cannot; Error when dygraphs (libjs-dygraphs) is missing.
-  LiveServer(LiveCatalog& catalog, const std::string& host, int port);
+  // Requests are served only with a Host header of 127.0.0.1, localhost,
+  // [::1], `host` (unless 0.0.0.0) or one of `allowed_hosts`, with the port
+  // (403 otherwise: DNS rebinding).
+  LiveServer(LiveCatalog& catalog, const std::string& host, int port,
+             const std::vector<std::string>& allowed_hosts = {});
   ~LiveServer();
   LiveServer(const LiveServer&) = delete;
   LiveServer& operator=(const LiveServer&) = delete;

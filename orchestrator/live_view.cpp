@@ -1,5 +1,6 @@
 #include "orchestrator/live_view.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <nlohmann/json.hpp>
 
@@ -212,6 +213,13 @@ std::shared_ptr<LiveView> LiveCatalog::find(const std::string& run, int& status,
   if (auto it = views_.find(run); it != views_.end()) {
     it->second.asked_ns = now;
     return it->second.view;
+  }
+  // Only a run some orchestrator has announced takes a slot: made-up names
+  // would hold all of them.
+  if (std::none_of(runs_.begin(), runs_.end(), [&](const RunSeen& r) { return r.name == run; })) {
+    status = 404;
+    why = "no run '" + run + "' has been announced in this domain (its runs: /api/runs)";
+    return nullptr;
   }
   if (closed_) {
     status = 503;

@@ -335,6 +335,27 @@ void DdsTransport::abort_run() {
   finishing_ = true;
   for (std::int32_t role : roles_) grant(role, qcar_ACTION_END, current_step_ + 1, dds::kAbortedRunInputStep);
   flush_grants();
+  // The survivors' last words before we leave the domain. A survivor whose
+  // last status finds our readers gone waits for their acknowledgement
+  // until it notices that we left (1 s under load), and qcar run then
+  // spent its whole grace on it; and one whose END had not reached it yet
+  // said "the orchestrator disappeared" instead of the abort's reason.
+  const auto all_said = [&] {
+    for (std::int32_t role : roles_) {
+      const auto it = statuses_.find(role);
+      if (it == statuses_.end()) continue;  // never heard: nobody to wait for
+      const Status& st = it->second;
+      if (st.state == qcar_STATE_EXITING || st.state == qcar_STATE_ERROR) continue;
+      // Gone: its writer has left, or its process has (the one that failed,
+      // killed, whose writer stays matched until its lease runs out).
+      if (!dds::hears_writer(status_reader_, st.info.guid) || dds::known_dead(st.info.host, st.info.pid)) continue;
+      return false;
+    }
+    return true;
+  };
+  const dds_time_t deadline = dds_time() + kSurvivorsLastWordsNs;
+  for (take_statuses(); !all_said() && dds_time() < deadline; take_statuses())
+    waiter_.wait(std::min<dds_duration_t>(DDS_MSECS(10), deadline - dds_time()));
 }
 
 DistributedReport DdsTransport::report(std::int64_t rows) const {

@@ -315,7 +315,7 @@ class OneRunView {
 
   int serve(std::FILE* out) {
     const auto [host, port] = parse_listen_address(request_.serve);
-    LiveServer server(catalog_, host, port);
+    LiveServer server(catalog_, host, port, request_.allow_hosts);
     std::fprintf(out, "qcar watch: the live view of run '%s' is at %s\n", request_.run_name.c_str(),
                  server.url().c_str());
     std::fflush(out);
@@ -368,7 +368,7 @@ class RunListView {
 
   int serve(std::FILE* out) {
     const auto [host, port] = parse_listen_address(request_.serve);
-    LiveServer server(catalog_, host, port);
+    LiveServer server(catalog_, host, port, request_.allow_hosts);
     std::fprintf(out, "qcar watch: the runs of domain %d are listed at %s%s\n", request_.domain, server.url().c_str(),
                  request_.security_dir.empty() ? " (secured ones only with --secure DIR)" : "");
     std::fflush(out);

@@ -7,6 +7,7 @@
 
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "dds/node_options.hpp"
 
@@ -21,6 +22,7 @@ struct WatchRequest : dds::DdsOptions {  // the domain, configuration and securi
   // or for linger_s seconds when that is >= 0.
   std::string serve;
   double linger_s = -1;
+  std::vector<std::string> allow_hosts;  // --allow-host: more Host names the server answers
   // qcar run --serve's watcher: the pid of that qcar run, whose death (even
   // by SIGKILL) ends the watcher too, so that it never holds the port on
   // its own. 0: none.

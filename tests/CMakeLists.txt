@@ -153,6 +153,11 @@ add_test(NAME live_view
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/live_view.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}
                  ${CMAKE_CURRENT_BINARY_DIR}/live_view_work)
 set_tests_properties(live_view PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_180} SKIP_RETURN_CODE 77)
+# The live view's HTTP server under hostile requests (Host, bodies, methods, ranges, made-up runs).
+add_test(NAME live_server_limits
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/live_server_limits.sh $<TARGET_FILE_DIR:qcar>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/live_server_limits_work)
+set_tests_properties(live_server_limits PROPERTIES LABELS integration TIMEOUT ${qcar_timeout_60} SKIP_RETURN_CODE 77)
 # qcar report --html: static pages that open from the file system, bounded.
 add_test(NAME report_html
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/report_html.sh $<TARGET_FILE_DIR:qcar> ${PROJECT_SOURCE_DIR}

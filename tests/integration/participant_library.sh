@@ -112,6 +112,13 @@ for case in "wrong-type|2|controller.gain is a float array, not a float" \
 done
 grep -q "the configuration's controller.gain is a float array, not a float" "$work/misuse-wrong-type-controller.log" ||
   { echo "FAIL: qcar_participant_error() did not give the getter's words"; exit 1; }
+# The others of a run that failed at start-up name its cause, not "the orchestrator disappeared".
+for role in plant actuator; do
+  grep -q "the orchestrator ended the run before it started: .*controller.no_such_key" \
+    "$work/misuse-unknown-key-$role.log" ||
+    { echo "FAIL: the $role did not name why the run ended before it started:"; cat "$work/misuse-unknown-key-$role.log"; exit 1; }
+done
+echo "ok: after a start-up failure the others name its cause"
 
 # A step slower than the orchestrator's --step-timeout and than the lease
 # (1 s): the run fails in bounded time, naming the role it waited for, or,
