@@ -382,6 +382,10 @@ Scenario resolve(const ScenarioValues& values) {
     fail_value(block.origin, "run.block", block.value,
                "needs run.record_batch other than 1 (derived, it is 1 when run.lookahead < 8): a block is a records "
                "sample, which the consumer reads too");
+  if (s.run.block > 1 && s.run.schedule != Schedule::kDependencies)
+    fail_value(block.origin, "run.block", block.value,
+               "blocks are off with run.schedule = \"step_order\" (no role runs ahead, so a block could never be "
+               "whole): leave run.block unset, or 1");
   if (s.run.block == -1) {
     const std::int64_t span = loop_span_steps(s.actuator, s.network, s.run.step_ns);
     // run.schedule = "step_order": no role runs ahead, so a block is one step.

@@ -136,6 +136,9 @@ void Participant::check_aborted(const qcar_StepGrant& grant) {
 int Participant::run() {
   try {
     await_config();
+    // Said before the prepare callback, which may take long: the orchestrator
+    // then reports "joined, in its prepare", not "never seen".
+    report(qcar_STATE_JOINED, "in its prepare");
     prepare();
     report(qcar_STATE_JOINED, "");
     await_matches();

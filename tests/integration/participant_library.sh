@@ -134,6 +134,18 @@ timeout 60 "$bin/qcar" run "$paper" --attach --run "lib-$$-slow" --discovery-tim
 wait "${participant_pids[@]}" 2>/dev/null || true
 expect_misuse slow "$status" 1 "waiting for the controller's command|lost the controller" "$work/misuse-slow.log"
 
+# A participant in a long prepare callback is "joined, in its prepare", not "never seen".
+status=0
+participant_pids=()
+start_participant "$bin/qcar-plant" misuse-slow-prepare "lib-$$-slowprep" plant
+start_participant "$bin/qcar-actuator" misuse-slow-prepare "lib-$$-slowprep" actuator
+timeout 60 "$misuse" slow-prepare --run "lib-$$-slowprep" > "$work/misuse-slow-prepare-controller.log" 2>&1 &
+participant_pids+=($!)
+timeout 60 "$bin/qcar" run "$paper" --attach --run "lib-$$-slowprep" --discovery-timeout 3 --set controller.type=sfc \
+  --set run.duration=0.2 --out "$work/misuse-slow-prepare" > "$work/misuse-slow-prepare.log" 2>&1 || status=$?
+wait "${participant_pids[@]}" 2> /dev/null || true
+expect_misuse slow-prepare "$status" 1 "qcar-controller \(joined, in its prepare\)" "$work/misuse-slow-prepare.log"
+
 # destroy() in a callback is refused with words, and the run goes on to its end.
 participant_pids=()
 start_participant "$bin/qcar-plant" misuse-destroy "lib-$$-destroy" plant

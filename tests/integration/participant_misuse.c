@@ -8,7 +8,7 @@
  * road.file the run configuration carries), stale-words (prepare reads an
  * optional key that is not there and goes on; the step fails at step 10
  * without words of its own), null-key (prepare reads a NULL key), destroy-in-step (the step destroys
- * the handle at step 3, which must be refused; the run goes on). */
+ * the handle at step 3, which must be refused; the run goes on), slow-prepare (prepare sleeps 6 s). */
 #include <pthread.h>
 #include <qcar/participant.h>
 #include <stdio.h>
@@ -27,6 +27,7 @@ static int prepare(void* user, const qcar_config* config) {
     return QCAR_BAD_INPUT;
   }
   if (strcmp(mode, "unknown-key") == 0) return qcar_config_int(config, "controller.no_such_key", &n);
+  if (strcmp(mode, "slow-prepare") == 0) sleep(6);
   if (strcmp(mode, "null-key") == 0) {
     const qcar_result r = qcar_config_int(config, NULL, &n);
     char words[300];

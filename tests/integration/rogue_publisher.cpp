@@ -212,12 +212,16 @@ int main(int argc, char** argv) {
   const dds_entity_t command_records =
       p.writer(p.topic(&qcar_ForceRecords_desc, role_info(qcar_ROLE_CONTROLLER).records_topic), lockstep.get());
   Waiter waiter(p);
-  for (dds_entity_t r : {config, sensor_in, command_in}) waiter.attach_data(r);
+  const dds_entity_t sensor_records_in =
+      p.reader(p.topic(&qcar_SensorRecords_desc, role_info(qcar_ROLE_PLANT).records_topic), lockstep.get());
+  for (dds_entity_t r : {config, sensor_in, command_in, sensor_records_in}) waiter.attach_data(r);
 
   // Our own samples come back to our readers: answer only the run's.
   dds_instance_handle_t own_sensor = 0, own_command = 0;
   dds_get_instance_handle(sensor_out, &own_sensor);
   dds_get_instance_handle(command_out, &own_command);
+  dds_instance_handle_t own_sensor_records = 0;
+  dds_get_instance_handle(sensor_records, &own_sensor_records);
   uint64_t run_id = 0;
   bool config_seen = false;
   long long sent = 0;
@@ -260,8 +264,30 @@ int main(int argc, char** argv) {
     dds_subscription_matched_status_t m;
     dds_get_subscription_matched_status(config, &m);
     if (m.current_count == 0) break;  // the orchestrator left: the run is over
+    const auto on_sensor = [&](const qcar_SensorSample& s) {
+      answer(s, sensor_out, sensor_records);
+      // Commands of that step too, for the actuator: the controller's own
+      // reach this reader only while it sends per-step samples, which it
+      // does not once it has chosen blocks before this reader matched (a
+      // late discovery under load: the actuator then saw no intruder).
+      if (mode != "untrusted") return;
+      qcar_ForceSample command{};
+      command.run_id = s.run_id;
+      command.sample_step = s.sample_step;
+      command.sim_time_ns = s.sim_time_ns;
+      command.seq_no = s.seq_no;
+      command.send_time_ns = s.send_time_ns;
+      command.input_step = s.sample_step;
+      answer(command, command_out, command_records);
+    };
     take_all<qcar_SensorSample>(sensor_in, [&](const qcar_SensorSample& s, const dds_sample_info_t& info) {
-      if (s.run_id == run_id && info.publication_handle != own_sensor) answer(s, sensor_out, sensor_records);
+      if (s.run_id == run_id && info.publication_handle != own_sensor) on_sensor(s);
+    });
+    // The plant's blocks as well: a producer that chose blocks before our
+    // sensor reader matched sends no per-step samples to it.
+    take_all<qcar_SensorRecords>(sensor_records_in, [&](const qcar_SensorRecords& r, const dds_sample_info_t& info) {
+      if (r.run_id != run_id || info.publication_handle == own_sensor_records) return;
+      for (uint32_t i = 0; i < r.samples._length; ++i) on_sensor(r.samples._buffer[i]);
     });
     take_all<qcar_ForceSample>(command_in, [&](const qcar_ForceSample& s, const dds_sample_info_t& info) {
       if (s.run_id == run_id && info.publication_handle != own_command) answer(s, command_out, command_records);

@@ -86,6 +86,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"StringForNumberKey", {"vehicle.m1=\"45\""}, {"vehicle.m1", "must be a number"}},
         BadInput{"FloatForInteger", {"run.seed=1.5"}, {"run.seed", "must be an integer"}},
         BadInput{"NoEquals", {"vehicle.m1"}, {"expected key=value"}},
+        BadInput{"BlockInStepOrder", {"run.schedule=step_order", "run.block=64"},
+                 {"run.block = 64", "blocks are off with run.schedule = \"step_order\""}},
         BadInput{"Latin1Path", {"road.file=\xe9t\xe9.csv"}, {"road.file", "\\xe9t\\xe9.csv", "not UTF-8", "0xe9"}},
         BadInput{"Latin1InQuotes", {"road.file=\"a\xff\""}, {"road.file", "not UTF-8"}},
         BadInput{"NegativeMass", {"vehicle.m2=-320"}, {"vehicle.m2 = -320.0", "must be > 0"}},
