@@ -3,15 +3,17 @@
 #include <arpa/inet.h>
 #include <httplib.h>
 #include <netinet/in.h>
+#include <strings.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
-#include <strings.h>
 #include <fstream>
+#include <future>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
@@ -228,7 +230,24 @@ LiveServer::LiveServer(LiveCatalog& catalog, const std::string& host, int port,
 LiveServer::~LiveServer() {
   impl_->catalog.close();
   impl_->server.stop();
-  if (impl_->listener.joinable()) impl_->listener.join();
+  if (!impl_->listener.joinable()) return;
+  // httplib's stop() joins its workers, and a client that sends a header
+  // line now and then holds one for good (it reads with a per-read
+  // timeout). The process is leaving: past a deadline the server is left to
+  // the exit, so that SIGINT and --linger end it in bounded time.
+  auto done = std::make_shared<std::promise<void>>();
+  std::future<void> joined = done->get_future();
+  std::thread joiner([listener = std::move(impl_->listener), done]() mutable {
+    listener.join();
+    done->set_value();
+  });
+  if (joined.wait_for(kStopDeadline) == std::future_status::ready) {
+    joiner.join();
+    return;
+  }
+  std::fprintf(stderr, "qcar watch: a client still holds the live view's server; leaving it to the exit\n");
+  joiner.detach();
+  static_cast<void>(impl_.release());  // its threads still use it
 }
 
 std::string LiveServer::url() const { return "http://" + impl_->host + ":" + std::to_string(impl_->port) + "/"; }

@@ -4,6 +4,7 @@
 // run.
 #pragma once
 
+#include <chrono>
 #include <memory>
 #include <string>
 #include <utility>
@@ -17,6 +18,8 @@ class LiveServer {
  public:
   static constexpr int kMaxStreams = 4;  // concurrent /api/events clients; more get 503
   static constexpr std::size_t kMaxBodyBytes = 4096;  // a GET needs none; larger is refused unread
+  // How long the destructor waits for the server's threads (slow clients).
+  static constexpr std::chrono::milliseconds kStopDeadline{300};
   // Listens on host:port (0: any free port). InputError naming the address
   // when it cannot; Error when dygraphs (libjs-dygraphs) is missing.
   // Requests are served only with a Host header of 127.0.0.1, localhost,

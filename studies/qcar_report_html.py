@@ -147,6 +147,12 @@ if (REPORT.kind === "run") {
 """
 
 
+def chart_boxes(captions):
+    """A captioned box per chart, chart0, chart1, ..., for SCRIPT to draw into."""
+    return "".join(f'<div><div class="caption">{html.escape(c)}</div><div id="chart{i}" class="chart"></div></div>'
+                   for i, c in enumerate(captions))
+
+
 def cell(value):
     return f"<td>{html.escape(str(value))}</td>"
 
@@ -172,8 +178,7 @@ def run_page(run_dir, library="."):
     table = "".join(f"<tr><th>{html.escape(k)}</th>{cell(v)}</tr>" for k, v in facts)
     status = ('<p>complete</p>' if state is None else
               f'<p class="failed">incomplete: {html.escape(state)}</p>')
-    charts = "".join(f'<div><div class="caption">{html.escape(label)}</div><div id="chart{i}" class="chart"></div></div>'
-                     for i, (_, label) in enumerate(SERIES))
+    charts = chart_boxes(label for _, label in SERIES)
     body = (f"<h1>qcar run: {html.escape(os.path.basename(os.path.abspath(run_dir)))}</h1>{status}"
             f"<table id=\"facts\">{table}</table>"
             f"<div>plotted points: <span id=\"points\">0</span> (the least and greatest of each bucket)</div>"
@@ -216,8 +221,7 @@ def sweep_page(sweep_dir):
                         if number(r[metric]) is not None and (not varied or number(r[x]) is not None))
         plots.append({"label": metric, "points": points,
                       "log": bool(points) and min(p[1] for p in points) > 0})
-    charts = "".join(f'<div><div class="caption">{html.escape(p["label"])} against {html.escape(x)}</div>'
-                     f'<div id="chart{i}" class="chart"></div></div>' for i, p in enumerate(plots))
+    charts = chart_boxes(f'{p["label"]} against {x}' for p in plots)
     body = (f"<h1>qcar sweep: {html.escape(os.path.basename(os.path.abspath(sweep_dir)))}</h1>"
             f"<p>{len(rows)} runs, varied: {html.escape(', '.join(varied) or 'nothing')}</p>"
             f'<div class="charts">{charts}</div><table id="runs"><tr>{header}</tr>{"".join(lines)}</table>')
@@ -285,8 +289,7 @@ def cases_page(root, names):
         values += [f"{radius:.6f}" if isinstance(radius, (int, float)) else "-",
                    "-" if stable is None else ("yes" if stable else "no")]
         lines.append("<tr>" + cell(label) + cell(status) + "".join(cell(v) for v in values) + "</tr>")
-    boxes = "".join(f'<div><div class="caption">{html.escape(c["caption"])}</div><div id="chart{i}" class="chart">'
-                    f'</div></div>' for i, c in enumerate(charts))
+    boxes = chart_boxes(c["caption"] for c in charts)
     body = (f"<h1>qcar runs compared: {html.escape(os.path.basename(os.path.abspath(root)))}</h1>"
             f"<p>{len(labels)} runs over each other: {html.escape(', '.join(labels))}</p>"
             f'<table id="metrics"><tr>{header}</tr>{"".join(lines)}</table><div class="charts">{boxes}</div>')

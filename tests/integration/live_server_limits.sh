@@ -5,7 +5,9 @@
 #     --allow-host adds one;
 #   - a body is refused before it is read (413), and the process stays small;
 #   - OPTIONS and TRACE are 405, a multi-part Range 416, ?since=%00 400;
-#   - made-up run names take none of the followed-run slots (404).
+#   - made-up run names take none of the followed-run slots (404);
+#   - with eight slow clients (a header line every 0.5 s, never done),
+#     SIGINT ends the watcher within 1 s.
 #   live_server_limits.sh BIN_DIR SOURCE_DIR WORK_DIR
 set -euo pipefail
 bin=$1 work=$3
@@ -61,9 +63,33 @@ for i in $(seq 12); do
   c=$(code "${list_url}api/state?run=made-up-$i")
   [ "$c" = 404 ] || fail "made-up run $i: $c, not 404"
 done
-grep -q '"followed":true' <(curl -s --max-time 5 "${list_url}api/runs") && fail "a made-up run is followed"
+curl -s --max-time 5 "${list_url}api/runs" | grep -q "made-up" && fail "a made-up run is listed"
 
-kill -INT "$one" "$list"
-for p in "$one" "$list"; do wait "$p" 2> /dev/null || true; done
+# Eight slow clients, each sending a header line every 0.5 s and never
+# ending its request: SIGINT still ends the watcher within 1 s.
+slow_client() {
+  python3 - "$port" << 'PY' &
+import socket, sys, time
+s = socket.create_connection(("127.0.0.1", int(sys.argv[1])))
+s.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+for i in range(120):
+    time.sleep(0.5)
+    try:
+        s.sendall(b"X-Slow-%d: 1\r\n" % i)
+    except OSError:
+        break
+PY
+  pids+=($!)
+}
+for _ in $(seq 8); do slow_client; done
+sleep 1
+started=$EPOCHREALTIME
+kill -INT "$one"
+wait "$one" 2> /dev/null || true
+took=$(python3 -c "print(f'{$EPOCHREALTIME - $started:.2f}')")
+python3 -c "import sys; sys.exit(0 if $took < 1.0 else 1)" || fail "with 8 slow clients SIGINT ended the watcher after $took s"
+echo "ok: with 8 slow clients SIGINT ends the watcher in $took s"
+kill -INT "$list"
+wait "$list" 2> /dev/null || true
 [ "$status" = 0 ] && echo "PASS: the live view's server refuses hostile requests, bounded"
 exit "$status"

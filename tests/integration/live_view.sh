@@ -315,9 +315,27 @@ expect "$(get "${url}api/runs")" "[r['state'] for r in s['runs'] if r['name'] ==
   "the short run, gone, listed complete"
 expect "$(get "${url}api/state?run=$short")" "s['state'] == 'complete' and s['progress']['rows'] == 3001" \
   "the short run, picked after its end, complete"
-for i in 1 2 3 4 5 6; do get -o /dev/null "${url}api/state?run=nobody-$i-$$"; done
-[ "$(get -o "$work/too_many_runs.json" -w '%{http_code}' "${url}api/state?run=nobody-7-$$")" = 503 ] ||
-  fail "a ninth run followed is not 503"
+# Only announced runs take a slot (made-up names get 404): seven strangers'
+# run configurations announce seven more runs.
+rogues=()
+for i in 1 2 3 4 5 6 7; do
+  "$bin/qcar_rogue" --run "nobody-$i-$$" --mode badconfig --seconds 60 > "$work/rogue-$i.log" 2>&1 &
+  rogues+=($!) pids+=($!)
+done
+for _ in $(seq 300); do
+  get "${url}api/runs" | grep -q "nobody-7-$$" && break
+  sleep 0.1
+done
+# Present runs are followed while there is room: the long, the short and six
+# of the seven; asking for each, exactly one, the ninth, gets 503.
+refused=0
+for i in 1 2 3 4 5 6 7; do
+  c=$(get -o "$work/run-$i.json" -w '%{http_code}' "${url}api/state?run=nobody-$i-$$")
+  [ "$c" = 503 ] && { refused=$((refused + 1)); cp "$work/run-$i.json" "$work/too_many_runs.json"; }
+done
+[ "$refused" = 1 ] || fail "$refused of 9 announced runs refused with 503, not 1"
+touch "$work/too_many_runs.json"
+kill "${rogues[@]}" 2> /dev/null || true
 grep -q 'following 8 runs already' "$work/too_many_runs.json" ||
   fail "the 503 does not say why: $(cat "$work/too_many_runs.json")"
 kill -INT "$runner"

@@ -10,9 +10,9 @@
 //   --mode protocol2  an orchestrator of a wire protocol to come: publishes
 //                     a run configuration whose writer announces
 //                     "qcar.protocol=2", which a participant must refuse;
-//   --mode badconfig  a stranger's run configuration of wire protocol 1
-//                     whose scenario is not TOML, which qcar watch must
-//                     skip, and name;
+//   --mode badconfig  a stranger's run (a progress writer announces it) whose
+//                     configuration, of wire protocol 1, is not TOML, which
+//                     qcar watch must skip, and name;
 //   --mode strayerror once it has the run's configuration, an ERROR status
 //                     of the run with a role the run does not have (9),
 //                     which the orchestrator must ignore and count;
@@ -86,6 +86,8 @@ int main(int argc, char** argv) {
     c.seq_no = 1;
     c.step_ns = 1000000;
     c.last_step = 10;
+    // A stranger's orchestrator announces its run as qcar's does: by a progress writer.
+    if (mode == "badconfig") p.writer(p.topic(&qcar_RunProgress_desc, kProgressTopic), run_config_qos().get());
     c.scenario_toml = const_cast<char*>(mode == "protocol2" ? "" : "this is [not toml");
     dds_write(writer, &c);
     std::printf("qcar_rogue: published a %s run configuration\n", mode == "protocol2" ? "protocol-2" : "bad");
