@@ -149,13 +149,18 @@ TEST(StabilityAnalysis, ASignalEndsItWithinHalfASecondAndTheRunSaysSo) {
   EXPECT_NE(s["stability"]["note"].get<std::string>().find("interrupted by SIGTERM"), std::string::npos);
 }
 
-// An analysis that would take far longer than a minute is skipped before
-// the run, with the estimate and the key in its note: the run completes.
+// An analysis that would take far longer than a minute (30 000 cells:
+// about 3 minutes; 100 000: hours) is skipped before it starts, with the
+// estimate and the key in its note: the run completes. (The run's own 11
+// steps of 30 000 cells take 0.1 s; under AddressSanitizer 100 000 took a
+// minute.)
 TEST(StabilityAnalysis, OneThatWouldTakeHoursIsSkippedWithANoteNamingTheKey) {
   const std::string out = fresh_dir("analysis_skipped") + "/o";
-  const Result r = qcar("simulate " + kPaper + " --set actuator.cells=100000 --set run.duration=0.01 --out " + out, 60);
+  const int bound_s = static_cast<int>(20 * qcar::testing::time_scale());
+  const Result r =
+      qcar("simulate " + kPaper + " --set actuator.cells=30000 --set run.duration=0.01 --out " + out, 3 * bound_s);
   EXPECT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_LT(r.seconds, 30) << "the analysis was not skipped";
+  EXPECT_LT(r.seconds, bound_s) << "the analysis was not skipped";
   const nlohmann::json s = summary_of(out);
   EXPECT_TRUE(s["complete"].get<bool>());
   EXPECT_TRUE(s["stability"]["stable"].is_null());
