@@ -85,6 +85,15 @@ Participant::~Participant() {
     while (!reaches_all(status_writer_, {orchestrator_key_}) && dds_time() < deadline &&
            (hears_writer(config_reader_, orchestrator_key_) || hears_writer(grant_reader_, orchestrator_key_)))
       dds_sleepfor(DDS_MSECS(5));
+  {
+    // Written before that match (the configuration failed within a
+    // millisecond of joining, on a loaded machine): it never reached the
+    // orchestrator, which said "never seen". Again, now that it can.
+    const std::lock_guard<std::mutex> lock(state_mutex_);
+    if (!last_status_reached_orchestrator_ && !orchestrator_key_.empty() &&
+        reaches_all(status_writer_, {orchestrator_key_}))
+      dds_write(status_writer_, &last_status_);
+  }
   dds_wait_for_acks(status_writer_, std::max<dds_duration_t>(deadline - dds_time(), DDS_MSECS(100)));
 }
 
@@ -292,6 +301,11 @@ void Participant::report(std::int32_t state, const std::string& message) {
   s.rejected_unexpected = rejected_.unexpected;
   // Best effort: a failure to report must not hide the original error.
   dds_write(status_writer_, &s);
+  // A volatile writer gives a reader that matches later none of what it
+  // wrote before: the last status is written again once the orchestrator's
+  // reader has matched (~Participant), if it had not yet.
+  last_status_ = s;
+  last_status_reached_orchestrator_ = !orchestrator_key_.empty() && reaches_all(status_writer_, {orchestrator_key_});
 }
 
 void Participant::announce_waiting_for(const std::string& what) {

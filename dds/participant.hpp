@@ -158,6 +158,8 @@ class Participant {
   std::vector<dds_entity_t> watched_writers_, watched_readers_;
   bool orchestrator_seen_ = false;
   std::uint64_t status_seq_ = 0;
+  qcar_ParticipantStatus last_status_{};  // the last written (state_mutex_)
+  bool last_status_reached_orchestrator_ = false;
   static constexpr dds_duration_t kAnnouncementPeriod = DDS_MSECS(500);
   // How long the last status may take to reach a live orchestrator at exit.
   static constexpr dds_duration_t kLastStatusDeadline = DDS_SECS(5);
