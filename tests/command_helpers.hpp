@@ -2,11 +2,13 @@
 // its output (stdout and stderr) is returned with its exit code.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <sstream>
@@ -56,6 +58,24 @@ inline bool eventually(const std::function<bool()>& done, double seconds = 10) {
 inline int find_process(const std::string& program, const std::string& run) {
   const CommandResult r = run_command("pgrep -f -- '" + program + " .*[-]-run " + run + " ' || true", 10);
   return std::atoi(r.output.c_str());
+}
+
+// qcar ARGS, from the build's program folder (QCAR_BIN_DIR), bounded.
+inline CommandResult run_qcar(const std::string& args, int timeout_s = 60) {
+  return run_command(std::string(QCAR_BIN_DIR) + "/qcar " + args, timeout_s);
+}
+
+// Whether the command printed `text`.
+inline bool output_has(const CommandResult& r, const std::string& text) {
+  return r.output.find(text) != std::string::npos;
+}
+
+// The empty folder NAME in GoogleTest's temp folder, made anew.
+inline std::string fresh_dir_named(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "/" + name;
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
 }
 
 inline std::string read_file(const std::string& path) {

@@ -30,16 +30,10 @@ const std::string kBin = QCAR_BIN_DIR;
 const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
 
 Result sh(const std::string& command, int timeout_s = 60) { return qcar::testing::run_command(command, timeout_s); }
-Result qcar(const std::string& args, int timeout_s = 60) { return sh(kBin + "/qcar " + args, timeout_s); }
+Result qcar(const std::string& args, int timeout_s = 60) { return qcar::testing::run_qcar(args, timeout_s); }
+std::string fresh_dir(const std::string& name) { return qcar::testing::fresh_dir_named("qcar_cli4_" + name); }
+using qcar::testing::output_has;
 
-std::string fresh_dir(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "/qcar_cli4_" + name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-bool has(const Result& r, const std::string& text) { return r.output.find(text) != std::string::npos; }
 
 nlohmann::json summary_of(const std::string& dir) { return nlohmann::json::parse(read_file(dir + "/summary.json")); }
 
@@ -52,10 +46,10 @@ TEST(NotUtf8, AScenarioStringIsRefusedWithExitCode2NamingTheKey) {
   const std::string out = fresh_dir("latin1") + "/o";
   const Result r = qcar("simulate " + kPaper + " --set \"road.file=$(printf 'x\\351t\\351.csv')\" --out " + out);
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_TRUE(has(r, "road.file")) << r.output;
-  EXPECT_TRUE(has(r, "not UTF-8")) << r.output;
-  EXPECT_TRUE(has(r, "x\\xe9t\\xe9.csv")) << r.output;
-  EXPECT_FALSE(has(r, "type_error")) << r.output;
+  EXPECT_TRUE(output_has(r, "road.file")) << r.output;
+  EXPECT_TRUE(output_has(r, "not UTF-8")) << r.output;
+  EXPECT_TRUE(output_has(r, "x\\xe9t\\xe9.csv")) << r.output;
+  EXPECT_FALSE(output_has(r, "type_error")) << r.output;
   EXPECT_FALSE(fs::exists(out)) << "refused before --out was taken";
 }
 
@@ -213,9 +207,9 @@ TEST(Watch, AConfigurationItCannotFollowIsSkippedAndNamed) {
         << read_file(log);
     const Result r = qcar("watch --run " + run_name + " --timeout 3 --interval 1", 30);
     EXPECT_EQ(r.exit_code, 1) << mode << ":\n" << r.output;
-    EXPECT_TRUE(has(r, "skipped a configuration of run '" + run_name + "' that this qcar cannot read")) << r.output;
-    EXPECT_TRUE(has(r, mode == "badconfig" ? "run configuration" : "speaks wire protocol 2")) << r.output;
-    EXPECT_TRUE(has(r, "no run '" + run_name + "' appeared")) << r.output;
+    EXPECT_TRUE(output_has(r, "skipped a configuration of run '" + run_name + "' that this qcar cannot read")) << r.output;
+    EXPECT_TRUE(output_has(r, mode == "badconfig" ? "run configuration" : "speaks wire protocol 2")) << r.output;
+    EXPECT_TRUE(output_has(r, "no run '" + run_name + "' appeared")) << r.output;
     rogue.stop_all(0.5);
   }
 }

@@ -37,18 +37,12 @@ const std::string kBin = QCAR_BIN_DIR;
 const std::string kPaper = std::string(QCAR_SOURCE_DIR) + "/scenarios/paper.toml";
 
 Result sh(const std::string& command, int timeout_s = 60) { return qcar::testing::run_command(command, timeout_s); }
-Result qcar(const std::string& args, int timeout_s = 60) { return sh(kBin + "/qcar " + args, timeout_s); }
-
-std::string fresh_dir(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "/qcar_cli2_" + name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+Result qcar(const std::string& args, int timeout_s = 60) { return qcar::testing::run_qcar(args, timeout_s); }
+std::string fresh_dir(const std::string& name) { return qcar::testing::fresh_dir_named("qcar_cli2_" + name); }
+using qcar::testing::output_has;
 
 void write(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
 
-bool has(const Result& r, const std::string& text) { return r.output.find(text) != std::string::npos; }
 
 // ---- 2. A sweep's cross product is bounded -----------------------------------
 
@@ -65,8 +59,8 @@ TEST(SweepPlan, ACrossProductBeyondAMillionRunsIsRefusedAtOnceNamingIt) {
                           " --shard 0/1000000 --out " + d + "/out'",
                       60);
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_TRUE(has(r, "1000 x 1000 x 100 = 1e+08 runs")) << r.output;
-  EXPECT_TRUE(has(r, "at most 1000000")) << r.output;
+  EXPECT_TRUE(output_has(r, "1000 x 1000 x 100 = 1e+08 runs")) << r.output;
+  EXPECT_TRUE(output_has(r, "at most 1000000")) << r.output;
   EXPECT_LT(r.seconds, 20.0);
   EXPECT_FALSE(fs::exists(d + "/out/sweep.json")) << "refused before anything is written";
 }
@@ -121,7 +115,7 @@ TEST_F(MergeDisk, AMergeThatFillsTheDiskLeavesTheShardsWholeAndARetrySucceeds) {
   const std::string shards = " " + d + "/s0 " + d + "/s1";
   const Result full = qcar("sweep --merge" + shards + " --out " + mount_point_ + "/merged");
   EXPECT_EQ(full.exit_code, 1) << full.output;
-  EXPECT_TRUE(has(full, "No space left on device")) << full.output;
+  EXPECT_TRUE(output_has(full, "No space left on device")) << full.output;
   EXPECT_FALSE(fs::exists(mount_point_ + "/merged/sweep.csv"));
   for (const char* run : {"s0/runs/0000", "s1/runs/0001", "s0/runs/0002", "s1/runs/0003"})
     EXPECT_TRUE(fs::exists(d + "/" + run + "/timeseries.csv")) << run << " left its shard";
@@ -140,8 +134,8 @@ TEST_F(MergeDisk, AReportIntoAReadOnlyFolderNamesTheLogItCannotCreate) {
   ASSERT_EQ(::mount("tmpfs", mount_point_.c_str(), "tmpfs", MS_REMOUNT | MS_RDONLY, "size=1400k"), 0);
   const Result r = qcar("report " + run);
   EXPECT_EQ(r.exit_code, 1) << r.output;
-  EXPECT_TRUE(has(r, run + "/report.log: cannot create the report's log: Read-only file system")) << r.output;
-  EXPECT_FALSE(has(r, "cannot start qcar report")) << r.output;
+  EXPECT_TRUE(output_has(r, run + "/report.log: cannot create the report's log: Read-only file system")) << r.output;
+  EXPECT_FALSE(output_has(r, "cannot start qcar report")) << r.output;
 }
 
 // ---- 4. A byte-order mark is not a header -------------------------------------
@@ -220,15 +214,15 @@ TEST_F(TornSweep, ATruncatedRowIsRefusedByMergeResumeAndReport) {
   write(csv_, text_.substr(0, text_.size() - 30));
   const Result merge = qcar("sweep --merge " + d_ + "/s0 " + d_ + "/s1 --out " + d_ + "/merged");
   EXPECT_EQ(merge.exit_code, 2) << merge.output;
-  EXPECT_TRUE(has(merge, "sweep.csv:3: has")) << merge.output;
+  EXPECT_TRUE(output_has(merge, "sweep.csv:3: has")) << merge.output;
   EXPECT_FALSE(fs::exists(d_ + "/merged/sweep.csv"));
   const Result resume = qcar("sweep --resume " + d_ + "/s1");
   EXPECT_EQ(resume.exit_code, 2) << resume.output;
-  EXPECT_TRUE(has(resume, "sweep.csv:3:")) << resume.output;
+  EXPECT_TRUE(output_has(resume, "sweep.csv:3:")) << resume.output;
   const Result report = qcar("report " + d_ + "/s1");
   EXPECT_EQ(report.exit_code, 2) << report.output;
-  EXPECT_TRUE(has(report, "sweep.csv")) << report.output;
-  EXPECT_TRUE(has(report, "cut short")) << report.output;
+  EXPECT_TRUE(output_has(report, "sweep.csv")) << report.output;
+  EXPECT_TRUE(output_has(report, "cut short")) << report.output;
 }
 
 // Shard 1's sweep.csv with `from` replaced by `to`: merge and report refuse
@@ -240,12 +234,12 @@ void expect_edit_refused(const TornSweep& t, const std::string& from, const std:
   write(t.csv_, edited);
   const Result merge = qcar("sweep --merge " + t.d_ + "/s0 " + t.d_ + "/s1 --out " + t.d_ + "/merged_" + to);
   EXPECT_EQ(merge.exit_code, 2) << merge.output;
-  EXPECT_TRUE(has(merge, merge_says)) << merge.output;
+  EXPECT_TRUE(output_has(merge, merge_says)) << merge.output;
   const Result resume = qcar("sweep --resume " + t.d_ + "/s1");
   EXPECT_EQ(resume.exit_code, 2) << resume.output;
   const Result report = qcar("report " + t.d_ + "/s1");
   EXPECT_EQ(report.exit_code, 2) << report.output;
-  EXPECT_TRUE(has(report, report_says)) << report.output;
+  EXPECT_TRUE(output_has(report, report_says)) << report.output;
 }
 
 TEST_F(TornSweep, AWrongHeaderOrAnEditedRunDirIsRefused) {
@@ -262,7 +256,7 @@ TEST(Smaller, OutAtADanglingSymlinkIsBadInputForSimulateAndMerge) {
   fs::create_symlink(d + "/nowhere", d + "/link");
   const Result sim = qcar("simulate " + kPaper + " --set run.duration=0.01 --out " + d + "/link");
   EXPECT_EQ(sim.exit_code, 2) << sim.output;
-  EXPECT_TRUE(has(sim, "--out " + d + "/link: is a symbolic link to " + d + "/nowhere, which does not exist"))
+  EXPECT_TRUE(output_has(sim, "--out " + d + "/link: is a symbolic link to " + d + "/nowhere, which does not exist"))
       << sim.output;
   for (int k = 0; k < 2; ++k)
     ASSERT_EQ(qcar("sweep " + kPaper + kTwoShardSweep + " --shard " + std::to_string(k) + "/2 --out " + d + "/s" +
@@ -271,15 +265,15 @@ TEST(Smaller, OutAtADanglingSymlinkIsBadInputForSimulateAndMerge) {
               0);
   const Result merge = qcar("sweep --merge " + d + "/s0 " + d + "/s1 --out " + d + "/link");
   EXPECT_EQ(merge.exit_code, 2) << merge.output;
-  EXPECT_TRUE(has(merge, "is a symbolic link")) << merge.output;
+  EXPECT_TRUE(output_has(merge, "is a symbolic link")) << merge.output;
 }
 
 TEST(Smaller, MergeMessagesNameTheOptionThatWasWrong) {
   const std::string d = fresh_dir("merge_messages");
   const Result none = qcar("sweep --merge --out " + d + "/x");
   EXPECT_EQ(none.exit_code, 2) << none.output;
-  EXPECT_FALSE(has(none, "needs --out OUT")) << none.output;
-  EXPECT_TRUE(has(none, "'--out' is an option, not a shard directory")) << none.output;
+  EXPECT_FALSE(output_has(none, "needs --out OUT")) << none.output;
+  EXPECT_TRUE(output_has(none, "'--out' is an option, not a shard directory")) << none.output;
   for (int k = 0; k < 2; ++k)
     ASSERT_EQ(qcar("sweep " + kPaper + kTwoShardSweep + " --shard " + std::to_string(k) + "/2 --out " + d + "/s" +
                    std::to_string(k))
@@ -291,8 +285,8 @@ TEST(Smaller, MergeMessagesNameTheOptionThatWasWrong) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const Result held = qcar("sweep --merge " + d + "/s0 " + d + "/s1 --out " + d + "/merged");
   EXPECT_EQ(held.exit_code, 2) << held.output;
-  EXPECT_TRUE(has(held, "--merge " + d + "/s1 is in use by another run")) << held.output;
-  EXPECT_FALSE(has(held, "error: --out")) << held.output;
+  EXPECT_TRUE(output_has(held, "--merge " + d + "/s1 is in use by another run")) << held.output;
+  EXPECT_FALSE(output_has(held, "error: --out")) << held.output;
   holder.kill_all(SIGTERM);
 }
 
@@ -302,11 +296,11 @@ TEST(Smaller, KeysWithAHoleInTheirRangeSayItInTheDocsAndTheErrors) {
   EXPECT_TRUE(docs.find("| -1 (the modelled delay D), or 0 to 10 s (whole steps) |") != std::string::npos);
   const Result batch = qcar("simulate " + kPaper + " --set run.record_batch=0 --out /tmp/qcar_cli2_never");
   EXPECT_EQ(batch.exit_code, 2);
-  EXPECT_TRUE(has(batch, "must be -1 (derived) or 1..64 steps")) << batch.output;
+  EXPECT_TRUE(output_has(batch, "must be -1 (derived) or 1..64 steps")) << batch.output;
   const Result preview = qcar("simulate " + kPaper +
                               " --set controller.road=preview --set controller.preview=-0.5 --out /tmp/qcar_cli2_never");
   EXPECT_EQ(preview.exit_code, 2);
-  EXPECT_TRUE(has(preview, "must be -1 (the modelled delay D), or 0 to 10 s (whole steps)")) << preview.output;
+  EXPECT_TRUE(output_has(preview, "must be -1 (the modelled delay D), or 0 to 10 s (whole steps)")) << preview.output;
 }
 
 }  // namespace
