@@ -72,6 +72,10 @@ bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user
   return heard;
 }
 
+std::string wire_protocol_words(int version) {
+  return version < 0 ? "an unknown wire protocol" : "wire protocol " + std::to_string(version);
+}
+
 std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle_t writer) {
   dds_builtintopic_endpoint_t* e = dds_get_matched_publication_data(reader, writer);
   if (e == nullptr) return std::nullopt;

@@ -31,6 +31,8 @@ bool hears_writer(dds_entity_t reader, const std::string& guid, const char* user
 // before versions were announced), -1 for words that are not a version,
 // nothing for a writer already gone.
 std::optional<int> writer_wire_protocol(dds_entity_t reader, dds_instance_handle_t writer);
+// That version in words: "wire protocol 2", or "an unknown wire protocol" for -1.
+std::string wire_protocol_words(int version);
 
 // Whether `writer` has matched a reader of every participant in `guids`
 // (false if one of them is empty: not known yet).

@@ -244,8 +244,7 @@ void Participant::await_config() {
       if (!version) return;  // its writer has gone: no run to join there
       if (*version != kWireProtocol)
         throw ProtocolError(
-            "the orchestrator of run '" + options_.run_name + "' speaks " +
-            (*version < 0 ? std::string("an unknown wire protocol") : "wire protocol " + std::to_string(*version)) +
+            "the orchestrator of run '" + options_.run_name + "' speaks " + wire_protocol_words(*version) +
             ", this participant wire protocol " + std::to_string(kWireProtocol) +
             ": use programs of one qcar release (docs/protocol.md, \"Versions\")");
       seen.emplace(c.run_id, c.scenario_toml != nullptr ? c.scenario_toml : "");

@@ -11,13 +11,22 @@
 
 namespace qcar::dds {
 
-std::string describe_if_alive(const std::string& host, std::int64_t pid) {
-  if (pid <= 0 || host != host_name() || ::kill(static_cast<pid_t>(pid), 0) != 0) return "";
-  // /proc/PID/stat: "pid (comm) S ...": the state letter after the name.
+namespace {
+
+// /proc/PID/stat: "pid (comm) S ...": the state letter after the name; '?'
+// when it cannot be read.
+char process_state(std::int64_t pid) {
   std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
   std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
   const auto close = text.rfind(')');
-  const char state = close != std::string::npos && close + 2 < text.size() ? text[close + 2] : '?';
+  return close != std::string::npos && close + 2 < text.size() ? text[close + 2] : '?';
+}
+
+}  // namespace
+
+std::string describe_if_alive(const std::string& host, std::int64_t pid) {
+  if (pid <= 0 || host != host_name() || ::kill(static_cast<pid_t>(pid), 0) != 0) return "";
+  const char state = process_state(pid);
   return "alive, pid " + std::to_string(pid) +
          (state == 'T' || state == 't' ? ", stopped (SIGSTOP or a debugger)" : ", running but silent");
 }
@@ -25,10 +34,7 @@ std::string describe_if_alive(const std::string& host, std::int64_t pid) {
 bool known_dead(const std::string& host, std::int64_t pid) {
   if (pid <= 0 || host != host_name()) return false;
   if (::kill(static_cast<pid_t>(pid), 0) != 0) return errno == ESRCH;
-  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-  std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
-  const auto close = text.rfind(')');
-  return close != std::string::npos && close + 2 < text.size() && text[close + 2] == 'Z';
+  return process_state(pid) == 'Z';
 }
 
 std::string host_name() {

@@ -20,6 +20,7 @@
 
 #include "common/errors.hpp"
 #include "orchestrator/live_page.hpp"
+#include "results/json_text.hpp"
 
 namespace qcar::orchestrator {
 
@@ -38,7 +39,7 @@ std::string read_whole(const std::string& path) {
 }
 
 std::string error_json(const std::string& why) {
-  return nlohmann::json{{"error", why}}.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  return json_text(nlohmann::json{{"error", why}});
 }
 
 // Why host:port cannot be listened on, as the kernel says it.

@@ -40,8 +40,7 @@ std::string headline(const std::string& run_name, const qcar_RunConfig& config, 
                      const dds_sample_info_t& info) {
   const std::optional<int> version = dds::writer_wire_protocol(reader, info.publication_handle);
   if (version && *version != dds::kWireProtocol)
-    throw InputError("its orchestrator speaks " +
-                     (*version < 0 ? std::string("an unknown wire protocol") : "wire protocol " + std::to_string(*version)) +
+    throw InputError("its orchestrator speaks " + dds::wire_protocol_words(*version) +
                      ", this qcar watch wire protocol " + std::to_string(dds::kWireProtocol) +
                      " (docs/protocol.md, \"Versions\")");
   ScenarioValues values;
@@ -54,6 +53,11 @@ std::string headline(const std::string& run_name, const qcar_RunConfig& config, 
                 to_seconds(s.controller.model_delay_ns), static_cast<long long>(config.last_step + 1),
                 to_seconds(config.step_ns));
   return text;
+}
+
+// What a watcher says of a configuration headline() refused: the run's own may still come.
+std::string skipped_configuration(const std::string& run_name, const InputError& why) {
+  return "skipped a configuration of run '" + run_name + "' that this qcar cannot read: " + printable_text(why.what());
 }
 
 std::string progress_line(const qcar_RunProgress& p, bool bar) {
@@ -156,8 +160,7 @@ int follow(const WatchRequest& request, WatchSession& session, std::FILE* out) {
         run_id = c.run_id;
         std::fprintf(out, "%s\n", line.c_str());
       } catch (const InputError& e) {
-        std::fprintf(out, "qcar watch: skipped a configuration of run '%s' that this qcar cannot read: %s\n",
-                     request.run_name.c_str(), printable_text(e.what()).c_str());
+        std::fprintf(out, "qcar watch: %s\n", skipped_configuration(request.run_name, e).c_str());
       }
       std::fflush(out);
     });
@@ -258,11 +261,9 @@ class RunFollower {
       try {
         view_->set_headline(headline(run_name_, c, session_.config_reader, info));
         run_id_ = c.run_id;
-      } catch (const InputError& e) {  // a configuration this qcar cannot read: the run's own may come
-        view_->set_waiting("a configuration of run '" + run_name_ + "' that this qcar cannot read was skipped: " +
-                           printable_text(e.what()));
-        std::fprintf(stderr, "qcar watch: skipped a configuration of run '%s' that this qcar cannot read: %s\n",
-                     run_name_.c_str(), printable_text(e.what()).c_str());
+      } catch (const InputError& e) {
+        view_->set_waiting(skipped_configuration(run_name_, e));
+        std::fprintf(stderr, "qcar watch: %s\n", skipped_configuration(run_name_, e).c_str());
       }
     });
     if (!run_id_) return outcome_;
